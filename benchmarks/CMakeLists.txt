@@ -1,0 +1,1 @@
+# Google Benchmark programs; the full benchmark suite is scripts/run-benchmarks.sh.

@@ -1,0 +1,10 @@
+# Command-line tools: one executable per tool in build/bin.
+add_library(nrt_cli_common STATIC common/tool.cc)
+target_link_libraries(nrt_cli_common PUBLIC nrt::core CLI11::CLI11 PRIVATE nrt_warnings)
+
+# nrt_add_tool(<name> SOURCES ... LIBS ...)
+function(nrt_add_tool name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE nrt_cli_common ${ARG_LIBS} nrt_warnings)
+endfunction()

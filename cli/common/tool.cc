@@ -1,0 +1,97 @@
+#include "cli/common/tool.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+#include <vector>
+
+namespace nrt::cli {
+
+void PrintError(const std::string& tool, const std::string& message) {
+  std::fprintf(stderr, "%s: %s\n", tool.c_str(), message.c_str());
+}
+
+int Fail(const std::string& tool, const Status& status) {
+  PrintError(tool, status.message());
+  return status.code() == StatusCode::kInvalidArgument ? kExitUsage : kExitFailure;
+}
+
+namespace {
+
+StatusOr<std::vector<double>> ParseNumberList(const std::string& text, const std::string& what) {
+  std::vector<double> values;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || end == item.c_str() || *end != '\0' || !std::isfinite(v)) {
+      return InvalidArgument(what + ": \"" + item + "\" is not a number");
+    }
+    values.push_back(v);
+  }
+  return values;
+}
+
+}  // namespace
+
+StatusOr<std::array<cv::Point2d, 3>> ParseTextonPoints(const std::string& text) {
+  NRT_ASSIGN_OR_RETURN(const std::vector<double> v, ParseNumberList(text, "--texton"));
+  if (v.size() != 6) {
+    return InvalidArgument("--texton expects six numbers x0,y0,x1,y1,x2,y2, got " +
+                           std::to_string(v.size()));
+  }
+  return std::array<cv::Point2d, 3>{cv::Point2d(v[0], v[1]), cv::Point2d(v[2], v[3]),
+                                    cv::Point2d(v[4], v[5])};
+}
+
+std::string FormatTextonPoints(const std::array<cv::Point2d, 3>& p) {
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f", p[0].x, p[0].y, p[1].x, p[1].y,
+                p[2].x, p[2].y);
+  return buf;
+}
+
+StatusOr<std::pair<int, int>> ParseIntPair(const std::string& text, const std::string& flag) {
+  NRT_ASSIGN_OR_RETURN(const std::vector<double> v, ParseNumberList(text, flag));
+  if (v.size() != 2 || v[0] != std::floor(v[0]) || v[1] != std::floor(v[1])) {
+    return InvalidArgument(flag + " expects two integers I,J");
+  }
+  return std::pair<int, int>(static_cast<int>(v[0]), static_cast<int>(v[1]));
+}
+
+ProgressReporter::ProgressReporter(std::string label, bool quiet)
+    : label_(std::move(label)), quiet_(quiet), tty_(::isatty(STDERR_FILENO) != 0) {}
+
+ProgressReporter::~ProgressReporter() { Finish(); }
+
+void ProgressReporter::Update(int64_t done, int64_t total) {
+  if (quiet_ || total <= 0) return;
+  const int percent = static_cast<int>(std::min<int64_t>(100, done * 100 / total));
+  if (tty_) {
+    const auto now = std::chrono::steady_clock::now();
+    if (percent == last_percent_ && now - last_draw_ < std::chrono::milliseconds(100)) return;
+    last_draw_ = now;
+    constexpr int kWidth = 30;
+    const int filled = percent * kWidth / 100;
+    std::fprintf(stderr, "\r%s [%s%s] %3d%% %lld/%lld", label_.c_str(),
+                 std::string(filled, '#').c_str(), std::string(kWidth - filled, '.').c_str(),
+                 percent, static_cast<long long>(done), static_cast<long long>(total));
+    std::fflush(stderr);
+  } else if (percent != last_percent_) {
+    std::fprintf(stderr, "PROGRESS %d%% %s\n", percent, label_.c_str());
+  }
+  last_percent_ = percent;
+}
+
+void ProgressReporter::Finish() {
+  if (finished_) return;
+  finished_ = true;
+  if (!quiet_ && tty_ && last_percent_ >= 0) std::fprintf(stderr, "\n");
+}
+
+const char* VersionString() { return "nrt 0.1.0"; }
+
+}  // namespace nrt::cli

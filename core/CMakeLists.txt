@@ -1,0 +1,16 @@
+# nrt::core — the tracking core. Depends on OpenCV and Eigen only (nlohmann-json, header-only,
+# is a private detail of the lattice reader and writer and does not appear in public headers).
+add_library(nrt_core
+  atomic_file.cc
+  color.cc
+  frame_source.cc
+  lattice.cc
+  lattice_io.cc
+  lattice_overlay.cc
+  status.cc
+)
+add_library(nrt::core ALIAS nrt_core)
+target_include_directories(nrt_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(nrt_core
+  PUBLIC opencv_core opencv_imgproc Eigen3::Eigen Threads::Threads
+  PRIVATE nlohmann_json::nlohmann_json nrt_warnings)

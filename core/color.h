@@ -1,0 +1,31 @@
+// Colour encodings. nrt does its image maths in linear light and keeps display-encoded
+// (sRGB / BT.709-like) values only at the edges: decoded video, PNG/JPEG, encoded output.
+// The sRGB curve (IEC 61966-2-1) is used for both stills and video, as is common practice for
+// BT.709 material shown on sRGB displays.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace nrt {
+
+// How the values of an image are encoded.
+enum class Transfer {
+  kSrgb,    // Display-encoded, in [0, 1]: video, PNG, JPEG.
+  kLinear,  // Scene-linear light: EXR. May exceed 1.
+};
+
+float SrgbToLinear(float encoded);
+float LinearToSrgb(float linear);
+
+// Per element, any number of channels, CV_32F in and out.
+cv::Mat SrgbToLinear(const cv::Mat& encoded);
+cv::Mat LinearToSrgb(const cv::Mat& linear);
+
+// Rec. 709 luma of a CV_32FC3 RGB image (R, G, B channel order), as CV_32FC1. On display-encoded
+// input this is luma Y', on linear input luminance Y.
+cv::Mat RgbToLuma(const cv::Mat& rgb);
+
+// Display-encoded 8-bit grey for trackers: linear input is encoded first. CV_8UC1.
+cv::Mat RgbToGray8(const cv::Mat& rgb, Transfer transfer);
+
+}  // namespace nrt

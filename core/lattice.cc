@@ -1,0 +1,66 @@
+#include "core/lattice.h"
+
+#include <cmath>
+
+namespace nrt {
+
+const char* CouplingName(Coupling coupling) {
+  return coupling == Coupling::kTight ? "tight" : "loose";
+}
+
+std::optional<Coupling> ParseCoupling(const std::string& name) {
+  if (name == "tight") return Coupling::kTight;
+  if (name == "loose") return Coupling::kLoose;
+  return std::nullopt;
+}
+
+cv::Point2d Texton::Centre() const { return (quad[0] + quad[1] + quad[2] + quad[3]) * 0.25; }
+
+double Texton::Area() const {
+  // Boundary order c1 -> c2 -> c4 -> c3.
+  const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
+  double twice_area = 0.0;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d& a = ring[k];
+    const cv::Point2d& b = ring[(k + 1) % 4];
+    twice_area += a.x * b.y - b.x * a.y;
+  }
+  return std::abs(twice_area) * 0.5;
+}
+
+double Texton::MeanSide() const {
+  const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
+  double sum = 0.0;
+  for (int k = 0; k < 4; ++k) sum += cv::norm(ring[(k + 1) % 4] - ring[k]);
+  return sum * 0.25;
+}
+
+const Texton* Lattice::Find(int i, int j) const {
+  for (const Texton& t : textons) {
+    if (t.i == i && t.j == j) return &t;
+  }
+  return nullptr;
+}
+
+std::map<std::pair<int, int>, int> Lattice::IndexByCell() const {
+  std::map<std::pair<int, int>, int> index;
+  for (int k = 0; k < static_cast<int>(textons.size()); ++k) {
+    index.emplace(std::make_pair(textons[k].i, textons[k].j), k);
+  }
+  return index;
+}
+
+int Lattice::NumVisible() const {
+  int n = 0;
+  for (const Texton& t : textons) n += t.Visible() ? 1 : 0;
+  return n;
+}
+
+const Lattice* LatticeSequence::FindFrame(int index) const {
+  for (const Lattice& f : frames) {
+    if (f.frame_index == index) return &f;
+  }
+  return nullptr;
+}
+
+}  // namespace nrt

@@ -1,0 +1,75 @@
+// The lattice model shared by tracking, editing and evaluation.
+//
+// Coordinates are image pixels with pixel centres at integer coordinates (OpenCV's convention),
+// in frames as a player shows them (rotation metadata applied).
+//
+// Texton (i, j) is the lattice cell whose corners are the lattice points (i, j), (i+1, j),
+// (i, j+1), (i+1, j+1); `quad` lists them in that order. These are the paper's c1, c2, c3, c4
+// (Lin & Liu 2007, Sec. 4.1): t1 runs from c1 to c2, t2 from c1 to c3, and the texton is the two
+// triangles (c1, c2, c3) and (c2, c3, c4). Texton (0, 0) is the one the user marks.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace nrt {
+
+// A texton counts as visible from this visibility on (nrt-lattice v1).
+inline constexpr double kVisibleThreshold = 0.5;
+
+// Tightly coupled textons share corners with their neighbours (cloth, wallpaper); loosely
+// coupled ones move on their own (a crowd, a pattern under water). Paper Sec. 3, Fig. 2.
+enum class Coupling { kTight, kLoose };
+
+const char* CouplingName(Coupling coupling);
+std::optional<Coupling> ParseCoupling(const std::string& name);
+
+struct Texton {
+  int i = 0;
+  int j = 0;
+  // c1 = point (i, j), c2 = (i+1, j), c3 = (i, j+1), c4 = (i+1, j+1), in pixels.
+  std::array<cv::Point2d, 4> quad;
+  // Fraction in [0, 1]; kVisibleThreshold and above is visible.
+  double visibility = 1.0;
+
+  bool Visible() const { return visibility >= kVisibleThreshold; }
+  // Mean of the four corners (the paper's c_m, eq. 4).
+  cv::Point2d Centre() const;
+  // Area of the quad c1 c2 c4 c3 (shoelace), in px^2; positive for either orientation.
+  double Area() const;
+  // Mean length of the four sides, in px.
+  double MeanSide() const;
+};
+
+// The textons of one frame.
+struct Lattice {
+  int frame_index = 0;
+  std::vector<Texton> textons;
+
+  // The texton at cell (i, j), or nullptr. Linear in the number of textons.
+  const Texton* Find(int i, int j) const;
+  // Index into `textons` by cell, for repeated lookups.
+  std::map<std::pair<int, int>, int> IndexByCell() const;
+  int NumVisible() const;
+};
+
+// A whole shot: what an nrt-lattice v1 file holds.
+struct LatticeSequence {
+  int width = 0;
+  int height = 0;
+  double fps = 0.0;
+  Coupling coupling = Coupling::kTight;
+  std::vector<Lattice> frames;
+
+  // The frame whose frame_index is `index`, or nullptr.
+  const Lattice* FindFrame(int index) const;
+};
+
+}  // namespace nrt

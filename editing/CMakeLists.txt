@@ -1,0 +1,1 @@
+# (editing) module; targets are added as the module grows.

@@ -1,0 +1,1 @@
+# (eval) module; targets are added as the module grows.

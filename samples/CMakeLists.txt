@@ -1,0 +1,1 @@
+# (samples) module; targets are added as the module grows.

@@ -1,0 +1,1 @@
+# (synth) module; targets are added as the module grows.

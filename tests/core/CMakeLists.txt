@@ -1,0 +1,8 @@
+nrt_add_test(core_tests
+  SOURCES
+    atomic_file_test.cc
+    color_test.cc
+    lattice_io_test.cc
+    lattice_test.cc
+  LIBS nrt::core
+  LABELS unit)
