@@ -22,7 +22,12 @@ std::string MakeTempPath(const std::string& final_path) {
   // Appended piece by piece: GCC 12 warns falsely (-Wrestrict) on "." + std::string&&.
   std::string name = ".";
   name += p.filename().string();
-  name += "." + std::to_string(::getpid()) + "-" + std::to_string(counter++) + ".tmp" + ext;
+  name += '.';
+  name += std::to_string(::getpid());
+  name += '-';
+  name += std::to_string(counter++);
+  name += ".tmp";
+  name += ext;
   return (p.parent_path() / name).string();
 }
 
