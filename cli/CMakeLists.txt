@@ -8,3 +8,10 @@ function(nrt_add_tool name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE nrt_cli_common ${ARG_LIBS} nrt_warnings)
 endfunction()
+
+# Each tool describes itself in cli/<tool>.cmake.
+file(GLOB NRT_TOOL_FRAGMENTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+list(SORT NRT_TOOL_FRAGMENTS)
+foreach(fragment IN LISTS NRT_TOOL_FRAGMENTS)
+  include(${fragment})
+endforeach()

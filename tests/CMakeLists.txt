@@ -1,16 +1,21 @@
 include(GoogleTest)
 
 # nrt_add_test(<name> SOURCES ... LIBS ... [LABELS ...])
-# Each test binary is registered with CTest test by test.
+# Each GoogleTest case becomes one CTest test. Labels: "unit" (fast, always), "accuracy"
+# (reduced accuracy suite with floors, runs in CI), "cli" (runs the built tools).
 function(nrt_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main nrt_warnings)
   target_compile_definitions(${name} PRIVATE
-    NRT_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/bin"
+    NRT_TOOLS_DIR="${CMAKE_BINARY_DIR}/bin"
     NRT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${ARG_LABELS}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
 endfunction()
 
-add_subdirectory(core)
+# One folder per module; each is added once it has tests.
+foreach(module IN ITEMS core editing synth eval cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()

@@ -1,0 +1,97 @@
+// Media I/O: video via libav, image sequences and stills via OpenImageIO, H.264 MP4 and EXR
+// writers. libav and OIIO types never leave editing/*.cc.
+//
+// Pixel data crosses this boundary as CV_32FC3 (or CV_32FC4 with alpha) in R, G, B(, A) channel
+// order. Display-encoded files (video, PNG, JPEG, 8/16-bit TIFF) hold sRGB/BT.709-encoded
+// values in [0, 1]; EXR holds scene-linear values. The Transfer tells which.
+//
+// Every writer is atomic: it writes to a temporary name beside the output and renames it when
+// Finish()/the write succeeds; a writer destroyed before that removes its temporary.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/frame_source.h"
+#include "core/status.h"
+
+namespace nrt {
+
+// --- Reading ---------------------------------------------------------------------------------
+
+// Opens a video file (anything FFmpeg demuxes), an image sequence ("frame.%04d.png",
+// "shot.####.exr", "shot.@.exr"; the first frame number is detected), or a single still image
+// (one frame). Errors name the file: "clip.mp4: no video stream", "x.mp4: not a media file".
+StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(const std::string& path);
+
+// True if `path` is an image-sequence pattern (contains %0Nd, # or @ runs).
+bool IsSequencePattern(const std::string& path);
+
+struct Image {
+  cv::Mat pixels;  // CV_32FC3 RGB or CV_32FC4 RGBA (alpha unassociated for display files).
+  Transfer transfer = Transfer::kSrgb;
+};
+
+// Reads a still (PNG, JPEG, TIFF, EXR, anything OIIO reads). Grey images are expanded to RGB;
+// alpha is kept when `keep_alpha`, otherwise dropped.
+StatusOr<Image> ReadImage(const std::string& path, bool keep_alpha = false);
+
+// Reads a still and returns it in linear light, CV_32FC3 (textures for rendering/compositing).
+StatusOr<cv::Mat> ReadImageLinear(const std::string& path);
+
+// --- Writing ---------------------------------------------------------------------------------
+
+// Writes a still; the format comes from the extension. `pixels` is CV_32FC1/3/4. Display
+// formats (PNG 8/16-bit, JPEG, TIFF) take display-encoded values (clamped to [0, 1]); EXR takes
+// linear values (half, ZIP). Atomic.
+Status WriteImage(const std::string& path, const cv::Mat& pixels);
+
+struct VideoWriterOptions {
+  // Output frame rate; keep the input's. Must be > 0.
+  Rational frame_rate{30, 1};
+  // x264 constant rate factor, 0 (lossless) to 51. 18 is visually lossless for most material.
+  int crf = 18;
+  // x264 preset: ultrafast ... veryslow.
+  std::string preset = "medium";
+  // Copy this file's first audio stream into the output, if it has one ("" = no audio).
+  std::string audio_source;
+};
+
+// H.264 MP4 (libx264, yuv420p, BT.709 tags, +faststart). Frames must be display-encoded
+// CV_32FC3 RGB of the size given at Open. Width and height must be even.
+class VideoWriter {
+ public:
+  virtual ~VideoWriter() = default;
+  static StatusOr<std::unique_ptr<VideoWriter>> Open(const std::string& path,
+                                                     int width,
+                                                     int height,
+                                                     const VideoWriterOptions& options);
+  virtual Status Write(const cv::Mat& rgb) = 0;
+  // Flushes the encoder, copies audio, writes the trailer and renames into place.
+  virtual Status Finish() = 0;
+};
+
+// One channel of an EXR file: a name such as "R", "st.u", "shading.G", "matte.A" and a plane.
+struct ExrChannel {
+  std::string name;
+  cv::Mat plane;         // CV_32FC1, the image size.
+  bool as_half = true;   // Colour: half. Data (ST maps, depth): set false for 32-bit float.
+};
+
+struct ExrWriteOptions {
+  std::string compression = "zip";  // OIIO names: "zip", "piz", "dwab:45", "none"...
+};
+
+// Writes one EXR with the given channels (in that order; R,G,B,A first is conventional). Atomic.
+Status WriteExr(const std::string& path,
+                const std::vector<ExrChannel>& channels,
+                const ExrWriteOptions& options = {});
+
+// Expands a sequence pattern for one frame number: ("out.####.exr", 7) -> "out.0007.exr";
+// "%04d" and "@" forms too. A path without a pattern is returned unchanged.
+std::string ExpandFramePattern(const std::string& pattern, int frame_number);
+
+}  // namespace nrt
