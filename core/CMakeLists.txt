@@ -2,6 +2,10 @@
 # is a private detail of the lattice reader and writer and does not appear in public headers).
 add_library(nrt_core
   atomic_file.cc
+  image_pyramid.cc
+  mesh_align.cc
+  texton_geometry.cc
+  texton_mesh.cc
   color.cc
   frame_source.cc
   lattice.cc

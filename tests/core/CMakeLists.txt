@@ -4,5 +4,7 @@ nrt_add_test(core_tests
     color_test.cc
     lattice_io_test.cc
     lattice_test.cc
+    mesh_align_test.cc
+    texton_geometry_test.cc
   LIBS nrt::core
   LABELS unit)

@@ -1,0 +1,40 @@
+// Grey image pyramids with gradients, the input of every aligner.
+//
+// Level 0 is the frame; level L is cv::pyrDown applied L times, so a point x at level 0 is at
+// x / 2^L at level L (pyrDown's sample k sits on the finer sample 2k).
+#pragma once
+
+#include <cmath>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace nrt {
+
+struct GrayPyramid {
+  std::vector<cv::Mat> image;   // CV_32FC1 per level, values as given (e.g. [0, 1]).
+  std::vector<cv::Mat> grad_x;  // d image / dx per level, per pixel of that level (Scharr).
+  std::vector<cv::Mat> grad_y;
+
+  int num_levels() const { return static_cast<int>(image.size()); }
+};
+
+// `gray` is CV_32FC1 (or CV_8UC1, scaled to [0, 1]). Stops early when a level would be smaller
+// than 16 px on a side.
+GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);
+
+// Bilinear sample of a CV_32FC1 image at (x, y); false (and *value untouched) if the 2x2
+// neighbourhood is not inside the image.
+inline bool SampleBilinear(const cv::Mat& img, double x, double y, float* value) {
+  const int x0 = static_cast<int>(std::floor(x));
+  const int y0 = static_cast<int>(std::floor(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= img.cols || y0 + 1 >= img.rows) return false;
+  const float fx = static_cast<float>(x - x0);
+  const float fy = static_cast<float>(y - y0);
+  const float* r0 = img.ptr<float>(y0) + x0;
+  const float* r1 = img.ptr<float>(y0 + 1) + x0;
+  *value = (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+  return true;
+}
+
+}  // namespace nrt

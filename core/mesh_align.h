@@ -1,0 +1,74 @@
+// Image alignment of textons to their templates (Lin & Liu 2007, eqs. (6) and (7)).
+//
+// Minimises  sum_i v_i sum_p [g_i T_i(p) + b_i - I(W(p; A))]^2  over the mesh vertices A and a
+// per-texton gain g_i and bias b_i, where W is the two-triangle piecewise-affine warp of each
+// texton (texton_geometry.h). With shared vertices (tight coupling) this is eq. (7), one
+// piecewise-affine warp over the whole lattice; with unshared vertices (loose coupling) it
+// separates into eq. (6) per texton. The gain/bias terms make alignment robust to lighting
+// change between the template and the frame; they are not in the paper, which assumes constant
+// brightness and relies on template update instead.
+//
+// Solver: Gauss-Newton with Levenberg-Marquardt damping on the sparse normal equations (Eigen
+// SimplicialLDLT), coarse to fine over a GrayPyramid. Deterministic; parallel over textons.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/image_pyramid.h"
+#include "core/status.h"
+#include "core/texton_mesh.h"
+
+namespace nrt {
+
+struct MeshAlignOptions {
+  // Pyramid levels used, coarse to fine; 1 = full resolution only. Must not exceed the
+  // pyramid's levels (extra levels are ignored).
+  int num_levels = 3;
+  // Gauss-Newton iterations per level, >= 1.
+  int max_iterations = 30;
+  // Stop a level when no vertex moves more than this (px of level 0). Notes C: 0.01 px.
+  double min_step_px = 0.01;
+  // Initial Levenberg-Marquardt damping, relative to the Hessian diagonal. Notes C: 1e-3.
+  double initial_damping = 1e-3;
+  // Estimate per-texton gain and bias (robust to lighting change); false fixes g = 1, b = 0.
+  bool estimate_gain_bias = true;
+  // Weak pull of each vertex towards its starting position (per px^2, relative to the mean
+  // Hessian diagonal); keeps textons with little texture or weight from wandering. 0 = off.
+  double anchor_weight = 1e-4;
+
+  Status Validate() const;
+};
+
+enum class AlignTermination { kConverged, kMaxIterations, kNoValidPixels };
+
+struct MeshAlignResult {
+  AlignTermination termination = AlignTermination::kNoValidPixels;
+  int iterations = 0;           // Over all levels.
+  double rms_residual = 0.0;    // Final weighted RMS of g T + b - I(W) (image units).
+  std::vector<double> cell_rms;  // Per cell, unweighted, over its valid pixels.
+  std::vector<double> cell_gain;
+  std::vector<double> cell_bias;
+  std::vector<double> cell_valid_fraction;  // Template samples that fell inside the image.
+
+  bool Converged() const { return termination == AlignTermination::kConverged; }
+};
+
+// Templates at every pyramid level, built once and reused while the templates do not change.
+struct TemplateBank {
+  cv::Size size;                            // Level-0 template size (w, h).
+  std::vector<std::vector<cv::Mat>> level;  // level[L][cell]: CV_32FC1 templates.
+
+  // `templates` are CV_32FC1, all of `size`; one per mesh cell.
+  static TemplateBank Build(const std::vector<cv::Mat>& templates, int num_levels);
+};
+
+// Refines mesh->vertices in place. Cells with weight 0 contribute nothing (their vertices are
+// held by the anchor and their neighbours).
+MeshAlignResult AlignMesh(const GrayPyramid& image,
+                          const TemplateBank& templates,
+                          const MeshAlignOptions& options,
+                          TextonMesh* mesh);
+
+}  // namespace nrt

@@ -1,0 +1,146 @@
+#include "core/texton_geometry.h"
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+namespace nrt {
+
+namespace {
+
+double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
+
+std::string Describe(const cv::Point2d& p) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "(%.1f, %.1f)", p.x, p.y);
+  return buf;
+}
+
+}  // namespace
+
+Status ValidateTextonPoints(const TextonPoints& p, int width, int height, double min_side_px) {
+  for (int k = 0; k < 3; ++k) {
+    if (!std::isfinite(p[k].x) || !std::isfinite(p[k].y) || p[k].x < -0.5 || p[k].y < -0.5 ||
+        p[k].x > width - 0.5 || p[k].y > height - 0.5) {
+      return InvalidArgument("texton point " + std::to_string(k + 1) + " " + Describe(p[k]) +
+                             " is outside the " + std::to_string(width) + "x" +
+                             std::to_string(height) + " frame");
+    }
+  }
+  const cv::Point2d t1 = p[1] - p[0];
+  const cv::Point2d t2 = p[2] - p[0];
+  const double l1 = cv::norm(t1);
+  const double l2 = cv::norm(t2);
+  if (l1 < 1e-9 || l2 < 1e-9 || cv::norm(p[2] - p[1]) < 1e-9) {
+    return InvalidArgument("texton points coincide");
+  }
+  if (l1 < min_side_px || l2 < min_side_px) {
+    return InvalidArgument("texton is too small: sides " + std::to_string(l1).substr(0, 5) +
+                           " and " + std::to_string(l2).substr(0, 5) + " px, need at least " +
+                           std::to_string(min_side_px).substr(0, 4) + " px");
+  }
+  // |sin(angle between t1 and t2)| below ~6 degrees is a sliver, not a lattice cell.
+  if (std::abs(Cross(t1, t2)) / (l1 * l2) < 0.1) {
+    return InvalidArgument("texton points are (nearly) collinear");
+  }
+  const cv::Point2d c4 = p[1] + t2;
+  const double span_x =
+      std::max({p[0].x, p[1].x, p[2].x, c4.x}) - std::min({p[0].x, p[1].x, p[2].x, c4.x});
+  const double span_y =
+      std::max({p[0].y, p[1].y, p[2].y, c4.y}) - std::min({p[0].y, p[1].y, p[2].y, c4.y});
+  if (span_x > width || span_y > height) return InvalidArgument("texton is larger than the frame");
+  return Status::Ok();
+}
+
+cv::Size TemplateSizeFor(const TextonPoints& p) {
+  const int w = std::max(2, static_cast<int>(std::lround(cv::norm(p[1] - p[0]))));
+  const int h = std::max(2, static_cast<int>(std::lround(cv::norm(p[2] - p[0]))));
+  return {w, h};
+}
+
+Texton ParallelogramTexton(const TextonPoints& p, int i, int j) {
+  Texton t;
+  t.i = i;
+  t.j = j;
+  t.quad = {p[0], p[1], p[2], p[1] + (p[2] - p[0])};
+  t.visibility = 1.0;
+  return t;
+}
+
+cv::Matx23d ImageFromTemplate(const std::array<cv::Point2d, 4>& quad, cv::Size size, int r) {
+  const cv::Point2d corner[4] = {{0, 0},
+                                 {double(size.width), 0},
+                                 {0, double(size.height)},
+                                 {double(size.width), double(size.height)}};
+  const int k0 = r == 0 ? 0 : 1;  // Triangle r uses corners k0, k0+1, k0+2.
+  // Solved in double: cv::getAffineTransform takes float points, too coarse for 0.01 px.
+  const cv::Matx33d src(corner[k0].x,
+                        corner[k0 + 1].x,
+                        corner[k0 + 2].x,
+                        corner[k0].y,
+                        corner[k0 + 1].y,
+                        corner[k0 + 2].y,
+                        1,
+                        1,
+                        1);
+  const cv::Matx23d dst(
+      quad[k0].x, quad[k0 + 1].x, quad[k0 + 2].x, quad[k0].y, quad[k0 + 1].y, quad[k0 + 2].y);
+  return dst * src.inv();
+}
+
+std::vector<TemplateSample> TemplateSamples(cv::Size size) {
+  std::vector<TemplateSample> samples;
+  samples.reserve(static_cast<size_t>(size.area()));
+  const double w = size.width;
+  const double h = size.height;
+  for (int v = 0; v < size.height; ++v) {
+    for (int u = 0; u < size.width; ++u) {
+      const double s = (u + 0.5) / w;
+      const double t = (v + 0.5) / h;
+      TemplateSample sample;
+      sample.u = static_cast<float>(u);
+      sample.v = static_cast<float>(v);
+      if (s + t <= 1.0) {
+        sample.triangle = 0;
+        sample.weight = {
+            static_cast<float>(1.0 - s - t), static_cast<float>(s), static_cast<float>(t), 0.0f};
+      } else {
+        sample.triangle = 1;
+        sample.weight = {0.0f,
+                         static_cast<float>(1.0 - t),
+                         static_cast<float>(1.0 - s),
+                         static_cast<float>(s + t - 1.0)};
+      }
+      samples.push_back(sample);
+    }
+  }
+  return samples;
+}
+
+cv::Mat ExtractAlignedTexton(const cv::Mat& image,
+                             const std::array<cv::Point2d, 4>& quad,
+                             cv::Size size,
+                             cv::Mat* valid) {
+  CV_Assert(image.type() == CV_32FC1);
+  cv::Mat map_x(size, CV_32FC1);
+  cv::Mat map_y(size, CV_32FC1);
+  for (const TemplateSample& s : TemplateSamples(size)) {
+    double x = 0.0;
+    double y = 0.0;
+    for (int k = 0; k < 4; ++k) {
+      x += s.weight[k] * quad[k].x;
+      y += s.weight[k] * quad[k].y;
+    }
+    map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(x);
+    map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(y);
+  }
+  cv::Mat out;
+  cv::remap(image, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  if (valid) {
+    cv::Mat inside_x = (map_x >= -0.5f) & (map_x <= image.cols - 0.5f);
+    cv::Mat inside_y = (map_y >= -0.5f) & (map_y <= image.rows - 0.5f);
+    *valid = inside_x & inside_y;
+  }
+  return out;
+}
+
+}  // namespace nrt

@@ -1,0 +1,60 @@
+// Texton geometry (Lin & Liu 2007, Sec. 4.1): a quad texton is two triangles, (c1, c2, c3) and
+// (c2, c3, c4), each an affine map from the w x h template rectangle to the image.
+//
+// Template coordinates are continuous, with the texton spanning [0, w] x [0, h]: template corner
+// (0, 0) maps to c1, (w, 0) to c2, (0, h) to c3 and (w, h) to c4. Template pixel (u, v) samples
+// the template position (u + 0.5, v + 0.5). Image coordinates have pixel centres at integers.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/lattice.h"
+#include "core/status.h"
+
+namespace nrt {
+
+// The texton the user marks: c1, c2 = c1 + t1, c3 = c1 + t2 (the fourth corner is implied).
+using TextonPoints = std::array<cv::Point2d, 3>;
+
+// Checks that three user points make a usable texton in a width x height frame: every point
+// inside the frame, the two sides not (nearly) collinear or coincident, each side at least
+// `min_side_px` and the texton no larger than the frame.
+Status ValidateTextonPoints(const TextonPoints& points,
+                            int width,
+                            int height,
+                            double min_side_px = 4.0);
+
+// Template size of eq. (15): w = |t1|, h = |t2|, rounded, at least 2.
+cv::Size TemplateSizeFor(const TextonPoints& points);
+
+// The parallelogram texton of eq. (15) spanned by the user's points.
+Texton ParallelogramTexton(const TextonPoints& points, int i = 0, int j = 0);
+
+// Affine (2x3) mapping template coordinates to the image for triangle r of `quad`:
+// r = 0 is (c1, c2, c3), r = 1 is (c2, c3, c4).
+cv::Matx23d ImageFromTemplate(const std::array<cv::Point2d, 4>& quad, cv::Size template_size, int r);
+
+// A template sample and the weights of the texton's corners that place it (barycentric, the
+// piecewise-affine "tent" of each corner): W(p) = sum_k weight[k] * c_k.
+struct TemplateSample {
+  float u = 0.0f;  // Template pixel column.
+  float v = 0.0f;  // Template pixel row.
+  int triangle = 0;
+  std::array<float, 4> weight{};  // Weights of c1, c2, c3, c4 (one of them is 0).
+};
+
+// All template pixel centres of a w x h template with their corner weights. Pixels on the
+// diagonal belong to triangle 0. Computed once per template size.
+std::vector<TemplateSample> TemplateSamples(cv::Size template_size);
+
+// Samples `image` (CV_32FC1) at the warped template positions: the aligned texton, w x h
+// CV_32FC1, bilinear; samples outside the image are 0 and get 0 in `valid` (CV_8U, optional).
+cv::Mat ExtractAlignedTexton(const cv::Mat& image,
+                             const std::array<cv::Point2d, 4>& quad,
+                             cv::Size template_size,
+                             cv::Mat* valid = nullptr);
+
+}  // namespace nrt

@@ -1,0 +1,50 @@
+#include "core/texton_mesh.h"
+
+#include <map>
+
+#include "core/check.h"
+
+namespace nrt {
+
+TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
+  TextonMesh mesh;
+  std::map<std::pair<int, int>, int> vertex_of_point;  // Lattice point -> vertex (tight only).
+  // Corner k of texton (i, j) is lattice point (i + di[k], j + dj[k]).
+  constexpr int kDi[4] = {0, 1, 0, 1};
+  constexpr int kDj[4] = {0, 0, 1, 1};
+  for (const Texton& t : lattice.textons) {
+    Cell cell;
+    cell.i = t.i;
+    cell.j = t.j;
+    cell.weight = t.visibility;
+    for (int k = 0; k < 4; ++k) {
+      if (coupling == Coupling::kTight) {
+        const auto key = std::make_pair(t.i + kDi[k], t.j + kDj[k]);
+        auto it = vertex_of_point.find(key);
+        if (it == vertex_of_point.end()) {
+          it = vertex_of_point.emplace(key, static_cast<int>(mesh.vertices.size())).first;
+          mesh.vertices.push_back(t.quad[k]);
+        }
+        cell.corner[k] = it->second;
+      } else {
+        cell.corner[k] = static_cast<int>(mesh.vertices.size());
+        mesh.vertices.push_back(t.quad[k]);
+      }
+    }
+    mesh.cells.push_back(cell);
+  }
+  return mesh;
+}
+
+std::array<cv::Point2d, 4> TextonMesh::Quad(int c) const {
+  const Cell& cell = cells[c];
+  return {vertices[cell.corner[0]], vertices[cell.corner[1]], vertices[cell.corner[2]],
+          vertices[cell.corner[3]]};
+}
+
+void TextonMesh::WriteQuads(Lattice* lattice) const {
+  NRT_CHECK(lattice->textons.size() == cells.size());
+  for (size_t c = 0; c < cells.size(); ++c) lattice->textons[c].quad = Quad(static_cast<int>(c));
+}
+
+}  // namespace nrt

@@ -1,0 +1,35 @@
+// A set of textons as a mesh of vertices and quad cells: the unknowns of image alignment.
+//
+// Tightly coupled textons share the vertex of a lattice point (eq. 7: one piecewise-affine
+// warp); loosely coupled textons own their four vertices (eq. 6: each texton on its own).
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/lattice.h"
+
+namespace nrt {
+
+struct TextonMesh {
+  struct Cell {
+    int i = 0;
+    int j = 0;
+    std::array<int, 4> corner{};  // Vertex indices of c1, c2, c3, c4.
+    double weight = 1.0;          // Visibility weight v_i of eqs. (6)-(7), >= 0.
+  };
+  std::vector<cv::Point2d> vertices;
+  std::vector<Cell> cells;
+
+  // Cells in the order of lattice.textons, weights = visibilities.
+  static TextonMesh FromLattice(const Lattice& lattice, Coupling coupling);
+
+  std::array<cv::Point2d, 4> Quad(int cell) const;
+
+  // Copies vertex positions back into the textons (same order as FromLattice).
+  void WriteQuads(Lattice* lattice) const;
+};
+
+}  // namespace nrt

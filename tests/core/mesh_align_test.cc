@@ -1,0 +1,202 @@
+#include "core/mesh_align.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "core/texton_geometry.h"
+
+namespace nrt {
+namespace {
+
+// A smooth, non-periodic random texture in [0, 1]: no two places look alike, so alignment has
+// one answer, and it is smooth enough that bilinear interpolation is nearly exact.
+cv::Mat RandomTexture(cv::Size size, uint64_t seed, double blur_sigma = 2.0) {
+  cv::Mat noise(size, CV_32FC1);
+  cv::RNG rng(seed);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::Mat smooth;
+  cv::GaussianBlur(noise, smooth, cv::Size(0, 0), blur_sigma);
+  cv::normalize(smooth, smooth, 0.0, 1.0, cv::NORM_MINMAX);
+  return smooth;
+}
+
+double MaxVertexError(const TextonMesh& mesh, const std::vector<cv::Point2d>& truth) {
+  double e = 0.0;
+  for (size_t v = 0; v < truth.size(); ++v) e = std::max(e, cv::norm(mesh.vertices[v] - truth[v]));
+  return e;
+}
+
+// Tolerance: bilinear resampling of a sigma-2 px texture leaves ~1e-3 of intensity error,
+// which moves the least-squares optimum by well under 0.01 px; 0.02 px is the bound.
+constexpr double kAffineTolPx = 0.02;
+
+TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
+  const cv::Mat image = RandomTexture(cv::Size(160, 120), 7);
+  const std::array<cv::Point2d, 4> truth_quad = {
+      cv::Point2d(50.3, 40.7), cv::Point2d(88.9, 45.2), cv::Point2d(46.1, 79.4),
+      cv::Point2d(84.7, 83.9)};  // A parallelogram: one affine for both triangles.
+  const cv::Size size(36, 36);
+  cv::Mat templ = ExtractAlignedTexton(image, truth_quad, size);
+  // The frame is darker and offset: the aligner must model gain and bias.
+  const cv::Mat frame = image * 0.6 + 0.15;
+
+  Lattice lattice;
+  Texton t;
+  t.quad = {truth_quad[0] + cv::Point2d(2.0, -1.5), truth_quad[1] + cv::Point2d(-1.0, 1.8),
+            truth_quad[2] + cv::Point2d(1.2, 1.1), truth_quad[3] + cv::Point2d(-1.6, -2.0)};
+  lattice.textons.push_back(t);
+  TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+  const GrayPyramid pyramid = BuildGrayPyramid(frame, 3);
+  const TemplateBank bank = TemplateBank::Build({templ}, 3);
+  const MeshAlignResult result = AlignMesh(pyramid, bank, MeshAlignOptions(), &mesh);
+
+  EXPECT_TRUE(result.Converged());
+  const std::vector<cv::Point2d> truth(truth_quad.begin(), truth_quad.end());
+  EXPECT_LT(MaxVertexError(mesh, truth), kAffineTolPx);
+  EXPECT_NEAR(result.cell_gain[0], 0.6, 0.01);
+  EXPECT_NEAR(result.cell_bias[0], 0.15, 0.01);
+}
+
+// Renders `flat` through the exact piecewise-affine warp whose image vertices are `grid` (a
+// (nx+1) x (ny+1) lattice of points) and whose flat vertices are a regular grid of `side` px at
+// `origin`. Pixels outside the mesh get 0.5.
+cv::Mat RenderPiecewiseAffine(const cv::Mat& flat,
+                              const std::vector<cv::Point2d>& grid,
+                              int nx,
+                              int ny,
+                              double side,
+                              cv::Point2d origin,
+                              cv::Size size) {
+  cv::Mat map_x(size, CV_32FC1, cv::Scalar(-100));
+  cv::Mat map_y(size, CV_32FC1, cv::Scalar(-100));
+  auto point = [&](int i, int j) { return grid[j * (nx + 1) + i]; };
+  auto flat_point = [&](int i, int j) { return origin + cv::Point2d(i * side, j * side); };
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      // Triangles (c1, c2, c3) and (c2, c3, c4), as in texton_geometry.h.
+      const cv::Point2d img[4] = {point(i, j), point(i + 1, j), point(i, j + 1),
+                                  point(i + 1, j + 1)};
+      const cv::Point2d flt[4] = {flat_point(i, j), flat_point(i + 1, j), flat_point(i, j + 1),
+                                  flat_point(i + 1, j + 1)};
+      for (int r = 0; r < 2; ++r) {
+        const cv::Point2d& a = img[r];
+        const cv::Point2d& b = img[r + 1];
+        const cv::Point2d& c = img[r + 2];
+        const double d = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}))));
+        const int x1 = std::min(size.width - 1, int(std::ceil(std::max({a.x, b.x, c.x}))));
+        const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}))));
+        const int y1 = std::min(size.height - 1, int(std::ceil(std::max({a.y, b.y, c.y}))));
+        for (int y = y0; y <= y1; ++y) {
+          for (int x = x0; x <= x1; ++x) {
+            const double s = ((x - a.x) * (c.y - a.y) - (y - a.y) * (c.x - a.x)) / d;
+            const double t = ((y - a.y) * (b.x - a.x) - (x - a.x) * (b.y - a.y)) / d;
+            if (s < -1e-9 || t < -1e-9 || s + t > 1 + 1e-9) continue;
+            const cv::Point2d f = flt[r] + s * (flt[r + 1] - flt[r]) + t * (flt[r + 2] - flt[r]);
+            map_x.at<float>(y, x) = static_cast<float>(f.x);
+            map_y.at<float>(y, x) = static_cast<float>(f.y);
+          }
+        }
+      }
+    }
+  }
+  cv::Mat out;
+  cv::remap(flat, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0.5));
+  return out;
+}
+
+TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
+  constexpr int kNx = 6;
+  constexpr int kNy = 4;
+  constexpr double kSide = 24.0;
+  const cv::Point2d flat_origin(30, 30);
+  const cv::Mat flat = RandomTexture(cv::Size(200, 150), 11);
+  // A smooth deformation of the regular grid: a bend plus a shear, several px in amplitude.
+  auto deformed = [](double u, double v) {
+    return cv::Point2d(40 + u * 1.05 + 0.15 * v + 4.0 * std::sin(v / 40.0),
+                       35 + v * 0.95 + 5.0 * std::sin(u / 55.0) + 0.03 * u);
+  };
+  std::vector<cv::Point2d> truth;
+  for (int j = 0; j <= kNy; ++j) {
+    for (int i = 0; i <= kNx; ++i) truth.push_back(deformed(i * kSide, j * kSide));
+  }
+  // The frame is rendered with a ring of one extra texton around the aligned ones, so that the
+  // bilinear neighbourhood of every aligned sample lies inside the exact warp.
+  std::vector<cv::Point2d> rendered;
+  for (int j = -1; j <= kNy + 1; ++j) {
+    for (int i = -1; i <= kNx + 1; ++i) rendered.push_back(deformed(i * kSide, j * kSide));
+  }
+  const cv::Size frame_size(260, 200);
+  const cv::Mat frame = RenderPiecewiseAffine(flat, rendered, kNx + 2, kNy + 2, kSide,
+                                              flat_origin - cv::Point2d(kSide, kSide), frame_size);
+
+  Lattice lattice;
+  std::vector<cv::Mat> templates;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-1.5, 1.5);
+  std::vector<cv::Point2d> start = truth;
+  for (cv::Point2d& p : start) p += cv::Point2d(jitter(rng), jitter(rng));
+  const cv::Size tsize(static_cast<int>(kSide), static_cast<int>(kSide));
+  for (int j = 0; j < kNy; ++j) {
+    for (int i = 0; i < kNx; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {start[j * (kNx + 1) + i], start[j * (kNx + 1) + i + 1],
+                start[(j + 1) * (kNx + 1) + i], start[(j + 1) * (kNx + 1) + i + 1]};
+      lattice.textons.push_back(t);
+      const cv::Point2d o = flat_origin + cv::Point2d(i * kSide, j * kSide);
+      templates.push_back(ExtractAlignedTexton(
+          flat, {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
+          tsize));
+    }
+  }
+  TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kTight);
+  ASSERT_EQ(mesh.vertices.size(), truth.size());  // Shared corners: one vertex per point.
+  // FromLattice numbers vertices in first-seen order; map them back to grid order.
+  std::vector<cv::Point2d> truth_by_vertex(mesh.vertices.size());
+  for (size_t c = 0; c < mesh.cells.size(); ++c) {
+    const auto& cell = mesh.cells[c];
+    const int di[4] = {0, 1, 0, 1};
+    const int dj[4] = {0, 0, 1, 1};
+    for (int k = 0; k < 4; ++k) {
+      truth_by_vertex[cell.corner[k]] = truth[(cell.j + dj[k]) * (kNx + 1) + cell.i + di[k]];
+    }
+  }
+  const double start_error = MaxVertexError(mesh, truth_by_vertex);
+  ASSERT_GT(start_error, 1.0);
+
+  const MeshAlignResult result = AlignMesh(BuildGrayPyramid(frame, 3),
+                                           TemplateBank::Build(templates, 3),
+                                           MeshAlignOptions(), &mesh);
+  EXPECT_TRUE(result.Converged());
+  // The frame is itself a bilinear resampling of the texture (smoothing that depends on the
+  // sub-pixel phase), so the least-squares optimum sits a few hundredths of a pixel from the
+  // truth at the least constrained vertices (mesh corners, one triangle each): 0.05 px at most,
+  // 0.02 px RMS over all vertices.
+  EXPECT_LT(MaxVertexError(mesh, truth_by_vertex), 0.05) << "start " << start_error;
+  double sum_sq = 0.0;
+  for (size_t v = 0; v < truth_by_vertex.size(); ++v) {
+    const double e = cv::norm(mesh.vertices[v] - truth_by_vertex[v]);
+    sum_sq += e * e;
+  }
+  EXPECT_LT(std::sqrt(sum_sq / truth_by_vertex.size()), kAffineTolPx);
+}
+
+TEST(MeshAlign, ZeroWeightCellsStayPut) {
+  const cv::Mat image = RandomTexture(cv::Size(100, 80), 5);
+  Lattice lattice;
+  Texton t;
+  t.quad = {cv::Point2d(20, 20), cv::Point2d(50, 20), cv::Point2d(20, 50), cv::Point2d(50, 50)};
+  t.visibility = 0.0;
+  lattice.textons.push_back(t);
+  TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+  const cv::Mat templ = RandomTexture(cv::Size(30, 30), 9);
+  AlignMesh(BuildGrayPyramid(image, 2), TemplateBank::Build({templ}, 2), MeshAlignOptions(), &mesh);
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(cv::norm(mesh.vertices[k] - t.quad[k]), 0.0, 1e-6);
+}
+
+}  // namespace
+}  // namespace nrt

@@ -1,0 +1,81 @@
+#include "core/texton_geometry.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+namespace nrt {
+namespace {
+
+TEST(TextonGeometry, TrianglesMapTemplateCornersToQuadCorners) {
+  const std::array<cv::Point2d, 4> quad = {cv::Point2d(10, 5), cv::Point2d(40, 8),
+                                           cv::Point2d(12, 33), cv::Point2d(45, 38)};
+  const cv::Size size(30, 28);
+  const cv::Matx23d a0 = ImageFromTemplate(quad, size, 0);
+  const cv::Matx23d a1 = ImageFromTemplate(quad, size, 1);
+  auto apply = [](const cv::Matx23d& a, double x, double y) {
+    return cv::Point2d(a(0, 0) * x + a(0, 1) * y + a(0, 2), a(1, 0) * x + a(1, 1) * y + a(1, 2));
+  };
+  EXPECT_LT(cv::norm(apply(a0, 0, 0) - quad[0]), 1e-9);
+  EXPECT_LT(cv::norm(apply(a0, 30, 0) - quad[1]), 1e-9);
+  EXPECT_LT(cv::norm(apply(a0, 0, 28) - quad[2]), 1e-9);
+  EXPECT_LT(cv::norm(apply(a1, 30, 28) - quad[3]), 1e-9);
+  // The triangles share the diagonal c2-c3.
+  EXPECT_LT(cv::norm(apply(a0, 15, 14) - apply(a1, 15, 14)), 1e-9);
+}
+
+TEST(TextonGeometry, SampleWeightsAgreeWithTriangleAffines) {
+  const std::array<cv::Point2d, 4> quad = {cv::Point2d(3, 4), cv::Point2d(20, 2),
+                                           cv::Point2d(5, 19), cv::Point2d(24, 22)};
+  const cv::Size size(16, 12);
+  const auto samples = TemplateSamples(size);
+  ASSERT_EQ(samples.size(), 16u * 12u);
+  for (const TemplateSample& s : samples) {
+    cv::Point2d w(0, 0);
+    float sum = 0;
+    for (int k = 0; k < 4; ++k) {
+      w += s.weight[k] * quad[k];
+      sum += s.weight[k];
+    }
+    EXPECT_NEAR(sum, 1.0f, 1e-6);
+    const cv::Matx23d a = ImageFromTemplate(quad, size, s.triangle);
+    const double x = s.u + 0.5;
+    const double y = s.v + 0.5;
+    const cv::Point2d expect(a(0, 0) * x + a(0, 1) * y + a(0, 2),
+                             a(1, 0) * x + a(1, 1) * y + a(1, 2));
+    EXPECT_LT(cv::norm(w - expect), 1e-4);
+  }
+}
+
+TEST(TextonGeometry, ExtractsAnAxisAlignedTextonExactly) {
+  cv::Mat image(40, 50, CV_32FC1);
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) image.at<float>(y, x) = float(x + 100 * y);
+  }
+  // Corner c1 at (9.5, 4.5): template pixel (u, v) samples image pixel (10 + u, 5 + v).
+  const std::array<cv::Point2d, 4> quad = {cv::Point2d(9.5, 4.5), cv::Point2d(19.5, 4.5),
+                                           cv::Point2d(9.5, 12.5), cv::Point2d(19.5, 12.5)};
+  const cv::Mat t = ExtractAlignedTexton(image, quad, cv::Size(10, 8));
+  for (int v = 0; v < 8; ++v) {
+    for (int u = 0; u < 10; ++u) EXPECT_NEAR(t.at<float>(v, u), (10 + u) + 100 * (5 + v), 1e-3);
+  }
+}
+
+TEST(TextonGeometry, ValidatesUserPoints) {
+  const int w = 320;
+  const int h = 240;
+  EXPECT_TRUE(ValidateTextonPoints({cv::Point2d(10, 10), {40, 12}, {12, 40}}, w, h).ok());
+  EXPECT_FALSE(ValidateTextonPoints({cv::Point2d(-5, 10), {40, 12}, {12, 40}}, w, h).ok());
+  EXPECT_FALSE(ValidateTextonPoints({cv::Point2d(10, 10), {400, 12}, {12, 40}}, w, h).ok());
+  const Status collinear = ValidateTextonPoints({cv::Point2d(10, 10), {40, 10}, {70, 10}}, w, h);
+  EXPECT_NE(collinear.message().find("collinear"), std::string::npos) << collinear.message();
+  const Status same = ValidateTextonPoints({cv::Point2d(10, 10), {10, 10}, {12, 40}}, w, h);
+  EXPECT_NE(same.message().find("coincide"), std::string::npos) << same.message();
+  const Status tiny = ValidateTextonPoints({cv::Point2d(10, 10), {13, 10}, {10, 40}}, w, h);
+  EXPECT_NE(tiny.message().find("too small"), std::string::npos) << tiny.message();
+  const Status huge = ValidateTextonPoints({cv::Point2d(1, 1), {319, 239}, {300, 1}}, w, h);
+  EXPECT_NE(huge.message().find("larger than the frame"), std::string::npos) << huge.message();
+}
+
+}  // namespace
+}  // namespace nrt
