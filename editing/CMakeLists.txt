@@ -1,9 +1,18 @@
 # nrt::editing — deformation fields, lighting, compositing, text, and media I/O (libav, OIIO).
-# Sources are listed here as the module grows.
-set(NRT_EDITING_SOURCES)
-file(GLOB NRT_EDITING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(NRT_EDITING_SOURCES)
-  add_library(nrt_editing ${NRT_EDITING_SOURCES})
-else()
-  add_library(nrt_editing INTERFACE)
-endif()
+# libav and OpenImageIO are private: their types never appear in editing's public headers.
+add_library(nrt_editing
+  exr_writer.cc
+  frame_pattern.cc
+  image_io.cc
+  image_sequence.cc
+  libav_util.cc
+  open_frame_source.cc
+  text_render.cc
+  video_reader.cc
+  video_writer.cc
+)
+add_library(nrt::editing ALIAS nrt_editing)
+target_include_directories(nrt_editing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(nrt_editing
+  PUBLIC nrt::core
+  PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBAV nrt_warnings)

@@ -27,6 +27,14 @@ namespace nrt {
 // (one frame). Errors name the file: "clip.mp4: no video stream", "x.mp4: not a media file".
 StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(const std::string& path);
 
+struct FrameSourceOptions {
+  // Frame rate reported for image sequences and stills, which carry none. Must be > 0.
+  Rational still_frame_rate{24, 1};
+  Status Validate() const;
+};
+StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(const std::string& path,
+                                                       const FrameSourceOptions& options);
+
 // True if `path` is an image-sequence pattern (contains %0Nd, # or @ runs).
 bool IsSequencePattern(const std::string& path);
 
@@ -45,9 +53,18 @@ StatusOr<cv::Mat> ReadImageLinear(const std::string& path);
 // --- Writing ---------------------------------------------------------------------------------
 
 // Writes a still; the format comes from the extension. `pixels` is CV_32FC1/3/4. Display
-// formats (PNG 8/16-bit, JPEG, TIFF) take display-encoded values (clamped to [0, 1]); EXR takes
-// linear values (half, ZIP). Atomic.
+// formats (PNG 8/16-bit, JPEG, TIFF) take display-encoded values (clamped to [0, 1], NaN -> 0);
+// EXR takes linear values (half, ZIP). Four channels are RGBA, alpha unassociated for display
+// formats. Errors name the file: a missing or unwritable directory, an unknown extension. Atomic.
 Status WriteImage(const std::string& path, const cv::Mat& pixels);
+
+struct WriteImageOptions {
+  // Bits per stored component: 0 = the format's default (8 for PNG/JPEG, 16 for TIFF, 16 = half
+  // for EXR); 16 for 16-bit PNG/TIFF; 32 for float TIFF/EXR.
+  int bit_depth = 0;
+  Status Validate() const;
+};
+Status WriteImage(const std::string& path, const cv::Mat& pixels, const WriteImageOptions& options);
 
 struct VideoWriterOptions {
   // Output frame rate; keep the input's. Must be > 0.
@@ -56,12 +73,20 @@ struct VideoWriterOptions {
   int crf = 18;
   // x264 preset: ultrafast ... veryslow.
   std::string preset = "medium";
-  // Copy this file's first audio stream into the output, if it has one ("" = no audio).
+  // Copy this file's first audio stream into the output, if it has one ("" = no audio). Audio
+  // packets that start after the last video frame ends are dropped, so the output's audio is
+  // as long as its video (or shorter).
   std::string audio_source;
+  // "VideoWriterOptions.crf = 60, must be in [0, 51]".
+  Status Validate() const;
 };
 
-// H.264 MP4 (libx264, yuv420p, BT.709 tags, +faststart). Frames must be display-encoded
-// CV_32FC3 RGB of the size given at Open. Width and height must be even.
+// H.264 MP4 (libx264, yuv420p, BT.709 primaries/transfer/matrix tags, tv range, +faststart).
+// Frames must be display-encoded CV_32FC3 RGB of the size given at Open, values clamped to
+// [0, 1]; RGB -> Y'CbCr uses BT.709 coefficients, so a reader honouring the tags gets the RGB
+// back. Frame k has pts k in time base 1/frame_rate, so the rate is kept exactly. Width and
+// height must be even (InvalidArgument). Open checks the output directory and the audio source
+// at once. Destroying the writer before Finish() leaves no file. Not thread-safe.
 class VideoWriter {
  public:
   virtual ~VideoWriter() = default;

@@ -1,0 +1,189 @@
+#include "editing/media.h"
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "media_test_util.h"
+
+namespace nrt {
+namespace {
+
+using testing::Psnr;
+using testing::ReadBarcode;
+using testing::SyntheticFrame;
+using testing::TempDir;
+
+constexpr int kWidth = 160;
+constexpr int kHeight = 96;
+
+// Writes `count` synthetic frames, returns the error if any.
+Status WriteClip(const std::string& path, int count, const VideoWriterOptions& options) {
+  NRT_ASSIGN_OR_RETURN(auto writer, VideoWriter::Open(path, kWidth, kHeight, options));
+  for (int k = 0; k < count; ++k) NRT_RETURN_IF_ERROR(writer->Write(SyntheticFrame(kWidth, kHeight, k)));
+  return writer->Finish();
+}
+
+TEST(VideoWriter, RoundTripKeepsCountSizeRateOrderAndPixels) {
+  TempDir dir;
+  const std::string path = dir.File("round.mp4");
+  VideoWriterOptions options;
+  options.frame_rate = {30000, 1001};
+  options.crf = 10;
+  options.preset = "veryfast";
+  constexpr int kFrames = 20;
+  ASSERT_TRUE(WriteClip(path, kFrames, options).ok());
+
+  auto source = OpenFrameSource(path);
+  ASSERT_TRUE(source.ok()) << source.status().message();
+  const SourceInfo& info = (*source)->info();
+  EXPECT_EQ(info.width, kWidth);
+  EXPECT_EQ(info.height, kHeight);
+  EXPECT_EQ(info.frame_count, kFrames);
+  EXPECT_EQ(info.frame_rate.num, 30000);
+  EXPECT_EQ(info.frame_rate.den, 1001);
+  EXPECT_EQ(info.bit_depth, 8);
+  EXPECT_FALSE(info.has_audio);
+  EXPECT_NE(info.description.find("bt709/tv"), std::string::npos) << info.description;
+
+  Frame frame;
+  double psnr_sum = 0.0;
+  double psnr_min = 1e9;
+  int decoded = 0;
+  int64_t previous_pts = -1;
+  while (true) {
+    auto got = (*source)->Next(&frame);
+    ASSERT_TRUE(got.ok()) << got.status().message();
+    if (!*got) break;
+    EXPECT_EQ(frame.index, decoded);
+    // Presentation order: the barcode says which frame was written at this position.
+    EXPECT_EQ(ReadBarcode(frame.rgb), decoded);
+    EXPECT_GT(frame.pts, previous_pts);
+    previous_pts = frame.pts;
+    EXPECT_NEAR(frame.time_s, decoded * 1001.0 / 30000.0, 1e-3);
+    const double psnr = Psnr(SyntheticFrame(kWidth, kHeight, decoded), frame.rgb);
+    psnr_sum += psnr;
+    psnr_min = std::min(psnr_min, psnr);
+    ++decoded;
+  }
+  EXPECT_EQ(decoded, kFrames);
+  // Measured 41.9 dB mean (41.7 min) at crf 10 (4:2:0 chroma on the hard coloured edges dominates the
+  // error); the floors leave ~4 dB of margin for x264 version differences. A wrong matrix or
+  // range costs far more (about 25-30 dB).
+  EXPECT_GE(psnr_sum / decoded, 38.0);
+  EXPECT_GE(psnr_min, 35.0);
+  // The end of the stream stays the end.
+  auto again = (*source)->Next(&frame);
+  ASSERT_TRUE(again.ok());
+  EXPECT_FALSE(*again);
+}
+
+TEST(VideoWriter, DestroyedBeforeFinishLeavesNoFile) {
+  TempDir dir;
+  const std::string path = dir.File("abandoned.mp4");
+  {
+    auto writer = VideoWriter::Open(path, kWidth, kHeight, VideoWriterOptions{});
+    ASSERT_TRUE(writer.ok());
+    ASSERT_TRUE((*writer)->Write(SyntheticFrame(kWidth, kHeight, 0)).ok());
+  }
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(VideoWriter, OddSizeIsInvalidArgument) {
+  TempDir dir;
+  auto writer = VideoWriter::Open(dir.File("odd.mp4"), 161, 96, VideoWriterOptions{});
+  ASSERT_FALSE(writer.ok());
+  EXPECT_EQ(writer.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(writer.status().message().find("odd.mp4"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(VideoWriter, BadOptionsAreRejected) {
+  VideoWriterOptions options;
+  options.crf = 60;
+  EXPECT_EQ(options.Validate().code(), StatusCode::kInvalidArgument);
+  options = {};
+  options.preset = "warp";
+  EXPECT_EQ(options.Validate().code(), StatusCode::kInvalidArgument);
+  options = {};
+  options.frame_rate = {0, 1};
+  EXPECT_EQ(options.Validate().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(VideoWriterOptions{}.Validate().ok());
+}
+
+TEST(VideoWriter, UnwritableDirectoryFailsAtOpen) {
+  auto writer = VideoWriter::Open("/nonexistent_dir_nrt/x.mp4", kWidth, kHeight, {});
+  ASSERT_FALSE(writer.ok());
+  EXPECT_NE(writer.status().message().find("/nonexistent_dir_nrt/x.mp4"), std::string::npos);
+}
+
+TEST(VideoWriter, WrongFrameTypeIsAnError) {
+  TempDir dir;
+  auto writer = VideoWriter::Open(dir.File("w.mp4"), kWidth, kHeight, {});
+  ASSERT_TRUE(writer.ok());
+  EXPECT_EQ((*writer)->Write(cv::Mat(kHeight, kWidth, CV_8UC3)).code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_FALSE((*writer)->Finish().ok());  // Errors are sticky.
+  writer->reset();
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(VideoWriter, CopiesSourceAudio) {
+  TempDir dir;
+  const std::string source = dir.File("with_audio.mp4");
+  // 2 s of 440 Hz sine (AAC) beside 2 s of video at 25 fps.
+  ASSERT_TRUE(testing::Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=25 -f lavfi "
+                              "-i sine=frequency=440:sample_rate=48000 -t 2 -c:v libx264 "
+                              "-preset ultrafast -pix_fmt yuv420p -c:a aac -shortest " +
+                              source));
+  auto in = OpenFrameSource(source);
+  ASSERT_TRUE(in.ok()) << in.status().message();
+  ASSERT_TRUE((*in)->info().has_audio);
+
+  const std::string path = dir.File("out.mp4");
+  VideoWriterOptions options;
+  options.frame_rate = (*in)->info().frame_rate;
+  options.preset = "ultrafast";
+  options.audio_source = source;
+  auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+  ASSERT_TRUE(writer.ok()) << writer.status().message();
+  constexpr int kFrames = 25;  // 1 s: the copied audio is cut to the video's length.
+  for (int k = 0; k < kFrames; ++k) {
+    ASSERT_TRUE((*writer)->Write(SyntheticFrame(kWidth, kHeight, k)).ok());
+  }
+  ASSERT_TRUE((*writer)->Finish().ok());
+
+  auto out = OpenFrameSource(path);
+  ASSERT_TRUE(out.ok()) << out.status().message();
+  EXPECT_TRUE((*out)->info().has_audio);
+  EXPECT_EQ((*out)->info().frame_count, kFrames);
+  const double audio_s = std::stod(testing::Capture(
+      "ffprobe -v error -select_streams a:0 -show_entries stream=duration -of csv=p=0 " + path));
+  // AAC packets are 1024 samples (21.3 ms at 48 kHz): the audio ends within two of 1 s.
+  EXPECT_NEAR(audio_s, 1.0, 0.05);
+  const std::string codec = testing::Capture(
+      "ffprobe -v error -select_streams a:0 -show_entries stream=codec_name -of csv=p=0 " + path);
+  EXPECT_EQ(codec, "aac");
+}
+
+TEST(VideoWriter, WritesBt709TagsAndFaststart) {
+  TempDir dir;
+  const std::string path = dir.File("tags.mp4");
+  VideoWriterOptions options;
+  options.preset = "ultrafast";
+  ASSERT_TRUE(WriteClip(path, 3, options).ok());
+  const std::string tags = testing::Capture(
+      "ffprobe -v error -select_streams v:0 -show_entries "
+      "stream=pix_fmt,color_range,color_space,color_transfer,color_primaries -of csv=p=0 " +
+      path);
+  EXPECT_EQ(tags, "yuv420p,tv,bt709,bt709,bt709");
+  // +faststart puts the moov atom before mdat.
+  const std::string atoms = testing::Capture("head -c 4096 " + path + " | grep -c moov");
+  EXPECT_EQ(atoms, "1");
+}
+
+}  // namespace
+}  // namespace nrt
