@@ -9,8 +9,10 @@ add_library(nrt_core
   color.cc
   frame_source.cc
   lattice.cc
+  lattice_detector.cc
   lattice_io.cc
   lattice_overlay.cc
+  lattice_prediction.cc
   status.cc
 )
 add_library(nrt::core ALIAS nrt_core)

@@ -168,8 +168,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   result.cell_valid_fraction.assign(num_cells, 0.0);
   if (num_cells == 0) return result;
 
-  const int levels = std::min({options.num_levels, image.num_levels(),
-                               static_cast<int>(bank.level.size())});
+  const int levels =
+      std::min({options.num_levels, image.num_levels(), static_cast<int>(bank.level.size())});
   const int num_unknowns = 2 * num_vertices + 2 * num_cells;
   const std::vector<cv::Point2d> start = mesh->vertices;
   std::vector<CellSystem> systems(num_cells);
@@ -200,8 +200,15 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             systems[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
-                         with_derivatives, &systems[c]);
+          AccumulateCell(level,
+                         samples,
+                         templates[c],
+                         quad_of(pts, c),
+                         g[c],
+                         b[c],
+                         w,
+                         with_derivatives,
+                         &systems[c]);
         }
       });
       double cost = 0.0;

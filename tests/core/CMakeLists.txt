@@ -2,7 +2,9 @@ nrt_add_test(core_tests
   SOURCES
     atomic_file_test.cc
     color_test.cc
+    lattice_detector_test.cc
     lattice_io_test.cc
+    lattice_prediction_test.cc
     lattice_test.cc
     mesh_align_test.cc
     texton_geometry_test.cc

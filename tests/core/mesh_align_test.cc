@@ -35,7 +35,9 @@ constexpr double kAffineTolPx = 0.02;
 TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
   const cv::Mat image = RandomTexture(cv::Size(160, 120), 7);
   const std::array<cv::Point2d, 4> truth_quad = {
-      cv::Point2d(50.3, 40.7), cv::Point2d(88.9, 45.2), cv::Point2d(46.1, 79.4),
+      cv::Point2d(50.3, 40.7),
+      cv::Point2d(88.9, 45.2),
+      cv::Point2d(46.1, 79.4),
       cv::Point2d(84.7, 83.9)};  // A parallelogram: one affine for both triangles.
   const cv::Size size(36, 36);
   cv::Mat templ = ExtractAlignedTexton(image, truth_quad, size);
@@ -44,8 +46,10 @@ TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
 
   Lattice lattice;
   Texton t;
-  t.quad = {truth_quad[0] + cv::Point2d(2.0, -1.5), truth_quad[1] + cv::Point2d(-1.0, 1.8),
-            truth_quad[2] + cv::Point2d(1.2, 1.1), truth_quad[3] + cv::Point2d(-1.6, -2.0)};
+  t.quad = {truth_quad[0] + cv::Point2d(2.0, -1.5),
+            truth_quad[1] + cv::Point2d(-1.0, 1.8),
+            truth_quad[2] + cv::Point2d(1.2, 1.1),
+            truth_quad[3] + cv::Point2d(-1.6, -2.0)};
   lattice.textons.push_back(t);
   TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
   const GrayPyramid pyramid = BuildGrayPyramid(frame, 3);
@@ -76,10 +80,10 @@ cv::Mat RenderPiecewiseAffine(const cv::Mat& flat,
   for (int j = 0; j < ny; ++j) {
     for (int i = 0; i < nx; ++i) {
       // Triangles (c1, c2, c3) and (c2, c3, c4), as in texton_geometry.h.
-      const cv::Point2d img[4] = {point(i, j), point(i + 1, j), point(i, j + 1),
-                                  point(i + 1, j + 1)};
-      const cv::Point2d flt[4] = {flat_point(i, j), flat_point(i + 1, j), flat_point(i, j + 1),
-                                  flat_point(i + 1, j + 1)};
+      const cv::Point2d img[4] = {
+          point(i, j), point(i + 1, j), point(i, j + 1), point(i + 1, j + 1)};
+      const cv::Point2d flt[4] = {
+          flat_point(i, j), flat_point(i + 1, j), flat_point(i, j + 1), flat_point(i + 1, j + 1)};
       for (int r = 0; r < 2; ++r) {
         const cv::Point2d& a = img[r];
         const cv::Point2d& b = img[r + 1];
@@ -129,8 +133,8 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
     for (int i = -1; i <= kNx + 1; ++i) rendered.push_back(deformed(i * kSide, j * kSide));
   }
   const cv::Size frame_size(260, 200);
-  const cv::Mat frame = RenderPiecewiseAffine(flat, rendered, kNx + 2, kNy + 2, kSide,
-                                              flat_origin - cv::Point2d(kSide, kSide), frame_size);
+  const cv::Mat frame = RenderPiecewiseAffine(
+      flat, rendered, kNx + 2, kNy + 2, kSide, flat_origin - cv::Point2d(kSide, kSide), frame_size);
 
   Lattice lattice;
   std::vector<cv::Mat> templates;
@@ -144,12 +148,15 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
       Texton t;
       t.i = i;
       t.j = j;
-      t.quad = {start[j * (kNx + 1) + i], start[j * (kNx + 1) + i + 1],
-                start[(j + 1) * (kNx + 1) + i], start[(j + 1) * (kNx + 1) + i + 1]};
+      t.quad = {start[j * (kNx + 1) + i],
+                start[j * (kNx + 1) + i + 1],
+                start[(j + 1) * (kNx + 1) + i],
+                start[(j + 1) * (kNx + 1) + i + 1]};
       lattice.textons.push_back(t);
       const cv::Point2d o = flat_origin + cv::Point2d(i * kSide, j * kSide);
       templates.push_back(ExtractAlignedTexton(
-          flat, {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
+          flat,
+          {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
           tsize));
     }
   }
@@ -168,9 +175,8 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   const double start_error = MaxVertexError(mesh, truth_by_vertex);
   ASSERT_GT(start_error, 1.0);
 
-  const MeshAlignResult result = AlignMesh(BuildGrayPyramid(frame, 3),
-                                           TemplateBank::Build(templates, 3),
-                                           MeshAlignOptions(), &mesh);
+  const MeshAlignResult result = AlignMesh(
+      BuildGrayPyramid(frame, 3), TemplateBank::Build(templates, 3), MeshAlignOptions(), &mesh);
   EXPECT_TRUE(result.Converged());
   // The frame is itself a bilinear resampling of the texture (smoothing that depends on the
   // sub-pixel phase), so the least-squares optimum sits a few hundredths of a pixel from the

@@ -1,0 +1,364 @@
+#include "core/lattice_detector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "core/check.h"
+#include "core/image_pyramid.h"
+#include "core/lattice_prediction.h"
+#include "core/texton_mesh.h"
+
+namespace nrt {
+namespace {
+
+double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
+
+// Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
+std::array<double, 4> Sides(const Quad& q) {
+  return {
+      cv::norm(q[1] - q[0]), cv::norm(q[3] - q[2]), cv::norm(q[2] - q[0]), cv::norm(q[3] - q[1])};
+}
+
+double QuadArea(const Quad& q) {
+  Texton t;
+  t.quad = q;
+  return t.Area();
+}
+
+// A convex quad c1 c2 c4 c3 whose turn direction matches `orientation` (+1 or -1).
+bool IsConvexWithOrientation(const Quad& q, double orientation) {
+  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d e1 = ring[(k + 1) % 4] - ring[k];
+    const cv::Point2d e2 = ring[(k + 2) % 4] - ring[(k + 1) % 4];
+    if (Cross(e1, e2) * orientation <= 0) return false;
+  }
+  return true;
+}
+
+bool InsideFrame(const Quad& q, cv::Size size) {
+  for (const cv::Point2d& p : q) {
+    if (p.x < -0.5 || p.y < -0.5 || p.x > size.width - 0.5 || p.y > size.height - 0.5) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// Moves each user point to a nearby corner feature when the image clearly has one there.
+TextonPoints SnapToCorners(const cv::Mat& gray, const TextonPoints& points) {
+  const double side = std::min(cv::norm(points[1] - points[0]), cv::norm(points[2] - points[0]));
+  const int half_window = std::clamp(static_cast<int>(std::lround(side * 0.25)), 3, 12);
+  std::vector<cv::Point2f> corners(points.begin(), points.end());
+  const std::vector<cv::Point2f> original = corners;
+  cv::cornerSubPix(gray,
+                   corners,
+                   cv::Size(half_window, half_window),
+                   cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-3));
+  // Corner strength: the smaller eigenvalue of the structure tensor, compared with the
+  // strongest response around the marked texton.
+  cv::Mat eig;
+  cv::cornerMinEigenVal(gray, eig, 2 * half_window + 1, 3);
+  cv::Rect around = cv::boundingRect(original) & cv::Rect(0, 0, gray.cols, gray.rows);
+  double max_response = 0.0;
+  if (around.area() > 0) cv::minMaxLoc(eig(around), nullptr, &max_response);
+  TextonPoints snapped = points;
+  for (int k = 0; k < 3; ++k) {
+    const cv::Point2f& c = corners[k];
+    const bool moved_little = cv::norm(c - original[k]) <= 0.25 * side;
+    const int x = cvRound(c.x);
+    const int y = cvRound(c.y);
+    const bool inside = x >= 0 && y >= 0 && x < gray.cols && y < gray.rows;
+    if (moved_little && inside && eig.at<float>(y, x) >= 0.2 * max_response) {
+      snapped[k] = cv::Point2d(c.x, c.y);
+    }
+  }
+  return snapped;
+}
+
+struct Candidate {
+  CellKey cell;
+  Quad quad;
+  bool valid = false;
+  double ncc = 0.0;
+};
+
+class Grower {
+ public:
+  Grower(const cv::Mat& gray, const DetectOptions& options, const TextonPoints& points)
+      : gray_(gray),
+        options_(options),
+        pyramid_(BuildGrayPyramid(
+            gray, std::max(options.align.num_levels, options.candidate_align.num_levels))),
+        template_size_(TemplateSizeFor(points)) {
+    const Texton seed = ParallelogramTexton(points);
+    template_ = ExtractAlignedTexton(gray, seed.quad, template_size_);
+    const cv::Point2d ring0[3] = {seed.quad[0], seed.quad[1], seed.quad[3]};
+    orientation_ = Cross(ring0[1] - ring0[0], ring0[2] - ring0[1]) > 0 ? 1.0 : -1.0;
+    known_[{0, 0}] = seed.quad;
+    order_.push_back({0, 0});
+    bank_ = TemplateBank::Build(
+        {template_}, std::max(options.align.num_levels, options.candidate_align.num_levels));
+  }
+
+  void Run(DetectResult* result) {
+    // The marked texton may itself sit a little off its best alignment: refine it alone first.
+    RefineAll();
+    int rings = 0;
+    while (rings < options_.max_rings && static_cast<int>(known_.size()) < options_.max_textons) {
+      std::vector<Candidate> candidates = Frontier();
+      if (candidates.empty()) break;
+      cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())),
+                        [&](const cv::Range& range) {
+                          for (int k = range.start; k < range.end; ++k) Evaluate(&candidates[k]);
+                        });
+      int accepted = 0;
+      for (const Candidate& c : candidates) {
+        if (!c.valid || !SharesCornersConsistently(c)) {
+          rejected_.insert(c.cell);
+          continue;
+        }
+        known_[c.cell] = c.quad;
+        order_.push_back(c.cell);
+        ++accepted;
+        if (static_cast<int>(known_.size()) >= options_.max_textons) break;
+      }
+      ++rings;
+      if (accepted == 0) break;
+      RefineAll();
+    }
+    Finish(rings, result);
+  }
+
+ private:
+  // Cells next to the lattice that have not been tried, in a deterministic order.
+  std::vector<Candidate> Frontier() const {
+    std::set<CellKey> cells;
+    for (const auto& [cell, quad] : known_) {
+      for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+        const CellKey n{cell.first + d.first, cell.second + d.second};
+        if (!known_.count(n) && !rejected_.count(n)) cells.insert(n);
+      }
+    }
+    std::vector<Candidate> out;
+    for (const CellKey& cell : cells) {
+      auto predicted = PredictQuad(known_, cell.first, cell.second);
+      if (!predicted) continue;
+      Candidate c;
+      c.cell = cell;
+      c.quad = *predicted;
+      out.push_back(c);
+    }
+    return out;
+  }
+
+  bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad) const {
+    if (!IsConvexWithOrientation(quad, orientation_)) return false;
+    const double area = QuadArea(quad);
+    const std::array<double, 4> sides = Sides(quad);
+    double area_sum = 0.0;
+    int n = 0;
+    for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+      auto it = known_.find({cell.first + d.first, cell.second + d.second});
+      if (it == known_.end()) continue;
+      area_sum += QuadArea(it->second);
+      ++n;
+      const std::array<double, 4> nb = Sides(it->second);
+      for (int k = 0; k < 4; ++k) {
+        if (std::abs(sides[k] - nb[k]) > options_.max_side_change * nb[k]) return false;
+      }
+    }
+    if (n == 0) return false;
+    const double mean_area = area_sum / n;
+    return std::abs(area - mean_area) <= options_.max_area_change * mean_area;
+  }
+
+  void Evaluate(Candidate* c) const {
+    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+      return;
+    }
+    Lattice one;
+    Texton t;
+    t.quad = c->quad;
+    one.textons.push_back(t);
+    TextonMesh mesh = TextonMesh::FromLattice(one, Coupling::kLoose);
+    const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
+    c->quad = mesh.Quad(0);
+    if (aligned.cell_valid_fraction[0] < options_.min_inside_fraction) return;
+    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+      return;
+    }
+    cv::Mat valid;
+    const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
+    c->ncc = ZeroMeanNcc(texton, template_, valid);
+    c->valid = c->ncc >= options_.min_ncc;
+  }
+
+  // Tight coupling: a candidate's corners must land near the vertices it shares with known
+  // textons, or it belongs to another lattice row (a topology violation).
+  bool SharesCornersConsistently(const Candidate& c) const {
+    if (options_.coupling != Coupling::kTight) return true;
+    constexpr int kDi[4] = {0, 1, 0, 1};
+    constexpr int kDj[4] = {0, 0, 1, 1};
+    const double tolerance = options_.max_shared_corner_offset * MeanSide(c.quad);
+    for (int k = 0; k < 4; ++k) {
+      const int pi = c.cell.first + kDi[k];
+      const int pj = c.cell.second + kDj[k];
+      // Every known texton that has lattice point (pi, pj) as a corner.
+      for (int m = 0; m < 4; ++m) {
+        auto it = known_.find({pi - kDi[m], pj - kDj[m]});
+        if (it == known_.end()) continue;
+        if (cv::norm(it->second[m] - c.quad[k]) > tolerance) return false;
+      }
+    }
+    return true;
+  }
+
+  static double MeanSide(const Quad& q) {
+    const auto s = Sides(q);
+    return (s[0] + s[1] + s[2] + s[3]) / 4.0;
+  }
+
+  Lattice CurrentLattice() const {
+    Lattice lattice;
+    for (const CellKey& cell : order_) {
+      Texton t;
+      t.i = cell.first;
+      t.j = cell.second;
+      t.quad = known_.at(cell);
+      lattice.textons.push_back(t);
+    }
+    return lattice;
+  }
+
+  void RefineAll() {
+    Lattice lattice = CurrentLattice();
+    TextonMesh mesh = TextonMesh::FromLattice(lattice, options_.coupling);
+    const TemplateBank bank = TemplateBank::Build(
+        std::vector<cv::Mat>(lattice.textons.size(), template_), options_.align.num_levels);
+    last_alignment_ = AlignMesh(pyramid_, bank, options_.align, &mesh);
+    mesh.WriteQuads(&lattice);
+    for (const Texton& t : lattice.textons) known_[{t.i, t.j}] = t.quad;
+  }
+
+  void Finish(int rings, DetectResult* result) {
+    result->lattice = CurrentLattice();
+    result->rings = rings;
+    result->rejected = static_cast<int>(rejected_.size());
+    result->template_size = template_size_;
+    result->template_image = template_;
+    result->rms_residual = last_alignment_.rms_residual;
+    for (Texton& t : result->lattice.textons) {
+      cv::Mat valid;
+      cv::Mat aligned = ExtractAlignedTexton(gray_, t.quad, template_size_, &valid);
+      result->ncc.push_back(ZeroMeanNcc(aligned, template_, valid));
+      result->aligned.push_back(aligned);
+      t.visibility = 1.0;
+    }
+    const Quad& q0 = known_.at({0, 0});
+    result->refined_points = {q0[0], q0[1], q0[2]};
+  }
+
+  const cv::Mat& gray_;
+  const DetectOptions& options_;
+  GrayPyramid pyramid_;
+  cv::Size template_size_;
+  cv::Mat template_;
+  TemplateBank bank_;
+  double orientation_ = 1.0;
+  std::map<CellKey, Quad> known_;
+  std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
+  std::set<CellKey> rejected_;
+  MeshAlignResult last_alignment_;
+};
+
+}  // namespace
+
+double ZeroMeanNcc(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
+  NRT_CHECK(a.size() == b.size() && a.type() == CV_32FC1 && b.type() == CV_32FC1);
+  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+  int n = 0;
+  for (int y = 0; y < a.rows; ++y) {
+    const float* pa = a.ptr<float>(y);
+    const float* pb = b.ptr<float>(y);
+    const uint8_t* pm = mask.empty() ? nullptr : mask.ptr<uint8_t>(y);
+    for (int x = 0; x < a.cols; ++x) {
+      if (pm && !pm[x]) continue;
+      sa += pa[x];
+      sb += pb[x];
+      saa += double(pa[x]) * pa[x];
+      sbb += double(pb[x]) * pb[x];
+      sab += double(pa[x]) * pb[x];
+      ++n;
+    }
+  }
+  if (n < 2) return 0.0;
+  const double va = saa - sa * sa / n;
+  const double vb = sbb - sb * sb / n;
+  if (va <= 1e-12 || vb <= 1e-12) return 0.0;
+  return (sab - sa * sb / n) / std::sqrt(va * vb);
+}
+
+Status DetectOptions::Validate() const {
+  NRT_RETURN_IF_ERROR(align.Validate());
+  NRT_RETURN_IF_ERROR(candidate_align.Validate());
+  if (!(min_ncc >= -1.0 && min_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_ncc must be in [-1, 1]");
+  }
+  if (!(max_area_change > 0)) return InvalidArgument("DetectOptions.max_area_change must be > 0");
+  if (!(max_side_change > 0)) return InvalidArgument("DetectOptions.max_side_change must be > 0");
+  if (!(max_shared_corner_offset > 0)) {
+    return InvalidArgument("DetectOptions.max_shared_corner_offset must be > 0");
+  }
+  if (!(min_inside_fraction >= 0 && min_inside_fraction <= 1)) {
+    return InvalidArgument("DetectOptions.min_inside_fraction must be in [0, 1]");
+  }
+  if (max_textons < 1) return InvalidArgument("DetectOptions.max_textons must be >= 1");
+  if (max_rings < 0) return InvalidArgument("DetectOptions.max_rings must be >= 0");
+  return Status::Ok();
+}
+
+std::string DetectResult::BriefReport() const {
+  double mean_ncc = 0.0;
+  for (double v : ncc) mean_ncc += v;
+  if (!ncc.empty()) mean_ncc /= static_cast<double>(ncc.size());
+  char buf[160];
+  std::snprintf(buf,
+                sizeof(buf),
+                "%zu textons in %d rings, %d rejected, mean NCC %.3f, residual %.4f",
+                lattice.textons.size(),
+                rings,
+                rejected,
+                mean_ncc,
+                rms_residual);
+  return buf;
+}
+
+StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
+                                     const TextonPoints& points,
+                                     const DetectOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  if (gray_in.empty() || gray_in.channels() != 1) {
+    return InvalidArgument("DetectLattice needs a single-channel frame");
+  }
+  cv::Mat gray;
+  if (gray_in.depth() == CV_8U) {
+    gray_in.convertTo(gray, CV_32F, 1.0 / 255.0);
+  } else {
+    gray = gray_in;
+  }
+  NRT_RETURN_IF_ERROR(ValidateTextonPoints(points, gray.cols, gray.rows));
+  const TextonPoints start = options.snap_points_to_corners ? SnapToCorners(gray, points) : points;
+  // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
+  NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
+  DetectResult result;
+  Grower grower(gray, options, start);
+  grower.Run(&result);
+  return result;
+}
+
+}  // namespace nrt

@@ -1,0 +1,80 @@
+// Texton detection: grows the whole lattice of one frame from the three points of one texton
+// (Lin & Liu 2007, Sec. 5.1), the tracker's initialisation.
+//
+// The marked texton and its translates seed the lattice; it grows ring by ring: each candidate
+// cell is predicted from its neighbours (lattice_prediction.h), aligned to the template on its
+// own, and validated by topology (a convex quad of the marked texton's orientation, consistent
+// with the corners it shares), by area and side length against its neighbours, by lying inside
+// the frame, and by appearance (normalised cross-correlation with the template, which is what
+// stops growth at the pattern's edge). After each ring every vertex is refined together by the
+// tightly (eq. 7) or loosely (eq. 6) coupled alignment. Growth ends when a ring adds nothing.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "core/lattice.h"
+#include "core/mesh_align.h"
+#include "core/status.h"
+#include "core/texton_geometry.h"
+
+namespace nrt {
+
+struct DetectOptions {
+  // Tight: textons share corners (cloth, wallpaper); loose: each texton on its own.
+  Coupling coupling = Coupling::kTight;
+  // Global refinement of all vertices after each ring (eqs. 6-7).
+  MeshAlignOptions align;
+  // Alignment of each candidate on its own, from its prediction.
+  MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20};
+  // Appearance validation: minimum zero-mean NCC of an aligned candidate with the template, in
+  // [-1, 1]. The paper gives no threshold; 0.6 keeps shaded and foreshortened textons and
+  // rejects background.
+  double min_ncc = 0.6;
+  // Shape validation: a candidate's area may differ from its known neighbours' mean by this
+  // fraction, and each side from the corresponding side of a neighbour by `max_side_change`.
+  double max_area_change = 0.5;
+  double max_side_change = 0.4;
+  // Corner sharing (tight): a candidate's corner may be this fraction of the texton's mean
+  // side away from the known vertex it shares, or the candidate is a topology violation.
+  double max_shared_corner_offset = 0.25;
+  // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
+  // is clearly there; corrects clicks that are a few pixels off.
+  bool snap_points_to_corners = true;
+  // Fraction of template samples that must fall inside the frame.
+  double min_inside_fraction = 0.98;
+  // Safety limits.
+  int max_textons = 10000;
+  int max_rings = 500;
+
+  Status Validate() const;
+};
+
+struct DetectResult {
+  Lattice lattice;               // Texton (0, 0) is the marked one.
+  TextonPoints refined_points;   // c1, c2, c3 of texton (0, 0) after refinement.
+  cv::Size template_size;        // w x h of eq. (15).
+  cv::Mat template_image;        // The marked texton aligned, CV_32FC1.
+  std::vector<cv::Mat> aligned;  // Each texton aligned to the template frame, as lattice.
+  std::vector<double> ncc;       // Each texton's NCC with the template.
+  int rings = 0;
+  int rejected = 0;           // Candidates that failed validation.
+  double rms_residual = 0.0;  // Of the final global alignment.
+
+  // "154 textons in 9 rings, 38 rejected, mean NCC 0.97, residual 0.012".
+  std::string BriefReport() const;
+};
+
+// `gray` is the frame as CV_32FC1 in [0, 1] (or CV_8UC1). Errors: bad points (outside the frame,
+// collinear, coincident, too small or too large) as InvalidArgument; a marked texton that does
+// not match even its own translates is not an error: the lattice then has that one texton.
+StatusOr<DetectResult> DetectLattice(const cv::Mat& gray,
+                                     const TextonPoints& points,
+                                     const DetectOptions& options);
+
+// Zero-mean normalised cross-correlation of two same-size CV_32FC1 images, over `mask`
+// (CV_8U, optional). 0 when either is flat.
+double ZeroMeanNcc(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask = cv::Mat());
+
+}  // namespace nrt

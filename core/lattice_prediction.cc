@@ -1,0 +1,54 @@
+#include "core/lattice_prediction.h"
+
+#include <opencv2/imgproc.hpp>
+
+namespace nrt {
+
+cv::Matx33d CellHomography(const Quad& quad) {
+  const cv::Point2f unit[4] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
+  const cv::Point2f dst[4] = {quad[0], quad[1], quad[2], quad[3]};
+  // getPerspectiveTransform solves in double internally; float corners are enough for a
+  // prediction that the aligner refines afterwards.
+  return cv::Matx33d(cv::getPerspectiveTransform(unit, dst, cv::DECOMP_SVD));
+}
+
+Quad QuadFromHomography(const cv::Matx33d& h) {
+  Quad quad;
+  const cv::Vec3d unit[4] = {{0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
+  for (int k = 0; k < 4; ++k) {
+    const cv::Vec3d p = h * unit[k];
+    quad[k] = {p[0] / p[2], p[1] / p[2]};
+  }
+  return quad;
+}
+
+std::optional<Quad> PredictQuad(const std::map<CellKey, Quad>& known, int i, int j) {
+  // Direction (di, dj) from the new cell towards its neighbours.
+  constexpr int kDirs[4][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}};
+  Quad sum{};
+  int count = 0;
+  for (const auto& d : kDirs) {
+    auto near = known.find({i + d[0], j + d[1]});
+    if (near == known.end()) continue;
+    auto far = known.find({i + 2 * d[0], j + 2 * d[1]});
+    Quad predicted;
+    if (far != known.end()) {
+      const cv::Matx33d a_near = CellHomography(near->second);
+      const cv::Matx33d a_far = CellHomography(far->second);
+      predicted = QuadFromHomography(a_near * a_far.inv() * a_near);
+    } else {
+      // Translate the neighbour by its own lattice vector pointing towards (i, j).
+      const Quad& q = near->second;
+      const cv::Point2d step = d[0] != 0 ? (q[1] - q[0] + q[3] - q[2]) * (-0.5 * d[0])
+                                         : (q[2] - q[0] + q[3] - q[1]) * (-0.5 * d[1]);
+      for (int k = 0; k < 4; ++k) predicted[k] = q[k] + step;
+    }
+    for (int k = 0; k < 4; ++k) sum[k] += predicted[k];
+    ++count;
+  }
+  if (count == 0) return std::nullopt;
+  for (int k = 0; k < 4; ++k) sum[k] *= 1.0 / count;
+  return sum;
+}
+
+}  // namespace nrt

@@ -1,0 +1,154 @@
+#include "core/lattice_detector.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "core/lattice_prediction.h"
+
+namespace nrt {
+namespace {
+
+// A checkerboard texton (2x2 squares per lattice cell) seen through homography `h` on lattice
+// coordinates, over cells [i0, i1) x [j0, j1), on a noisy non-periodic background. Rendered
+// with 4x4 supersampling so edges are area-filtered like a camera's.
+struct Scene {
+  cv::Matx33d h;
+  int i0, i1, j0, j1;
+  cv::Mat gray;
+
+  cv::Point2d Point(double a, double b) const {
+    const cv::Vec3d p = h * cv::Vec3d(a, b, 1);
+    return {p[0] / p[2], p[1] / p[2]};
+  }
+};
+
+Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+  Scene s{h, i0, i1, j0, j1, cv::Mat(size, CV_32FC1)};
+  const cv::Matx33d inv = h.inv();
+  cv::Mat background(size, CV_32FC1);
+  cv::RNG rng(4);
+  rng.fill(background, cv::RNG::UNIFORM, 0.3, 0.7);
+  cv::GaussianBlur(background, background, cv::Size(0, 0), 3.0);
+  constexpr int kSs = 4;
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      double sum = 0.0;
+      for (int sy = 0; sy < kSs; ++sy) {
+        for (int sx = 0; sx < kSs; ++sx) {
+          const double px = x - 0.5 + (sx + 0.5) / kSs;
+          const double py = y - 0.5 + (sy + 0.5) / kSs;
+          const cv::Vec3d l = inv * cv::Vec3d(px, py, 1);
+          const double a = l[0] / l[2];
+          const double b = l[1] / l[2];
+          if (a < i0 || a >= i1 || b < j0 || b >= j1) {
+            sum += background.at<float>(y, x);
+          } else {
+            const int parity =
+                (static_cast<int>(std::floor(2 * a)) + static_cast<int>(std::floor(2 * b))) & 1;
+            sum += parity ? 0.85 : 0.15;
+          }
+        }
+      }
+      s.gray.at<float>(y, x) = static_cast<float>(sum / (kSs * kSs));
+    }
+  }
+  return s;
+}
+
+struct Score {
+  int found = 0;
+  int expected = 0;  // Cells of the pattern lying fully inside the frame.
+  int outside_pattern = 0;
+  double rmse = 0.0;
+};
+
+Score ScoreDetection(const Scene& s, const Lattice& lattice, int di = 0, int dj = 0) {
+  Score score;
+  double sum_sq = 0.0;
+  int n = 0;
+  for (const Texton& t : lattice.textons) {
+    const int i = t.i + di;
+    const int j = t.j + dj;
+    if (i < s.i0 || i >= s.i1 || j < s.j0 || j >= s.j1) {
+      ++score.outside_pattern;
+      continue;
+    }
+    ++score.found;
+    const int ci[4] = {0, 1, 0, 1};
+    const int cj[4] = {0, 0, 1, 1};
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2d e = t.quad[k] - s.Point(i + ci[k], j + cj[k]);
+      sum_sq += e.dot(e);
+      ++n;
+    }
+  }
+  for (int j = s.j0; j < s.j1; ++j) {
+    for (int i = s.i0; i < s.i1; ++i) {
+      bool inside = true;
+      for (const cv::Point2d& p :
+           {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1), s.Point(i + 1, j + 1)}) {
+        inside = inside && p.x >= 0 && p.y >= 0 && p.x <= s.gray.cols - 1 && p.y <= s.gray.rows - 1;
+      }
+      score.expected += inside ? 1 : 0;
+    }
+  }
+  score.rmse = n > 0 ? std::sqrt(sum_sq / n) : 1e9;
+  return score;
+}
+
+TextonPoints MarkedPoints(const Scene& s, int i, int j) {
+  return {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1)};
+}
+
+const cv::Matx33d kPerspective(22, 3, 150, -1.5, 20, 110, 0.0009, 0.0035, 1);
+
+TEST(LatticeDetector, GrowsWholePerspectiveLatticeAndStopsAtPatternEdge) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  auto result = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  const Score score = ScoreDetection(s, result->lattice);
+  EXPECT_EQ(score.outside_pattern, 0);
+  EXPECT_GE(score.found, score.expected * 0.98) << result->BriefReport();
+  EXPECT_LT(score.rmse, 0.3);
+}
+
+TEST(LatticeDetector, ToleratesClicksAFewPixelsOff) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  auto exact = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
+  ASSERT_TRUE(exact.ok());
+  TextonPoints off = MarkedPoints(s, 0, 0);
+  off[0] += cv::Point2d(2.5, -2.0);
+  off[1] += cv::Point2d(-3.0, 1.5);
+  off[2] += cv::Point2d(1.0, 3.0);
+  auto moved = DetectLattice(s.gray, off, DetectOptions());
+  ASSERT_TRUE(moved.ok());
+  const Score a = ScoreDetection(s, exact->lattice);
+  const Score b = ScoreDetection(s, moved->lattice);
+  EXPECT_EQ(a.found, b.found);
+  EXPECT_NEAR(a.rmse, b.rmse, 0.1);
+}
+
+TEST(LatticeDetector, StartingNearThePatternEdgeGivesTheSameLattice) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  auto centre = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
+  auto edge = DetectLattice(s.gray, MarkedPoints(s, 3, -2), DetectOptions());
+  ASSERT_TRUE(centre.ok() && edge.ok());
+  const Score a = ScoreDetection(s, centre->lattice);
+  const Score b = ScoreDetection(s, edge->lattice, 3, -2);  // Its (0, 0) is cell (3, -2).
+  EXPECT_EQ(b.outside_pattern, 0);
+  EXPECT_EQ(a.found, b.found);
+  EXPECT_NEAR(a.rmse, b.rmse, 0.1);
+}
+
+TEST(LatticeDetector, RejectsBadPoints) {
+  const cv::Mat gray(100, 120, CV_32FC1, cv::Scalar(0.5));
+  auto r = DetectLattice(gray, {cv::Point2d(10, 10), {200, 10}, {10, 40}}, DetectOptions());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  r = DetectLattice(gray, {cv::Point2d(10, 10), {20, 10}, {30, 10}}, DetectOptions());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace nrt
