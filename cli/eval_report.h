@@ -1,0 +1,44 @@
+// nrt-eval's output: metrics as JSON and as aligned text, the suite table.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "eval/baselines.h"
+#include "eval/metrics.h"
+
+namespace nrt::cli {
+
+// A number, or null for NaN (JSON has no NaN).
+nlohmann::json JsonNumber(double v);
+
+// Totals, counts and metrics; per-frame rows when `per_frame`.
+nlohmann::json EvalToJson(const EvalResult& result, bool per_frame);
+
+// "rmse       0.412 px" ... one metric or count per line.
+std::string EvalToText(const EvalResult& result);
+
+// "0.412", or "n/a" for NaN.
+std::string FormatMetric(double v, int decimals = 3);
+
+// One row of the suite table: a tracker on a scene, or why it failed.
+struct SuiteRow {
+  std::string scene;
+  std::string tracker;  // "nrt", "lk", "dis".
+  bool ok = false;
+  std::string error;    // When !ok.
+  EvalMetrics metrics;
+  EvalCounts counts;
+  int frames = 0;
+  double ms_per_frame = 0.0;  // NaN if unknown.
+};
+
+// Columns scene, tracker, rmse, delta_avg, slip, recall, false_vis, ms/frame, aligned, followed
+// by one mean row per tracker over the scenes it ran on, and failures as "FAILED: why".
+std::string SuiteTable(const std::vector<SuiteRow>& rows);
+
+nlohmann::json SuiteToJson(const std::vector<SuiteRow>& rows);
+
+}  // namespace nrt::cli
