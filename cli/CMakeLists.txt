@@ -1,6 +1,9 @@
 # Command-line tools: one executable per tool in build/bin.
-add_library(nrt_cli_common STATIC common/tool.cc)
-target_link_libraries(nrt_cli_common PUBLIC nrt::core CLI11::CLI11 PRIVATE nrt_warnings)
+add_library(nrt_cli_common STATIC common/tool.cc common/options_json.cc)
+target_link_libraries(nrt_cli_common
+  PUBLIC nrt::core CLI11::CLI11 nlohmann_json::nlohmann_json PRIVATE nrt_warnings)
+target_compile_definitions(nrt_cli_common PRIVATE
+  NRT_SOURCE_PRESET_DIR="${PROJECT_SOURCE_DIR}/presets")
 
 # nrt_add_tool(<name> SOURCES ... LIBS ...)
 function(nrt_add_tool name)

@@ -92,6 +92,18 @@ void ProgressReporter::Finish() {
   if (!quiet_ && tty_ && last_percent_ >= 0) std::fprintf(stderr, "\n");
 }
 
+std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {  // --help, --version.
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    PrintError(tool, std::string(e.what()) + " (see --help)");
+    return kExitUsage;
+  }
+  return std::nullopt;
+}
+
 const char* VersionString() { return "nrt 0.1.0"; }
 
 }  // namespace nrt::cli

@@ -6,7 +6,10 @@
 #include <chrono>
 #include <cstdio>
 #include <functional>
+#include <optional>
 #include <string>
+
+#include <CLI/CLI.hpp>
 
 #include <opencv2/core.hpp>
 
@@ -49,6 +52,10 @@ class ProgressReporter {
   bool finished_ = false;
   std::chrono::steady_clock::time_point last_draw_;
 };
+
+// Parses the command line. Returns nullopt to go on, or the exit code to return now: 0 after
+// --help/--version, kExitUsage after a usage error (printed as one line naming the tool).
+std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int argc, char** argv);
 
 // The version string printed by --version.
 const char* VersionString();
