@@ -2,8 +2,10 @@
 # is a private detail of the lattice reader and writer and does not appear in public headers).
 add_library(nrt_core
   atomic_file.cc
+  belief_propagation.cc
   image_pyramid.cc
   mesh_align.cc
+  particle_filter.cc
   texton_geometry.cc
   texton_mesh.cc
   color.cc
@@ -11,6 +13,7 @@ add_library(nrt_core
   lattice.cc
   lattice_detector.cc
   lattice_io.cc
+  lattice_mrf.cc
   lattice_overlay.cc
   lattice_prediction.cc
   status.cc

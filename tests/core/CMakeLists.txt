@@ -1,12 +1,15 @@
 nrt_add_test(core_tests
   SOURCES
     atomic_file_test.cc
+    belief_propagation_test.cc
     color_test.cc
     lattice_detector_test.cc
     lattice_io_test.cc
+    lattice_mrf_test.cc
     lattice_prediction_test.cc
     lattice_test.cc
     mesh_align_test.cc
+    particle_filter_test.cc
     texton_geometry_test.cc
   LIBS nrt::core
   LABELS unit)

@@ -1,0 +1,89 @@
+#include "core/lattice_mrf.h"
+
+#include <cmath>
+
+namespace nrt {
+
+std::vector<CellKey> NeighbourOffsets(Neighbourhood n) {
+  std::vector<CellKey> offsets = {
+      {1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
+  if (n == Neighbourhood::k12 || n == Neighbourhood::k16) {
+    offsets.insert(offsets.end(), {{2, 0}, {-2, 0}, {0, 2}, {0, -2}});
+  }
+  if (n == Neighbourhood::k16) {
+    offsets.insert(offsets.end(), {{2, 2}, {-2, -2}, {2, -2}, {-2, 2}});
+  }
+  return offsets;
+}
+
+Status SpringOptions::Validate() const {
+  if (!(weight >= 0)) return InvalidArgument("SpringOptions.weight must be >= 0");
+  if (!(rest_decay_per_frame > 0)) {
+    return InvalidArgument("SpringOptions.rest_decay_per_frame must be > 0");
+  }
+  return Status::Ok();
+}
+
+SpringNetwork::SpringNetwork(const Lattice& lattice, const SpringOptions& options)
+    : options_(options) {
+  const auto index = lattice.IndexByCell();
+  for (const auto& [cell, a] : index) {
+    for (const CellKey& d : NeighbourOffsets(options.neighbourhood)) {
+      // Each pair once: keep the offsets that point "forward".
+      if (d.second < 0 || (d.second == 0 && d.first < 0)) continue;
+      auto it = index.find({cell.first + d.first, cell.second + d.second});
+      if (it == index.end()) continue;
+      Spring s;
+      s.a = a;
+      s.b = it->second;
+      s.rest_length = cv::norm(lattice.textons[s.a].Centre() - lattice.textons[s.b].Centre());
+      s.initial_length = s.rest_length;
+      springs_.push_back(s);
+    }
+  }
+}
+
+double SpringNetwork::LogPotential(const Spring& s,
+                                   const cv::Point2d& centre_a,
+                                   const cv::Point2d& centre_b,
+                                   double visibility_a,
+                                   double visibility_b) const {
+  const double l = std::max(s.rest_length, 1e-6);
+  const double stretch = (cv::norm(centre_a - centre_b) - l) / l;
+  return -options_.weight * stretch * stretch * visibility_a * visibility_b;
+}
+
+void SpringNetwork::UpdateRestLengths(const std::vector<cv::Point2d>& centres,
+                                      const std::vector<bool>& visible) {
+  const double keep = std::exp(-options_.rest_decay_per_frame);
+  for (Spring& s : springs_) {
+    if (!visible[s.a] || !visible[s.b]) continue;
+    const double d = cv::norm(centres[s.a] - centres[s.b]);
+    s.rest_length = (1.0 - keep) * d + keep * s.rest_length;
+  }
+}
+
+Status VisibilityOptions::Validate() const {
+  if (!(lambda >= 0)) return InvalidArgument("VisibilityOptions.lambda must be >= 0");
+  return Status::Ok();
+}
+
+double GeometricVisibility(const Quad& q, const Quad& ref, const VisibilityOptions& o) {
+  Texton a;
+  a.quad = q;
+  Texton b;
+  b.quad = ref;
+  const double s = a.Area();
+  const double s_ref = std::max(b.Area(), 1e-9);
+  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
+  const cv::Point2d ring_ref[4] = {ref[0], ref[1], ref[3], ref[2]};
+  double sides = 0.0;
+  for (int k = 0; k < 4; ++k) {
+    const double bk = cv::norm(ring[(k + 1) % 4] - ring[k]);
+    const double bk_ref = std::max(cv::norm(ring_ref[(k + 1) % 4] - ring_ref[k]), 1e-9);
+    sides += std::abs(bk - bk_ref) / bk_ref;
+  }
+  return 1.0 / (1.0 + o.lambda * std::abs(s - s_ref) / s_ref + o.lambda / 4.0 * sides);
+}
+
+}  // namespace nrt
