@@ -24,8 +24,8 @@ Status WriteExr(const std::string& path,
     }
     if (channel.plane.type() != CV_32FC1 || channel.plane.size() != size || size.area() == 0) {
       return InvalidArgument(path + ": channel " + channel.name +
-                             " must be a non-empty CV_32FC1 plane of " + std::to_string(size.width) +
-                             "x" + std::to_string(size.height));
+                             " must be a non-empty CV_32FC1 plane of " +
+                             std::to_string(size.width) + "x" + std::to_string(size.height));
     }
   }
   NRT_RETURN_IF_ERROR(CheckWritableOutput(path));

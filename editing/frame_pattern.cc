@@ -17,9 +17,8 @@ std::string FramePattern::Expand(int frame_number) const {
 }
 
 std::optional<FramePattern> ParseFramePattern(const std::string& path) {
-  const size_t name_start = path.find_last_of('/') == std::string::npos
-                                ? 0
-                                : path.find_last_of('/') + 1;
+  const size_t name_start =
+      path.find_last_of('/') == std::string::npos ? 0 : path.find_last_of('/') + 1;
   // Scan the file name from the end for the last token.
   for (size_t end = path.size(); end > name_start; --end) {
     const size_t i = end - 1;

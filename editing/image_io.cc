@@ -5,10 +5,9 @@
 #include <array>
 #include <cctype>
 #include <filesystem>
-#include <string>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "core/atomic_file.h"
 #include "core/color.h"
@@ -38,10 +37,20 @@ std::string OneLine(std::string message) {
 }  // namespace
 
 bool IsStillImagePath(const std::string& path) {
-  static const std::array<const char*, 14> kExtensions = {".png", ".jpg", ".jpeg", ".tif",
-                                                          ".tiff", ".exr", ".bmp", ".tga",
-                                                          ".hdr", ".dpx", ".webp", ".ppm",
-                                                          ".pgm", ".sgi"};
+  static const std::array<const char*, 14> kExtensions = {".png",
+                                                          ".jpg",
+                                                          ".jpeg",
+                                                          ".tif",
+                                                          ".tiff",
+                                                          ".exr",
+                                                          ".bmp",
+                                                          ".tga",
+                                                          ".hdr",
+                                                          ".dpx",
+                                                          ".webp",
+                                                          ".ppm",
+                                                          ".pgm",
+                                                          ".sgi"};
   const std::string ext = Extension(path);
   return std::find(kExtensions.begin(), kExtensions.end(), ext) != kExtensions.end();
 }
@@ -150,8 +159,9 @@ Status WriteImage(const std::string& path,
     cv::Mat clamped = data.clone();
     cv::patchNaNs(clamped, 0.0);
     cv::min(cv::max(clamped, 0.0), 1.0, data);
-    type = bits == 8 ? OIIO::TypeDesc::UINT8
-                     : bits == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::FLOAT;
+    type = bits == 8    ? OIIO::TypeDesc::UINT8
+           : bits == 16 ? OIIO::TypeDesc::UINT16
+                        : OIIO::TypeDesc::FLOAT;
   }
   const int channels = data.channels();
   OIIO::ImageSpec spec(data.cols, data.rows, channels, type);
@@ -170,10 +180,12 @@ Status WriteImage(const std::string& path,
   PendingFile pending(path);
   auto output = OIIO::ImageOutput::create(pending.temp_path());
   if (!output) {
-    return Unsupported(path + ": cannot write this format (" + internal::OneLine(OIIO::geterror()) + ")");
+    return Unsupported(path + ": cannot write this format (" + internal::OneLine(OIIO::geterror()) +
+                       ")");
   }
   if (!output->open(pending.temp_path(), spec)) {
-    return IoError(path + ": cannot open for writing (" + internal::OneLine(output->geterror()) + ")");
+    return IoError(path + ": cannot open for writing (" + internal::OneLine(output->geterror()) +
+                   ")");
   }
   if (!output->write_image(OIIO::TypeDesc::FLOAT, data.data)) {
     return IoError(path + ": write failed (" + internal::OneLine(output->geterror()) + ")");

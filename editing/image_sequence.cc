@@ -16,7 +16,9 @@ namespace fs = std::filesystem;
 class ImageListSource final : public FrameSource {
  public:
   ImageListSource(SourceInfo info, FramePattern pattern, std::string single_path)
-      : info_(std::move(info)), pattern_(std::move(pattern)), single_path_(std::move(single_path)) {}
+      : info_(std::move(info)),
+        pattern_(std::move(pattern)),
+        single_path_(std::move(single_path)) {}
 
   const SourceInfo& info() const override { return info_; }
 
@@ -94,7 +96,7 @@ std::optional<int> FrameNumberOf(const std::string& name,
 }  // namespace
 
 StatusOr<std::unique_ptr<FrameSource>> OpenImageSequenceSource(const std::string& pattern,
-                                                                Rational frame_rate) {
+                                                               Rational frame_rate) {
   const auto parsed = ParseFramePattern(pattern);
   if (!parsed) return InvalidArgument(pattern + ": not an image-sequence pattern");
   const fs::path prefix_path(parsed->prefix);
@@ -109,11 +111,12 @@ StatusOr<std::unique_ptr<FrameSource>> OpenImageSequenceSource(const std::string
   }
   int first = INT_MAX;
   for (fs::directory_iterator it(dir_or_cwd, ec), end; !ec && it != end; it.increment(ec)) {
-    const auto number =
-        FrameNumberOf(it->path().filename().string(), name_prefix, parsed->suffix, parsed->min_digits);
+    const auto number = FrameNumberOf(
+        it->path().filename().string(), name_prefix, parsed->suffix, parsed->min_digits);
     if (number && *number < first) first = *number;
   }
-  if (ec) return IoError(pattern + ": cannot list " + dir_or_cwd.string() + " (" + ec.message() + ")");
+  if (ec)
+    return IoError(pattern + ": cannot list " + dir_or_cwd.string() + " (" + ec.message() + ")");
   if (first == INT_MAX) return NotFound(pattern + ": no files match the pattern");
   int64_t count = 0;
   while (fs::exists(parsed->Expand(first + static_cast<int>(count)), ec)) ++count;

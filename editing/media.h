@@ -10,10 +10,9 @@
 #pragma once
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "core/frame_source.h"
 #include "core/status.h"
@@ -102,8 +101,8 @@ class VideoWriter {
 // One channel of an EXR file: a name such as "R", "st.u", "shading.G", "matte.A" and a plane.
 struct ExrChannel {
   std::string name;
-  cv::Mat plane;         // CV_32FC1, the image size.
-  bool as_half = true;   // Colour: half. Data (ST maps, depth): set false for 32-bit float.
+  cv::Mat plane;        // CV_32FC1, the image size.
+  bool as_half = true;  // Colour: half. Data (ST maps, depth): set false for 32-bit float.
 };
 
 struct ExrWriteOptions {

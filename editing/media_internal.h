@@ -3,10 +3,9 @@
 #pragma once
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
-
-#include <opencv2/core.hpp>
 
 #include "core/frame_source.h"
 #include "core/status.h"
@@ -38,7 +37,7 @@ bool IsStillImagePath(const std::string& path);
 
 StatusOr<std::unique_ptr<FrameSource>> OpenVideoFrameSource(const std::string& path);
 StatusOr<std::unique_ptr<FrameSource>> OpenImageSequenceSource(const std::string& pattern,
-                                                                Rational frame_rate);
+                                                               Rational frame_rate);
 StatusOr<std::unique_ptr<FrameSource>> OpenStillImageSource(const std::string& path,
                                                             Rational frame_rate);
 

@@ -8,9 +8,9 @@ namespace nrt {
 
 Status FrameSourceOptions::Validate() const {
   if (still_frame_rate.num <= 0 || still_frame_rate.den <= 0) {
-    return InvalidArgument("FrameSourceOptions.still_frame_rate = " +
-                           std::to_string(still_frame_rate.num) + "/" +
-                           std::to_string(still_frame_rate.den) + ", must be > 0");
+    return InvalidArgument(
+        "FrameSourceOptions.still_frame_rate = " + std::to_string(still_frame_rate.num) + "/" +
+        std::to_string(still_frame_rate.den) + ", must be > 0");
   }
   return Status::Ok();
 }

@@ -5,10 +5,9 @@
 
 #include <cmath>
 #include <filesystem>
-#include <string>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 namespace nrt {
 namespace {
@@ -20,8 +19,8 @@ StatusOr<int> FontSizeForCapHeight(const std::string& font_path, int cap_px) {
   if (!box.defined() || box.height() <= 0) {
     return InvalidArgument(font_path + ": cannot measure glyphs (not a usable font?)");
   }
-  return std::max(1, static_cast<int>(std::lround(static_cast<double>(cap_px) * kProbeSize /
-                                                  box.height())));
+  return std::max(
+      1, static_cast<int>(std::lround(static_cast<double>(cap_px) * kProbeSize / box.height())));
 }
 
 }  // namespace
@@ -53,20 +52,14 @@ StatusOr<cv::Mat> RenderTextAlpha(const std::string& text,
   OIIO::ImageBuf canvas(OIIO::ImageSpec(width, height, 1, OIIO::TypeDesc::FLOAT));
   OIIO::ImageBufAlgo::zero(canvas);
   const float white[1] = {1.0f};
-  if (!OIIO::ImageBufAlgo::render_text(canvas,
-                                       margin - box.xbegin,
-                                       margin - box.ybegin,
-                                       text,
-                                       font_size,
-                                       font_path,
-                                       white)) {
-    return InvalidArgument(font_path + ": cannot render \"" + text + "\" (" +
-                           canvas.geterror() + ")");
+  if (!OIIO::ImageBufAlgo::render_text(
+          canvas, margin - box.xbegin, margin - box.ybegin, text, font_size, font_path, white)) {
+    return InvalidArgument(font_path + ": cannot render \"" + text + "\" (" + canvas.geterror() +
+                           ")");
   }
   cv::Mat alpha(height, width, CV_32FC1);
-  if (!canvas.get_pixels(OIIO::ROI(0, width, 0, height, 0, 1, 0, 1),
-                         OIIO::TypeDesc::FLOAT,
-                         alpha.data)) {
+  if (!canvas.get_pixels(
+          OIIO::ROI(0, width, 0, height, 0, 1, 0, 1), OIIO::TypeDesc::FLOAT, alpha.data)) {
     return Internal("text render: cannot read back pixels");
   }
   cv::min(cv::max(alpha, 0.0), 1.0, alpha);

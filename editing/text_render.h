@@ -3,9 +3,8 @@
 // cloth).
 #pragma once
 
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "core/status.h"
 

@@ -2,10 +2,9 @@
 // stream's Y'CbCr (its own matrix and range) to RGB48 with swscale, then to CV_32FC3 in [0, 1],
 // and rotate by the display matrix so frames come out as a player shows them.
 #include <cmath>
+#include <opencv2/core.hpp>
 #include <string>
 #include <utility>
-
-#include <opencv2/core.hpp>
 
 #include "core/frame_source.h"
 #include "editing/libav_util.h"
@@ -163,17 +162,15 @@ Status VideoFrameSource::Init() {
   const AVPixFmtDescriptor* desc = av_pix_fmt_desc_get(format);
   info_.bit_depth = desc != nullptr ? desc->comp[0].depth : 8;
   info_.transfer = Transfer::kSrgb;
-  info_.has_audio =
-      av_find_best_stream(format_.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0) >= 0;
+  info_.has_audio = av_find_best_stream(format_.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0) >= 0;
   const bool full_range = par->color_range == AVCOL_RANGE_JPEG || IsFullRangeFormat(format);
   const int cs = SwsColorspace(par->color_space, stored_width_, stored_height_);
-  const char* cs_name = cs == SWS_CS_ITU709    ? "bt709"
-                        : cs == SWS_CS_BT2020  ? "bt2020"
-                        : cs == SWS_CS_ITU601  ? "bt601"
-                                               : av_color_space_name(par->color_space);
-  info_.description = std::string(codec->name) + " " +
-                      (desc != nullptr ? desc->name : "unknown") + " " +
-                      (cs_name != nullptr ? cs_name : "?") +
+  const char* cs_name = cs == SWS_CS_ITU709   ? "bt709"
+                        : cs == SWS_CS_BT2020 ? "bt2020"
+                        : cs == SWS_CS_ITU601 ? "bt601"
+                                              : av_color_space_name(par->color_space);
+  info_.description = std::string(codec->name) + " " + (desc != nullptr ? desc->name : "unknown") +
+                      " " + (cs_name != nullptr ? cs_name : "?") +
                       (par->color_space == AVCOL_SPC_UNSPECIFIED ? "(assumed)" : "") + "/" +
                       (full_range ? "pc" : "tv") + " " + std::to_string(stored_width_) + "x" +
                       std::to_string(stored_height_);
@@ -279,9 +276,9 @@ StatusOr<bool> VideoFrameSource::Next(Frame* frame) {
     err = av_read_frame(format_.get(), packet_.get());
     if (err < 0) {
       if (err != AVERROR_EOF) {
-        pending_error_ = CorruptData(path_ + ": truncated or corrupt after frame " +
-                                     std::to_string(next_index_) + " (" +
-                                     libav::ErrorString(err) + ")");
+        pending_error_ =
+            CorruptData(path_ + ": truncated or corrupt after frame " +
+                        std::to_string(next_index_) + " (" + libav::ErrorString(err) + ")");
       }
       avcodec_send_packet(decoder_.get(), nullptr);  // Flush: drain the delayed frames.
       draining_ = true;
@@ -302,13 +299,12 @@ StatusOr<bool> VideoFrameSource::Next(Frame* frame) {
     err = avcodec_send_packet(decoder_.get(), packet_.get());
     av_packet_unref(packet_.get());
     if (err < 0 && err != AVERROR(EAGAIN) && err != AVERROR_INVALIDDATA) {
-      return Fail(CorruptData(path_ + ": cannot decode after frame " +
-                              std::to_string(next_index_) + " (" + libav::ErrorString(err) +
-                              ")"));
+      return Fail(CorruptData(path_ + ": cannot decode after frame " + std::to_string(next_index_) +
+                              " (" + libav::ErrorString(err) + ")"));
     }
     if (err == AVERROR_INVALIDDATA) {
-      pending_error_ = CorruptData(path_ + ": corrupt video data after frame " +
-                                   std::to_string(next_index_));
+      pending_error_ =
+          CorruptData(path_ + ": corrupt video data after frame " + std::to_string(next_index_));
     }
   }
 }

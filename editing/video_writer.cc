@@ -2,10 +2,9 @@
 // stream copy of a source file's audio, written to a temporary name and renamed at Finish().
 #include <algorithm>
 #include <array>
+#include <opencv2/core.hpp>
 #include <string>
 #include <utility>
-
-#include <opencv2/core.hpp>
 
 #include "core/atomic_file.h"
 #include "editing/libav_util.h"
@@ -82,8 +81,7 @@ class LibavVideoWriter final : public VideoWriter {
 
 Status LibavVideoWriter::OpenAudio() {
   NRT_ASSIGN_OR_RETURN(audio_input_, libav::OpenInput(options_.audio_source));
-  audio_in_index_ =
-      av_find_best_stream(audio_input_.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
+  audio_in_index_ = av_find_best_stream(audio_input_.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0);
   if (audio_in_index_ < 0) {
     audio_input_.reset();  // No audio to copy: not an error.
     return Status::Ok();
@@ -148,8 +146,7 @@ Status LibavVideoWriter::Init() {
   av_opt_set(encoder_->priv_data, "crf", std::to_string(options_.crf).c_str(), 0);
   err = avcodec_open2(encoder_.get(), codec, nullptr);
   if (err < 0) {
-    return Internal(path_ + ": cannot open the libx264 encoder (" + libav::ErrorString(err) +
-                    ")");
+    return Internal(path_ + ": cannot open the libx264 encoder (" + libav::ErrorString(err) + ")");
   }
 
   video_stream_ = avformat_new_stream(output_.get(), nullptr);

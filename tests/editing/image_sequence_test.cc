@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "editing/media.h"
 #include "media_test_util.h"
@@ -40,8 +40,8 @@ void CheckSequence(const std::string& pattern, Transfer transfer, double toleran
     EXPECT_EQ(frame.index, k);
     EXPECT_NEAR(frame.time_s, k / 24.0, 1e-9);
     double max_diff = 0.0;
-    cv::minMaxLoc(cv::Mat(cv::abs(frame.rgb - FrameValue(1001 + k))).reshape(1), nullptr,
-                  &max_diff);
+    cv::minMaxLoc(
+        cv::Mat(cv::abs(frame.rgb - FrameValue(1001 + k))).reshape(1), nullptr, &max_diff);
     EXPECT_LE(max_diff, tolerance) << "frame " << k;
   }
   auto end = (*source)->Next(&frame);

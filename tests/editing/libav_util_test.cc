@@ -1,9 +1,9 @@
 #include "editing/libav_util.h"
 
+#include <gtest/gtest.h>
+
 #include <fstream>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "media_test_util.h"
 

@@ -2,16 +2,15 @@
 // frames with a frame-number barcode, PSNR.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <string>
 
 namespace nrt::testing {
 

@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "editing/media.h"
 #include "media_test_util.h"
@@ -17,8 +17,10 @@ TEST(OpenFrameSource, DispatchesOnThePath) {
   ASSERT_TRUE(WriteImage(dir.File("still.png"), rgb).ok());
   ASSERT_TRUE(WriteImage(dir.File("seq.0003.png"), rgb).ok());
   ASSERT_TRUE(WriteImage(dir.File("seq.0004.png"), rgb).ok());
-  ASSERT_TRUE(testing::Ffmpeg("-f lavfi -i testsrc2=size=64x48:rate=25 -frames:v 2 "
-                              "-c:v libx264 -preset ultrafast " + dir.File("clip.mov")));
+  ASSERT_TRUE(
+      testing::Ffmpeg("-f lavfi -i testsrc2=size=64x48:rate=25 -frames:v 2 "
+                      "-c:v libx264 -preset ultrafast " +
+                      dir.File("clip.mov")));
   auto still = OpenFrameSource(dir.File("still.png"));
   ASSERT_TRUE(still.ok());
   EXPECT_EQ((*still)->info().frame_count, 1);
@@ -43,8 +45,10 @@ TEST(OpenFrameSource, AnExistingFileWinsOverAPatternReading) {
 
 TEST(OpenFrameSource, SkipToPastTheEndIsOutOfRange) {
   TempDir dir;
-  ASSERT_TRUE(testing::Ffmpeg("-f lavfi -i testsrc2=size=64x48:rate=25 -frames:v 3 "
-                              "-c:v libx264 -preset ultrafast " + dir.File("c.mp4")));
+  ASSERT_TRUE(
+      testing::Ffmpeg("-f lavfi -i testsrc2=size=64x48:rate=25 -frames:v 3 "
+                      "-c:v libx264 -preset ultrafast " +
+                      dir.File("c.mp4")));
   auto source = OpenFrameSource(dir.File("c.mp4"));
   ASSERT_TRUE(source.ok());
   EXPECT_TRUE(SkipTo(**source, 2).ok());

@@ -1,8 +1,8 @@
 #include "editing/text_render.h"
 
-#include <string>
-
 #include <gtest/gtest.h>
+
+#include <string>
 
 namespace nrt {
 namespace {

@@ -1,12 +1,12 @@
 // The libav reader, on clips made by the ffmpeg CLI (so the reader is checked against an
 // independent encoder) and by VideoWriter.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "editing/media.h"
 #include "media_test_util.h"
@@ -80,7 +80,8 @@ TEST(VideoReader, DecodesTenBitWithCorrectValues) {
   const std::string path = dir.File("ten.mp4");
   ASSERT_TRUE(Ffmpeg("-f rawvideo -pix_fmt yuv420p10le -s 64x48 -r 25 -i " + yuv +
                      " -c:v libx264 -preset ultrafast -qp 0 -colorspace bt709 -color_range tv "
-                     "-color_primaries bt709 -color_trc bt709 " + path));
+                     "-color_primaries bt709 -color_trc bt709 " +
+                     path));
   SourceInfo info;
   const auto frames = DecodeAll(path, &info);
   ASSERT_EQ(frames.size(), 3u);
@@ -163,11 +164,13 @@ TEST(VideoReader, HonoursTheStreamRange) {
 // `rotate` (the legacy MP4 tag that ffmpeg 5.1 turns into a display matrix).
 bool MakeRotated(const TempDir& dir, const std::string& path, int rotate) {
   const std::string plain = dir.File("plain.mp4");
-  return Ffmpeg("-f lavfi -i color=c=black:size=160x96:rate=25 -frames:v 3 "
-                "-vf drawbox=x=0:y=0:w=32:h=32:color=red:t=fill -c:v libx264 -preset ultrafast "
-                "-pix_fmt yuv420p " + plain) &&
-         Ffmpeg("-i " + plain + " -c copy -metadata:s:v:0 rotate=" + std::to_string(rotate) +
-                " " + path);
+  return Ffmpeg(
+             "-f lavfi -i color=c=black:size=160x96:rate=25 -frames:v 3 "
+             "-vf drawbox=x=0:y=0:w=32:h=32:color=red:t=fill -c:v libx264 -preset ultrafast "
+             "-pix_fmt yuv420p " +
+             plain) &&
+         Ffmpeg("-i " + plain + " -c copy -metadata:s:v:0 rotate=" + std::to_string(rotate) + " " +
+                path);
 }
 
 bool IsRed(const cv::Mat& rgb, int x, int y) {
@@ -214,8 +217,10 @@ TEST(VideoReader, CountsFramesAndKeepsTimestampsOfAnFfmpegClip) {
   TempDir dir;
   const std::string path = dir.File("bframes.mp4");
   // x264 "medium" uses B-frames: decode order differs from presentation order.
-  ASSERT_TRUE(Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=24000/1001 -frames:v 17 "
-                     "-c:v libx264 -preset medium -pix_fmt yuv420p " + path));
+  ASSERT_TRUE(
+      Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=24000/1001 -frames:v 17 "
+             "-c:v libx264 -preset medium -pix_fmt yuv420p " +
+             path));
   auto source = OpenFrameSource(path);
   ASSERT_TRUE(source.ok()) << source.status().message();
   const SourceInfo& info = (*source)->info();
@@ -309,8 +314,10 @@ TEST(VideoReader, TruncatedFaststartFileEndsInAnError) {
 TEST(VideoReader, TruncatedFileWithIndexAtTheEndFailsToOpen) {
   TempDir dir;
   const std::string path = dir.File("cut_tail.mp4");
-  ASSERT_TRUE(Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=25 -frames:v 20 -c:v libx264 "
-                     "-preset ultrafast " + path));
+  ASSERT_TRUE(
+      Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=25 -frames:v 20 -c:v libx264 "
+             "-preset ultrafast " +
+             path));
   Truncate(path, 0.5);
   auto source = OpenFrameSource(path);
   ASSERT_FALSE(source.ok());

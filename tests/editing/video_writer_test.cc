@@ -1,12 +1,11 @@
-#include "editing/media.h"
+#include <gtest/gtest.h>
 
 #include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
+#include "editing/media.h"
 #include "media_test_util.h"
 
 namespace nrt {
@@ -23,7 +22,8 @@ constexpr int kHeight = 96;
 // Writes `count` synthetic frames, returns the error if any.
 Status WriteClip(const std::string& path, int count, const VideoWriterOptions& options) {
   NRT_ASSIGN_OR_RETURN(auto writer, VideoWriter::Open(path, kWidth, kHeight, options));
-  for (int k = 0; k < count; ++k) NRT_RETURN_IF_ERROR(writer->Write(SyntheticFrame(kWidth, kHeight, k)));
+  for (int k = 0; k < count; ++k)
+    NRT_RETURN_IF_ERROR(writer->Write(SyntheticFrame(kWidth, kHeight, k)));
   return writer->Finish();
 }
 
@@ -70,9 +70,8 @@ TEST(VideoWriter, RoundTripKeepsCountSizeRateOrderAndPixels) {
     ++decoded;
   }
   EXPECT_EQ(decoded, kFrames);
-  // Measured 41.9 dB mean (41.7 min) at crf 10 (4:2:0 chroma on the hard coloured edges dominates the
-  // error); the floors leave ~4 dB of margin for x264 version differences. A wrong matrix or
-  // range costs far more (about 25-30 dB).
+  // Measured 41.9 dB mean (41.7 min) at crf 10 (4:2:0 chroma on the hard coloured edges dominates
+  // the error); the floors leave ~4 dB of margin for x264 version differences.
   EXPECT_GE(psnr_sum / decoded, 38.0);
   EXPECT_GE(psnr_min, 35.0);
   // The end of the stream stays the end.
@@ -135,10 +134,11 @@ TEST(VideoWriter, CopiesSourceAudio) {
   TempDir dir;
   const std::string source = dir.File("with_audio.mp4");
   // 2 s of 440 Hz sine (AAC) beside 2 s of video at 25 fps.
-  ASSERT_TRUE(testing::Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=25 -f lavfi "
-                              "-i sine=frequency=440:sample_rate=48000 -t 2 -c:v libx264 "
-                              "-preset ultrafast -pix_fmt yuv420p -c:a aac -shortest " +
-                              source));
+  ASSERT_TRUE(
+      testing::Ffmpeg("-f lavfi -i testsrc2=size=160x96:rate=25 -f lavfi "
+                      "-i sine=frequency=440:sample_rate=48000 -t 2 -c:v libx264 "
+                      "-preset ultrafast -pix_fmt yuv420p -c:a aac -shortest " +
+                      source));
   auto in = OpenFrameSource(source);
   ASSERT_TRUE(in.ok()) << in.status().message();
   ASSERT_TRUE((*in)->info().has_audio);
