@@ -82,6 +82,7 @@ int Main(int argc, char** argv) {
   int frames = 60;
   std::string size = "640x360";
   std::string output;
+  std::string tools_dir;
   bool json = false;
   bool quiet = false;
   app.add_option("files", positional,
@@ -92,6 +93,8 @@ int Main(int argc, char** argv) {
   app.add_option("--scenes", scenes, "Suite: comma-separated scene names (default: all)");
   app.add_option("--frames", frames, "Suite: frames per shot")->capture_default_str();
   app.add_option("--size", size, "Suite: frame size WIDTHxHEIGHT")->capture_default_str();
+  app.add_option("--tools-dir", tools_dir,
+                 "Suite: folder holding nrt-synth and nrt-track (default: nrt-eval's own)");
   app.add_option("-o,--output", output, "Baseline: write the track (nrt-lattice v1) here");
   app.add_flag("--json", json, "Print machine-readable JSON on stdout");
   app.add_flag("-q,--quiet", quiet, "No progress on stderr");
@@ -99,7 +102,8 @@ int Main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11 prints help/version (exit 0) or the error; its own codes map to our usage code.
+    return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
   const auto usage = [&](const std::string& message) {
     PrintError(kTool, message + " (see --help)");
@@ -116,6 +120,7 @@ int Main(int argc, char** argv) {
     options.dir = suite_dir;
     options.scenes = SplitList(scenes);
     options.frames = frames;
+    options.tools_dir = tools_dir;
     StatusOr<std::pair<int, int>> wh = ParseSize(size);
     if (!wh.ok()) return Fail(kTool, wh.status());
     options.width = wh->first;

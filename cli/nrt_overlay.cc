@@ -100,7 +100,8 @@ int Main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11 prints help/version (exit 0) or the error; its own codes map to our usage code.
+    return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
   const auto usage = [&](const std::string& message) {
     PrintError(kTool, message + " (see --help)");
