@@ -89,27 +89,33 @@ struct Candidate {
 
 class Grower {
  public:
-  Grower(const cv::Mat& gray, const DetectOptions& options, const TextonPoints& points)
+  // Grows from `known` (cell -> quad, in insertion order `order`) with one template for all.
+  Grower(const cv::Mat& gray,
+         const GrayPyramid& pyramid,
+         const DetectOptions& options,
+         const cv::Mat& templ,
+         std::map<CellKey, Quad> known,
+         std::vector<CellKey> order,
+         std::set<CellKey> excluded)
       : gray_(gray),
         options_(options),
-        pyramid_(BuildGrayPyramid(
-            gray, std::max(options.align.num_levels, options.candidate_align.num_levels))),
-        template_size_(TemplateSizeFor(points)) {
-    const Texton seed = ParallelogramTexton(points);
-    template_ = ExtractAlignedTexton(gray, seed.quad, template_size_);
-    const cv::Point2d ring0[3] = {seed.quad[0], seed.quad[1], seed.quad[3]};
-    orientation_ = Cross(ring0[1] - ring0[0], ring0[2] - ring0[1]) > 0 ? 1.0 : -1.0;
-    known_[{0, 0}] = seed.quad;
-    order_.push_back({0, 0});
-    bank_ = TemplateBank::Build(
-        {template_}, std::max(options.align.num_levels, options.candidate_align.num_levels));
+        pyramid_(pyramid),
+        template_size_(templ.size()),
+        template_(templ),
+        known_(std::move(known)),
+        order_(std::move(order)),
+        rejected_(std::move(excluded)) {
+    NRT_CHECK(!order_.empty());
+    const Quad& q = known_.at(order_.front());
+    orientation_ = Cross(q[1] - q[0], q[3] - q[1]) > 0 ? 1.0 : -1.0;
+    bank_ = TemplateBank::Build({template_}, std::max(options.align.num_levels,
+                                                       options.candidate_align.num_levels));
   }
 
-  void Run(DetectResult* result) {
-    // The marked texton may itself sit a little off its best alignment: refine it alone first.
-    RefineAll();
+  // Adds rings of textons; with `refine`, realigns the whole lattice after each ring.
+  int Grow(int max_rings, bool refine) {
     int rings = 0;
-    while (rings < options_.max_rings && static_cast<int>(known_.size()) < options_.max_textons) {
+    while (rings < max_rings && static_cast<int>(known_.size()) < options_.max_textons) {
       std::vector<Candidate> candidates = Frontier();
       if (candidates.empty()) break;
       cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())),
@@ -124,13 +130,24 @@ class Grower {
         }
         known_[c.cell] = c.quad;
         order_.push_back(c.cell);
+        added_.push_back(c.cell);
         ++accepted;
         if (static_cast<int>(known_.size()) >= options_.max_textons) break;
       }
       ++rings;
       if (accepted == 0) break;
-      RefineAll();
+      if (refine) RefineAll();
     }
+    return rings;
+  }
+
+  const std::vector<CellKey>& added() const { return added_; }
+  const std::map<CellKey, Quad>& known() const { return known_; }
+
+  void Run(DetectResult* result) {
+    // The marked texton may itself sit a little off its best alignment: refine it alone first.
+    RefineAll();
+    const int rings = Grow(options_.max_rings, /*refine=*/true);
     Finish(rings, result);
   }
 
@@ -265,7 +282,7 @@ class Grower {
 
   const cv::Mat& gray_;
   const DetectOptions& options_;
-  GrayPyramid pyramid_;
+  const GrayPyramid& pyramid_;
   cv::Size template_size_;
   cv::Mat template_;
   TemplateBank bank_;
@@ -273,6 +290,7 @@ class Grower {
   std::map<CellKey, Quad> known_;
   std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
   std::set<CellKey> rejected_;
+  std::vector<CellKey> added_;
   MeshAlignResult last_alignment_;
 };
 
@@ -322,6 +340,34 @@ Status DetectOptions::Validate() const {
   return Status::Ok();
 }
 
+std::vector<Texton> GrowLattice(const cv::Mat& gray,
+                                const GrayPyramid& pyramid,
+                                const Lattice& existing,
+                                const cv::Mat& templ,
+                                const std::set<CellKey>& excluded,
+                                const DetectOptions& options,
+                                int max_rings) {
+  if (existing.textons.empty()) return {};
+  std::map<CellKey, Quad> known;
+  std::vector<CellKey> order;
+  for (const Texton& t : existing.textons) {
+    known[{t.i, t.j}] = t.quad;
+    order.push_back({t.i, t.j});
+  }
+  Grower grower(gray, pyramid, options, templ, std::move(known), std::move(order), excluded);
+  grower.Grow(max_rings, /*refine=*/false);
+  std::vector<Texton> added;
+  for (const CellKey& cell : grower.added()) {
+    Texton t;
+    t.i = cell.first;
+    t.j = cell.second;
+    t.quad = grower.known().at(cell);
+    t.visibility = 1.0;
+    added.push_back(t);
+  }
+  return added;
+}
+
 std::string DetectResult::BriefReport() const {
   double mean_ncc = 0.0;
   for (double v : ncc) mean_ncc += v;
@@ -356,7 +402,11 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;
-  Grower grower(gray, options, start);
+  const GrayPyramid pyramid = BuildGrayPyramid(
+      gray, std::max(options.align.num_levels, options.candidate_align.num_levels));
+  const Texton seed = ParallelogramTexton(start);
+  const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
+  Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
   grower.Run(&result);
   return result;
 }

@@ -11,10 +11,13 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <set>
 #include <string>
 #include <vector>
 
+#include "core/image_pyramid.h"
 #include "core/lattice.h"
+#include "core/lattice_prediction.h"
 #include "core/mesh_align.h"
 #include "core/status.h"
 #include "core/texton_geometry.h"
@@ -72,6 +75,18 @@ struct DetectResult {
 StatusOr<DetectResult> DetectLattice(const cv::Mat& gray,
                                      const TextonPoints& points,
                                      const DetectOptions& options);
+
+// Grows new textons around an existing lattice (the tracker's entering textons): up to
+// `max_rings` rings, each candidate validated as in DetectLattice against `templ`, without the
+// global refinement. Cells in `excluded` are not tried. `pyramid` is of `gray`, with at least
+// options.candidate_align.num_levels levels. Returns only the new textons.
+std::vector<Texton> GrowLattice(const cv::Mat& gray,
+                                const GrayPyramid& pyramid,
+                                const Lattice& existing,
+                                const cv::Mat& templ,
+                                const std::set<CellKey>& excluded,
+                                const DetectOptions& options,
+                                int max_rings);
 
 // Zero-mean normalised cross-correlation of two same-size CV_32FC1 images, over `mask`
 // (CV_8U, optional). 0 when either is flat.

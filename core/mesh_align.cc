@@ -45,6 +45,7 @@ void AccumulateCell(const LevelState& level,
                     double gain,
                     double bias,
                     double weight,
+                    double huber,
                     bool with_derivatives,
                     CellSystem* out) {
   *out = CellSystem();
@@ -65,7 +66,14 @@ void AccumulateCell(const LevelState& level,
     const double r = gain * t + bias - value;
     ++out->valid;
     out->sum_sq += r * r;
-    out->cost += weight * r * r;
+    // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
+    double robust = 1.0;
+    if (huber > 0.0 && std::abs(r) > huber) {
+      robust = huber / std::abs(r);
+      out->cost += weight * (2.0 * huber * std::abs(r) - huber * huber);
+    } else {
+      out->cost += weight * r * r;
+    }
     if (!with_derivatives) continue;
     float gx = 0.0f;
     float gy = 0.0f;
@@ -78,8 +86,8 @@ void AccumulateCell(const LevelState& level,
     }
     j[8] = t;
     j[9] = 1.0;
-    out->hessian.selfadjointView<Eigen::Lower>().rankUpdate(j, weight);
-    out->gradient += weight * r * j;
+    out->hessian.selfadjointView<Eigen::Lower>().rankUpdate(j, weight * robust);
+    out->gradient += weight * robust * r * j;
   }
   if (with_derivatives) out->hessian = out->hessian.selfadjointView<Eigen::Lower>();
 }
@@ -121,12 +129,16 @@ void FitGainBias(const LevelState& level,
 
 Status MeshAlignOptions::Validate() const {
   if (num_levels < 1) return InvalidArgument("MeshAlignOptions.num_levels must be >= 1");
+  if (finest_level < 0) return InvalidArgument("MeshAlignOptions.finest_level must be >= 0");
   if (max_iterations < 1) return InvalidArgument("MeshAlignOptions.max_iterations must be >= 1");
   if (!(min_step_px > 0)) return InvalidArgument("MeshAlignOptions.min_step_px must be > 0");
   if (!(initial_damping >= 0)) {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
   if (!(anchor_weight >= 0)) return InvalidArgument("MeshAlignOptions.anchor_weight must be >= 0");
+  if (!(huber_threshold >= 0)) {
+    return InvalidArgument("MeshAlignOptions.huber_threshold must be >= 0");
+  }
   return Status::Ok();
 }
 
@@ -175,7 +187,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   std::vector<CellSystem> systems(num_cells);
   bool converged_finest = false;
 
-  for (int l = levels - 1; l >= 0; --l) {
+  const int finest = std::min(options.finest_level, levels - 1);
+  for (int l = levels - 1; l >= finest; --l) {
     const double scale = 1.0 / (1 << l);
     const LevelState level{&image.image[l], &image.grad_x[l], &image.grad_y[l], scale};
     const std::vector<cv::Mat>& templates = bank.level[l];
@@ -200,15 +213,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             systems[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level,
-                         samples,
-                         templates[c],
-                         quad_of(pts, c),
-                         g[c],
-                         b[c],
-                         w,
-                         with_derivatives,
-                         &systems[c]);
+          AccumulateCell(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
+                         options.huber_threshold, with_derivatives, &systems[c]);
         }
       });
       double cost = 0.0;
@@ -326,7 +332,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     for (int v = 0; v < num_vertices; ++v) mesh->vertices[v] = x[v] / scale;
     result.cell_gain = gain;
     result.cell_bias = bias;
-    if (l == 0) {
+    if (l == finest) {
       converged_finest = level_converged;
       double weighted = 0.0;
       double weight_sum = 0.0;

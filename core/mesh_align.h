@@ -26,6 +26,8 @@ struct MeshAlignOptions {
   // Pyramid levels used, coarse to fine; 1 = full resolution only. Must not exceed the
   // pyramid's levels (extra levels are ignored).
   int num_levels = 3;
+  // Finest level refined (0 = full resolution); > 0 gives a quick coarse alignment only.
+  int finest_level = 0;
   // Gauss-Newton iterations per level, >= 1.
   int max_iterations = 30;
   // Stop a level when no vertex moves more than this (px of level 0). Notes C: 0.01 px.
@@ -37,6 +39,9 @@ struct MeshAlignOptions {
   // Weak pull of each vertex towards its starting position (per px^2, relative to the mean
   // Hessian diagonal); keeps textons with little texture or weight from wandering. 0 = off.
   double anchor_weight = 1e-4;
+  // Huber threshold on the residual (intensity units, images in [0, 1]); residuals beyond it
+  // count linearly, so occluder pixels inside a texton pull less. 0 = plain least squares.
+  double huber_threshold = 0.0;
 
   Status Validate() const;
 };

@@ -9,6 +9,7 @@ namespace nrt {
 TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
   TextonMesh mesh;
   std::map<std::pair<int, int>, int> vertex_of_point;  // Lattice point -> vertex (tight only).
+  std::vector<int> uses;  // Textons that contributed to each vertex, for averaging.
   // Corner k of texton (i, j) is lattice point (i + di[k], j + dj[k]).
   constexpr int kDi[4] = {0, 1, 0, 1};
   constexpr int kDj[4] = {0, 0, 1, 1};
@@ -23,16 +24,21 @@ TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
         auto it = vertex_of_point.find(key);
         if (it == vertex_of_point.end()) {
           it = vertex_of_point.emplace(key, static_cast<int>(mesh.vertices.size())).first;
-          mesh.vertices.push_back(t.quad[k]);
+          mesh.vertices.push_back(cv::Point2d(0, 0));
+          uses.push_back(0);
         }
+        mesh.vertices[it->second] += t.quad[k];
+        ++uses[it->second];
         cell.corner[k] = it->second;
       } else {
         cell.corner[k] = static_cast<int>(mesh.vertices.size());
         mesh.vertices.push_back(t.quad[k]);
+        uses.push_back(1);
       }
     }
     mesh.cells.push_back(cell);
   }
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) mesh.vertices[v] *= 1.0 / uses[v];
   return mesh;
 }
 

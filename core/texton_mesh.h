@@ -23,7 +23,8 @@ struct TextonMesh {
   std::vector<cv::Point2d> vertices;
   std::vector<Cell> cells;
 
-  // Cells in the order of lattice.textons, weights = visibilities.
+  // Cells in the order of lattice.textons, weights = visibilities. Tight: a lattice point's
+  // vertex is the mean of the corners the textons give it.
   static TextonMesh FromLattice(const Lattice& lattice, Coupling coupling);
 
   std::array<cv::Point2d, 4> Quad(int cell) const;

@@ -83,11 +83,13 @@ Status ApplyMeshAlignOptions(const Json& object,
                              MeshAlignOptions* o) {
   JsonFields f(object, source, path);
   NRT_RETURN_IF_ERROR(f.Read("num_levels", &o->num_levels));
+  NRT_RETURN_IF_ERROR(f.Read("finest_level", &o->finest_level));
   NRT_RETURN_IF_ERROR(f.Read("max_iterations", &o->max_iterations));
   NRT_RETURN_IF_ERROR(f.Read("min_step_px", &o->min_step_px));
   NRT_RETURN_IF_ERROR(f.Read("initial_damping", &o->initial_damping));
   NRT_RETURN_IF_ERROR(f.Read("estimate_gain_bias", &o->estimate_gain_bias));
   NRT_RETURN_IF_ERROR(f.Read("anchor_weight", &o->anchor_weight));
+  NRT_RETURN_IF_ERROR(f.Read("huber_threshold", &o->huber_threshold));
   NRT_RETURN_IF_ERROR(f.Finish());
   const Status valid = o->Validate();
   if (!valid.ok()) return InvalidArgument(source + ": " + path + ": " + valid.message());
