@@ -34,6 +34,9 @@ Metrics (frames after the first, every GT texton; GT visible >= 0.75, occluded <
   recall     matched / GT-visible
   false_vis  track-visible textons that GT calls occluded or lacks / track-visible
 ms/frame is the baselines' tracking time alone (no decoding), with OpenCV on one thread.
+The suite renders DIR/NAME with the nrt-synth beside nrt-eval, unless DIR/NAME already holds
+gt.json, video.mp4, init.txt and a scene.json whose width, height and frames match (and gt.json
+has that size and frame count). It runs nrt-track too when one is installed beside nrt-eval.
 )";
 
 // Data errors (files, sizes) exit 1 even when the library calls them invalid arguments.

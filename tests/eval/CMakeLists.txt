@@ -5,6 +5,11 @@ nrt_add_test(eval_tests
   LIBS nrt::eval opencv_imgproc
   LABELS unit)
 
+nrt_add_test(eval_report_tests
+  SOURCES eval_report_test.cc
+  LIBS nrt_eval_cli
+  LABELS unit)
+
 # Runs the built tools; writes its data with the media writers.
 nrt_add_test(eval_cli_tests
   SOURCES eval_cli_test.cc
