@@ -273,24 +273,25 @@ int Pattern::VariantOf(int i, int j) const {
 void SampleTilePeriodic(const cv::Mat& tile, double a, double b, float* out) {
   NRT_DCHECK(tile.depth() == CV_32F);
   const int w = tile.cols, h = tile.rows, ch = tile.channels();
-  // Continuous tile coordinates with pixel centres at p + 0.5.
+  // Continuous tile coordinates with pixel centres at p + 0.5; u in [-0.5, w - 0.5], so the
+  // neighbours wrap by at most one tile (no modulo in this hot path).
   const double u = (a - std::floor(a)) * w - 0.5;
   const double v = (b - std::floor(b)) * h - 0.5;
-  const double fu = std::floor(u), fv = std::floor(v);
-  const float tu = static_cast<float>(u - fu), tv = static_cast<float>(v - fv);
-  int x0 = static_cast<int>(fu), y0 = static_cast<int>(fv);
+  int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
+  const float tu = static_cast<float>(u - x0), tv = static_cast<float>(v - y0);
   int x1 = x0 + 1, y1 = y0 + 1;
-  x0 = (x0 % w + w) % w;
-  x1 = (x1 % w + w) % w;
-  y0 = (y0 % h + h) % h;
-  y1 = (y1 % h + h) % h;
+  if (x0 < 0) x0 += w;
+  if (x1 >= w) x1 -= w;
+  if (y0 < 0) y0 += h;
+  if (y1 >= h) y1 -= h;
   const float* r0 = tile.ptr<float>(y0);
   const float* r1 = tile.ptr<float>(y1);
-  for (int c = 0; c < ch; ++c) {
-    const float top = r0[x0 * ch + c] * (1 - tu) + r0[x1 * ch + c] * tu;
-    const float bot = r1[x0 * ch + c] * (1 - tu) + r1[x1 * ch + c] * tu;
-    out[c] = top * (1 - tv) + bot * tv;
-  }
+  const float w00 = (1 - tu) * (1 - tv), w10 = tu * (1 - tv), w01 = (1 - tu) * tv, w11 = tu * tv;
+  const float* p00 = r0 + x0 * ch;
+  const float* p10 = r0 + x1 * ch;
+  const float* p01 = r1 + x0 * ch;
+  const float* p11 = r1 + x1 * ch;
+  for (int c = 0; c < ch; ++c) out[c] = p00[c] * w00 + p10[c] * w10 + p01[c] * w01 + p11[c] * w11;
 }
 
 cv::Vec3f Pattern::Albedo(double a, double b) const {
@@ -337,20 +338,18 @@ cv::Mat MakeBackground(int width, int height, uint64_t seed) {
     cv::Mat grid(gy, gx, CV_32FC3), up;
     rng.fill(grid, cv::RNG::UNIFORM, 0.0, 1.0);
     cv::resize(grid, up, acc.size(), 0, 0, cv::INTER_CUBIC);
-    acc += up * weight;
+    cv::scaleAdd(up, weight, acc, acc);
     total += weight;
     weight *= 0.55;
   }
-  acc /= total;
+  acc.convertTo(acc, CV_32F, 1.0 / total);
   // Map to muted mid tones (sRGB 0.2 .. 0.7) with a warm-grey bias, then linearise.
-  cv::Mat encoded;
-  cv::Mat grey;
-  cv::transform(acc, grey, cv::Matx33f(0.5f, 0.3f, 0.2f, 0.3f, 0.5f, 0.2f, 0.2f, 0.3f, 0.5f));
-  grey.convertTo(encoded, CV_32F, 1.0, 0.0);
-  encoded = encoded * 0.9 - 0.2;
+  cv::Mat mixed, encoded;
+  cv::transform(acc, mixed, cv::Matx33f(0.5f, 0.3f, 0.2f, 0.3f, 0.5f, 0.2f, 0.2f, 0.3f, 0.5f));
+  mixed.convertTo(encoded, CV_32F, 0.9, -0.2);
   cv::max(encoded, 0.0, encoded);
   cv::min(encoded, 1.0, encoded);
-  encoded = encoded * 0.6 + 0.15;
+  encoded.convertTo(encoded, CV_32F, 0.6, 0.15);
   return SrgbToLinear(encoded);
 }
 

@@ -6,3 +6,11 @@ nrt_add_test(synth_tests
     scene_test.cc
   LIBS nrt::synth
   LABELS unit)
+
+nrt_add_test(synth_cli_tests
+  SOURCES nrt_synth_test.cc
+  LIBS nrt::core
+  LABELS cli)
+if(TARGET nrt-synth)
+  add_dependencies(synth_cli_tests nrt-synth)
+endif()
