@@ -94,8 +94,7 @@ int Main(int argc, char** argv) {
     return Fail(kTool, OutOfRange(input + ": frame " + std::to_string(frame_index) +
                                   " is past the end"));
   }
-  const cv::Mat gray = RgbToLuma(info.transfer == Transfer::kLinear ? LinearToSrgb(frame.rgb)
-                                                                    : frame.rgb);
+  const cv::Mat gray = RgbToGrayFloat(frame.rgb, info.transfer);
   const auto start = std::chrono::steady_clock::now();
   auto detected = DetectLattice(gray, *points, options);
   const double ms =

@@ -16,6 +16,7 @@ add_library(nrt_core
   lattice_mrf.cc
   lattice_overlay.cc
   lattice_prediction.cc
+  lattice_tracker.cc
   status.cc
 )
 add_library(nrt::core ALIAS nrt_core)

@@ -91,6 +91,20 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
     message[s].assign(states, -std::log(static_cast<double>(states)));
     next[s] = message[s];
   }
+  // Pairwise potentials as probabilities, each scaled by its maximum (messages are normalised,
+  // so the scale drops out): a message is then one matrix-vector product, not a log-sum-exp
+  // per entry.
+  std::vector<std::vector<double>> potential(mrf.edges.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
+    for (int e = r.start; e < r.end; ++e) {
+      const auto& lp = mrf.edges[e].log_potential;
+      const double top = *std::max_element(lp.begin(), lp.end());
+      potential[e].resize(lp.size());
+      for (size_t k = 0; k < lp.size(); ++k) {
+        potential[e][k] = std::isfinite(top) ? std::exp(lp[k] - top) : 1.0;
+      }
+    }
+  });
 
   BeliefPropagationResult result;
   for (int it = 0; it < options.max_iterations; ++it) {
@@ -98,7 +112,6 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
     std::vector<double> change(num_slots, 0.0);
     cv::parallel_for_(cv::Range(0, num_slots), [&](const cv::Range& range) {
       std::vector<double> pre;  // log psi_i + sum of messages into i except from j.
-      std::vector<double> column;
       for (int s = range.start; s < range.end; ++s) {
         const Directed& d = slots[s];
         const auto& edge = mrf.edges[d.edge];
@@ -109,15 +122,28 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
           if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
           for (int x = 0; x < si; ++x) pre[x] += message[in][x];
         }
+        const double top = *std::max_element(pre.begin(), pre.end());
+        for (int x = 0; x < si; ++x) pre[x] = std::isfinite(top) ? std::exp(pre[x] - top) : 1.0;
         const bool from_is_a = edge.a == d.from;
-        column.resize(si);
+        const std::vector<double>& p = potential[d.edge];
         std::vector<double>& out = next[s];
-        for (int xj = 0; xj < sj; ++xj) {
+        std::fill(out.begin(), out.end(), 0.0);
+        if (from_is_a) {
           for (int xi = 0; xi < si; ++xi) {
-            const size_t index = from_is_a ? size_t(xi) * sj + xj : size_t(xj) * si + xi;
-            column[xi] = pre[xi] + edge.log_potential[index];
+            const double h = pre[xi];
+            const double* row = &p[size_t(xi) * sj];
+            for (int xj = 0; xj < sj; ++xj) out[xj] += h * row[xj];
           }
-          out[xj] = LogSumExp(column.data(), si);
+        } else {
+          for (int xj = 0; xj < sj; ++xj) {
+            const double* row = &p[size_t(xj) * si];
+            double sum = 0.0;
+            for (int xi = 0; xi < si; ++xi) sum += row[xi] * pre[xi];
+            out[xj] = sum;
+          }
+        }
+        for (int xj = 0; xj < sj; ++xj) {
+          out[xj] = out[xj] > 0.0 ? std::log(out[xj]) : -std::numeric_limits<double>::infinity();
         }
         NormaliseLog(&out);
         if (options.damping > 0.0) {

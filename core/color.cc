@@ -46,8 +46,12 @@ cv::Mat RgbToLuma(const cv::Mat& rgb) {
   return luma;
 }
 
+cv::Mat RgbToGrayFloat(const cv::Mat& rgb, Transfer transfer) {
+  return RgbToLuma(transfer == Transfer::kLinear ? LinearToSrgb(rgb) : rgb);
+}
+
 cv::Mat RgbToGray8(const cv::Mat& rgb, Transfer transfer) {
-  cv::Mat luma = RgbToLuma(transfer == Transfer::kLinear ? LinearToSrgb(rgb) : rgb);
+  const cv::Mat luma = RgbToGrayFloat(rgb, transfer);
   cv::Mat gray;
   luma.convertTo(gray, CV_8U, 255.0);
   return gray;

@@ -25,6 +25,10 @@ cv::Mat LinearToSrgb(const cv::Mat& linear);
 // input this is luma Y', on linear input luminance Y.
 cv::Mat RgbToLuma(const cv::Mat& rgb);
 
+// Display-encoded grey in [0, 1] for trackers (CV_32FC1): linear input is encoded first, so
+// textures have the same contrast whatever file they came from.
+cv::Mat RgbToGrayFloat(const cv::Mat& rgb, Transfer transfer);
+
 // Display-encoded 8-bit grey for trackers: linear input is encoded first. CV_8UC1.
 cv::Mat RgbToGray8(const cv::Mat& rgb, Transfer transfer);
 

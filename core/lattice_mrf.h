@@ -48,6 +48,9 @@ class SpringNetwork {
   SpringNetwork(const Lattice& lattice, const SpringOptions& options);
 
   const std::vector<Spring>& springs() const { return springs_; }
+  // Restores a rest length learned earlier (the tracker keeps them by texton pair while the
+  // set of textons changes).
+  void SetRestLength(size_t spring, double length) { springs_[spring].rest_length = length; }
 
   // log phi of eqs. (11)-(12): -beta ((|c_a - c_b| - l) / l)^2 v_a v_b.
   double LogPotential(const Spring& s,

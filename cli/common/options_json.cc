@@ -131,6 +131,105 @@ Status ApplyDetectOptions(const Json& object,
 
 namespace {
 
+// Reads the sub-object `key` with `apply` if present.
+template <typename Apply>
+Status ReadNested(JsonFields& f, const char* key, Apply apply) {
+  NRT_ASSIGN_OR_RETURN(const Json* sub, f.Object(key));
+  if (sub) NRT_RETURN_IF_ERROR(apply(*sub, f.PathOf(key)));
+  return Status::Ok();
+}
+
+Status InvalidValue(const JsonFields& f, const char* key, const std::string& expected) {
+  return InvalidArgument(f.source() + ": " + f.PathOf(key) + ": expected " + expected);
+}
+
+}  // namespace
+
+Status ApplyTrackerOptions(const Json& object,
+                           const std::string& source,
+                           const std::string& path,
+                           TrackerOptions* o) {
+  JsonFields f(object, source, path);
+  std::string coupling;
+  NRT_RETURN_IF_ERROR(f.Read("coupling", &coupling));
+  if (!coupling.empty()) {
+    auto parsed = ParseCoupling(coupling);
+    if (!parsed) return InvalidValue(f, "coupling", "tight or loose");
+    o->coupling = *parsed;
+  }
+  NRT_RETURN_IF_ERROR(ReadNested(f, "detect", [&](const Json& j, const std::string& p) {
+    return ApplyDetectOptions(j, source, p, &o->detect);
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "align", [&](const Json& j, const std::string& p) {
+    return ApplyMeshAlignOptions(j, source, p, &o->align);
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "global_align", [&](const Json& j, const std::string& p) {
+    return ApplyMeshAlignOptions(j, source, p, &o->global_align);
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "springs", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("weight", &o->springs.weight));
+    NRT_RETURN_IF_ERROR(g.Read("rest_decay_per_frame", &o->springs.rest_decay_per_frame));
+    int neighbours = 0;
+    NRT_RETURN_IF_ERROR(g.Read("neighbours", &neighbours));
+    if (neighbours != 0) {
+      if (neighbours == 8) o->springs.neighbourhood = Neighbourhood::k8;
+      else if (neighbours == 12) o->springs.neighbourhood = Neighbourhood::k12;
+      else if (neighbours == 16) o->springs.neighbourhood = Neighbourhood::k16;
+      else return InvalidValue(g, "neighbours", "8, 12 or 16");
+    }
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "visibility", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("lambda", &o->visibility.lambda));
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "bp", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("max_iterations", &o->bp.max_iterations));
+    NRT_RETURN_IF_ERROR(g.Read("damping", &o->bp.damping));
+    NRT_RETURN_IF_ERROR(g.Read("tolerance", &o->bp.tolerance));
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "particles", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("num_particles", &o->particles.num_particles));
+    NRT_RETURN_IF_ERROR(g.Read("sigma_fraction", &o->particles.sigma_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("score_level", &o->particles.score_level));
+    NRT_RETURN_IF_ERROR(g.Read("appearance_weight", &o->particles.appearance_weight));
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "update", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    std::string mode;
+    NRT_RETURN_IF_ERROR(g.Read("mode", &mode));
+    if (mode == "per-texton") o->update.mode = TemplateMode::kPerTexton;
+    else if (mode == "single") o->update.mode = TemplateMode::kSingle;
+    else if (!mode.empty()) return InvalidValue(g, "mode", "per-texton or single");
+    NRT_RETURN_IF_ERROR(g.Read("enabled", &o->update.enabled));
+    NRT_RETURN_IF_ERROR(g.Read("max_drift_px", &o->update.max_drift_px));
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "occlusion", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("inlier_sigmas", &o->occlusion.inlier_sigmas));
+    NRT_RETURN_IF_ERROR(g.Read("min_residual_scale", &o->occlusion.min_residual_scale));
+    NRT_RETURN_IF_ERROR(g.Read("drop_inside_fraction", &o->occlusion.drop_inside_fraction));
+    return g.Finish();
+  }));
+  NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
+  int seed = -1;
+  NRT_RETURN_IF_ERROR(f.Read("seed", &seed));
+  if (seed >= 0) o->seed = static_cast<uint64_t>(seed);
+  NRT_RETURN_IF_ERROR(f.Finish());
+  const Status valid = o->Validate();
+  if (!valid.ok()) return InvalidArgument(source + ": " + valid.message());
+  return Status::Ok();
+}
+
+namespace {
+
 namespace fs = std::filesystem;
 
 std::vector<fs::path> PresetDirectories() {

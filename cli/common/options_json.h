@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/lattice_detector.h"
+#include "core/lattice_tracker.h"
 #include "core/mesh_align.h"
 #include "core/status.h"
 
@@ -44,6 +45,14 @@ Status ApplyDetectOptions(const nlohmann::json& object,
                           const std::string& source,
                           const std::string& path,
                           DetectOptions* options);
+
+// The whole tracker: {"coupling", "detect": {...}, "align": {...}, "global_align": {...},
+// "springs": {...}, "visibility": {...}, "bp": {...}, "particles": {...}, "update": {...},
+// "occlusion": {...}, "grow_every_frames", "seed"}.
+Status ApplyTrackerOptions(const nlohmann::json& object,
+                           const std::string& source,
+                           const std::string& path,
+                           TrackerOptions* options);
 
 // A preset by name ("cloth" -> presets/cloth.json, looked up in $NRT_PRESET_DIR, then beside the
 // executable's ../share/nrt/presets, then the source tree's presets/) or by file path.

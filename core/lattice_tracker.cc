@@ -1,0 +1,554 @@
+#include "core/lattice_tracker.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "core/check.h"
+#include "core/image_pyramid.h"
+#include "core/texton_geometry.h"
+#include "core/texton_mesh.h"
+
+namespace nrt {
+
+Status ParticleOptions::Validate() const {
+  if (num_particles < 1) return InvalidArgument("ParticleOptions.num_particles must be >= 1");
+  if (!(sigma_fraction >= 0)) return InvalidArgument("ParticleOptions.sigma_fraction must be >= 0");
+  if (score_level < 0) return InvalidArgument("ParticleOptions.score_level must be >= 0");
+  if (!(appearance_weight > 0)) {
+    return InvalidArgument("ParticleOptions.appearance_weight must be > 0");
+  }
+  return Status::Ok();
+}
+
+Status TemplateUpdateOptions::Validate() const {
+  if (!(max_drift_px >= 0)) return InvalidArgument("TemplateUpdateOptions.max_drift_px must be >= 0");
+  return Status::Ok();
+}
+
+Status OcclusionOptions::Validate() const {
+  if (!(inlier_sigmas > 0)) return InvalidArgument("OcclusionOptions.inlier_sigmas must be > 0");
+  if (!(min_residual_scale > 0)) {
+    return InvalidArgument("OcclusionOptions.min_residual_scale must be > 0");
+  }
+  if (!(drop_inside_fraction >= 0 && drop_inside_fraction <= 1)) {
+    return InvalidArgument("OcclusionOptions.drop_inside_fraction must be in [0, 1]");
+  }
+  return Status::Ok();
+}
+
+Status TrackerOptions::Validate() const {
+  NRT_RETURN_IF_ERROR(detect.Validate());
+  NRT_RETURN_IF_ERROR(align.Validate());
+  NRT_RETURN_IF_ERROR(global_align.Validate());
+  NRT_RETURN_IF_ERROR(springs.Validate());
+  NRT_RETURN_IF_ERROR(visibility.Validate());
+  NRT_RETURN_IF_ERROR(bp.Validate());
+  NRT_RETURN_IF_ERROR(particles.Validate());
+  NRT_RETURN_IF_ERROR(update.Validate());
+  NRT_RETURN_IF_ERROR(occlusion.Validate());
+  if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
+  return Status::Ok();
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct TextonTrack {
+  int i = 0;
+  int j = 0;
+  Quad quad;      // Frame t-1 (after Track: frame t).
+  Quad previous;  // Frame t-2.
+  double visibility = 1.0;
+  cv::Mat first_template;    // T_1, level 0, CV_32FC1.
+  cv::Mat current_template;  // T_t.
+  double typical_scale = 0.0;  // Robust residual scale when well visible.
+  std::unique_ptr<ParticleSet> particles;
+};
+
+Eigen::VectorXd ToVector(const cv::Point2d& p) { return Eigen::Vector2d(p.x, p.y); }
+cv::Point2d ToPoint(const Eigen::VectorXd& v) { return {v[0], v[1]}; }
+cv::Point2d QuadCentre(const Quad& q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25; }
+double QuadMeanSide(const Quad& q) {
+  return 0.25 * (cv::norm(q[1] - q[0]) + cv::norm(q[3] - q[2]) + cv::norm(q[2] - q[0]) +
+                 cv::norm(q[3] - q[1]));
+}
+Quad Translate(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
+
+// Zero-mean NCC between a template and the image sampled at `quad` (level coordinates).
+double SampledNcc(const cv::Mat& image,
+                  const cv::Mat& templ,
+                  const std::vector<TemplateSample>& samples,
+                  const Quad& quad) {
+  double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+  int n = 0;
+  for (const TemplateSample& s : samples) {
+    double x = 0, y = 0;
+    for (int k = 0; k < 4; ++k) {
+      x += s.weight[k] * quad[k].x;
+      y += s.weight[k] * quad[k].y;
+    }
+    float v = 0;
+    if (!SampleBilinear(image, x, y, &v)) continue;
+    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
+    st += t;
+    si += v;
+    stt += t * t;
+    sii += double(v) * v;
+    sti += t * v;
+    ++n;
+  }
+  if (n < 0.5 * samples.size()) return -1.0;  // Mostly off the image: as bad as it gets.
+  const double vt = stt - st * st / n;
+  const double vi = sii - si * si / n;
+  if (vt <= 1e-12 || vi <= 1e-12) return 0.0;
+  return (sti - st * si / n) / std::sqrt(vt * vi);
+}
+
+// Fraction of template samples that the image explains at `quad` after a trimmed
+// least-squares gain/bias fit: an estimate of the fraction of the texton that is seen.
+struct Appearance {
+  double inlier_fraction = 0.0;
+  double inside_fraction = 0.0;
+  double scale = 0.0;  // Robust residual scale.
+};
+
+Appearance MeasureAppearance(const cv::Mat& image,
+                             const cv::Mat& templ,
+                             const std::vector<TemplateSample>& samples,
+                             const Quad& quad,
+                             double scale_cap,
+                             const OcclusionOptions& options) {
+  std::vector<float> t_values;
+  std::vector<float> i_values;
+  t_values.reserve(samples.size());
+  i_values.reserve(samples.size());
+  for (const TemplateSample& s : samples) {
+    double x = 0, y = 0;
+    for (int k = 0; k < 4; ++k) {
+      x += s.weight[k] * quad[k].x;
+      y += s.weight[k] * quad[k].y;
+    }
+    float v = 0;
+    if (!SampleBilinear(image, x, y, &v)) continue;
+    t_values.push_back(templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)));
+    i_values.push_back(v);
+  }
+  Appearance a;
+  const size_t n = t_values.size();
+  a.inside_fraction = samples.empty() ? 0.0 : double(n) / samples.size();
+  if (n < 8) return a;
+  std::vector<char> use(n, 1);
+  std::vector<float> abs_r(n);
+  double gain = 1.0, bias = 0.0;
+  for (int round = 0; round < 3; ++round) {
+    double st = 0, si = 0, stt = 0, sti = 0;
+    int m = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (!use[k]) continue;
+      st += t_values[k];
+      si += i_values[k];
+      stt += double(t_values[k]) * t_values[k];
+      sti += double(t_values[k]) * i_values[k];
+      ++m;
+    }
+    if (m < 4) break;
+    const double var = stt / m - (st / m) * (st / m);
+    gain = var > 1e-9 ? std::clamp((sti / m - (st / m) * (si / m)) / var, 0.05, 20.0) : 1.0;
+    bias = si / m - gain * st / m;
+    for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
+    // Keep the better half for the next fit: robust to up to half the texton occluded.
+    std::vector<float> sorted = abs_r;
+    std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+    const float median = sorted[n / 2];
+    for (size_t k = 0; k < n; ++k) use[k] = abs_r[k] <= median ? 1 : 0;
+    a.scale = 1.4826 * median;
+  }
+  const double scale = std::clamp(a.scale, options.min_residual_scale,
+                                  std::max(options.min_residual_scale, scale_cap));
+  const double threshold = options.inlier_sigmas * scale;
+  int inliers = 0;
+  for (size_t k = 0; k < n; ++k) inliers += abs_r[k] <= threshold ? 1 : 0;
+  a.inlier_fraction = double(inliers) / samples.size();
+  return a;
+}
+
+}  // namespace
+
+struct LatticeTracker::State {
+  std::vector<TextonTrack> textons;
+  cv::Size template_size;
+  cv::Mat median_template;  // For entering textons and the single-template mode.
+  std::map<std::pair<CellKey, CellKey>, double> rest_length;
+  std::mt19937_64 rng;
+  int frame_index = 0;
+  std::vector<std::vector<TemplateSample>> samples_at_level;
+  std::vector<cv::Size> size_at_level;
+  int pyramid_levels = 1;
+
+  Lattice CurrentLattice() const {
+    Lattice lattice;
+    lattice.frame_index = frame_index;
+    for (const TextonTrack& t : textons) {
+      Texton out;
+      out.i = t.i;
+      out.j = t.j;
+      out.quad = t.quad;
+      out.visibility = t.visibility;
+      lattice.textons.push_back(out);
+    }
+    return lattice;
+  }
+};
+
+LatticeTracker::LatticeTracker(const TrackerOptions& options)
+    : options_(options), state_(std::make_unique<State>()) {}
+
+LatticeTracker::~LatticeTracker() = default;
+
+namespace {
+
+cv::Mat MedianTemplate(const std::vector<cv::Mat>& aligned) {
+  NRT_CHECK(!aligned.empty());
+  const cv::Size size = aligned[0].size();
+  cv::Mat median(size, CV_32FC1);
+  std::vector<float> values(aligned.size());
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      median.at<float>(y, x) = values[values.size() / 2];
+    }
+  }
+  return median;
+}
+
+}  // namespace
+
+StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& gray,
+                                                                  const TextonPoints& points,
+                                                                  const TrackerOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  DetectOptions detect = options.detect;
+  detect.coupling = options.coupling;
+  NRT_ASSIGN_OR_RETURN(DetectResult detection, DetectLattice(gray, points, detect));
+  std::unique_ptr<LatticeTracker> tracker(new LatticeTracker(options));
+  tracker->options_.detect = detect;
+  State& s = *tracker->state_;
+  s.rng.seed(options.seed);
+  s.template_size = detection.template_size;
+  s.median_template = MedianTemplate(detection.aligned);
+  s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
+                               options.particles.score_level + 1,
+                               options.detect.candidate_align.num_levels});
+  const TemplateBank sizes = TemplateBank::Build({s.median_template}, s.pyramid_levels);
+  for (const auto& level : sizes.level) {
+    s.size_at_level.push_back(level[0].size());
+    s.samples_at_level.push_back(TemplateSamples(level[0].size()));
+  }
+  for (size_t k = 0; k < detection.lattice.textons.size(); ++k) {
+    const Texton& t = detection.lattice.textons[k];
+    TextonTrack track;
+    track.i = t.i;
+    track.j = t.j;
+    track.quad = t.quad;
+    track.previous = t.quad;
+    track.visibility = 1.0;
+    track.first_template = options.update.mode == TemplateMode::kSingle ? s.median_template
+                                                                        : detection.aligned[k];
+    track.current_template = track.first_template.clone();
+    track.typical_scale = options.occlusion.min_residual_scale;
+    const Eigen::VectorXd c = ToVector(QuadCentre(t.quad));
+    track.particles = std::make_unique<ParticleSet>(options.particles.num_particles, c, c);
+    s.textons.push_back(std::move(track));
+  }
+  tracker->detection_ = std::move(detection);
+  tracker->first_ = s.CurrentLattice();
+  return tracker;
+}
+
+StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats) {
+  const auto start = Clock::now();
+  State& s = *state_;
+  const TrackerOptions& o = options_;
+  cv::Mat gray;
+  if (gray_in.depth() == CV_8U) {
+    gray_in.convertTo(gray, CV_32F, 1.0 / 255.0);
+  } else {
+    gray = gray_in;
+  }
+  if (gray.type() != CV_32FC1) return InvalidArgument("LatticeTracker::Track needs a grey frame");
+  ++s.frame_index;
+  const GrayPyramid pyramid = BuildGrayPyramid(gray, s.pyramid_levels);
+  const int n = static_cast<int>(s.textons.size());
+  TrackFrameStats frame_stats;
+
+  // 1. Constant-velocity prediction (eq. 20 without noise), corrected by a coarse alignment of
+  //    the whole lattice to the frame.
+  Lattice predicted = s.CurrentLattice();
+  for (int k = 0; k < n; ++k) {
+    const TextonTrack& t = s.textons[k];
+    for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
+    predicted.textons[k].visibility = t.visibility >= kVisibleThreshold ? 1.0 : 0.0;
+  }
+  std::vector<cv::Mat> current_templates(n);
+  std::vector<cv::Mat> first_templates(n);
+  for (int k = 0; k < n; ++k) {
+    current_templates[k] = s.textons[k].current_template;
+    first_templates[k] = s.textons[k].first_template;
+  }
+  Lattice coarse = predicted;
+  if (n > 0 && predicted.NumVisible() > 0) {
+    TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
+    const TemplateBank bank = TemplateBank::Build(current_templates, o.global_align.num_levels);
+    AlignMesh(pyramid, bank, o.global_align, &mesh);
+    mesh.WriteQuads(&coarse);
+  }
+
+  // 2. Particles: second-order dynamics around each texton's track, shifted by the global
+  //    correction, scored by the image likelihood at a coarse level.
+  const int level = std::min(o.particles.score_level, pyramid.num_levels() - 1);
+  const double level_scale = 1.0 / (1 << level);
+  const TemplateBank score_bank = TemplateBank::Build(current_templates, level + 1);
+  const std::vector<TemplateSample> score_samples =
+      TemplateSamples(score_bank.level[level][0].size());
+  PairwiseMrf mrf;
+  mrf.num_states.assign(n, o.particles.num_particles);
+  mrf.log_unary.resize(n);
+  std::vector<std::vector<cv::Point2d>> particle_centre(n);
+  for (int k = 0; k < n; ++k) {
+    TextonTrack& t = s.textons[k];
+    const double sigma = o.particles.sigma_fraction * QuadMeanSide(t.quad);
+    t.particles->Predict(ConstantVelocityDynamics{Eigen::Vector2d(sigma, sigma)}, s.rng);
+    const cv::Point2d correction =
+        QuadCentre(coarse.textons[k].quad) - QuadCentre(predicted.textons[k].quad);
+    t.particles->Shift(ToVector(correction));
+  }
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const TextonTrack& t = s.textons[k];
+      const Quad& base = coarse.textons[k].quad;
+      const cv::Point2d base_centre = QuadCentre(base);
+      const double v = std::max(t.visibility, 0.1);
+      auto& unary = mrf.log_unary[k];
+      unary.resize(o.particles.num_particles);
+      particle_centre[k].resize(o.particles.num_particles);
+      for (int p = 0; p < o.particles.num_particles; ++p) {
+        const cv::Point2d centre = ToPoint(t.particles->particle(p));
+        particle_centre[k][p] = centre;
+        Quad q = Translate(base, centre - base_centre);
+        for (cv::Point2d& corner : q) corner *= level_scale;
+        const double ncc =
+            SampledNcc(pyramid.image[level], score_bank.level[level][k], score_samples, q);
+        unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc) / v;
+      }
+    }
+  });
+
+  // 3. Belief propagation over the particles with springs between texton centres.
+  SpringNetwork springs(predicted, o.springs);
+  for (size_t e = 0; e < springs.springs().size(); ++e) {
+    const SpringNetwork::Spring& sp = springs.springs()[e];
+    const auto key = std::make_pair(CellKey{s.textons[sp.a].i, s.textons[sp.a].j},
+                                    CellKey{s.textons[sp.b].i, s.textons[sp.b].j});
+    auto it = s.rest_length.find(key);
+    if (it != s.rest_length.end()) springs.SetRestLength(e, it->second);
+  }
+  mrf.edges.resize(springs.springs().size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
+    for (int e = r.start; e < r.end; ++e) {
+      const SpringNetwork::Spring& sp = springs.springs()[e];
+      PairwiseMrf::Edge& edge = mrf.edges[e];
+      edge.a = sp.a;
+      edge.b = sp.b;
+      const int np = o.particles.num_particles;
+      edge.log_potential.resize(size_t(np) * np);
+      const double va = s.textons[sp.a].visibility;
+      const double vb = s.textons[sp.b].visibility;
+      for (int x = 0; x < np; ++x) {
+        for (int y = 0; y < np; ++y) {
+          edge.log_potential[size_t(x) * np + y] = springs.LogPotential(
+              sp, particle_centre[sp.a][x], particle_centre[sp.b][y], va, vb);
+        }
+      }
+    }
+  });
+  Lattice inferred = coarse;
+  if (n > 0) {
+    const BeliefPropagationResult bp = RunBeliefPropagation(mrf, o.bp);
+    frame_stats.bp_iterations = bp.iterations;
+    for (int k = 0; k < n; ++k) {
+      TextonTrack& t = s.textons[k];
+      const cv::Point2d mean = ToPoint(t.particles->Mean(bp.belief[k]));
+      const cv::Point2d shift = mean - QuadCentre(coarse.textons[k].quad);
+      inferred.textons[k].quad = Translate(coarse.textons[k].quad, shift);
+      t.particles->Resample(bp.belief[k], s.rng);
+    }
+  }
+
+  // 4. Coupled refinement against the current templates, then drift correction against the
+  //    first frame's (eqs. 21-22).
+  Lattice refined = inferred;
+  std::vector<double> drift(n, 0.0);
+  MeshAlignResult final_alignment;
+  if (n > 0) {
+    for (int k = 0; k < n; ++k) refined.textons[k].visibility = std::max(s.textons[k].visibility, 0.05);
+    TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
+    AlignMesh(pyramid, TemplateBank::Build(current_templates, o.align.num_levels), o.align, &mesh);
+    Lattice tracked = refined;
+    mesh.WriteQuads(&tracked);
+    MeshAlignOptions correct = o.align;
+    correct.num_levels = 1;
+    final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, 1), correct, &mesh);
+    mesh.WriteQuads(&refined);
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < 4; ++c) {
+        drift[k] = std::max(drift[k], cv::norm(refined.textons[k].quad[c] - tracked.textons[k].quad[c]));
+      }
+    }
+    frame_stats.rms_residual = final_alignment.rms_residual;
+  }
+
+  // 5. Visibility, occluded textons, templates, springs.
+  std::vector<double> visibility(n, 0.0);
+  std::vector<double> inside(n, 0.0);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      TextonTrack& t = s.textons[k];
+      const Appearance a =
+          MeasureAppearance(gray, t.first_template, s.samples_at_level[0], refined.textons[k].quad,
+                            2.0 * t.typical_scale, o.occlusion);
+      inside[k] = a.inside_fraction;
+      double v = std::min(a.inlier_fraction, a.inside_fraction);
+      const double v_geom = GeometricVisibility(refined.textons[k].quad, t.quad, o.visibility);
+      if (v_geom < kVisibleThreshold) v = std::min(v, v_geom);
+      visibility[k] = v;
+      if (a.inlier_fraction > 0.9) {
+        t.typical_scale = 0.9 * t.typical_scale + 0.1 * std::max(a.scale, o.occlusion.min_residual_scale);
+      }
+    }
+  });
+  // Occluded textons take the motion of their visible neighbours, relative to the prediction.
+  const auto index = predicted.IndexByCell();
+  for (int k = 0; k < n; ++k) {
+    if (visibility[k] >= kVisibleThreshold) continue;
+    cv::Point2d sum(0, 0);
+    double weight = 0.0;
+    for (const CellKey& d : NeighbourOffsets(Neighbourhood::k16)) {
+      auto it = index.find({s.textons[k].i + d.first, s.textons[k].j + d.second});
+      if (it == index.end() || visibility[it->second] < kVisibleThreshold) continue;
+      const int m = it->second;
+      sum += QuadCentre(refined.textons[m].quad) - QuadCentre(coarse.textons[m].quad);
+      weight += 1.0;
+    }
+    const cv::Point2d shift = weight > 0 ? sum * (1.0 / weight) : cv::Point2d(0, 0);
+    refined.textons[k].quad = Translate(coarse.textons[k].quad, shift);
+  }
+  if (o.coupling == Coupling::kTight && n > 0) {
+    // Shared corners: a visible texton's corner wins over an occluded neighbour's guess.
+    std::map<CellKey, cv::Point2d> point;
+    constexpr int kDi[4] = {0, 1, 0, 1};
+    constexpr int kDj[4] = {0, 0, 1, 1};
+    for (int k = 0; k < n; ++k) {
+      if (visibility[k] < kVisibleThreshold) continue;
+      for (int c = 0; c < 4; ++c) {
+        point[{s.textons[k].i + kDi[c], s.textons[k].j + kDj[c]}] = refined.textons[k].quad[c];
+      }
+    }
+    for (int k = 0; k < n; ++k) {
+      if (visibility[k] >= kVisibleThreshold) continue;
+      for (int c = 0; c < 4; ++c) {
+        auto it = point.find({s.textons[k].i + kDi[c], s.textons[k].j + kDj[c]});
+        if (it != point.end()) refined.textons[k].quad[c] = it->second;
+      }
+    }
+  }
+  std::vector<cv::Point2d> centres(n);
+  std::vector<bool> visible(n);
+  for (int k = 0; k < n; ++k) {
+    TextonTrack& t = s.textons[k];
+    const Quad& q = refined.textons[k].quad;
+    centres[k] = QuadCentre(q);
+    visible[k] = visibility[k] >= kVisibleThreshold;
+    if (o.update.enabled && o.update.mode == TemplateMode::kPerTexton && visible[k] &&
+        visibility[k] >= 0.9 && drift[k] <= o.update.max_drift_px) {
+      t.current_template = ExtractAlignedTexton(gray, q, s.template_size);
+    }
+    t.particles->Collapse(ToVector(centres[k]), ToVector(QuadCentre(t.quad)));
+    t.previous = t.quad;
+    t.quad = q;
+    t.visibility = visibility[k];
+  }
+  springs.UpdateRestLengths(centres, visible);
+  for (const SpringNetwork::Spring& sp : springs.springs()) {
+    s.rest_length[{CellKey{s.textons[sp.a].i, s.textons[sp.a].j},
+                   CellKey{s.textons[sp.b].i, s.textons[sp.b].j}}] = sp.rest_length;
+  }
+
+  // Textons that left the frame are dropped; new ones entering are grown.
+  std::vector<TextonTrack> kept;
+  for (int k = 0; k < n; ++k) {
+    if (inside[k] < o.occlusion.drop_inside_fraction) {
+      ++frame_stats.dropped;
+      continue;
+    }
+    kept.push_back(std::move(s.textons[k]));
+  }
+  s.textons = std::move(kept);
+  if (o.grow_every_frames > 0 && s.frame_index % o.grow_every_frames == 0 && !s.textons.empty()) {
+    Lattice visible_lattice;
+    std::set<CellKey> excluded;
+    for (const TextonTrack& t : s.textons) {
+      excluded.insert({t.i, t.j});
+      if (t.visibility < kVisibleThreshold) continue;
+      Texton x;
+      x.i = t.i;
+      x.j = t.j;
+      x.quad = t.quad;
+      visible_lattice.textons.push_back(x);
+    }
+    const std::vector<Texton> added = GrowLattice(gray, pyramid, visible_lattice, s.median_template,
+                                                  excluded, o.detect, /*max_rings=*/2);
+    for (const Texton& a : added) {
+      TextonTrack track;
+      track.i = a.i;
+      track.j = a.j;
+      track.quad = a.quad;
+      track.previous = a.quad;
+      // Entering textons start with the velocity of the lattice around them.
+      cv::Point2d velocity(0, 0);
+      int count = 0;
+      for (const TextonTrack& t : s.textons) {
+        if (std::abs(t.i - a.i) <= 2 && std::abs(t.j - a.j) <= 2 && t.visibility >= kVisibleThreshold) {
+          velocity += QuadCentre(t.quad) - QuadCentre(t.previous);
+          ++count;
+        }
+      }
+      if (count > 0) track.previous = Translate(a.quad, -velocity * (1.0 / count));
+      track.visibility = 1.0;
+      track.first_template = o.update.mode == TemplateMode::kSingle
+                                 ? s.median_template
+                                 : ExtractAlignedTexton(gray, a.quad, s.template_size);
+      track.current_template = track.first_template.clone();
+      track.typical_scale = o.occlusion.min_residual_scale;
+      track.particles = std::make_unique<ParticleSet>(
+          o.particles.num_particles, ToVector(QuadCentre(a.quad)),
+          ToVector(QuadCentre(track.previous)));
+      s.textons.push_back(std::move(track));
+      ++frame_stats.added;
+    }
+  }
+
+  Lattice out = s.CurrentLattice();
+  frame_stats.textons = static_cast<int>(out.textons.size());
+  frame_stats.visible = out.NumVisible();
+  frame_stats.ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  if (stats) *stats = frame_stats;
+  return out;
+}
+
+}  // namespace nrt

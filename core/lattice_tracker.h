@@ -1,0 +1,139 @@
+// Temporal tracking of a dynamic near-regular texture (Lin & Liu 2007, Secs. 4.2.4-5.4).
+//
+// Per frame:
+//  1. predict every texton by the second-order constant-velocity model (eqs. 19-20), and
+//     correct the prediction by a coarse alignment of the whole lattice (the global motion,
+//     so that motion of more than a texton per frame does not slip);
+//  2. draw each texton's particles (translations, eq. 20) around that prediction and score them
+//     by the image likelihood (eq. 13) against its template;
+//  3. infer the lattice by belief propagation over the particles with 12-neighbour springs of
+//     time-adaptive rest length (eqs. 10-12, 14, 16-17); resample each texton's particles by
+//     its belief;
+//  4. refine all vertices by the tightly (eq. 7) or loosely (eq. 6) coupled alignment from the
+//     inferred positions, then again against the first frame's templates (drift correction,
+//     eqs. 21-22), updating templates whose correction is small;
+//  5. score visibility (eq. 8 with an appearance inlier test), give occluded textons the
+//     position their visible neighbours predict, update the springs' rest lengths, add textons
+//     entering the frame and drop those that left.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/belief_propagation.h"
+#include "core/lattice.h"
+#include "core/lattice_detector.h"
+#include "core/lattice_mrf.h"
+#include "core/mesh_align.h"
+#include "core/particle_filter.h"
+#include "core/status.h"
+
+namespace nrt {
+
+struct ParticleOptions {
+  // Particles per texton, >= 1. Notes B: 30-50 with per-particle alignment; ours are scored
+  // directly, so fewer suffice.
+  int num_particles = 24;
+  // Acceleration noise of eq. (20) as a fraction of the texton's mean side. Notes B: 0.05-0.1
+  // for cloth.
+  double sigma_fraction = 0.08;
+  // Pyramid level the particles are scored at (0 = full resolution).
+  int score_level = 1;
+  // Scale of the image likelihood (eq. 13): log psi = -weight * 2 (1 - NCC) / v, i.e. the SSD
+  // of zero-mean, unit-variance textons per pixel.
+  double appearance_weight = 10.0;
+
+  Status Validate() const;
+};
+
+enum class TemplateMode {
+  kPerTexton,  // Each texton its own template (the paper's default, Sec. 4.1).
+  kSingle,     // One template, the median texton of the first frame (Sec. 6.5.2).
+};
+
+struct TemplateUpdateOptions {
+  TemplateMode mode = TemplateMode::kPerTexton;
+  // Update templates (eqs. 21-22) at all; false keeps the first frame's.
+  bool enabled = true;
+  // Largest vertex correction of the drift-correcting alignment that still allows the update,
+  // px. Notes B: 1.5.
+  double max_drift_px = 1.5;
+
+  Status Validate() const;
+};
+
+struct OcclusionOptions {
+  // A template sample is an inlier when its residual after the gain/bias fit is below this
+  // many robust standard deviations of the texton's residuals in the first frame.
+  double inlier_sigmas = 3.0;
+  // Floor of the residual scale (intensity units), so clean synthetic textons are not all
+  // declared occluded by sensor noise alone.
+  double min_residual_scale = 0.02;
+  // A texton whose inside-the-frame fraction falls below this is dropped.
+  double drop_inside_fraction = 0.05;
+
+  Status Validate() const;
+};
+
+struct TrackerOptions {
+  Coupling coupling = Coupling::kTight;
+  DetectOptions detect;          // Frame-0 detection and entering textons.
+  MeshAlignOptions align = {.num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08};
+  MeshAlignOptions global_align = {.num_levels = 4, .finest_level = 1, .max_iterations = 10};
+  SpringOptions springs;
+  VisibilityOptions visibility;
+  BeliefPropagationOptions bp;
+  ParticleOptions particles;
+  TemplateUpdateOptions update;
+  OcclusionOptions occlusion;
+  // Look for textons entering the frame every this many frames (0 = never).
+  int grow_every_frames = 1;
+  // Seed of the particle noise; the same input and seed give the same output.
+  uint64_t seed = 1;
+
+  Status Validate() const;
+};
+
+struct TrackFrameStats {
+  int textons = 0;
+  int visible = 0;
+  int added = 0;
+  int dropped = 0;
+  double rms_residual = 0.0;
+  int bp_iterations = 0;
+  double ms = 0.0;
+};
+
+// Tracks one lattice through a shot. Feed frames in order. Not thread-safe; internally parallel
+// over textons through OpenCV's parallel_for_ (cv::setNumThreads controls it).
+class LatticeTracker {
+ public:
+  // Detects the lattice in the first frame (`gray`, CV_32FC1 in [0, 1]) from the user's points.
+  static StatusOr<std::unique_ptr<LatticeTracker>> Create(const cv::Mat& gray,
+                                                          const TextonPoints& points,
+                                                          const TrackerOptions& options);
+
+  // The first frame's lattice (from detection).
+  const Lattice& first() const { return first_; }
+  const DetectResult& detection() const { return detection_; }
+
+  // Tracks the next frame; returns its lattice (frame_index counts from 0 at the first frame).
+  StatusOr<Lattice> Track(const cv::Mat& gray, TrackFrameStats* stats = nullptr);
+
+  ~LatticeTracker();
+
+ private:
+  LatticeTracker(const TrackerOptions& options);
+  struct State;
+  TrackerOptions options_;
+  Lattice first_;
+  DetectResult detection_;
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace nrt
