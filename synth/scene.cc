@@ -470,8 +470,8 @@ SceneDefaults DefaultsFor(SceneKind kind) {
     case SceneKind::kCloth: break;
     case SceneKind::kPerspective:
       d.pattern = PatternKind::kPlaid;
-      d.extent_x = 0.9;
-      d.extent_y = 1.25;
+      d.extent_x = 0.85;
+      d.extent_y = 1.1;
       break;
     case SceneKind::kLighting: break;
     case SceneKind::kOccluder:
@@ -485,8 +485,8 @@ SceneDefaults DefaultsFor(SceneKind kind) {
       break;
     case SceneKind::kFast:
       d.pattern = PatternKind::kMotif;
-      d.extent_x = 0.62;
-      d.extent_y = 0.7;
+      d.extent_x = 0.75;  // The +-2 texton swing takes edge columns off the image at times.
+      d.extent_y = 0.8;
       break;
     case SceneKind::kUnderwater:
       d.extent_x = 0.85;
