@@ -75,11 +75,11 @@ std::string EvalToText(const EvalResult& r) {
   s += line("slip", FormatMetric(r.metrics.slip));
   s += line("recall", FormatMetric(r.metrics.recall));
   s += line("false_vis", FormatMetric(r.metrics.false_vis));
-  s += line("frames", std::to_string(r.frames) +
-                          (r.track_frames_missing > 0
-                               ? " (" + std::to_string(r.track_frames_missing) +
-                                     " missing from the track)"
-                               : ""));
+  s += line("frames",
+            std::to_string(r.frames) +
+                (r.track_frames_missing > 0
+                     ? " (" + std::to_string(r.track_frames_missing) + " missing from the track)"
+                     : ""));
   s += line("gt_visible", std::to_string(r.counts.gt_visible));
   s += line("matched", std::to_string(r.counts.matched));
   s += line("track_visible", std::to_string(r.counts.track_visible));
@@ -87,8 +87,8 @@ std::string EvalToText(const EvalResult& r) {
 }
 
 std::string SuiteTable(const std::vector<SuiteRow>& rows) {
-  const std::vector<std::string> header = {"scene",     "tracker", "rmse",  "delta_avg",
-                                           "slip",      "recall",  "false_vis", "ms/frame"};
+  const std::vector<std::string> header = {
+      "scene", "tracker", "rmse", "delta_avg", "slip", "recall", "false_vis", "ms/frame"};
   std::vector<std::vector<std::string>> cells;
   std::vector<std::string> failures;
   for (const SuiteRow& r : rows) {
@@ -97,9 +97,13 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
       failures.push_back(r.scene + "/" + r.tracker + ": " + r.error);
       continue;
     }
-    cells.push_back({r.scene, r.tracker, FormatMetric(r.metrics.rmse_px),
-                     FormatMetric(r.metrics.delta_avg), FormatMetric(r.metrics.slip),
-                     FormatMetric(r.metrics.recall), FormatMetric(r.metrics.false_vis),
+    cells.push_back({r.scene,
+                     r.tracker,
+                     FormatMetric(r.metrics.rmse_px),
+                     FormatMetric(r.metrics.delta_avg),
+                     FormatMetric(r.metrics.slip),
+                     FormatMetric(r.metrics.recall),
+                     FormatMetric(r.metrics.false_vis),
                      FormatMetric(r.ms_per_frame, 2)});
   }
   // Mean over scenes per tracker, of the defined values only, in first-seen tracker order.
@@ -110,9 +114,8 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
     if (by_tracker.find(r.tracker) == by_tracker.end()) order.push_back(r.tracker);
     by_tracker[r.tracker].push_back(&r);
   }
-  const bool several_scenes = std::any_of(rows.begin(), rows.end(), [&](const SuiteRow& r) {
-    return r.scene != rows.front().scene;
-  });
+  const bool several_scenes = std::any_of(
+      rows.begin(), rows.end(), [&](const SuiteRow& r) { return r.scene != rows.front().scene; });
   if (several_scenes) {
     for (const std::string& tracker : order) {
       const auto mean = [&](auto field) {
@@ -127,7 +130,8 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
         }
         return n > 0 ? sum / n : std::nan("");
       };
-      cells.push_back({"mean", tracker,
+      cells.push_back({"mean",
+                       tracker,
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.rmse_px; })),
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.delta_avg; })),
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.slip; })),

@@ -1,10 +1,9 @@
 // nrt-eval's output: metrics as JSON and as aligned text, the suite table.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "eval/baselines.h"
 #include "eval/metrics.h"
@@ -28,7 +27,7 @@ struct SuiteRow {
   std::string scene;
   std::string tracker;  // "nrt", "lk", "dis".
   bool ok = false;
-  std::string error;    // When !ok.
+  std::string error;  // When !ok.
   EvalMetrics metrics;
   EvalCounts counts;
   int frames = 0;

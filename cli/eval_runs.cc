@@ -34,8 +34,10 @@ StatusOr<BaselineRun> RunBaselineOnFiles(
   BaselineRun run;
   NRT_ASSIGN_OR_RETURN(run.baseline, RunBaseline(*source, gt, baseline_options, progress));
   if (!track_out.empty()) NRT_RETURN_IF_ERROR(WriteLatticeFile(track_out, run.baseline.track));
-  NRT_ASSIGN_OR_RETURN(run.eval, EvaluateTrack(gt, run.baseline.track, eval_options, gt_path,
-                                               track_out.empty() ? video : track_out));
+  NRT_ASSIGN_OR_RETURN(
+      run.eval,
+      EvaluateTrack(
+          gt, run.baseline.track, eval_options, gt_path, track_out.empty() ? video : track_out));
   return run;
 }
 

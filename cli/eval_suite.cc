@@ -10,9 +10,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "cli/eval_runs.h"
 #include "core/atomic_file.h"
@@ -98,7 +97,9 @@ SuiteRow FailedRow(const std::string& scene, const std::string& tracker, const s
   return row;
 }
 
-SuiteRow ScoredRow(const std::string& scene, const std::string& tracker, const EvalResult& eval,
+SuiteRow ScoredRow(const std::string& scene,
+                   const std::string& tracker,
+                   const EvalResult& eval,
                    double ms_per_frame) {
   SuiteRow row;
   row.scene = scene;
@@ -112,8 +113,10 @@ SuiteRow ScoredRow(const std::string& scene, const std::string& tracker, const E
 }
 
 // Runs nrt-track on the scene and scores its track.
-SuiteRow RunNrtTrack(const std::string& nrt_track, const std::string& scene,
-                     const std::string& scene_dir, const std::string& gt_path) {
+SuiteRow RunNrtTrack(const std::string& nrt_track,
+                     const std::string& scene,
+                     const std::string& scene_dir,
+                     const std::string& gt_path) {
   StatusOr<std::string> init = ReadWholeFile(scene_dir + "/init.txt");
   if (!init.ok()) return FailedRow(scene, "nrt", init.status().message());
   std::string points = Trim(*init);
@@ -125,10 +128,18 @@ SuiteRow RunNrtTrack(const std::string& nrt_track, const std::string& scene,
   const std::string log_path = scene_dir + "/nrt.log";
   std::error_code ec;
   fs::remove(track_path, ec);
-  StatusOr<ProcessResult> r =
-      RunProcess({nrt_track, scene_dir + "/video.mp4", "--texton", points, "--coupling",
-                  CouplingName(gt->coupling), "-o", track_path, "--json", "--quiet"},
-                 out_path, log_path);
+  StatusOr<ProcessResult> r = RunProcess({nrt_track,
+                                          scene_dir + "/video.mp4",
+                                          "--texton",
+                                          points,
+                                          "--coupling",
+                                          CouplingName(gt->coupling),
+                                          "-o",
+                                          track_path,
+                                          "--json",
+                                          "--quiet"},
+                                         out_path,
+                                         log_path);
   if (!r.ok()) return FailedRow(scene, "nrt", r.status().message());
   if (!r->Ok()) return FailedRow(scene, "nrt", ChildFailure("nrt-track", *r, log_path));
   double ms_per_frame = std::nan("");
@@ -171,12 +182,12 @@ StatusOr<ProcessResult> RunProcess(const std::vector<std::string>& argv,
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   if (!stdout_path.empty()) {
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
-                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(
+        &actions, STDOUT_FILENO, stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   }
   if (!stderr_path.empty()) {
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, stderr_path.c_str(),
-                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(
+        &actions, STDERR_FILENO, stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   }
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
@@ -187,7 +198,8 @@ StatusOr<ProcessResult> RunProcess(const std::vector<std::string>& argv,
   if (rc != 0) return IoError(argv[0] + ": cannot start (" + std::strerror(rc) + ")");
   int wstatus = 0;
   while (::waitpid(pid, &wstatus, 0) < 0) {
-    if (errno != EINTR) return Internal(argv[0] + ": waitpid failed (" + std::strerror(errno) + ")");
+    if (errno != EINTR)
+      return Internal(argv[0] + ": waitpid failed (" + std::strerror(errno) + ")");
   }
   ProcessResult result;
   if (WIFEXITED(wstatus)) {
@@ -270,10 +282,18 @@ StatusOr<std::vector<SuiteRow>> RunSuite(const SuiteOptions& options,
     } else {
       say(scene + ": rendering " + size + ", " + std::to_string(options.frames) + " frames");
       const std::string synth_log = options.dir + "/" + scene + ".synth.log";
-      StatusOr<ProcessResult> r =
-          RunProcess({synth, "--scene", scene, "--size", size, "--frames",
-                      std::to_string(options.frames), "-o", scene_dir, "--quiet"},
-                     synth_log, synth_log);
+      StatusOr<ProcessResult> r = RunProcess({synth,
+                                              "--scene",
+                                              scene,
+                                              "--size",
+                                              size,
+                                              "--frames",
+                                              std::to_string(options.frames),
+                                              "-o",
+                                              scene_dir,
+                                              "--quiet"},
+                                             synth_log,
+                                             synth_log);
       std::string why;
       if (!r.ok()) {
         why = r.status().message();
@@ -295,8 +315,8 @@ StatusOr<std::vector<SuiteRow>> RunSuite(const SuiteOptions& options,
       }
       BaselineOptions baseline;
       baseline.kind = tracker == "lk" ? BaselineKind::kLk : BaselineKind::kDis;
-      StatusOr<BaselineRun> run = RunBaselineOnFiles(video, gt_path, baseline, EvalOptions(),
-                                                     scene_dir + "/" + tracker + ".json");
+      StatusOr<BaselineRun> run = RunBaselineOnFiles(
+          video, gt_path, baseline, EvalOptions(), scene_dir + "/" + tracker + ".json");
       if (!run.ok()) {
         rows.push_back(FailedRow(scene, tracker, run.status().message()));
       } else {

@@ -30,8 +30,8 @@ struct SuiteOptions {
 
 // Exit status and output of a child process.
 struct ProcessResult {
-  int exit_code = -1;   // -1 if it did not exit normally.
-  int signal = 0;       // The signal that ended it, or 0.
+  int exit_code = -1;  // -1 if it did not exit normally.
+  int signal = 0;      // The signal that ended it, or 0.
   bool Ok() const { return exit_code == 0; }
   std::string Describe() const;  // "exit code 3", "killed by signal 9".
 };

@@ -1,12 +1,11 @@
 // nrt-eval: scores a lattice track against ground truth, runs the OpenCV optical-flow baselines,
 // and runs the synthetic benchmark suite.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "cli/common/tool.h"
 #include "cli/eval_report.h"
@@ -74,9 +73,10 @@ std::vector<std::string> SplitList(const std::string& text) {
 }
 
 int Main(int argc, char** argv) {
-  CLI::App app("Scores lattice tracks against ground truth (rmse, delta_avg, slip, recall, "
-               "false_vis), runs the LK and DIS baselines, and runs the synthetic suite.",
-               kTool);
+  CLI::App app(
+      "Scores lattice tracks against ground truth (rmse, delta_avg, slip, recall, "
+      "false_vis), runs the LK and DIS baselines, and runs the synthetic suite.",
+      kTool);
   app.footer(kExamples);
   std::vector<std::string> positional;
   std::string baseline_name;
@@ -88,15 +88,15 @@ int Main(int argc, char** argv) {
   std::string tools_dir;
   bool json = false;
   bool quiet = false;
-  app.add_option("files", positional,
-                 "GT.json TRACK.json, or with --baseline: VIDEO GT.json");
+  app.add_option("files", positional, "GT.json TRACK.json, or with --baseline: VIDEO GT.json");
   app.add_option("--baseline", baseline_name, "Run a baseline tracker: lk or dis")
       ->check(CLI::IsMember({"lk", "dis"}));
   app.add_option("--suite", suite_dir, "Run the synthetic suite in this folder");
   app.add_option("--scenes", scenes, "Suite: comma-separated scene names (default: all)");
   app.add_option("--frames", frames, "Suite: frames per shot")->capture_default_str();
   app.add_option("--size", size, "Suite: frame size WIDTHxHEIGHT")->capture_default_str();
-  app.add_option("--tools-dir", tools_dir,
+  app.add_option("--tools-dir",
+                 tools_dir,
                  "Suite: folder holding nrt-synth and nrt-track (default: nrt-eval's own)");
   app.add_option("-o,--output", output, "Baseline: write the track (nrt-lattice v1) here");
   app.add_flag("--json", json, "Print machine-readable JSON on stdout");
@@ -154,12 +154,15 @@ int Main(int argc, char** argv) {
     if (!kind.ok()) return Fail(kTool, kind.status());
     options.kind = *kind;
     ProgressReporter progress(std::string(kTool) + " " + baseline_name, quiet || json);
-    StatusOr<BaselineRun> run = RunBaselineOnFiles(
-        positional[0], positional[1], options, EvalOptions(), output,
-        [&](const BaselineProgress& p) {
-          progress.Update(p.frames_done, p.frames_total);
-          return true;
-        });
+    StatusOr<BaselineRun> run = RunBaselineOnFiles(positional[0],
+                                                   positional[1],
+                                                   options,
+                                                   EvalOptions(),
+                                                   output,
+                                                   [&](const BaselineProgress& p) {
+                                                     progress.Update(p.frames_done, p.frames_total);
+                                                     return true;
+                                                   });
     progress.Finish();
     if (!run.ok()) return FailData(run.status());
     if (json) {

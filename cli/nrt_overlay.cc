@@ -1,15 +1,14 @@
 // nrt-overlay: draws a lattice over a video in the paper's colours (lattice red, visible textons
 // yellow, occluded cyan) and writes an H.264 MP4, a PNG sequence or one still.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <limits>
-#include <string>
-#include <vector>
-
-#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <string>
+#include <vector>
 
 #include "cli/common/tool.h"
 #include "core/atomic_file.h"
@@ -46,7 +45,9 @@ StatusOr<std::pair<int, int>> ParseRange(const std::string& text) {
 }
 
 // Display-encoded 8-bit RGB of a frame, with the lattice drawn, back as CV_32FC3 in [0, 1].
-cv::Mat Draw(const Frame& frame, Transfer transfer, const Lattice* lattice,
+cv::Mat Draw(const Frame& frame,
+             Transfer transfer,
+             const Lattice* lattice,
              const OverlayOptions& options) {
   const cv::Mat encoded = transfer == Transfer::kLinear ? LinearToSrgb(frame.rgb) : frame.rgb;
   cv::Mat rgb8;
@@ -74,9 +75,10 @@ class WrittenFiles {
 };
 
 int Main(int argc, char** argv) {
-  CLI::App app("Draws a lattice (nrt-lattice v1) over a video: lattice red, visible textons "
-               "yellow, occluded cyan.",
-               kTool);
+  CLI::App app(
+      "Draws a lattice (nrt-lattice v1) over a video: lattice red, visible textons "
+      "yellow, occluded cyan.",
+      kTool);
   app.footer(kExamples);
   std::string video;
   std::string lattice_path;
@@ -92,7 +94,8 @@ int Main(int argc, char** argv) {
       ->required();
   app.add_option("--frames", frames_text, "Only frames A-B (0-based, inclusive)");
   app.add_option("--frame", single_frame, "Write only frame K as a still image");
-  app.add_option("--line-px", line_px, "Line width in pixels")->check(CLI::Range(1, 64))
+  app.add_option("--line-px", line_px, "Line width in pixels")
+      ->check(CLI::Range(1, 64))
       ->capture_default_str();
   app.add_flag("--json", json, "Print a JSON summary on stdout");
   app.add_flag("-q,--quiet", quiet, "No progress on stderr");
@@ -116,7 +119,8 @@ int Main(int argc, char** argv) {
   int last = std::numeric_limits<int>::max();
   if (single_frame >= 0) {
     if (!frames_text.empty()) return usage("--frame and --frames are exclusive");
-    if (IsSequencePattern(output)) return usage("--frame writes one still; -o must not be a pattern");
+    if (IsSequencePattern(output))
+      return usage("--frame writes one still; -o must not be a pattern");
     first = last = single_frame;
   } else if (!frames_text.empty()) {
     StatusOr<std::pair<int, int>> range = ParseRange(frames_text);
@@ -169,9 +173,8 @@ int Main(int argc, char** argv) {
   overlay.line_px = line_px;
   WrittenFiles written;
   ProgressReporter progress(kTool, quiet || json);
-  const int64_t total = info.frame_count > 0
-                            ? std::min<int64_t>(info.frame_count - 1, last) - first + 1
-                            : -1;
+  const int64_t total =
+      info.frame_count > 0 ? std::min<int64_t>(info.frame_count - 1, last) - first + 1 : -1;
   int count = 0;
   Frame frame;
   while (true) {
@@ -179,13 +182,11 @@ int Main(int argc, char** argv) {
     if (!got.ok()) return fail(got.status());
     if (!*got || frame.index > last) break;
     if (frame.index < first) continue;
-    const cv::Mat drawn =
-        Draw(frame, info.transfer, lattice->FindFrame(frame.index), overlay);
+    const cv::Mat drawn = Draw(frame, info.transfer, lattice->FindFrame(frame.index), overlay);
     if (writer) {
       if (Status s = writer->Write(drawn); !s.ok()) return fail(s);
     } else {
-      const std::string path =
-          single_frame >= 0 ? output : ExpandFramePattern(output, frame.index);
+      const std::string path = single_frame >= 0 ? output : ExpandFramePattern(output, frame.index);
       if (Status s = WriteImage(path, drawn); !s.ok()) return fail(s);
       written.Add(path);
     }
@@ -194,9 +195,9 @@ int Main(int argc, char** argv) {
   }
   progress.Finish();
   if (count == 0) {
-    return fail(OutOfRange(video + ": no frames in " + std::to_string(first) + "-" +
-                           (last == std::numeric_limits<int>::max() ? std::string("end")
-                                                                    : std::to_string(last))));
+    return fail(OutOfRange(
+        video + ": no frames in " + std::to_string(first) + "-" +
+        (last == std::numeric_limits<int>::max() ? std::string("end") : std::to_string(last))));
   }
   if (writer) {
     if (Status s = writer->Finish(); !s.ok()) return fail(s);

@@ -5,11 +5,10 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <utility>
-#include <vector>
-
 #include <opencv2/core.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <utility>
+#include <vector>
 
 #include "core/color.h"
 
@@ -67,7 +66,9 @@ class PointTracker {
   }
 
   // Moves the live points from `prev` to `next`; marks lost points dead.
-  void Step(const cv::Mat& prev, const cv::Mat& next, std::vector<cv::Point2f>& points,
+  void Step(const cv::Mat& prev,
+            const cv::Mat& next,
+            std::vector<cv::Point2f>& points,
             std::vector<char>& alive) {
     std::vector<int> active;
     std::vector<cv::Point2f> in;
@@ -84,10 +85,18 @@ class PointTracker {
       std::vector<uchar> status;
       std::vector<float> error;
       cv::calcOpticalFlowPyrLK(
-          prev, next, in, out, status, error, cv::Size(lk.window_px, lk.window_px), lk.max_level,
-          cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, lk.max_iterations,
-                           lk.epsilon_px),
-          0, lk.min_eig_threshold);
+          prev,
+          next,
+          in,
+          out,
+          status,
+          error,
+          cv::Size(lk.window_px, lk.window_px),
+          lk.max_level,
+          cv::TermCriteria(
+              cv::TermCriteria::COUNT | cv::TermCriteria::EPS, lk.max_iterations, lk.epsilon_px),
+          0,
+          lk.min_eig_threshold);
       for (size_t a = 0; a < active.size(); ++a) {
         const int k = active[a];
         if (!status[a] || !InFrame(out[a], width_, height_)) {
@@ -137,8 +146,8 @@ Status LkBaselineOptions::Validate() const {
                            ", must be >= 0");
   }
   if (max_iterations < 1) {
-    return InvalidArgument("LkBaselineOptions.max_iterations = " +
-                           std::to_string(max_iterations) + ", must be >= 1");
+    return InvalidArgument("LkBaselineOptions.max_iterations = " + std::to_string(max_iterations) +
+                           ", must be >= 1");
   }
   if (!(epsilon_px > 0.0)) {
     return InvalidArgument("LkBaselineOptions.epsilon_px = " + std::to_string(epsilon_px) +
@@ -175,11 +184,17 @@ Status BaselineOptions::Validate() const {
 
 std::string BaselineResult::BriefReport(BaselineKind kind) const {
   char buf[256];
-  std::snprintf(buf, sizeof(buf),
+  std::snprintf(buf,
+                sizeof(buf),
                 "%s: %d frames, %d points (%d lost), %d/%d textons visible at the end, %.2f "
                 "ms/frame",
-                BaselineName(kind), frames, points, points_lost, textons_visible_end,
-                textons_start, tracking_ms_per_frame);
+                BaselineName(kind),
+                frames,
+                points,
+                points_lost,
+                textons_visible_end,
+                textons_start,
+                tracking_ms_per_frame);
   return buf;
 }
 
@@ -312,7 +327,8 @@ StatusOr<BaselineResult> RunBaseline(FrameSource& source,
         ++tracked_frames;
       }
     } catch (const cv::Exception& e) {
-      return Internal(info.path + ": frame " + std::to_string(frame.index) + ": OpenCV: " + e.what());
+      return Internal(info.path + ": frame " + std::to_string(frame.index) +
+                      ": OpenCV: " + e.what());
     }
     emit_frame(frame.index);
     prev_gray = gray;

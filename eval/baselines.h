@@ -79,10 +79,10 @@ struct BaselineProgress {
 
 struct BaselineResult {
   LatticeSequence track;  // Frame indices as the source numbers them; the GT's size and coupling.
-  int frames = 0;           // Frames in the track, the first included.
-  int points = 0;           // Tracked points (lattice points or texton centres).
-  int points_lost = 0;      // Points lost by the end.
-  int textons_start = 0;    // Textons tracked from the first frame.
+  int frames = 0;         // Frames in the track, the first included.
+  int points = 0;         // Tracked points (lattice points or texton centres).
+  int points_lost = 0;    // Points lost by the end.
+  int textons_start = 0;  // Textons tracked from the first frame.
   int textons_visible_end = 0;
   double tracking_ms_per_frame = 0.0;  // See the timing note above.
 
@@ -94,9 +94,10 @@ struct BaselineResult {
 // first frame index and have the GT's size. Errors: invalid options, a size mismatch, no GT
 // frames or no GT-visible texton to start from, and the source's read errors. The callback, if
 // set, is called after each frame; returning false cancels (Cancelled).
-StatusOr<BaselineResult> RunBaseline(FrameSource& source,
-                                     const LatticeSequence& gt,
-                                     const BaselineOptions& options,
-                                     const std::function<bool(const BaselineProgress&)>& progress = {});
+StatusOr<BaselineResult> RunBaseline(
+    FrameSource& source,
+    const LatticeSequence& gt,
+    const BaselineOptions& options,
+    const std::function<bool(const BaselineProgress&)>& progress = {});
 
 }  // namespace nrt

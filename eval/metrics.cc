@@ -23,13 +23,13 @@ std::string Num(double v, const char* fmt) {
 
 // Frame-level index by cell, rejecting a cell listed twice.
 StatusOr<std::map<std::pair<int, int>, const Texton*>> IndexFrame(const Lattice& frame,
-                                                                   const std::string& name) {
+                                                                  const std::string& name) {
   std::map<std::pair<int, int>, const Texton*> index;
   for (const Texton& t : frame.textons) {
     if (!index.emplace(std::make_pair(t.i, t.j), &t).second) {
       return InvalidArgument(name + ": frame " + std::to_string(frame.frame_index) +
-                             " lists texton (" + std::to_string(t.i) + ", " +
-                             std::to_string(t.j) + ") twice");
+                             " lists texton (" + std::to_string(t.i) + ", " + std::to_string(t.j) +
+                             ") twice");
     }
   }
   return index;
@@ -47,8 +47,8 @@ Status EvalOptions::Validate() const {
                            ", must be >= 0");
   }
   if (!(track_visible_min > 0.0 && track_visible_min <= 1.0)) {
-    return InvalidArgument("EvalOptions.track_visible_min = " +
-                           std::to_string(track_visible_min) + ", must be in (0, 1]");
+    return InvalidArgument("EvalOptions.track_visible_min = " + std::to_string(track_visible_min) +
+                           ", must be in (0, 1]");
   }
   if (delta_thresholds_px.empty()) {
     return InvalidArgument("EvalOptions.delta_thresholds_px is empty, needs at least one");
@@ -123,8 +123,10 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
                            std::to_string(gt.width) + "x" + std::to_string(gt.height));
   }
   if (gt.frames.size() < 2) {
-    return InvalidArgument(gt_name + ": needs at least 2 frames (the first is the start and is "
-                           "not scored), has " + std::to_string(gt.frames.size()));
+    return InvalidArgument(gt_name +
+                           ": needs at least 2 frames (the first is the start and is "
+                           "not scored), has " +
+                           std::to_string(gt.frames.size()));
   }
   int first_index = gt.frames.front().frame_index;
   for (const Lattice& f : gt.frames) first_index = std::min(first_index, f.frame_index);

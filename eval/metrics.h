@@ -47,12 +47,12 @@ struct EvalOptions {
 
 // Raw counts, summed over scored textons; the metrics are ratios of these.
 struct EvalCounts {
-  int gt_visible = 0;        // GT-visible textons.
-  int gt_occluded = 0;       // GT-occluded textons.
-  int matched = 0;           // GT-visible and track-visible, same (i, j).
-  int track_visible = 0;     // Track-visible textons, excluding those GT leaves unscored.
-  int false_visible = 0;     // Track-visible textons that GT calls occluded or lacks.
-  int slipped = 0;           // Matched textons whose centre slipped.
+  int gt_visible = 0;             // GT-visible textons.
+  int gt_occluded = 0;            // GT-occluded textons.
+  int matched = 0;                // GT-visible and track-visible, same (i, j).
+  int track_visible = 0;          // Track-visible textons, excluding those GT leaves unscored.
+  int false_visible = 0;          // Track-visible textons that GT calls occluded or lacks.
+  int slipped = 0;                // Matched textons whose centre slipped.
   double sum_sq_error_px2 = 0.0;  // Sum of squared vertex errors of matched textons.
   // Per threshold: GT-visible vertices within it.
   std::vector<int> vertices_within;

@@ -1,8 +1,8 @@
 #include "eval/baselines.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "eval/metrics.h"
 #include "tests/eval/memory_frame_source.h"
@@ -113,8 +113,8 @@ TEST(LkBaseline, PointLeavingTheFrameMakesItsTextonsInvisible) {
   for (const Lattice& f : r.track.frames) {
     for (const Texton& t : f.textons) {
       const bool expect_visible = t.i < 3 || f.frame_index < 3;
-      EXPECT_EQ(t.Visible(), expect_visible) << "frame " << f.frame_index << " texton " << t.i
-                                             << "," << t.j;
+      EXPECT_EQ(t.Visible(), expect_visible)
+          << "frame " << f.frame_index << " texton " << t.i << "," << t.j;
     }
   }
   // A lost texton keeps the last quad it had while tracked (frame 2), within LK's accuracy.
@@ -184,8 +184,10 @@ TEST(RunBaseline, MaxFramesAndCancellation) {
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->frames, 3);
   MemoryFrameSource again(shot.frames);
-  StatusOr<BaselineResult> cancelled = RunBaseline(
-      again, shot.gt, BaselineOptions(), [](const BaselineProgress& p) { return p.frames_done < 2; });
+  StatusOr<BaselineResult> cancelled =
+      RunBaseline(again, shot.gt, BaselineOptions(), [](const BaselineProgress& p) {
+        return p.frames_done < 2;
+      });
   ASSERT_FALSE(cancelled.ok());
   EXPECT_EQ(cancelled.status().code(), StatusCode::kCancelled);
 }

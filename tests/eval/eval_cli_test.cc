@@ -1,14 +1,13 @@
 // Runs the built nrt-eval and nrt-overlay on small hand-made files.
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "core/atomic_file.h"
 #include "core/lattice_io.h"
@@ -51,7 +50,8 @@ class CliTest : public ::testing::Test {
   Output Run(const std::string& tool, const std::string& args) const {
     const std::string out = Path("stdout.txt");
     const std::string err = Path("stderr.txt");
-    const std::string cmd = "'" + kTools + "/" + tool + "' " + args + " >'" + out + "' 2>'" + err + "'";
+    const std::string cmd =
+        "'" + kTools + "/" + tool + "' " + args + " >'" + out + "' 2>'" + err + "'";
     const int status = std::system(cmd.c_str());
     Output o;
     o.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -63,7 +63,8 @@ class CliTest : public ::testing::Test {
   // 3 frames of a 3x2 grid moving 0.5 px right per frame, 96x64.
   std::string WriteGt(const std::string& name, cv::Point2d step = {0.5, 0.0}) const {
     LatticeSequence gt = testing::Sequence(96, 64);
-    for (int f = 0; f < 3; ++f) gt.frames.push_back(testing::GridLattice(f, 3, 2, {20, 16}, 16.0, step * f));
+    for (int f = 0; f < 3; ++f)
+      gt.frames.push_back(testing::GridLattice(f, 3, 2, {20, 16}, 16.0, step * f));
     EXPECT_TRUE(WriteLatticeFile(Path(name), gt).ok());
     return Path(name);
   }
@@ -76,7 +77,8 @@ class CliTest : public ::testing::Test {
     StatusOr<std::unique_ptr<VideoWriter>> w = VideoWriter::Open(Path(name), 96, 64, options);
     EXPECT_TRUE(w.ok()) << w.status().message();
     if (!w.ok()) return "";
-    for (int f = 0; f < 3; ++f) EXPECT_TRUE((*w)->Write(testing::WaveTexture(96, 64, step * f)).ok());
+    for (int f = 0; f < 3; ++f)
+      EXPECT_TRUE((*w)->Write(testing::WaveTexture(96, 64, step * f)).ok());
     EXPECT_TRUE((*w)->Finish().ok());
     return Path(name);
   }
@@ -128,7 +130,6 @@ TEST_F(CliTest, ErrorsNameTheFileAndExitNonZero) {
   o = Run("nrt-eval", gt + " " + Path("wide.json"));
   EXPECT_EQ(o.rc, 1);
   EXPECT_NE(o.err.find("wide.json: frame size 200x64"), std::string::npos) << o.err;
-
 }
 
 TEST_F(CliTest, UsageErrorsExitTwo) {
@@ -148,8 +149,8 @@ TEST_F(CliTest, BaselinesTrackAVideoAndWriteTheirTrack) {
   ASSERT_FALSE(video.empty());
   for (const std::string kind : {"lk", "dis"}) {
     const std::string track = Path(kind + ".json");
-    const Output o = Run("nrt-eval", "--baseline " + kind + " " + video + " " + gt + " -o " +
-                                         track + " --json");
+    const Output o =
+        Run("nrt-eval", "--baseline " + kind + " " + video + " " + gt + " -o " + track + " --json");
     ASSERT_EQ(o.rc, 0) << o.err;
     const nlohmann::json j = ParseJson(o.out);
     EXPECT_EQ(j["baseline"], kind);
@@ -171,14 +172,15 @@ TEST_F(CliTest, BaselineRejectsVideoOfAnotherSize) {
   gt.frames.push_back(testing::GridLattice(1, 2, 2, {20, 16}, 16.0));
   ASSERT_TRUE(WriteLatticeFile(Path("gt128.json"), gt).ok());
   const std::string video = WriteVideo("video.mp4");
-  const Output o = Run("nrt-eval", "--baseline lk " + video + " " + Path("gt128.json") + " -o " +
-                                       Path("lk.json"));
+  const Output o = Run(
+      "nrt-eval", "--baseline lk " + video + " " + Path("gt128.json") + " -o " + Path("lk.json"));
   EXPECT_EQ(o.rc, 1);
   EXPECT_NE(o.err.find("video.mp4: frame size 96x64 differs"), std::string::npos) << o.err;
   EXPECT_FALSE(fs::exists(Path("lk.json")));  // No partial output.
   // A text file named .mp4.
   ASSERT_TRUE(WriteFileAtomically(Path("fake.mp4"), "not a video\n").ok());
-  const Output fake = Run("nrt-eval", "--baseline lk " + Path("fake.mp4") + " " + Path("gt128.json"));
+  const Output fake =
+      Run("nrt-eval", "--baseline lk " + Path("fake.mp4") + " " + Path("gt128.json"));
   EXPECT_EQ(fake.rc, 1);
   EXPECT_NE(fake.err.find("fake.mp4"), std::string::npos) << fake.err;
 }
@@ -191,15 +193,18 @@ TEST_F(CliTest, SuiteRunsEveryTrackerAndReportsFailures) {
   const fs::path tools = dir_ / "tools";
   fs::create_directories(tools);
   const std::string synth = (tools / "nrt-synth").string();
-  std::ofstream(synth) << "#!/bin/sh\n"
-                          "if [ \"$1\" = --list ]; then echo 'shift   moving grid'; echo "
-                          "'broken  always fails'; exit 0; fi\n"
-                          "[ \"$2\" = broken ] && { echo 'renderer exploded' >&2; exit 3; }\n"
-                          "while [ $# -gt 0 ]; do [ \"$1\" = -o ] && out=$2; shift; done\n"
-                          "mkdir -p \"$out\" && cp '" + gt + "' \"$out/gt.json\" && cp '" + video +
-                          "' \"$out/video.mp4\" && echo 20,16,36,16,20,32 > \"$out/init.txt\" && "
-                          "echo '{\"width\": 96, \"height\": 64, \"frames\": 3}' > "
-                          "\"$out/scene.json\" && echo run >> '" + Path("synth_runs.txt") + "'\n";
+  std::ofstream(synth)
+      << "#!/bin/sh\n"
+         "if [ \"$1\" = --list ]; then echo 'shift   moving grid'; echo "
+         "'broken  always fails'; exit 0; fi\n"
+         "[ \"$2\" = broken ] && { echo 'renderer exploded' >&2; exit 3; }\n"
+         "while [ $# -gt 0 ]; do [ \"$1\" = -o ] && out=$2; shift; done\n"
+         "mkdir -p \"$out\" && cp '" +
+             gt + "' \"$out/gt.json\" && cp '" + video +
+             "' \"$out/video.mp4\" && echo 20,16,36,16,20,32 > \"$out/init.txt\" && "
+             "echo '{\"width\": 96, \"height\": 64, \"frames\": 3}' > "
+             "\"$out/scene.json\" && echo run >> '" +
+             Path("synth_runs.txt") + "'\n";
   const std::string track = (tools / "nrt-track").string();
   std::ofstream(track) << "#!/bin/sh\n"
                           "v=$1; while [ $# -gt 0 ]; do [ \"$1\" = -o ] && out=$2; shift; done\n"
@@ -239,8 +244,9 @@ TEST_F(CliTest, SuiteRunsEveryTrackerAndReportsFailures) {
   EXPECT_NE(o.out.find("ms/frame"), std::string::npos);
   EXPECT_NE(o.out.find("shift  nrt"), std::string::npos) << o.out;
   // A different size is rendered again.
-  EXPECT_EQ(Run("nrt-eval", "--suite " + Path("suite") + " --frames 4 --size 96x64 --tools-dir " +
-                                tools.string() + " --quiet --scenes shift")
+  EXPECT_EQ(Run("nrt-eval",
+                "--suite " + Path("suite") + " --frames 4 --size 96x64 --tools-dir " +
+                    tools.string() + " --quiet --scenes shift")
                 .rc,
             0);
   EXPECT_EQ(Slurp(Path("synth_runs.txt")), "run\nrun\n");
@@ -274,7 +280,6 @@ TEST_F(CliTest, OverlayWritesVideoSequenceAndStill) {
   EXPECT_GT(px[0], 0.9f);
   EXPECT_GT(px[1], 0.9f);
   EXPECT_LT(px[2], 0.1f);
-
 }
 
 TEST_F(CliTest, OverlayErrorsLeaveNothingBehind) {

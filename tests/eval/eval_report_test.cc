@@ -1,9 +1,9 @@
 #include "cli/eval_report.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <sstream>
-
-#include <gtest/gtest.h>
 
 #include "cli/eval_suite.h"
 
@@ -39,14 +39,17 @@ TEST(SuiteTable, AlignsColumnsAndAddsMeansAndFailures) {
   failed.scene = "fold";
   failed.tracker = "dis";
   failed.error = "fold/video.mp4: truncated";
-  const std::vector<SuiteRow> rows = {Row("cloth", "lk", 1.0, 2.0), Row("cloth", "dis", 3.0, 10.0),
-                                      Row("fold", "lk", 3.0, 4.0), failed};
+  const std::vector<SuiteRow> rows = {Row("cloth", "lk", 1.0, 2.0),
+                                      Row("cloth", "dis", 3.0, 10.0),
+                                      Row("fold", "lk", 3.0, 4.0),
+                                      failed};
   const std::vector<std::string> lines = Lines(SuiteTable(rows));
   ASSERT_EQ(lines.size(), 1u + 4u + 2u + 1u);  // Header, rows, a mean per tracker, failure.
   EXPECT_EQ(lines[0].find("scene"), 0u);
   // Right-aligned numbers: every "rmse" value ends where the header's "rmse" ends.
   const size_t rmse_end = lines[0].find("rmse") + 4;
-  for (int k = 1; k <= 3; ++k) EXPECT_EQ(lines[k].substr(rmse_end - 5, 5), k == 1 ? "1.000" : "3.000");
+  for (int k = 1; k <= 3; ++k)
+    EXPECT_EQ(lines[k].substr(rmse_end - 5, 5), k == 1 ? "1.000" : "3.000");
   EXPECT_NE(lines[4].find("FAILED"), std::string::npos);
   // Mean of lk over cloth and fold: rmse 2, ms 3; the undefined false_vis stays n/a.
   EXPECT_EQ(lines[5].find("mean"), 0u);

@@ -1,8 +1,8 @@
 #include "eval/metrics.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "tests/eval/test_lattices.h"
 

@@ -10,14 +10,20 @@ inline Texton SquareTexton(int i, int j, cv::Point2d origin, double side_px, dou
   Texton t;
   t.i = i;
   t.j = j;
-  t.quad = {origin, origin + cv::Point2d(side_px, 0), origin + cv::Point2d(0, side_px),
+  t.quad = {origin,
+            origin + cv::Point2d(side_px, 0),
+            origin + cv::Point2d(0, side_px),
             origin + cv::Point2d(side_px, side_px)};
   t.visibility = vis;
   return t;
 }
 
 // A cols x rows grid of square textons, texton (0, 0) at `origin`, shifted by `shift`.
-inline Lattice GridLattice(int frame_index, int cols, int rows, cv::Point2d origin, double side_px,
+inline Lattice GridLattice(int frame_index,
+                           int cols,
+                           int rows,
+                           cv::Point2d origin,
+                           double side_px,
                            cv::Point2d shift = {0, 0}) {
   Lattice l;
   l.frame_index = frame_index;
