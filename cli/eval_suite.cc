@@ -58,8 +58,11 @@ std::string ChildFailure(const std::string& tool, const ProcessResult& r, const 
 
 // The cached shot in `scene_dir` is reused when gt.json and scene.json exist and both record the
 // requested size and frame count: gt.json's width, height and number of frames, and scene.json's
-// width/height (or "size": "WxH") and frames, when it has them.
-bool CachedSceneMatches(const std::string& scene_dir, const SuiteOptions& o) {
+// width/height (or "size": "WxH") and frames, when it has them; and gt.json is newer than the
+// nrt-synth executable, so a rebuilt renderer renders again.
+bool CachedSceneMatches(const std::string& scene_dir,
+                        const SuiteOptions& o,
+                        const std::string& synth) {
   const std::string gt_path = scene_dir + "/gt.json";
   const std::string scene_path = scene_dir + "/scene.json";
   std::error_code ec;
@@ -67,6 +70,10 @@ bool CachedSceneMatches(const std::string& scene_dir, const SuiteOptions& o) {
       !fs::exists(scene_dir + "/video.mp4", ec) || !fs::exists(scene_dir + "/init.txt", ec)) {
     return false;
   }
+  const auto gt_time = fs::last_write_time(gt_path, ec);
+  if (ec) return false;
+  const auto synth_time = fs::last_write_time(synth, ec);
+  if (ec || synth_time > gt_time) return false;
   StatusOr<std::string> scene_text = ReadWholeFile(scene_path);
   if (!scene_text.ok()) return false;
   const nlohmann::json scene = nlohmann::json::parse(*scene_text, nullptr, false);
@@ -277,7 +284,7 @@ StatusOr<std::vector<SuiteRow>> RunSuite(const SuiteOptions& options,
     if (have_nrt) trackers.push_back("nrt");
     trackers.push_back("lk");
     trackers.push_back("dis");
-    if (CachedSceneMatches(scene_dir, options)) {
+    if (CachedSceneMatches(scene_dir, options, synth)) {
       say(scene + ": reusing " + scene_dir);
     } else {
       say(scene + ": rendering " + size + ", " + std::to_string(options.frames) + " frames");

@@ -35,7 +35,8 @@ Metrics (frames after the first, every GT texton; GT visible >= 0.75, occluded <
 ms/frame is the baselines' tracking time alone (no decoding), with OpenCV on one thread.
 The suite renders DIR/NAME with the nrt-synth beside nrt-eval, unless DIR/NAME already holds
 gt.json, video.mp4, init.txt and a scene.json whose width, height and frames match (and gt.json
-has that size and frame count). It runs nrt-track too when one is installed beside nrt-eval.
+has that size and frame count, and is newer than nrt-synth). It also runs nrt-track when one
+is installed beside nrt-eval, and writes each tracker's track as DIR/NAME/<tracker>.json.
 )";
 
 // Data errors (files, sizes) exit 1 even when the library calls them invalid arguments.
