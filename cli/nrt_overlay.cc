@@ -130,6 +130,7 @@ int Main(int argc, char** argv) {
   }
   const std::string ext = std::filesystem::path(output).extension().string();
   const bool to_video = single_frame < 0 && !IsSequencePattern(output);
+  const bool to_exr = ext == ".exr" || ext == ".EXR";
   if (to_video && ext != ".mp4" && ext != ".MP4" && ext != ".mov") {
     return usage("-o " + output + ": expected an .mp4 file or an image-sequence pattern");
   }
@@ -187,7 +188,10 @@ int Main(int argc, char** argv) {
       if (Status s = writer->Write(drawn); !s.ok()) return fail(s);
     } else {
       const std::string path = single_frame >= 0 ? output : ExpandFramePattern(output, frame.index);
-      if (Status s = WriteImage(path, drawn); !s.ok()) return fail(s);
+      // EXR holds linear light; every other still format display-encoded values.
+      if (Status s = WriteImage(path, to_exr ? SrgbToLinear(drawn) : drawn); !s.ok()) {
+        return fail(s);
+      }
       written.Add(path);
     }
     ++count;
