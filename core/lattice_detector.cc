@@ -69,13 +69,15 @@ TextonPoints SnapToCorners(const cv::Mat& gray, const TextonPoints& points) {
   TextonPoints snapped = points;
   for (int k = 0; k < 3; ++k) {
     const cv::Point2f& c = corners[k];
-    const bool moved_little = cv::norm(c - original[k]) <= 0.25 * side;
-    const int x = cvRound(c.x);
-    const int y = cvRound(c.y);
-    const bool inside = x >= 0 && y >= 0 && x < gray.cols && y < gray.rows;
-    if (moved_little && inside && eig.at<float>(y, x) >= 0.2 * max_response) {
-      snapped[k] = cv::Point2d(c.x, c.y);
-    }
+    // Snap only a click that is already on a corner feature (a checker junction, a plaid
+    // crossing): where the pattern has no corner at its lattice points (dots, motifs) the
+    // nearest corner belongs to the motif, and snapping would shift the whole lattice.
+    const int x = cvRound(original[k].x);
+    const int y = cvRound(original[k].y);
+    const bool on_corner = x >= 0 && y >= 0 && x < gray.cols && y < gray.rows &&
+                           eig.at<float>(y, x) >= 0.3 * max_response;
+    const bool moved_little = cv::norm(c - original[k]) <= std::min(4.5, 0.2 * side);
+    if (on_corner && moved_little) snapped[k] = cv::Point2d(c.x, c.y);
   }
   return snapped;
 }
@@ -136,19 +138,86 @@ class Grower {
       }
       ++rings;
       if (accepted == 0) break;
-      if (refine) RefineAll();
+      if (refine) {
+        RefineAll();
+        // The joint refinement can pull a texton with little support (at the pattern's or the
+        // frame's edge) out of shape: validate again and let the rest settle without it.
+        if (DropInvalid() > 0) RefineAll();
+      }
     }
     return rings;
+  }
+
+  // Removes textons (other than the marked one) that no longer pass validation; returns how
+  // many. Removed cells are not tried again.
+  int DropInvalid() {
+    std::vector<CellKey> invalid;
+    for (const CellKey& cell : order_) {
+      if (cell == CellKey{0, 0}) continue;
+      const Quad& q = known_.at(cell);
+      bool ok = InsideFrame(q, gray_.size()) && ShapeAgreesWithNeighbours(cell, q);
+      if (ok) {
+        cv::Mat valid;
+        const cv::Mat texton = ExtractAlignedTexton(gray_, q, template_size_, &valid);
+        ok = cv::countNonZero(valid) >= options_.min_inside_fraction * valid.total() &&
+             ZeroMeanNcc(texton, template_, valid) >= options_.min_ncc;
+      }
+      if (!ok) invalid.push_back(cell);
+    }
+    for (const CellKey& cell : invalid) {
+      known_.erase(cell);
+      rejected_.insert(cell);
+      order_.erase(std::find(order_.begin(), order_.end(), cell));
+      added_.erase(std::remove(added_.begin(), added_.end(), cell), added_.end());
+    }
+    return static_cast<int>(invalid.size());
   }
 
   const std::vector<CellKey>& added() const { return added_; }
   const std::map<CellKey, Quad>& known() const { return known_; }
 
-  void Run(DetectResult* result) {
+  void Run(const TextonPoints& marked, DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll();
     const int rings = Grow(options_.max_rings, /*refine=*/true);
+    // The marked texton is one sample of the pattern, with its own deformation and noise:
+    // replace it by the median of all aligned textons and realign, a few times (the lattice
+    // then fits the pattern's typical texton rather than the one the user happened to mark).
+    for (int round = 0; round < options_.template_refinements && known_.size() > 2u; ++round) {
+      template_ = NormalisedMedian();
+      RefineAll();
+    }
+    if (options_.template_refinements > 0 && known_.size() > 2u) {
+      KeepMarkedPhase(marked);
+      template_ = NormalisedMedian();
+      RefineAll();
+    }
     Finish(rings, result);
+  }
+
+  // The lattice's phase is free: shifting every texton by the same lattice-coordinate offset,
+  // with the template's content shifted alike, fits the image as well. The marked texton's
+  // template, whose fourth corner is a guess (eq. 15 makes it a parallelogram), pulls the whole
+  // lattice off by a fraction of a pixel. Undo that shift so that texton (0, 0)'s c1, c2, c3
+  // stay on the user's (snapped) points, moving every texton by the same offset in its own
+  // lattice directions (so it also holds under perspective).
+  void KeepMarkedPhase(const TextonPoints& marked) {
+    const Quad& q0 = known_.at({0, 0});
+    const cv::Point2d offset = ((q0[0] - marked[0]) + (q0[1] - marked[1]) + (q0[2] - marked[2])) *
+                               (1.0 / 3.0);
+    auto basis = [](const Quad& q) {
+      return std::make_pair((q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5);
+    };
+    const auto [t1, t2] = basis(q0);
+    const double det = t1.x * t2.y - t1.y * t2.x;
+    if (std::abs(det) < 1e-9) return;
+    const double da = (offset.x * t2.y - offset.y * t2.x) / det;
+    const double db = (t1.x * offset.y - t1.y * offset.x) / det;
+    for (auto& [cell, quad] : known_) {
+      const auto [u1, u2] = basis(quad);
+      const cv::Point2d shift = u1 * da + u2 * db;
+      for (cv::Point2d& p : quad) p -= shift;
+    }
   }
 
  private:
@@ -238,6 +307,34 @@ class Grower {
   static double MeanSide(const Quad& q) {
     const auto s = Sides(q);
     return (s[0] + s[1] + s[2] + s[3]) / 4.0;
+  }
+
+  // Per-pixel median of every texton aligned to the template frame, each first normalised to
+  // the template's mean and contrast (robust to lighting that varies over the pattern).
+  cv::Mat NormalisedMedian() const {
+    cv::Scalar ref_mean, ref_std;
+    cv::meanStdDev(template_, ref_mean, ref_std);
+    std::vector<cv::Mat> aligned;
+    for (const CellKey& cell : order_) {
+      cv::Mat valid;
+      cv::Mat t = ExtractAlignedTexton(gray_, known_.at(cell), template_size_, &valid);
+      if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
+      cv::Scalar m, sd;
+      cv::meanStdDev(t, m, sd);
+      if (sd[0] < 1e-6) continue;
+      aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
+    }
+    if (aligned.size() < 3) return template_;
+    cv::Mat median(template_size_, CV_32FC1);
+    std::vector<float> values(aligned.size());
+    for (int y = 0; y < median.rows; ++y) {
+      for (int x = 0; x < median.cols; ++x) {
+        for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
+        std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+        median.at<float>(y, x) = values[values.size() / 2];
+      }
+    }
+    return median;
   }
 
   Lattice CurrentLattice() const {
@@ -336,6 +433,9 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.min_inside_fraction must be in [0, 1]");
   }
   if (max_textons < 1) return InvalidArgument("DetectOptions.max_textons must be >= 1");
+  if (template_refinements < 0) {
+    return InvalidArgument("DetectOptions.template_refinements must be >= 0");
+  }
   if (max_rings < 0) return InvalidArgument("DetectOptions.max_rings must be >= 0");
   return Status::Ok();
 }
@@ -407,7 +507,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
-  grower.Run(&result);
+  grower.Run(start, &result);
   return result;
 }
 

@@ -45,6 +45,8 @@ struct DetectOptions {
   // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
   // is clearly there; corrects clicks that are a few pixels off.
   bool snap_points_to_corners = true;
+  // Rounds of replacing the template by the median aligned texton and realigning, after growth.
+  int template_refinements = 2;
   // Fraction of template samples that must fall inside the frame.
   double min_inside_fraction = 0.98;
   // Safety limits.
