@@ -48,8 +48,12 @@ bool InsideFrame(const Quad& q, cv::Size size) {
   return true;
 }
 
-// Moves each user point to a nearby corner feature when the image clearly has one there.
-TextonPoints SnapToCorners(const cv::Mat& gray, const TextonPoints& points) {
+// Moves each user point to a nearby corner feature when the image clearly has one there;
+// `snapped[k]` tells which did.
+TextonPoints SnapToCorners(const cv::Mat& gray,
+                           const TextonPoints& points,
+                           std::array<bool, 3>* snapped_flags) {
+  snapped_flags->fill(false);
   const double side = std::min(cv::norm(points[1] - points[0]), cv::norm(points[2] - points[0]));
   const int half_window = std::clamp(static_cast<int>(std::lround(side * 0.25)), 3, 12);
   std::vector<cv::Point2f> corners(points.begin(), points.end());
@@ -74,10 +78,17 @@ TextonPoints SnapToCorners(const cv::Mat& gray, const TextonPoints& points) {
     // nearest corner belongs to the motif, and snapping would shift the whole lattice.
     const int x = cvRound(original[k].x);
     const int y = cvRound(original[k].y);
-    const bool on_corner = x >= 0 && y >= 0 && x < gray.cols && y < gray.rows &&
-                           eig.at<float>(y, x) >= 0.3 * max_response;
+    const int sx = cvRound(c.x);
+    const int sy = cvRound(c.y);
+    const bool on_corner = x >= 0 && y >= 0 && x < gray.cols && y < gray.rows && sx >= 0 &&
+                           sy >= 0 && sx < gray.cols && sy < gray.rows &&
+                           eig.at<float>(y, x) >= 0.1 * max_response &&
+                           eig.at<float>(sy, sx) >= 0.3 * max_response;
     const bool moved_little = cv::norm(c - original[k]) <= std::min(4.5, 0.2 * side);
-    if (on_corner && moved_little) snapped[k] = cv::Point2d(c.x, c.y);
+    if (on_corner && moved_little) {
+      snapped[k] = cv::Point2d(c.x, c.y);
+      (*snapped_flags)[k] = true;
+    }
   }
   return snapped;
 }
@@ -176,7 +187,8 @@ class Grower {
   const std::vector<CellKey>& added() const { return added_; }
   const std::map<CellKey, Quad>& known() const { return known_; }
 
-  void Run(const TextonPoints& marked, DetectResult* result) {
+  // `trusted` marks the points that define the lattice's phase (see KeepMarkedPhase).
+  void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll();
     const int rings = Grow(options_.max_rings, /*refine=*/true);
@@ -188,7 +200,7 @@ class Grower {
       RefineAll();
     }
     if (options_.template_refinements > 0 && known_.size() > 2u) {
-      KeepMarkedPhase(marked);
+      KeepMarkedPhase(marked, trusted);
       template_ = NormalisedMedian();
       RefineAll();
     }
@@ -199,12 +211,20 @@ class Grower {
   // with the template's content shifted alike, fits the image as well. The marked texton's
   // template, whose fourth corner is a guess (eq. 15 makes it a parallelogram), pulls the whole
   // lattice off by a fraction of a pixel. Undo that shift so that texton (0, 0)'s c1, c2, c3
-  // stay on the user's (snapped) points, moving every texton by the same offset in its own
-  // lattice directions (so it also holds under perspective).
-  void KeepMarkedPhase(const TextonPoints& marked) {
+  // stay on the user's points, moving every texton by the same offset in its own lattice
+  // directions (so it also holds under perspective). Points snapped to a corner feature are
+  // exact and define the phase alone; unsnapped clicks only when none snapped.
+  void KeepMarkedPhase(const TextonPoints& marked, const std::array<bool, 3>& trusted) {
     const Quad& q0 = known_.at({0, 0});
-    const cv::Point2d offset = ((q0[0] - marked[0]) + (q0[1] - marked[1]) + (q0[2] - marked[2])) *
-                               (1.0 / 3.0);
+    const bool any = trusted[0] || trusted[1] || trusted[2];
+    cv::Point2d offset(0, 0);
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (any && !trusted[k]) continue;
+      offset += q0[k] - marked[k];
+      ++count;
+    }
+    offset *= 1.0 / count;
     auto basis = [](const Quad& q) {
       return std::make_pair((q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5);
     };
@@ -498,7 +518,9 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
     gray = gray_in;
   }
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(points, gray.cols, gray.rows));
-  const TextonPoints start = options.snap_points_to_corners ? SnapToCorners(gray, points) : points;
+  std::array<bool, 3> snapped{false, false, false};
+  const TextonPoints start =
+      options.snap_points_to_corners ? SnapToCorners(gray, points, &snapped) : points;
   // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;
@@ -507,7 +529,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
-  grower.Run(start, &result);
+  grower.Run(start, snapped, &result);
   return result;
 }
 
