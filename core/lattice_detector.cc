@@ -109,15 +109,15 @@ class Grower {
          const cv::Mat& templ,
          std::map<CellKey, Quad> known,
          std::vector<CellKey> order,
-         std::set<CellKey> excluded)
+         const std::set<CellKey>& excluded)
       : gray_(gray),
         options_(options),
         pyramid_(pyramid),
         template_size_(templ.size()),
         template_(templ),
         known_(std::move(known)),
-        order_(std::move(order)),
-        rejected_(std::move(excluded)) {
+        order_(std::move(order)) {
+    for (const CellKey& cell : excluded) rejected_[cell] = 4;
     NRT_CHECK(!order_.empty());
     const Quad& q = known_.at(order_.front());
     orientation_ = Cross(q[1] - q[0], q[3] - q[1]) > 0 ? 1.0 : -1.0;
@@ -138,7 +138,7 @@ class Grower {
       int accepted = 0;
       for (const Candidate& c : candidates) {
         if (!c.valid || !SharesCornersConsistently(c)) {
-          rejected_.insert(c.cell);
+          rejected_[c.cell] = KnownNeighbours(c.cell);
           continue;
         }
         known_[c.cell] = c.quad;
@@ -177,7 +177,7 @@ class Grower {
     }
     for (const CellKey& cell : invalid) {
       known_.erase(cell);
-      rejected_.insert(cell);
+      rejected_[cell] = 4;  // Failed after refinement: not tried again.
       order_.erase(std::find(order_.begin(), order_.end(), cell));
       added_.erase(std::remove(added_.begin(), added_.end(), cell), added_.end());
     }
@@ -247,7 +247,12 @@ class Grower {
     for (const auto& [cell, quad] : known_) {
       for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
         const CellKey n{cell.first + d.first, cell.second + d.second};
-        if (!known_.count(n) && !rejected_.count(n)) cells.insert(n);
+        if (known_.count(n)) continue;
+        auto rejected = rejected_.find(n);
+        // A rejected cell is tried again once it has more known neighbours than when it
+        // failed: its prediction is then better constrained.
+        if (rejected != rejected_.end() && rejected->second >= KnownNeighbours(n)) continue;
+        cells.insert(n);
       }
     }
     std::vector<Candidate> out;
@@ -260,6 +265,14 @@ class Grower {
       out.push_back(c);
     }
     return out;
+  }
+
+  int KnownNeighbours(const CellKey& cell) const {
+    int n = 0;
+    for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+      n += known_.count({cell.first + d.first, cell.second + d.second}) ? 1 : 0;
+    }
+    return n;
   }
 
   bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad) const {
@@ -287,6 +300,7 @@ class Grower {
     if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
+    c->quad = SearchTranslation(c->quad);
     Lattice one;
     Texton t;
     t.quad = c->quad;
@@ -302,6 +316,34 @@ class Grower {
     const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
     c->ncc = ZeroMeanNcc(texton, template_, valid);
     c->valid = c->ncc >= options_.min_ncc;
+  }
+
+  // The translation (on a coarse level, within a quarter of a side) that best matches the
+  // template: a robust start for the free-form alignment, which on its own can run off on
+  // weakly textured or varied textons (a crowd).
+  Quad SearchTranslation(const Quad& predicted) const {
+    const int level = std::min(1, std::min(pyramid_.num_levels(), static_cast<int>(bank_.level.size())) - 1);
+    const double scale = 1.0 / (1 << level);
+    const cv::Mat& templ = bank_.level[level][0];
+    const std::vector<TemplateSample> samples = TemplateSamples(templ.size());
+    Quad base = predicted;
+    for (cv::Point2d& p : base) p *= scale;
+    const int radius = std::max(1, static_cast<int>(std::ceil(0.25 * MeanSide(base))));
+    double best = -2.0;
+    cv::Point2d best_offset(0, 0);
+    for (int dy = -radius; dy <= radius; ++dy) {
+      for (int dx = -radius; dx <= radius; ++dx) {
+        const cv::Point2d d(dx, dy);
+        const Quad q = {base[0] + d, base[1] + d, base[2] + d, base[3] + d};
+        const double ncc = SampledNcc(pyramid_.image[level], templ, samples, q);
+        if (ncc > best) {
+          best = ncc;
+          best_offset = d;
+        }
+      }
+    }
+    const cv::Point2d shift = best_offset / scale;
+    return {predicted[0] + shift, predicted[1] + shift, predicted[2] + shift, predicted[3] + shift};
   }
 
   // Tight coupling: a candidate's corners must land near the vertices it shares with known
@@ -406,7 +448,7 @@ class Grower {
   double orientation_ = 1.0;
   std::map<CellKey, Quad> known_;
   std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
-  std::set<CellKey> rejected_;
+  std::map<CellKey, int> rejected_;  // Cell -> known neighbours when it was rejected.
   std::vector<CellKey> added_;
   MeshAlignResult last_alignment_;
 };

@@ -30,7 +30,8 @@ struct DetectOptions {
   // Global refinement of all vertices after each ring (eqs. 6-7).
   MeshAlignOptions align;
   // Alignment of each candidate on its own, from its prediction.
-  MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20};
+  // A stronger anchor than the global one keeps the shape of weakly textured candidates.
+  MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20, .anchor_weight = 1e-2};
   // Appearance validation: minimum zero-mean NCC of an aligned candidate with the template, in
   // [-1, 1]. The paper gives no threshold; 0.6 keeps shaded and foreshortened textons and
   // rejects background.

@@ -1,5 +1,7 @@
 #include "core/texton_geometry.h"
 
+#include "core/image_pyramid.h"
+
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -114,6 +116,35 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
     }
   }
   return samples;
+}
+
+double SampledNcc(const cv::Mat& image,
+                  const cv::Mat& templ,
+                  const std::vector<TemplateSample>& samples,
+                  const std::array<cv::Point2d, 4>& quad) {
+  double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+  int n = 0;
+  for (const TemplateSample& s : samples) {
+    double x = 0, y = 0;
+    for (int k = 0; k < 4; ++k) {
+      x += s.weight[k] * quad[k].x;
+      y += s.weight[k] * quad[k].y;
+    }
+    float v = 0;
+    if (!SampleBilinear(image, x, y, &v)) continue;
+    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
+    st += t;
+    si += v;
+    stt += t * t;
+    sii += double(v) * v;
+    sti += t * v;
+    ++n;
+  }
+  if (n < 0.5 * samples.size()) return -1.0;  // Mostly off the image: as bad as it gets.
+  const double vt = stt - st * st / n;
+  const double vi = sii - si * si / n;
+  if (vt <= 1e-12 || vi <= 1e-12) return 0.0;
+  return (sti - st * si / n) / std::sqrt(vt * vi);
 }
 
 cv::Mat ExtractAlignedTexton(const cv::Mat& image,

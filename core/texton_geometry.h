@@ -57,4 +57,12 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              cv::Size template_size,
                              cv::Mat* valid = nullptr);
 
+// Zero-mean NCC between `templ` (CV_32FC1, the samples' template size) and `image` (CV_32FC1)
+// sampled bilinearly at the warped `samples` of `quad`. -1 when fewer than half the samples
+// fall inside the image; 0 when either side is flat.
+double SampledNcc(const cv::Mat& image,
+                  const cv::Mat& templ,
+                  const std::vector<TemplateSample>& samples,
+                  const std::array<cv::Point2d, 4>& quad);
+
 }  // namespace nrt

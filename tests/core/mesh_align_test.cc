@@ -39,7 +39,7 @@ TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
       cv::Point2d(88.9, 45.2),
       cv::Point2d(46.1, 79.4),
       cv::Point2d(84.7, 83.9)};  // A parallelogram: one affine for both triangles.
-  const cv::Size size(36, 36);
+  const cv::Size size(35, 33);  // Odd sizes: coarse levels are not exact halvings.
   cv::Mat templ = ExtractAlignedTexton(image, truth_quad, size);
   // The frame is darker and offset: the aligner must model gain and bias.
   const cv::Mat frame = image * 0.6 + 0.15;
