@@ -100,6 +100,13 @@ int Main(int argc, char** argv) {
                  tools_dir,
                  "Suite: folder holding nrt-synth and nrt-track (default: nrt-eval's own)");
   app.add_option("-o,--output", output, "Baseline: write the track (nrt-lattice v1) here");
+  int only_frame = -1;
+  double gt_visible_min = EvalOptions().gt_visible_min;
+  app.add_option("--frame", only_frame,
+                 "Score only this frame, the first included (for detection results)");
+  app.add_option("--gt-visible-min", gt_visible_min,
+                 "GT visibility from which a texton is scored as visible (default 0.75; 1 = "
+                 "only textons fully inside the image and unoccluded)");
   app.add_flag("--json", json, "Print machine-readable JSON on stdout");
   app.add_flag("-q,--quiet", quiet, "No progress on stderr");
   app.set_version_flag("--version", VersionString());
@@ -186,7 +193,14 @@ int Main(int argc, char** argv) {
 
   if (!output.empty()) return usage("-o is for --baseline");
   if (positional.size() != 2) return usage("expected GT.json TRACK.json");
-  StatusOr<EvalResult> result = ScoreFiles(positional[0], positional[1], EvalOptions());
+  EvalOptions eval_options;
+  eval_options.only_frame = only_frame;
+  eval_options.gt_visible_min = gt_visible_min;
+  if (Status valid = eval_options.Validate(); !valid.ok()) {
+    PrintError(kTool, valid.message());
+    return kExitUsage;
+  }
+  StatusOr<EvalResult> result = ScoreFiles(positional[0], positional[1], eval_options);
   if (!result.ok()) return FailData(result.status());
   if (json) {
     nlohmann::json j = EvalToJson(*result, true);

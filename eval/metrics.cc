@@ -122,7 +122,7 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
                            std::to_string(track.height) + " differs from " + gt_name + "'s " +
                            std::to_string(gt.width) + "x" + std::to_string(gt.height));
   }
-  if (gt.frames.size() < 2) {
+  if (options.only_frame < 0 && gt.frames.size() < 2) {
     return InvalidArgument(gt_name +
                            ": needs at least 2 frames (the first is the start and is "
                            "not scored), has " +
@@ -149,7 +149,10 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
   result.counts.vertices_within.assign(num_thresholds, 0);
   std::set<int> seen_gt_frames;
   for (const Lattice& gt_frame : gt.frames) {
-    if (gt_frame.frame_index <= first_index) continue;
+    if (options.only_frame >= 0 ? gt_frame.frame_index != options.only_frame
+                                : gt_frame.frame_index <= first_index) {
+      continue;
+    }
     if (!seen_gt_frames.insert(gt_frame.frame_index).second) {
       return InvalidArgument(gt_name + ": frame index " + std::to_string(gt_frame.frame_index) +
                              " appears twice");

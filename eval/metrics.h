@@ -41,6 +41,9 @@ struct EvalOptions {
   // A matched texton has slipped when its centre error exceeds this fraction of the GT texton's
   // mean side length, in (0, inf). 0.5: closer to a neighbour's centre than to its own.
   double slip_fraction = 0.5;
+  // >= 0: score only the frame with this index, which may be the first (detection is scored
+  // on the frame it ran on). -1: every frame after the first (tracking).
+  int only_frame = -1;
 
   Status Validate() const;
 };

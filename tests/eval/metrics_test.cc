@@ -228,3 +228,26 @@ TEST(EvalOptions, ValidateNamesTheField) {
 
 }  // namespace
 }  // namespace nrt
+
+namespace nrt {
+namespace {
+
+TEST(EvaluateTrack, OnlyFrameScoresADetectionOnItsOwnFrame) {
+  using namespace nrt::testing;
+  LatticeSequence gt = Sequence(200, 100);
+  gt.frames.push_back(GridLattice(0, 3, 2, {10, 10}, 20));
+  LatticeSequence det = Sequence(200, 100);
+  det.frames.push_back(GridLattice(0, 3, 2, {10, 10}, 20, {0.3, 0.4}));  // 0.5 px off.
+  det.frames[0].textons.pop_back();                                       // One missed.
+  EvalOptions options;
+  options.only_frame = 0;
+  auto r = EvaluateTrack(gt, det, options, "gt.json", "det.json");
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_NEAR(r->metrics.rmse_px, 0.5, 1e-9);
+  EXPECT_NEAR(r->metrics.recall, 5.0 / 6.0, 1e-9);
+  // Without only_frame a one-frame GT has nothing to score: an error, as before.
+  EXPECT_FALSE(EvaluateTrack(gt, det, EvalOptions(), "gt.json", "det.json").ok());
+}
+
+}  // namespace
+}  // namespace nrt
