@@ -1,6 +1,12 @@
 # nrt::editing — deformation fields, lighting, compositing, text, and media I/O (libav, OIIO).
 # libav and OpenImageIO are private: their types never appear in editing's public headers.
 add_library(nrt_editing
+  compositor.cc
+  deformation_field.cc
+  field_smoothing.cc
+  lattice_texture.cc
+  lighting_field.cc
+  patch_editor.cc
   exr_writer.cc
   frame_pattern.cc
   image_io.cc

@@ -1,0 +1,314 @@
+#include "cli/editing_session.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "cli/common/options_json.h"
+#include "cli/common/tool.h"
+#include "core/atomic_file.h"
+#include "core/color.h"
+#include "core/lattice_io.h"
+#include "core/lattice_tracker.h"
+#include "editing/field_smoothing.h"
+#include "editing/media.h"
+
+namespace nrt::cli {
+namespace {
+
+std::string SizeText(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+
+Status AsIo(const Status& s) { return s.ok() ? s : Status(StatusCode::kIoError, s.message()); }
+
+// Tracks the whole shot from the three points of texton (0, 0) in frame 0.
+StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
+  TrackerOptions options;
+  if (!flags.preset.empty()) {
+    NRT_ASSIGN_OR_RETURN(const Preset preset, LoadPreset(flags.preset));
+    NRT_RETURN_IF_ERROR(ApplyTrackerOptions(preset.root, preset.source, "", &options));
+  }
+  NRT_ASSIGN_OR_RETURN(const auto points, ParseTextonPoints(flags.texton));
+  auto opened = OpenFrameSource(flags.input);
+  if (!opened.ok()) return AsIo(opened.status());
+  FrameSource& source = **opened;
+  const SourceInfo info = source.info();
+  Frame frame;
+  NRT_ASSIGN_OR_RETURN(const bool got, source.Next(&frame));
+  if (!got) return InvalidArgument(flags.input + ": no frames");
+  NRT_ASSIGN_OR_RETURN(auto tracker,
+                       LatticeTracker::Create(RgbToGrayFloat(frame.rgb, info.transfer), points, options));
+  LatticeSequence seq;
+  seq.width = info.width;
+  seq.height = info.height;
+  seq.fps = info.frame_rate.ToDouble();
+  seq.coupling = options.coupling;
+  Lattice first = tracker->first();
+  first.frame_index = frame.index;
+  seq.frames.push_back(first);
+  ProgressReporter progress("tracking", quiet);
+  while (true) {
+    NRT_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
+    if (!more) break;
+    NRT_ASSIGN_OR_RETURN(Lattice lattice, tracker->Track(RgbToGrayFloat(frame.rgb, info.transfer)));
+    lattice.frame_index = frame.index;
+    seq.frames.push_back(std::move(lattice));
+    progress.Update(static_cast<int64_t>(seq.frames.size()), info.frame_count);
+  }
+  progress.Finish();
+  return seq;
+}
+
+// An EXR sequence whose frames are committed only when the whole edit succeeded.
+class ExrSequence {
+ public:
+  explicit ExrSequence(std::string pattern) : pattern_(std::move(pattern)) {}
+  bool enabled() const { return !pattern_.empty(); }
+  Status Write(int frame_number, const CompositeLayers& layers) {
+    PendingFile file(ExpandFramePattern(pattern_, frame_number));
+    std::vector<cv::Mat> rgb, shading, st;
+    cv::split(layers.rgb, rgb);
+    cv::split(layers.shading, shading);
+    cv::split(layers.st, st);
+    const cv::Mat ones(layers.rgb.size(), CV_32FC1, cv::Scalar::all(1));
+    const std::vector<ExrChannel> channels = {
+        {"R", rgb[0], true},         {"G", rgb[1], true},          {"B", rgb[2], true},
+        {"A", ones, true},           {"matte.A", layers.matte, true},
+        {"shading.R", shading[0], true}, {"shading.G", shading[1], true},
+        {"shading.B", shading[2], true}, {"st.u", st[0], false},   {"st.v", st[1], false}};
+    NRT_RETURN_IF_ERROR(WriteExr(file.temp_path(), channels));
+    pending_.push_back(std::move(file));
+    return Status::Ok();
+  }
+  Status Commit() {
+    for (PendingFile& f : pending_) NRT_RETURN_IF_ERROR(f.Commit());
+    pending_.clear();
+    return Status::Ok();
+  }
+
+ private:
+  std::string pattern_;
+  std::vector<PendingFile> pending_;
+};
+
+}  // namespace
+
+void AddEditFlags(CLI::App& app, EditFlags* f) {
+  app.add_option("input", f->input, "Video, image sequence (frame.%04d.png) or image")->required();
+  app.add_option("--lattice", f->lattices,
+                 "Tracked lattice (nrt-lattice v1); repeat for several patches");
+  app.add_option("--texton", f->texton, "x0,y0,x1,y1,x2,y2: track first from texton (0, 0) in frame 0");
+  app.add_option("--preset", f->preset, "Tracker preset for --texton (cloth, underwater, crowd, file)");
+  app.add_option("-o,--output", f->output, "Edited video (H.264 MP4)")->required();
+  app.add_option("--exr", f->exr,
+                 "Also write EXR frames (DIR/out.####.exr): R,G,B,A, st.u, st.v, shading.*, matte.A");
+  app.add_option("--crf", f->crf, "x264 CRF (0-51)")->check(CLI::Range(0, 51))->capture_default_str();
+  app.add_option("--x264-preset", f->x264_preset, "x264 preset")->capture_default_str();
+  app.add_option("--smooth-frames", f->smooth_frames,
+                 "Temporal smoothing of the geometry: Gaussian sigma, frames (0 = off)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  app.add_option("--spatial-smooth", f->spatial_smooth,
+                 "Laplacian smoothing strength across lattice neighbours (0 = off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--light-smooth-frames", f->light_smooth_frames,
+                 "Temporal smoothing of the lighting: Gaussian sigma, frames (0 = off)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  app.add_option("--light-sigma", f->light_sigma_textons,
+                 "Spatial low-pass of the lighting, textons")
+      ->check(CLI::Range(0.01, 4.0))
+      ->capture_default_str();
+  app.add_option("--mismatch", f->mismatch,
+                 "Relative residual from which a pixel counts as an occluder (kept)")
+      ->check(CLI::Range(0.01, 10.0))
+      ->capture_default_str();
+  app.add_flag("--no-lighting", f->no_lighting, "Composite the insert unlit");
+  app.add_flag("--no-occluders", f->no_occluders, "Replace every covered pixel (no occluder test)");
+  app.add_option("--threads", f->threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--json", f->json, "Print the summary as JSON on stdout");
+  app.add_flag("-q,--quiet", f->quiet, "No progress bar or summary");
+}
+
+double MeanTextonSidePx(const LatticeSequence& lattices) {
+  for (const Lattice& l : lattices.frames) {
+    if (l.textons.empty()) continue;
+    double sum = 0;
+    for (const Texton& t : l.textons) sum += t.MeanSide();
+    return sum / l.textons.size();
+  }
+  return 0;
+}
+
+int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory& make_insert) {
+  const auto start = std::chrono::steady_clock::now();
+  if (flags.lattices.empty() == flags.texton.empty()) {
+    return Fail(tool, InvalidArgument("give either --lattice L.json (one or more) or --texton "
+                                      "x0,y0,x1,y1,x2,y2"));
+  }
+  if (!flags.preset.empty() && flags.texton.empty()) {
+    return Fail(tool, InvalidArgument("--preset configures tracking and needs --texton"));
+  }
+  for (const std::string& path : {flags.output, flags.exr}) {
+    if (path.empty()) continue;
+    if (Status s = CheckWritableOutput(path); !s.ok()) return Fail(tool, AsIo(s));
+  }
+  if (flags.threads > 0) cv::setNumThreads(flags.threads);
+  const bool quiet = flags.quiet || flags.json;
+
+  // Probe the input for its size first, so a mismatched lattice fails before any work.
+  SourceInfo info;
+  {
+    auto probe = OpenFrameSource(flags.input);
+    if (!probe.ok()) return Fail(tool, AsIo(probe.status()));
+    info = (*probe)->info();
+  }
+  std::vector<LatticeSequence> patches;
+  std::vector<std::string> names;
+  if (!flags.texton.empty()) {
+    auto tracked = TrackShot(flags, quiet);
+    if (!tracked.ok()) return Fail(tool, tracked.status());
+    patches.push_back(std::move(*tracked));
+    names.push_back("--texton");
+  } else {
+    for (const std::string& path : flags.lattices) {
+      auto seq = ReadLatticeFile(path);
+      if (!seq.ok()) return Fail(tool, seq.status());
+      if (seq->width != info.width || seq->height != info.height) {
+        return Fail(tool, InvalidArgument(path + ": lattice is for " + SizeText(seq->width, seq->height) +
+                                          " frames but " + flags.input + " is " +
+                                          SizeText(info.width, info.height)));
+      }
+      patches.push_back(std::move(*seq));
+      names.push_back(path);
+    }
+  }
+
+  PatchEditorOptions options;
+  options.lighting.sigma_textons = flags.light_sigma_textons;
+  options.lighting_smoothing.temporal_sigma_frames = flags.light_smooth_frames;
+  options.compositor.apply_lighting = !flags.no_lighting;
+  options.compositor.keep_occluders = !flags.no_occluders;
+  options.compositor.mismatch_low = flags.mismatch;
+  options.compositor.mismatch_high = 2 * flags.mismatch;
+  GeometrySmoothingOptions smoothing;
+  smoothing.temporal_sigma_frames = flags.smooth_frames;
+  smoothing.spatial_strength = flags.spatial_smooth;
+
+  std::vector<std::unique_ptr<PatchEditor>> editors;
+  int radius = 0;
+  for (size_t p = 0; p < patches.size(); ++p) {
+    auto smoothed = SmoothLatticeSequence(patches[p], smoothing);
+    if (!smoothed.ok()) return Fail(tool, smoothed.status());
+    auto insert = make_insert(static_cast<int>(p), *smoothed);
+    if (!insert.ok()) return Fail(tool, insert.status());
+    auto editor = PatchEditor::Create(std::move(*smoothed), std::move(*insert), options);
+    if (!editor.ok()) return Fail(tool, InvalidArgument(names[p] + ": " + editor.status().message()));
+    radius = std::max(radius, (*editor)->lighting_radius());
+    editors.push_back(std::move(*editor));
+  }
+
+  auto opened = OpenFrameSource(flags.input);
+  if (!opened.ok()) return Fail(tool, AsIo(opened.status()));
+  FrameSource& source = **opened;
+  const int out_w = info.width - info.width % 2, out_h = info.height - info.height % 2;
+  VideoWriterOptions vo;
+  vo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
+  vo.crf = flags.crf;
+  vo.preset = flags.x264_preset;
+  if (info.has_audio) vo.audio_source = flags.input;
+  auto writer = VideoWriter::Open(flags.output, out_w, out_h, vo);
+  if (!writer.ok()) return Fail(tool, writer.status());
+  ExrSequence exr(flags.exr);
+
+  struct Pending {
+    Frame frame;
+    cv::Mat linear;
+  };
+  std::deque<Pending> window;
+  ProgressReporter progress(tool, quiet);
+  int rendered = 0;
+  auto render_front = [&](int last_index) -> Status {
+    Pending& p = window.front();
+    CompositeLayers layers = CompositeLayers::Start(p.linear);
+    for (size_t k = 0; k < editors.size(); ++k) {
+      Status s = editors[k]->Render(p.frame.index, p.linear, last_index, &layers);
+      if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
+    }
+    const cv::Mat encoded = LinearToSrgb(layers.rgb);
+    NRT_RETURN_IF_ERROR((*writer)->Write(encoded(cv::Rect(0, 0, out_w, out_h))));
+    if (exr.enabled()) {
+      NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + info.first_frame_number, layers));
+    }
+    window.pop_front();
+    ++rendered;
+    progress.Update(rendered, info.frame_count);
+    return Status::Ok();
+  };
+  bool ended = false;
+  int last_index = -1;
+  while (!ended) {
+    Pending p;
+    auto more = source.Next(&p.frame);
+    if (!more.ok()) return Fail(tool, AsIo(more.status()));
+    if (!*more) {
+      ended = true;
+    } else {
+      p.linear = info.transfer == Transfer::kLinear ? p.frame.rgb : SrgbToLinear(p.frame.rgb);
+      for (size_t k = 0; k < editors.size(); ++k) {
+        Status s = editors[k]->Observe(p.frame.index, p.linear);
+        if (!s.ok()) return Fail(tool, Status(s.code(), names[k] + ": " + s.message()));
+      }
+      last_index = p.frame.index;
+      window.push_back(std::move(p));
+    }
+    // Render every frame whose lighting window is complete.
+    while (!window.empty() && (ended || window.front().frame.index + radius <= last_index)) {
+      if (Status s = render_front(ended ? last_index : window.front().frame.index + radius); !s.ok()) {
+        return Fail(tool, s);
+      }
+    }
+  }
+  progress.Finish();
+  if (rendered == 0) return Fail(tool, InvalidArgument(flags.input + ": no frames"));
+  if (Status s = (*writer)->Finish(); !s.ok()) return Fail(tool, s);
+  if (Status s = exr.Commit(); !s.ok()) return Fail(tool, s);
+
+  PatchEditorStats total;
+  for (const auto& e : editors) {
+    total.field_ms += e->stats().field_ms;
+    total.lighting_ms += e->stats().lighting_ms;
+    total.composite_ms += e->stats().composite_ms;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double per = 1.0 / rendered;
+  if (flags.json) {
+    nlohmann::ordered_json j = {{"input", flags.input},
+                                {"output", flags.output},
+                                {"exr", flags.exr},
+                                {"frames", rendered},
+                                {"patches", editors.size()},
+                                {"field_ms_per_frame", total.field_ms * per},
+                                {"lighting_ms_per_frame", total.lighting_ms * per},
+                                {"composite_ms_per_frame", total.composite_ms * per},
+                                {"edit_ms_per_frame", (total.field_ms + total.lighting_ms + total.composite_ms) * per},
+                                {"seconds", seconds}};
+    std::cout << j.dump(2) << "\n";
+  } else if (!flags.quiet) {
+    std::fprintf(stderr,
+                 "%s: %d frames, %zu patch%s, edit %.1f ms/frame (fields %.1f, lighting %.1f, "
+                 "composite %.1f), %.1f s in all -> %s\n",
+                 tool.c_str(), rendered, editors.size(), editors.size() == 1 ? "" : "es",
+                 (total.field_ms + total.lighting_ms + total.composite_ms) * per, total.field_ms * per,
+                 total.lighting_ms * per, total.composite_ms * per, seconds, flags.output.c_str());
+  }
+  return kExitOk;
+}
+
+}  // namespace nrt::cli

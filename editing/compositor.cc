@@ -1,0 +1,190 @@
+#include "editing/compositor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+namespace nrt {
+namespace {
+
+std::string Num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
+// Bilinear, periodic sample of a square-ish CV_32FC3 texton at lattice coordinates (a, b).
+inline cv::Vec3f SampleTexton(const cv::Mat& m, float a, float b) {
+  const int w = m.cols, h = m.rows;
+  const float x = (a - std::floor(a)) * w - 0.5f, y = (b - std::floor(b)) * h - 0.5f;
+  int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float tx = x - x0, ty = y - y0;
+  int x1 = x0 + 1, y1 = y0 + 1;
+  if (x0 < 0) x0 += w;
+  if (x1 >= w) x1 -= w;
+  if (y0 < 0) y0 += h;
+  if (y1 >= h) y1 -= h;
+  x0 = std::clamp(x0, 0, w - 1);
+  x1 = std::clamp(x1, 0, w - 1);
+  y0 = std::clamp(y0, 0, h - 1);
+  y1 = std::clamp(y1, 0, h - 1);
+  const cv::Vec3f* r0 = m.ptr<cv::Vec3f>(y0);
+  const cv::Vec3f* r1 = m.ptr<cv::Vec3f>(y1);
+  return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+}
+
+template <typename F>
+void ForRows(int rows, int num_threads, F body) {
+  if (num_threads == 1) {
+    body(cv::Range(0, rows));
+  } else {
+    cv::parallel_for_(cv::Range(0, rows), body, std::max(1.0, rows / 16.0));
+  }
+}
+
+}  // namespace
+
+Status CompositorOptions::Validate() const {
+  if (!(mismatch_low >= 0 && mismatch_high > mismatch_low && std::isfinite(mismatch_high))) {
+    return InvalidArgument("CompositorOptions mismatch_low = " + Num(mismatch_low) +
+                           ", mismatch_high = " + Num(mismatch_high) +
+                           ", need 0 <= low < high");
+  }
+  if (!(mismatch_blur_px >= 0 && mismatch_blur_px <= 8)) {
+    return InvalidArgument("CompositorOptions.mismatch_blur_px = " + Num(mismatch_blur_px) +
+                           ", must be in [0, 8]");
+  }
+  if (!(epsilon >= 0 && epsilon <= 1)) {
+    return InvalidArgument("CompositorOptions.epsilon = " + Num(epsilon) + ", must be in [0, 1]");
+  }
+  if (num_threads < 0) {
+    return InvalidArgument("CompositorOptions.num_threads = " + std::to_string(num_threads) +
+                           ", must be >= 0");
+  }
+  return Status::Ok();
+}
+
+CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
+  CompositeLayers l;
+  l.rgb = frame_linear.clone();
+  l.matte = cv::Mat(frame_linear.size(), CV_32FC1, cv::Scalar::all(0));
+  l.shading = cv::Mat(frame_linear.size(), CV_32FC3, cv::Scalar::all(1));
+  l.st = cv::Mat(frame_linear.size(), CV_32FC2, cv::Scalar::all(0));
+  l.unlit = cv::Mat(frame_linear.size(), CV_32FC3, cv::Scalar::all(0));
+  return l;
+}
+
+Status Composite(const cv::Mat& frame_linear,
+                 const DeformationField& field,
+                 const LightingField& lighting,
+                 const cv::Mat& median_texton,
+                 const LatticeTexture& insert,
+                 const CompositorOptions& options,
+                 CompositeLayers* layers) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  const cv::Size size = frame_linear.size();
+  if (frame_linear.type() != CV_32FC3 || field.ab.size() != size || layers == nullptr ||
+      layers->rgb.size() != size || lighting.empty() || median_texton.type() != CV_32FC3 ||
+      median_texton.empty()) {
+    return InvalidArgument("Composite: frame, field, lighting and layers must match (" +
+                           std::to_string(size.width) + "x" + std::to_string(size.height) + ")");
+  }
+  const float eps = static_cast<float>(options.epsilon);
+  cv::Mat residual(size, CV_32FC1, cv::Scalar::all(0));
+  cv::Mat gain(size, CV_32FC3, cv::Scalar::all(1));
+  cv::Mat expected;
+  if (options.keep_occluders) expected.create(size, CV_32FC3);
+  const cv::Scalar mean_m = cv::mean(median_texton);
+  const cv::Vec3f median_mean{float(mean_m[0]), float(mean_m[1]), float(mean_m[2])};
+
+  // Pass 1: gain and expected pattern colour per pixel.
+  ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
+    for (int y = range.start; y < range.end; ++y) {
+      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+      const float* cov = field.coverage.ptr<float>(y);
+      cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
+      cv::Vec3f* ex = options.keep_occluders ? expected.ptr<cv::Vec3f>(y) : nullptr;
+      for (int x = 0; x < size.width; ++x) {
+        if (!(cov[x] > 0)) {
+          if (ex) ex[x] = cv::Vec3f(0, 0, 0);
+          continue;
+        }
+        const cv::Vec3f L = lighting.Sample(ab[x][0], ab[x][1]);
+        g[x] = L;
+        if (ex) ex[x] = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
+      }
+    }
+  });
+  if (options.keep_occluders) {
+    // The observation is tested against the envelope of the expected colour over a 3 x 3
+    // neighbourhood, so sub-pixel misfits and blur at the pattern's own edges do not count, and
+    // the residual is relative to the local light level (L times the texton's mean colour), so
+    // dark pattern parts are not over-weighted.
+    cv::Mat lo_env, hi_env;
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3));
+    cv::erode(expected, lo_env, kernel);
+    cv::dilate(expected, hi_env, kernel);
+    ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
+      for (int y = range.start; y < range.end; ++y) {
+        const float* cov = field.coverage.ptr<float>(y);
+        const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* lo = lo_env.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* hi = hi_env.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
+        float* r = residual.ptr<float>(y);
+        for (int x = 0; x < size.width; ++x) {
+          if (!(cov[x] > 0)) continue;
+          float num = 0, den = 0;
+          for (int c = 0; c < 3; ++c) {
+            num += std::max(0.0f, obs[x][c] - hi[x][c]) + std::max(0.0f, lo[x][c] - obs[x][c]);
+            den += g[x][c] * median_mean[c] + eps;
+          }
+          r[x] = num / den;
+        }
+      }
+    });
+  }
+  const float lo = static_cast<float>(options.mismatch_low);
+  const float span = static_cast<float>(options.mismatch_high - options.mismatch_low);
+
+  ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
+    for (int y = range.start; y < range.end; ++y) {
+      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+      const cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
+      const float* cov = field.coverage.ptr<float>(y);
+      const float* r = residual.ptr<float>(y);
+      const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
+      cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
+      float* matte = layers->matte.ptr<float>(y);
+      cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
+      cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
+      cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < size.width; ++x) {
+        if (!(cov[x] > 0)) continue;
+        float match = 1.0f;
+        if (options.keep_occluders) {
+          const float t = std::clamp((r[x] - lo) / span, 0.0f, 1.0f);
+          match = 1.0f - t * t * (3 - 2 * t);
+        }
+        const float alpha = cov[x] * match;
+        if (alpha <= 0) continue;
+        const cv::Vec4f n = insert.Sample(ab[x][0], ab[x][1], fp[x][0], fp[x][1]);
+        const cv::Vec3f L = options.apply_lighting ? g[x] : cv::Vec3f(1, 1, 1);
+        const float keep = 1.0f - alpha * n[3];
+        for (int c = 0; c < 3; ++c) {
+          out[x][c] = out[x][c] * keep + alpha * L[c] * n[c];
+          unlit[x][c] = unlit[x][c] * keep + alpha * n[c];
+        }
+        matte[x] = 1.0f - (1.0f - matte[x]) * keep;
+        if (n[3] > 0) {
+          shading[x] = g[x];
+          st[x] = insert.St(ab[x][0], ab[x][1]);
+        }
+      }
+    }
+  });
+  return Status::Ok();
+}
+
+}  // namespace nrt

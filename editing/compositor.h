@@ -1,0 +1,70 @@
+// Compositing an insert (a replacement texture or a text matte, editing/lattice_texture.h) onto a
+// tracked surface, with the surface's lighting and its occluders kept.
+//
+// For each pixel x with lattice coordinates u(x) (editing/deformation_field.h), gain L(u)
+// (editing/lighting_field.h) and insert colour N(u) with alpha n(u) (premultiplied):
+//   expected pattern  E = L(u) * M(u)        (M: the median texton, periodic)
+//   residual          r = sum_c |I - E| / sum_c (E + epsilon), blurred over a pixel or two
+//   match             m = 1 - smoothstep(mismatch_low, mismatch_high, r)
+//   matte             alpha = coverage(x) * m
+//   output            O = (1 - alpha n) O_prev + alpha L N
+// so pixels of an occluding object, of the sheet folded over itself, or of anything else that
+// does not look like the pattern under its light keep their colour, and the pattern's edge is
+// the exact anti-aliased coverage of the tracked textons. All in linear light, CV_32F RGB.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "core/status.h"
+#include "editing/deformation_field.h"
+#include "editing/lattice_texture.h"
+#include "editing/lighting_field.h"
+
+namespace nrt {
+
+struct CompositorOptions {
+  // Multiply the insert by the lighting field; false composites the flat texture (a check of
+  // the geometry alone, e.g. against an ST-map warp).
+  bool apply_lighting = true;
+  // Leave pixels that do not match the pattern (occluders) as they were. false replaces every
+  // pixel the lattice covers.
+  bool keep_occluders = true;
+  // Relative residual where the matte starts to fall and where it reaches 0. 0 <= low < high.
+  double mismatch_low = 0.3;
+  double mismatch_high = 0.6;
+  // Gaussian sigma (px) over which the residual is averaged before the test; it spares thin
+  // edge misfits and keeps solid occluders. Range [0, 8].
+  double mismatch_blur_px = 1.0;
+  // Linear-light floor of the residual's denominator, for dark patterns. Range [0, 1].
+  double epsilon = 0.01;
+  // Threads: 0 = OpenCV's pool, 1 = serial.
+  int num_threads = 0;
+
+  Status Validate() const;
+};
+
+// Per-frame outputs, all the frame's size.
+struct CompositeLayers {
+  cv::Mat rgb;      // CV_32FC3 composite (linear).
+  cv::Mat matte;    // CV_32FC1 where the insert shows: coverage x match x insert alpha.
+  cv::Mat shading;  // CV_32FC3 the lighting gain applied (1 outside the pattern).
+  cv::Mat st;       // CV_32FC2 Nuke ST coordinates into the insert (0 outside the pattern).
+  cv::Mat unlit;    // CV_32FC3 the insert alone, unlit, premultiplied by its matte.
+
+  // Starts from `frame_linear`: rgb a copy, other layers neutral.
+  static CompositeLayers Start(const cv::Mat& frame_linear);
+};
+
+// Composites `insert` over one patch. `frame_linear` is the observed frame (the occluder test
+// compares against it), `median_texton` the reference texton (CV_32FC3, any square size,
+// MedianTexton at a high canvas resolution). `layers` comes from CompositeLayers::Start and may
+// already hold other patches. InvalidArgument on mismatched sizes.
+Status Composite(const cv::Mat& frame_linear,
+                 const DeformationField& field,
+                 const LightingField& lighting,
+                 const cv::Mat& median_texton,
+                 const LatticeTexture& insert,
+                 const CompositorOptions& options,
+                 CompositeLayers* layers);
+
+}  // namespace nrt

@@ -1,0 +1,395 @@
+#include "editing/deformation_field.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "core/check.h"
+
+namespace nrt {
+namespace {
+
+constexpr int kBandRows = 16;
+
+// Catmull-Rom weights of the four points around a segment, at t in [0, 1].
+inline void CatmullRomWeights(double t, double w[4]) {
+  const double t2 = t * t, t3 = t2 * t;
+  w[0] = 0.5 * (-t3 + 2 * t2 - t);
+  w[1] = 0.5 * (3 * t3 - 5 * t2 + 2);
+  w[2] = 0.5 * (-3 * t3 + 4 * t2 + t);
+  w[3] = 0.5 * (t3 - t2);
+}
+
+inline cv::Point2d Bilinear(const std::array<cv::Point2d, 4>& q, double u, double v) {
+  return (1 - u) * (1 - v) * q[0] + u * (1 - v) * q[1] + (1 - u) * v * q[2] + u * v * q[3];
+}
+
+struct Vertex {
+  float x, y, a, b;
+};
+
+struct Triangle {
+  Vertex v[3];
+  float priority;
+  int cell;
+};
+
+
+}  // namespace
+
+Status DeformationFieldOptions::Validate() const {
+  if (subdiv < 1 || subdiv > 32) {
+    return InvalidArgument("DeformationFieldOptions.subdiv = " + std::to_string(subdiv) +
+                           ", must be in [1, 32]");
+  }
+  if (!(margin_px >= 0 && margin_px <= 8)) {
+    return InvalidArgument("DeformationFieldOptions.margin_px = " + std::to_string(margin_px) +
+                           ", must be in [0, 8]");
+  }
+  if (num_threads < 0) {
+    return InvalidArgument("DeformationFieldOptions.num_threads = " + std::to_string(num_threads) +
+                           ", must be >= 0");
+  }
+  return Status::Ok();
+}
+
+StatusOr<LatticeSurface> LatticeSurface::Create(const Lattice& lattice,
+                                                Coupling coupling,
+                                                const DeformationFieldOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  if (lattice.textons.empty()) {
+    return InvalidArgument("frame " + std::to_string(lattice.frame_index) + " has no textons");
+  }
+  LatticeSurface s;
+  s.coupling_ = coupling;
+  s.smooth_ = options.smooth;
+  s.i_begin_ = s.j_begin_ = std::numeric_limits<int>::max();
+  s.i_end_ = s.j_end_ = std::numeric_limits<int>::min();
+  for (size_t k = 0; k < lattice.textons.size(); ++k) {
+    const Texton& t = lattice.textons[k];
+    for (const cv::Point2d& p : t.quad) {
+      if (!std::isfinite(p.x) || !std::isfinite(p.y)) {
+        return InvalidArgument("frame " + std::to_string(lattice.frame_index) + ": texton (" +
+                               std::to_string(t.i) + ", " + std::to_string(t.j) +
+                               ") has a non-finite corner");
+      }
+    }
+    s.i_begin_ = std::min(s.i_begin_, t.i);
+    s.i_end_ = std::max(s.i_end_, t.i + 1);
+    s.j_begin_ = std::min(s.j_begin_, t.j);
+    s.j_end_ = std::max(s.j_end_, t.j + 1);
+  }
+  const int ni = s.i_end_ - s.i_begin_, nj = s.j_end_ - s.j_begin_;
+  s.cell_index_.assign(static_cast<size_t>(ni) * nj, -1);
+  for (size_t k = 0; k < lattice.textons.size(); ++k) {
+    const Texton& t = lattice.textons[k];
+    int& slot = s.cell_index_[static_cast<size_t>(t.j - s.j_begin_) * ni + (t.i - s.i_begin_)];
+    if (slot >= 0 && coupling == Coupling::kTight) continue;  // Duplicate label: first wins.
+    const int index = static_cast<int>(s.cells_.size());
+    if (slot < 0) slot = index;
+    s.cells_.push_back({t.i, t.j, static_cast<int>(k), t.visibility});
+    if (coupling == Coupling::kLoose) s.quads_.push_back(t.quad);
+  }
+  s.num_tracked_ = static_cast<int>(s.cells_.size());
+  if (coupling == Coupling::kLoose) return s;
+
+  // Tight: lattice points, averaged over the textons that share them (weighted towards the
+  // visible ones, whose corners the tracker measured rather than predicted).
+  const int ring = options.margin_px > 0 ? 1 : 0;
+  s.p_i0_ = s.i_begin_ - ring - 1;
+  s.p_j0_ = s.j_begin_ - ring - 1;
+  s.p_ni_ = ni + 1 + 2 * (ring + 1);
+  s.p_nj_ = nj + 1 + 2 * (ring + 1);
+  const size_t np = static_cast<size_t>(s.p_ni_) * s.p_nj_;
+  std::vector<cv::Point2d> sum(np, cv::Point2d(0, 0));
+  std::vector<double> weight(np, 0.0);
+  cv::Point2d t1_sum(0, 0), t2_sum(0, 0);
+  double t_weight = 0;
+  for (int c = 0; c < s.num_tracked_; ++c) {
+    const Texton& t = lattice.textons[s.cells_[c].texton];
+    const double w = 0.05 + std::clamp(t.visibility, 0.0, 1.0);
+    const int di[4] = {0, 1, 0, 1}, dj[4] = {0, 0, 1, 1};
+    for (int k = 0; k < 4; ++k) {
+      const size_t p = static_cast<size_t>(t.j + dj[k] - s.p_j0_) * s.p_ni_ + (t.i + di[k] - s.p_i0_);
+      sum[p] += w * t.quad[k];
+      weight[p] += w;
+    }
+    t1_sum += w * 0.5 * ((t.quad[1] - t.quad[0]) + (t.quad[3] - t.quad[2]));
+    t2_sum += w * 0.5 * ((t.quad[2] - t.quad[0]) + (t.quad[3] - t.quad[1]));
+    t_weight += w;
+  }
+  const cv::Point2d t1 = t1_sum / t_weight, t2 = t2_sum / t_weight;
+  s.points_.assign(np, cv::Point2d(0, 0));
+  std::vector<char> known(np, 0);
+  for (size_t p = 0; p < np; ++p) {
+    if (weight[p] > 0) {
+      s.points_[p] = sum[p] / weight[p];
+      known[p] = 1;
+    }
+  }
+  // Extrapolate the missing points ring by ring: linearly along rows and columns where two
+  // known points line up, else one lattice vector from a known neighbour.
+  const int dirs[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  auto at = [&](int x, int y) -> int {
+    if (x < 0 || y < 0 || x >= s.p_ni_ || y >= s.p_nj_) return -1;
+    return y * s.p_ni_ + x;
+  };
+  for (int pass = 0; pass < s.p_ni_ + s.p_nj_; ++pass) {
+    std::vector<char> next = known;
+    bool missing = false, progress = false;
+    for (int y = 0; y < s.p_nj_; ++y) {
+      for (int x = 0; x < s.p_ni_; ++x) {
+        const int p = at(x, y);
+        if (known[p]) continue;
+        missing = true;
+        cv::Point2d linear_sum(0, 0), step_sum(0, 0);
+        int linear_n = 0, step_n = 0;
+        for (const auto& d : dirs) {
+          const int p1 = at(x + d[0], y + d[1]), p2 = at(x + 2 * d[0], y + 2 * d[1]);
+          if (p1 < 0 || !known[p1]) continue;
+          const cv::Point2d lattice_step = d[0] * t1 + d[1] * t2;
+          if (p2 >= 0 && known[p2]) {
+            linear_sum += 2 * s.points_[p1] - s.points_[p2];
+            ++linear_n;
+          } else {
+            step_sum += s.points_[p1] - lattice_step;
+            ++step_n;
+          }
+        }
+        if (linear_n > 0) {
+          s.points_[p] = linear_sum / linear_n;
+        } else if (step_n > 0) {
+          s.points_[p] = step_sum / step_n;
+        } else {
+          continue;
+        }
+        next[p] = 1;
+        progress = true;
+      }
+    }
+    known.swap(next);
+    if (!missing || !progress) break;
+  }
+  // The extrapolated ring: every cell of the point grid's interior that is not tracked.
+  if (ring > 0) {
+    for (int j = s.j_begin_ - ring; j < s.j_end_ + ring; ++j) {
+      for (int i = s.i_begin_ - ring; i < s.i_end_ + ring; ++i) {
+        if (s.FindTracked(i, j) >= 0) continue;
+        s.cells_.push_back({i, j, -1, 0.0});
+      }
+    }
+  }
+  return s;
+}
+
+int LatticeSurface::FindTracked(int i, int j) const {
+  if (i < i_begin_ || i >= i_end_ || j < j_begin_ || j >= j_end_) return -1;
+  return cell_index_[static_cast<size_t>(j - j_begin_) * (i_end_ - i_begin_) + (i - i_begin_)];
+}
+
+cv::Point2d LatticeSurface::Point(int pi, int pj) const {
+  const int x = std::clamp(pi - p_i0_, 0, p_ni_ - 1), y = std::clamp(pj - p_j0_, 0, p_nj_ - 1);
+  return points_[static_cast<size_t>(y) * p_ni_ + x];
+}
+
+cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
+  NRT_DCHECK(cell >= 0 && cell < static_cast<int>(cells_.size()));
+  if (coupling_ == Coupling::kLoose) {
+    const cv::Point2d p = Bilinear(quads_[cell], u, v);
+    return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  }
+  const Cell& c = cells_[cell];
+  if (!smooth_) {
+    const std::array<cv::Point2d, 4> q = {
+        Point(c.i, c.j), Point(c.i + 1, c.j), Point(c.i, c.j + 1), Point(c.i + 1, c.j + 1)};
+    const cv::Point2d p = Bilinear(q, u, v);
+    return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  }
+  double wu[4], wv[4];
+  CatmullRomWeights(u, wu);
+  CatmullRomWeights(v, wv);
+  cv::Point2d p(0, 0);
+  for (int l = 0; l < 4; ++l) {
+    cv::Point2d row(0, 0);
+    for (int k = 0; k < 4; ++k) row += wu[k] * Point(c.i - 1 + k, c.j - 1 + l);
+    p += wv[l] * row;
+  }
+  return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+}
+
+DeformationField ComputeDeformationField(const LatticeSurface& surface,
+                                         cv::Size size,
+                                         const DeformationFieldOptions& options) {
+  const int n = options.subdiv;
+  const auto& cells = surface.cells();
+  const bool loose = surface.coupling() == Coupling::kLoose;
+
+  // Mesh triangles, in drawing order: extrapolated cells first, then tracked cells by rising
+  // visibility (so the front layer of a fold, which is seen, wins over the hidden one).
+  std::vector<int> order(cells.size());
+  for (size_t c = 0; c < cells.size(); ++c) order[c] = static_cast<int>(c);
+  auto priority = [&](int c) { return cells[c].texton < 0 ? 0.0f : 1.0f + float(cells[c].visibility); };
+  std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return priority(x) < priority(y); });
+
+  std::vector<Triangle> triangles;
+  triangles.reserve(cells.size() * n * n * 2);
+  std::vector<cv::Point2f> grid((n + 1) * (n + 1));
+  std::vector<cv::Point2f> lab((n + 1) * (n + 1));
+  for (int c : order) {
+    const LatticeSurface::Cell& cell = cells[c];
+    double lo = 0, hi = 1;
+    if (loose && options.margin_px > 0) {
+      const cv::Point2f c1 = surface.Map(c, 0, 0), c4 = surface.Map(c, 1, 1);
+      const cv::Point2f c2 = surface.Map(c, 1, 0), c3 = surface.Map(c, 0, 1);
+      const double side = 0.5 * (cv::norm(c4 - c1) + cv::norm(c3 - c2)) / std::sqrt(2.0);
+      const double e = side > 1e-6 ? std::min(0.5, options.margin_px / side) : 0.0;
+      lo = -e;
+      hi = 1 + e;
+    }
+    float xmin = 1e30f, xmax = -1e30f, ymin = 1e30f, ymax = -1e30f;
+    for (int l = 0; l <= n; ++l) {
+      for (int k = 0; k <= n; ++k) {
+        const double u = lo + (hi - lo) * k / n, v = lo + (hi - lo) * l / n;
+        const cv::Point2f p = surface.Map(c, u, v);
+        grid[l * (n + 1) + k] = p;
+        lab[l * (n + 1) + k] = cv::Point2f(static_cast<float>(cell.i + u), static_cast<float>(cell.j + v));
+        xmin = std::min(xmin, p.x);
+        xmax = std::max(xmax, p.x);
+        ymin = std::min(ymin, p.y);
+        ymax = std::max(ymax, p.y);
+      }
+    }
+    if (xmax < -1 || ymax < -1 || xmin > size.width || ymin > size.height) continue;
+    const float prio = priority(c);
+    for (int l = 0; l < n; ++l) {
+      for (int k = 0; k < n; ++k) {
+        const int p00 = l * (n + 1) + k, p10 = p00 + 1, p01 = p00 + n + 1, p11 = p01 + 1;
+        auto vert = [&](int p) { return Vertex{grid[p].x, grid[p].y, lab[p].x, lab[p].y}; };
+        triangles.push_back({{vert(p00), vert(p10), vert(p01)}, prio, c});
+        triangles.push_back({{vert(p10), vert(p11), vert(p01)}, prio, c});
+      }
+    }
+  }
+
+  // Bin the triangles into bands of rows; each band is rasterised by one worker in drawing
+  // order, so the result does not depend on the number of threads.
+  const int num_bands = (size.height + kBandRows - 1) / kBandRows;
+  std::vector<std::vector<int>> bins(num_bands);
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const Triangle& tri = triangles[t];
+    const float y0 = std::min({tri.v[0].y, tri.v[1].y, tri.v[2].y});
+    const float y1 = std::max({tri.v[0].y, tri.v[1].y, tri.v[2].y});
+    const int b0 = std::max(0, static_cast<int>(std::ceil(y0)) / kBandRows);
+    const int b1 = std::min(num_bands - 1, static_cast<int>(std::floor(y1)) / kBandRows);
+    if (y1 < 0 || y0 > size.height - 1) continue;
+    for (int b = b0; b <= b1; ++b) bins[b].push_back(static_cast<int>(t));
+  }
+
+  DeformationField field;
+  field.ab.create(size, CV_32FC2);
+  field.ab.setTo(cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()));
+  field.footprint.create(size, CV_32FC2);
+  field.footprint.setTo(cv::Scalar::all(0));
+  field.jacobian.create(size, CV_32FC4);
+  field.jacobian.setTo(cv::Scalar::all(0));
+  field.cell.create(size, CV_32SC1);
+  field.cell.setTo(cv::Scalar::all(-1));
+  field.coverage.create(size, CV_32FC1);
+  field.coverage.setTo(cv::Scalar::all(0));
+  cv::Mat zbuf(size, CV_32FC1, cv::Scalar::all(-1));
+
+  auto rasterize = [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      const int row0 = band * kBandRows, row1 = std::min(size.height, row0 + kBandRows);
+      for (int t : bins[band]) {
+        const Triangle& tri = triangles[t];
+        const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
+        const double det = double(B.x - A.x) * (C.y - A.y) - double(C.x - A.x) * (B.y - A.y);
+        if (std::abs(det) < 1e-9) continue;
+        // (a, b) = affine(x, y): the barycentric interpolation written as an affine map.
+        const double inv = 1.0 / det;
+        auto grad = [&](double fa, double fb, double fc, double* gx, double* gy) {
+          *gx = ((fb - fa) * (C.y - A.y) - (fc - fa) * (B.y - A.y)) * inv;
+          *gy = ((fc - fa) * (B.x - A.x) - (fb - fa) * (C.x - A.x)) * inv;
+        };
+        double ax, ay, bx, by;
+        grad(A.a, B.a, C.a, &ax, &ay);
+        grad(A.b, B.b, C.b, &bx, &by);
+        const cv::Vec4f jacobian{float(ax), float(ay), float(bx), float(by)};
+        const float ha = static_cast<float>(0.5 * (std::abs(ax) + std::abs(ay)));
+        const float hb = static_cast<float>(0.5 * (std::abs(bx) + std::abs(by)));
+        const float xmin = std::min({A.x, B.x, C.x}), xmax = std::max({A.x, B.x, C.x});
+        const float ymin = std::min({A.y, B.y, C.y}), ymax = std::max({A.y, B.y, C.y});
+        const int x0 = std::max(0, static_cast<int>(std::ceil(xmin)));
+        const int x1 = std::min(size.width - 1, static_cast<int>(std::floor(xmax)));
+        const int y0 = std::max(row0, static_cast<int>(std::ceil(ymin)));
+        const int y1 = std::min(row1 - 1, static_cast<int>(std::floor(ymax)));
+        constexpr double kEps = -1e-7;
+        for (int y = y0; y <= y1; ++y) {
+          float* z = zbuf.ptr<float>(y);
+          cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+          cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
+          cv::Vec4f* jac = field.jacobian.ptr<cv::Vec4f>(y);
+          int* cl = field.cell.ptr<int>(y);
+          for (int x = x0; x <= x1; ++x) {
+            // Barycentric weights of B and C; inside when all three are >= 0.
+            const double l1 = ((x - A.x) * double(C.y - A.y) - (y - A.y) * double(C.x - A.x)) * inv;
+            const double l2 = ((y - A.y) * double(B.x - A.x) - (x - A.x) * double(B.y - A.y)) * inv;
+            if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
+            if (tri.priority < z[x]) continue;
+            z[x] = tri.priority;
+            ab[x] = cv::Vec2f(static_cast<float>(A.a + l1 * (B.a - A.a) + l2 * (C.a - A.a)),
+                              static_cast<float>(A.b + l1 * (B.b - A.b) + l2 * (C.b - A.b)));
+            fp[x] = cv::Vec2f(ha, hb);
+            jac[x] = jacobian;
+            cl[x] = tri.cell;
+          }
+        }
+      }
+      // Coverage: 4 x 4 stratified samples of the pixel square, through the local Jacobian.
+      for (int y = row0; y < row1; ++y) {
+        const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+        const cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
+        const cv::Vec4f* jac = field.jacobian.ptr<cv::Vec4f>(y);
+        const int* cl = field.cell.ptr<int>(y);
+        float* cov = field.coverage.ptr<float>(y);
+        for (int x = 0; x < size.width; ++x) {
+          if (cl[x] < 0) continue;
+          const double a = ab[x][0], b = ab[x][1];
+          const double alo = a - fp[x][0], ahi = a + fp[x][0], blo = b - fp[x][1], bhi = b + fp[x][1];
+          const LatticeSurface::Cell& own = cells[cl[x]];
+          auto inside = [&](double sa, double sb) {
+            const int ci = static_cast<int>(std::floor(sa)), cj = static_cast<int>(std::floor(sb));
+            if (loose) return ci == own.i && cj == own.j;
+            return surface.FindTracked(ci, cj) >= 0;
+          };
+          // Whole pixel inside one tracked cell (the common case) or clearly outside.
+          const int ci0 = static_cast<int>(std::floor(alo)), ci1 = static_cast<int>(std::floor(ahi));
+          const int cj0 = static_cast<int>(std::floor(blo)), cj1 = static_cast<int>(std::floor(bhi));
+          if (ci0 == ci1 && cj0 == cj1) {
+            cov[x] = inside(a, b) ? 1.0f : 0.0f;
+            continue;
+          }
+          int hits = 0;
+          for (int ky = 0; ky < 4; ++ky) {
+            const double dy = (ky + 0.5) / 4 - 0.5;
+            for (int kx = 0; kx < 4; ++kx) {
+              const double dx = (kx + 0.5) / 4 - 0.5;
+              hits += inside(a + jac[x][0] * dx + jac[x][1] * dy, b + jac[x][2] * dx + jac[x][3] * dy);
+            }
+          }
+          cov[x] = hits / 16.0f;
+        }
+      }
+    }
+  };
+  if (options.num_threads == 1) {
+    rasterize(cv::Range(0, num_bands));
+  } else {
+    cv::parallel_for_(cv::Range(0, num_bands), rasterize);
+  }
+  return field;
+}
+
+}  // namespace nrt

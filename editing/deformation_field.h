@@ -1,0 +1,120 @@
+// The geometric deformation field of a tracked lattice (Lin & Liu 2007, Sec. 6.6): for every
+// pixel of the near-regular texture, its lattice coordinates (a, b), and the inverse, lattice
+// coordinates to frame pixels.
+//
+// Lattice coordinates: texton (i, j) covers [i, i+1] x [j, j+1]; its corners c1..c4
+// (core/lattice.h) sit at (i, j), (i+1, j), (i, j+1), (i+1, j+1). Frame coordinates are pixels
+// with pixel centres at integers.
+//
+// Tight lattices share corners, so the forward map (a, b) -> frame is a bicubic Catmull-Rom
+// patch through the 4 x 4 lattice points around each cell: it passes exactly through every
+// tracked vertex and is C1 across cells, which removes the up-to-a-pixel error the paper's
+// piecewise-affine texton leaves on curved cloth. Lattice points the lattice lacks (its outside,
+// holes) are extrapolated linearly from their neighbours. Loose textons are each their own quad
+// with a bilinear map. The inverse map is rasterised: each cell is cut into subdiv x subdiv
+// sub-quads of the forward map, two triangles each, and every pixel centre inside a triangle gets
+// the barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher
+// visibility is kept.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/lattice.h"
+#include "core/status.h"
+
+namespace nrt {
+
+struct DeformationFieldOptions {
+  // Sub-quads per texton side of the rasterised mesh. 4 keeps the piecewise-affine error of a
+  // 32 px texton on cloth well under 0.05 px. Range [1, 32].
+  int subdiv = 4;
+  // Catmull-Rom through the lattice points (tight lattices); false = bilinear per texton (the
+  // paper's quads). Loose lattices are always bilinear per texton.
+  bool smooth = true;
+  // Pixels straddling the pattern's edge need coordinates to get their partial coverage: a tight
+  // lattice is ringed with one extrapolated cell when this is > 0, and each loose texton is
+  // rasterised this many pixels beyond its quad. Range [0, 8].
+  double margin_px = 2.0;
+  // Threads: 0 = OpenCV's pool, 1 = serial.
+  int num_threads = 0;
+
+  Status Validate() const;
+};
+
+// The forward map of one frame's lattice: lattice coordinates to frame pixels.
+class LatticeSurface {
+ public:
+  struct Cell {
+    int i = 0;
+    int j = 0;
+    // Index into Lattice::textons, or -1 for an extrapolated cell (outside the lattice).
+    int texton = -1;
+    double visibility = 0.0;
+  };
+
+  // InvalidArgument for an empty lattice or a non-finite coordinate.
+  static StatusOr<LatticeSurface> Create(const Lattice& lattice,
+                                         Coupling coupling,
+                                         const DeformationFieldOptions& options);
+
+  Coupling coupling() const { return coupling_; }
+  // Tracked cells first (in lattice order), then extrapolated ones (tight only).
+  const std::vector<Cell>& cells() const { return cells_; }
+  int num_tracked() const { return num_tracked_; }
+  // Bounds of the tracked cells: i in [i_begin, i_end), j in [j_begin, j_end).
+  int i_begin() const { return i_begin_; }
+  int i_end() const { return i_end_; }
+  int j_begin() const { return j_begin_; }
+  int j_end() const { return j_end_; }
+
+  // Frame position of lattice coordinates (i + u, j + v) of cell `cell` (u, v in [0, 1], or a
+  // little outside for the margin).
+  cv::Point2f Map(int cell, double u, double v) const;
+
+  // Index of the tracked cell (i, j) in cells(), or -1. For loose lattices the first texton with
+  // that label.
+  int FindTracked(int i, int j) const;
+
+ private:
+  cv::Point2d Point(int pi, int pj) const;
+
+  Coupling coupling_ = Coupling::kTight;
+  bool smooth_ = true;
+  std::vector<Cell> cells_;
+  int num_tracked_ = 0;
+  int i_begin_ = 0, i_end_ = 0, j_begin_ = 0, j_end_ = 0;
+  // Tight: lattice points of [p_i0, p_i0 + p_ni) x [p_j0, p_j0 + p_nj).
+  int p_i0_ = 0, p_j0_ = 0, p_ni_ = 0, p_nj_ = 0;
+  std::vector<cv::Point2d> points_;
+  // Tracked cell index per cell of [i_begin, i_end) x [j_begin, j_end), -1 if none.
+  std::vector<int> cell_index_;
+  // Loose: the quad of each cell.
+  std::vector<std::array<cv::Point2d, 4>> quads_;
+};
+
+// The per-pixel field of one frame.
+struct DeformationField {
+  // CV_32FC2 (a, b) per pixel; NaN where no surface covers the pixel centre.
+  cv::Mat ab;
+  // CV_32FC2 half-extent (lattice units) of the pixel's footprint along a and b: the
+  // texture-filter width and the edge matte's ramp.
+  cv::Mat footprint;
+  // CV_32FC4 Jacobian (da/dx, da/dy, db/dx, db/dy) of the inverse map, per pixel.
+  cv::Mat jacobian;
+  // CV_32SC1 index into LatticeSurface::cells() of the covering cell, -1 for none.
+  cv::Mat cell;
+  // CV_32FC1 fraction of the pixel covered by tracked textons, in [0, 1]: 4 x 4 stratified
+  // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
+  // the local Jacobian. The anti-aliased matte at the pattern's edge.
+  cv::Mat coverage;
+};
+
+// Rasterises the inverse map of `surface` into a width x height field.
+DeformationField ComputeDeformationField(const LatticeSurface& surface,
+                                         cv::Size size,
+                                         const DeformationFieldOptions& options);
+
+}  // namespace nrt

@@ -1,0 +1,114 @@
+#include "editing/lattice_texture.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+namespace nrt {
+namespace {
+
+std::string Num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
+inline double Frac(double x) { return x - std::floor(x); }
+
+}  // namespace
+
+Status TexturePlacement::Validate() const {
+  if (!(span_a > 0 && span_b > 0 && std::isfinite(span_a) && std::isfinite(span_b))) {
+    return InvalidArgument("TexturePlacement span " + Num(span_a) + "," + Num(span_b) +
+                           " must be > 0");
+  }
+  if (!std::isfinite(origin_a) || !std::isfinite(origin_b)) {
+    return InvalidArgument("TexturePlacement origin must be finite");
+  }
+  if (!(lod_bias >= -2 && lod_bias <= 2)) {
+    return InvalidArgument("TexturePlacement.lod_bias = " + Num(lod_bias) + ", must be in [-2, 2]");
+  }
+  return Status::Ok();
+}
+
+StatusOr<LatticeTexture> LatticeTexture::Create(const cv::Mat& rgba,
+                                                const TexturePlacement& placement) {
+  NRT_RETURN_IF_ERROR(placement.Validate());
+  if (rgba.empty() || (rgba.type() != CV_32FC3 && rgba.type() != CV_32FC4)) {
+    return InvalidArgument("texture must be a non-empty CV_32FC3 or CV_32FC4 image");
+  }
+  LatticeTexture t;
+  t.placement_ = placement;
+  cv::Mat level;
+  if (rgba.channels() == 3) {
+    cv::cvtColor(rgba, level, cv::COLOR_RGB2RGBA);  // Alpha 1.
+  } else {
+    level = rgba.clone();
+  }
+  t.levels_.push_back(level);
+  while (level.cols > 1 || level.rows > 1) {
+    cv::Mat next;
+    cv::resize(level, next, cv::Size(std::max(1, (level.cols + 1) / 2), std::max(1, (level.rows + 1) / 2)),
+               0, 0, cv::INTER_AREA);
+    t.levels_.push_back(next);
+    level = next;
+  }
+  return t;
+}
+
+cv::Vec4f LatticeTexture::SampleLevel(int level, double u, double v) const {
+  const cv::Mat& img = levels_[level];
+  const int w = img.cols, h = img.rows;
+  if (placement_.periodic) {
+    u = Frac(u);
+    v = Frac(v);
+  }
+  const double x = u * w - 0.5, y = v * h - 0.5;
+  int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float tx = static_cast<float>(x - x0), ty = static_cast<float>(y - y0);
+  int x1 = x0 + 1, y1 = y0 + 1;
+  if (placement_.periodic) {
+    // u in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
+    if (x0 < 0) x0 += w;
+    if (x1 >= w) x1 -= w;
+    if (y0 < 0) y0 += h;
+    if (y1 >= h) y1 -= h;
+    const cv::Vec4f* r0 = img.ptr<cv::Vec4f>(y0);
+    const cv::Vec4f* r1 = img.ptr<cv::Vec4f>(y1);
+    return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+  }
+  auto at = [&](int xx, int yy) {
+    if (xx < 0 || yy < 0 || xx >= w || yy >= h) return cv::Vec4f(0, 0, 0, 0);
+    return img.at<cv::Vec4f>(yy, xx);
+  };
+  return (at(x0, y0) * (1 - tx) + at(x1, y0) * tx) * (1 - ty) +
+         (at(x0, y1) * (1 - tx) + at(x1, y1) * tx) * ty;
+}
+
+cv::Vec4f LatticeTexture::Sample(float a, float b, float ha, float hb) const {
+  const double u = (a - placement_.origin_a) / placement_.span_a;
+  const double v = (b - placement_.origin_b) / placement_.span_b;
+  if (!placement_.periodic && (u < -0.1 || v < -0.1 || u > 1.1 || v > 1.1)) return cv::Vec4f(0, 0, 0, 0);
+  const cv::Size full = levels_[0].size();
+  const double texels = std::max(2.0 * ha / placement_.span_a * full.width,
+                                 2.0 * hb / placement_.span_b * full.height);
+  const double lod = std::clamp(std::log2(std::max(texels, 1e-6)) + placement_.lod_bias, 0.0,
+                                double(levels_.size() - 1));
+  const int l0 = static_cast<int>(lod);
+  const float t = static_cast<float>(lod - l0);
+  const cv::Vec4f s0 = SampleLevel(l0, u, v);
+  if (t <= 1e-4f || l0 + 1 >= static_cast<int>(levels_.size())) return s0;
+  return s0 * (1 - t) + SampleLevel(l0 + 1, u, v) * t;
+}
+
+cv::Vec2f LatticeTexture::St(float a, float b) const {
+  const double u = (a - placement_.origin_a) / placement_.span_a;
+  const double v = (b - placement_.origin_b) / placement_.span_b;
+  if (placement_.periodic) {
+    return cv::Vec2f(static_cast<float>(Frac(u)), static_cast<float>(1.0 - Frac(v)));
+  }
+  return cv::Vec2f(static_cast<float>(u), static_cast<float>(1.0 - v));
+}
+
+}  // namespace nrt

@@ -1,0 +1,255 @@
+#include "editing/lighting_field.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+#include "core/check.h"
+
+namespace nrt {
+namespace {
+
+// Weight of the fill levels against the local window: small, so they matter only where the
+// local window saw (almost) nothing.
+constexpr double kFillWeight = 1e-3;
+constexpr double kTotalWeight = 1e-6;
+
+std::string Num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
+cv::Mat Blur(const cv::Mat& m, double sigma_px) {
+  cv::Mat out;
+  cv::GaussianBlur(m, out, cv::Size(0, 0), sigma_px, sigma_px, cv::BORDER_REFLECT);
+  return out;
+}
+
+// The median texton tiled over the canvas.
+cv::Mat TileMedian(const cv::Mat& median, const LatticeCanvas& canvas) {
+  cv::Mat tiled;
+  cv::repeat(median, canvas.nj, canvas.ni, tiled);
+  return tiled;
+}
+
+}  // namespace
+
+Status LightingFieldOptions::Validate() const {
+  const std::string p = "LightingFieldOptions.";
+  if (samples_per_texton < 2 || samples_per_texton > 64) {
+    return InvalidArgument(p + "samples_per_texton = " + std::to_string(samples_per_texton) +
+                           ", must be in [2, 64]");
+  }
+  if (!(sigma_textons > 0 && sigma_textons <= 4)) {
+    return InvalidArgument(p + "sigma_textons = " + Num(sigma_textons) + ", must be in (0, 4]");
+  }
+  if (!(fill_sigma_textons > 0 && fill_sigma_textons <= 16)) {
+    return InvalidArgument(p + "fill_sigma_textons = " + Num(fill_sigma_textons) +
+                           ", must be in (0, 16]");
+  }
+  if (!(outlier_residual > 0 && outlier_residual <= 10)) {
+    return InvalidArgument(p + "outlier_residual = " + Num(outlier_residual) +
+                           ", must be in (0, 10]");
+  }
+  if (!(epsilon >= 0 && epsilon <= 1)) {
+    return InvalidArgument(p + "epsilon = " + Num(epsilon) + ", must be in [0, 1]");
+  }
+  if (!(min_gain > 0 && max_gain > min_gain && std::isfinite(max_gain))) {
+    return InvalidArgument(p + "min_gain = " + Num(min_gain) + ", max_gain = " + Num(max_gain) +
+                           ", need 0 < min_gain < max_gain");
+  }
+  return Status::Ok();
+}
+
+LatticeCanvas CanvasFor(const LatticeSequence& sequence, int samples_per_texton) {
+  int i0 = std::numeric_limits<int>::max(), j0 = i0;
+  int i1 = std::numeric_limits<int>::min(), j1 = i1;
+  for (const Lattice& l : sequence.frames) {
+    for (const Texton& t : l.textons) {
+      i0 = std::min(i0, t.i);
+      j0 = std::min(j0, t.j);
+      i1 = std::max(i1, t.i + 1);
+      j1 = std::max(j1, t.j + 1);
+    }
+  }
+  LatticeCanvas c;
+  c.s = samples_per_texton;
+  if (i1 <= i0) return c;
+  c.i_begin = i0;
+  c.j_begin = j0;
+  c.ni = i1 - i0;
+  c.nj = j1 - j0;
+  return c;
+}
+
+AlignedTextons SampleAlignedTextons(const cv::Mat& frame_linear,
+                                    const LatticeSurface& surface,
+                                    const LatticeCanvas& canvas) {
+  NRT_CHECK(frame_linear.type() == CV_32FC3);
+  AlignedTextons out;
+  out.canvas = canvas;
+  const cv::Size size = canvas.size();
+  cv::Mat map(size, CV_32FC2, cv::Scalar::all(-1e6));
+  out.weight = cv::Mat(size, CV_32FC1, cv::Scalar::all(0));
+  const int s = canvas.s;
+  const float w_max = static_cast<float>(frame_linear.cols) - 0.5f;
+  const float h_max = static_cast<float>(frame_linear.rows) - 0.5f;
+  for (int cj = 0; cj < canvas.nj; ++cj) {
+    for (int ci = 0; ci < canvas.ni; ++ci) {
+      const int cell = surface.FindTracked(canvas.i_begin + ci, canvas.j_begin + cj);
+      if (cell < 0) continue;
+      const float w = surface.cells()[cell].visibility >= kVisibleThreshold ? 1.0f : 0.0f;
+      for (int y = 0; y < s; ++y) {
+        cv::Vec2f* m = map.ptr<cv::Vec2f>(cj * s + y) + ci * s;
+        float* wt = out.weight.ptr<float>(cj * s + y) + ci * s;
+        for (int x = 0; x < s; ++x) {
+          const cv::Point2f p = surface.Map(cell, (x + 0.5) / s, (y + 0.5) / s);
+          m[x] = cv::Vec2f(p.x, p.y);
+          const bool inside = p.x >= -0.5f && p.y >= -0.5f && p.x <= w_max && p.y <= h_max;
+          wt[x] = inside ? w : 0.0f;
+        }
+      }
+    }
+  }
+  cv::remap(frame_linear, out.rgb, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  return out;
+}
+
+StatusOr<cv::Mat> MedianTexton(const AlignedTextons& aligned) {
+  const LatticeCanvas& c = aligned.canvas;
+  const int s = c.s;
+  std::vector<cv::Rect> cells;
+  for (int cj = 0; cj < c.nj; ++cj) {
+    for (int ci = 0; ci < c.ni; ++ci) {
+      const cv::Rect r(ci * s, cj * s, s, s);
+      double min_w = 0;
+      cv::minMaxLoc(aligned.weight(r), &min_w);
+      if (min_w >= 1.0) cells.push_back(r);
+    }
+  }
+  if (cells.empty()) return InvalidArgument("no visible texton inside the frame to take the median of");
+  cv::Mat median(s, s, CV_32FC3);
+  std::vector<float> values(cells.size());
+  for (int y = 0; y < s; ++y) {
+    for (int x = 0; x < s; ++x) {
+      for (int ch = 0; ch < 3; ++ch) {
+        for (size_t k = 0; k < cells.size(); ++k) {
+          values[k] = aligned.rgb.at<cv::Vec3f>(cells[k].y + y, cells[k].x + x)[ch];
+        }
+        auto mid = values.begin() + values.size() / 2;
+        std::nth_element(values.begin(), mid, values.end());
+        median.at<cv::Vec3f>(y, x)[ch] = *mid;
+      }
+    }
+  }
+  return median;
+}
+
+LightingObservation ObserveLighting(const AlignedTextons& aligned,
+                                    const cv::Mat& median,
+                                    const LightingFieldOptions& options) {
+  NRT_CHECK(median.rows == aligned.canvas.s && median.cols == aligned.canvas.s);
+  LightingObservation obs;
+  obs.canvas = aligned.canvas;
+  const double sigma = options.sigma_textons * aligned.canvas.s;
+  const cv::Mat m = TileMedian(median, aligned.canvas);
+  cv::Mat w3;
+  cv::merge(std::vector<cv::Mat>{aligned.weight, aligned.weight, aligned.weight}, w3);
+  cv::Mat wm = w3.mul(m);
+  cv::Mat num = Blur(wm.mul(aligned.rgb), sigma), den = Blur(wm.mul(m), sigma);
+
+  // Second fit without the samples that do not look like the pattern under the first fit's
+  // light (an occluder over part of a texton, a fold's other layer).
+  const float eps = static_cast<float>(options.epsilon);
+  const float limit = static_cast<float>(options.outlier_residual);
+  cv::Mat weight = aligned.weight.clone();
+  for (int y = 0; y < weight.rows; ++y) {
+    float* w = weight.ptr<float>(y);
+    const cv::Vec3f* z = aligned.rgb.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* mm = m.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < weight.cols; ++x) {
+      if (w[x] <= 0) continue;
+      float r = 0, e = 0;
+      for (int ch = 0; ch < 3; ++ch) {
+        const float g = d[x][ch] > 1e-12f ? n[x][ch] / d[x][ch] : 1.0f;
+        const float expected = g * mm[x][ch];
+        r += std::abs(z[x][ch] - expected);
+        e += expected + eps;
+      }
+      if (r > limit * e) w[x] = 0;
+    }
+  }
+  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
+  wm = w3.mul(m);
+  const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
+  obs.num = Blur(wzm, sigma);
+  obs.den = Blur(wmm, sigma);
+  const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
+  obs.num_fill = Blur(wzm, fill_sigma);
+  obs.den_fill = Blur(wmm, fill_sigma);
+  const double n_px = std::max(1.0, double(wzm.total()));
+  const cv::Scalar nt = cv::sum(wzm), dt = cv::sum(wmm);
+  obs.num_total = cv::Vec3d(nt[0], nt[1], nt[2]) / n_px;
+  obs.den_total = cv::Vec3d(dt[0], dt[1], dt[2]) / n_px;
+  return obs;
+}
+
+LightingField SolveLighting(const std::vector<const LightingObservation*>& observations,
+                            const std::vector<double>& weights,
+                            const LightingFieldOptions& options) {
+  NRT_CHECK(!observations.empty() && observations.size() == weights.size());
+  const LatticeCanvas canvas = observations[0]->canvas;
+  const cv::Size size = canvas.size();
+  cv::Mat num(size, CV_32FC3, cv::Scalar::all(0)), den = num.clone();
+  cv::Vec3d nt(0, 0, 0), dt(0, 0, 0);
+  for (size_t k = 0; k < observations.size(); ++k) {
+    const LightingObservation& o = *observations[k];
+    NRT_CHECK(o.num.size() == size);
+    const double w = weights[k];
+    cv::scaleAdd(o.num, w, num, num);
+    cv::scaleAdd(o.den, w, den, den);
+    cv::scaleAdd(o.num_fill, w * kFillWeight, num, num);
+    cv::scaleAdd(o.den_fill, w * kFillWeight, den, den);
+    nt += w * o.num_total;
+    dt += w * o.den_total;
+  }
+  cv::Vec3f global(1, 1, 1);
+  for (int ch = 0; ch < 3; ++ch) {
+    if (dt[ch] > 1e-20) global[ch] = static_cast<float>(nt[ch] / dt[ch]);
+  }
+  cv::Mat gain(size, CV_32FC3);
+  const float lo = static_cast<float>(options.min_gain), hi = static_cast<float>(options.max_gain);
+  for (int y = 0; y < size.height; ++y) {
+    const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
+    cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < size.width; ++x) {
+      for (int ch = 0; ch < 3; ++ch) {
+        const double dd = d[x][ch] + kTotalWeight * dt[ch];
+        const double v = dd > 1e-20 ? (n[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
+        g[x][ch] = std::clamp(static_cast<float>(v), lo, hi);
+      }
+    }
+  }
+  return LightingField(canvas, std::move(gain));
+}
+
+cv::Vec3f LightingField::Sample(float a, float b) const {
+  const int s = canvas_.s;
+  const float fx = (a - canvas_.i_begin) * s - 0.5f, fy = (b - canvas_.j_begin) * s - 0.5f;
+  const int w = gain_.cols, h = gain_.rows;
+  const float cx = std::clamp(fx, 0.0f, float(w - 1)), cy = std::clamp(fy, 0.0f, float(h - 1));
+  const int x0 = std::min(static_cast<int>(cx), w - 1), y0 = std::min(static_cast<int>(cy), h - 1);
+  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  const float tx = cx - x0, ty = cy - y0;
+  const cv::Vec3f* r0 = gain_.ptr<cv::Vec3f>(y0);
+  const cv::Vec3f* r1 = gain_.ptr<cv::Vec3f>(y1);
+  return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+}
+
+}  // namespace nrt

@@ -1,0 +1,90 @@
+// One edited patch of a shot: a tracked lattice sequence and the insert laid on it, composited
+// frame by frame with the lighting smoothed over a window of frames.
+//
+// The frames flow one way: Observe(k) for every frame k in order (it builds frame k's
+// deformation field and lighting observation and keeps them), then Render(t) once frames up to
+// t + lighting_radius() are observed (or the shot has ended); Render drops what it no longer
+// needs. The reference median texton comes from the first observed frame that has a lattice.
+// Several PatchEditors can composite into the same CompositeLayers (two trouser legs).
+//
+// Lattice frames are matched to video frames by frame_index; frames without a lattice pass
+// through unchanged. Not thread-safe; each call parallelises internally.
+#pragma once
+
+#include <deque>
+#include <map>
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+#include "core/lattice.h"
+#include "core/status.h"
+#include "editing/compositor.h"
+#include "editing/deformation_field.h"
+#include "editing/field_smoothing.h"
+#include "editing/lattice_texture.h"
+#include "editing/lighting_field.h"
+
+namespace nrt {
+
+struct PatchEditorOptions {
+  DeformationFieldOptions field;
+  LightingFieldOptions lighting;
+  LightingSmoothingOptions lighting_smoothing;
+  CompositorOptions compositor;
+  // Samples per texton side of the median texton the occluder test compares against (a finer
+  // canvas than the lighting's). Range [2, 64].
+  int reference_samples = 24;
+
+  Status Validate() const;
+};
+
+// Timings of the stages, summed over the frames handled so far.
+struct PatchEditorStats {
+  int frames_observed = 0;
+  int frames_rendered = 0;
+  double field_ms = 0;
+  double lighting_ms = 0;
+  double composite_ms = 0;
+};
+
+class PatchEditor {
+ public:
+  // `lattices` is already smoothed (SmoothLatticeSequence) and has the frame size of the video.
+  static StatusOr<std::unique_ptr<PatchEditor>> Create(LatticeSequence lattices,
+                                                       LatticeTexture insert,
+                                                       const PatchEditorOptions& options);
+
+  int lighting_radius() const { return options_.lighting_smoothing.Radius(); }
+  bool HasFrame(int frame_index) const { return lattice_of_.count(frame_index) > 0; }
+  const PatchEditorStats& stats() const { return stats_; }
+
+  // `frame_linear` is CV_32FC3 of the lattice's size.
+  Status Observe(int frame_index, const cv::Mat& frame_linear);
+  // Composites frame `frame_index` into `layers` (from CompositeLayers::Start of that frame).
+  // `last_frame_index` is the last frame of the shot that will be observed (clips the window).
+  Status Render(int frame_index, const cv::Mat& frame_linear, int last_frame_index,
+                CompositeLayers* layers);
+
+ private:
+  struct Observed {
+    LatticeSurface surface;
+    DeformationField field;
+    LightingObservation lighting;
+  };
+  PatchEditor(LatticeSequence lattices, LatticeTexture insert, PatchEditorOptions options)
+      : lattices_(std::move(lattices)), insert_(std::move(insert)), options_(std::move(options)) {}
+
+  LatticeSequence lattices_;
+  LatticeTexture insert_;
+  PatchEditorOptions options_;
+  std::map<int, int> lattice_of_;  // frame_index -> index into lattices_.frames.
+  LatticeCanvas canvas_;
+  LatticeCanvas reference_canvas_;
+  cv::Mat median_;            // At the lighting canvas resolution.
+  cv::Mat median_reference_;  // At reference_samples.
+  std::map<int, std::unique_ptr<Observed>> observed_;
+  PatchEditorStats stats_;
+};
+
+}  // namespace nrt
