@@ -173,9 +173,12 @@ int Main(int argc, char** argv) {
     occluded_sum += fs.textons - fs.visible;
     ++tracked;
     if (stats) {
-      std::fprintf(stderr, "frame %d: %d textons, %d visible, +%d -%d, residual %.4f, %d BP its, %.1f ms\n",
+      std::fprintf(stderr,
+                   "frame %d: %d textons, %d visible, +%d -%d, residual %.4f, %d BP its, %.1f ms "
+                   "(global %.1f, particles %.1f, bp %.1f, refine %.1f, visibility %.1f, grow %.1f)\n",
                    frame.index, fs.textons, fs.visible, fs.added, fs.dropped, fs.rms_residual,
-                   fs.bp_iterations, fs.ms);
+                   fs.bp_iterations, fs.ms, fs.global_ms, fs.particles_ms, fs.bp_ms, fs.refine_ms,
+                   fs.visibility_ms, fs.grow_ms);
     }
     if (Status s = write_overlay(frame, *lattice); !s.ok()) return Fail(kTool, s);
     if (Status s = write_visibility(*lattice, false); !s.ok()) return Fail(kTool, s);

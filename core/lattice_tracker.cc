@@ -147,6 +147,11 @@ Appearance MeasureAppearance(const cv::Mat& image,
   return a;
 }
 
+// Half resolution is plenty for the global motion and four times cheaper.
+const cv::Mat& MotionImage(const GrayPyramid& pyramid) {
+  return pyramid.image[std::min(1, pyramid.num_levels() - 1)];
+}
+
 }  // namespace
 
 struct LatticeTracker::State {
@@ -159,6 +164,7 @@ struct LatticeTracker::State {
   std::vector<std::vector<TemplateSample>> samples_at_level;
   std::vector<cv::Size> size_at_level;
   int pyramid_levels = 1;
+  cv::Mat previous_gray;  // Level 1 of the previous frame, for the global motion.
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -236,6 +242,10 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
     track.particles = std::make_unique<ParticleSet>(options.particles.num_particles, c, c);
     s.textons.push_back(std::move(track));
   }
+  if (options.global_motion) {
+    const GrayPyramid first = BuildGrayPyramid(gray, 2);
+    if (first.num_levels() == 2) s.previous_gray = first.image[1].clone();
+  }
   tracker->detection_ = std::move(detection);
   tracker->first_ = s.CurrentLattice();
   return tracker;
@@ -243,6 +253,13 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
 
 StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats) {
   const auto start = Clock::now();
+  auto lap_start = start;
+  auto lap = [&lap_start]() {
+    const auto now = Clock::now();
+    const double ms = std::chrono::duration<double, std::milli>(now - lap_start).count();
+    lap_start = now;
+    return ms;
+  };
   State& s = *state_;
   const TrackerOptions& o = options_;
   cv::Mat gray;
@@ -256,6 +273,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   const GrayPyramid pyramid = BuildGrayPyramid(gray, s.pyramid_levels);
   const int n = static_cast<int>(s.textons.size());
   TrackFrameStats frame_stats;
+  if (n == 0) {
+    s.previous_gray.release();
+    // Every texton has left the frame: the lattice is lost (an outcome, not an error).
+    if (stats) *stats = frame_stats;
+    return s.CurrentLattice();
+  }
 
   // 1. Constant-velocity prediction (eq. 20 without noise), corrected by a coarse alignment of
   //    the whole lattice to the frame.
@@ -265,6 +288,30 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
     predicted.textons[k].visibility = t.visibility >= kVisibleThreshold ? 1.0 : 0.0;
   }
+  // Global motion: the whole frame's translation by phase correlation. The pattern's edge and
+  // the background make it unambiguous where the periodic interior is not, so it catches what
+  // the constant-velocity model cannot: the first frame (no velocity yet) and sudden
+  // accelerations of more than a fraction of a texton.
+  if (o.global_motion && !s.previous_gray.empty()) {
+    cv::Mat window;
+    cv::createHanningWindow(window, s.previous_gray.size(), CV_32F);
+    double response = 0.0;
+    const cv::Point2d global =
+        cv::phaseCorrelate(s.previous_gray, MotionImage(pyramid), window, &response) * 2.0;
+    cv::Point2d mean_prediction(0, 0);
+    double side = 0.0;
+    for (int k = 0; k < n; ++k) {
+      mean_prediction += QuadCentre(predicted.textons[k].quad) - QuadCentre(s.textons[k].quad);
+      side += QuadMeanSide(s.textons[k].quad);
+    }
+    mean_prediction *= 1.0 / n;
+    side /= n;
+    const cv::Point2d correction = global - mean_prediction;
+    if (response >= o.global_motion_min_response && cv::norm(correction) > 0.25 * side) {
+      for (Texton& t : predicted.textons) t.quad = Translate(t.quad, correction);
+    }
+  }
+  s.previous_gray = MotionImage(pyramid).clone();
   std::vector<cv::Mat> current_templates(n);
   std::vector<cv::Mat> first_templates(n);
   for (int k = 0; k < n; ++k) {
@@ -278,6 +325,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     AlignMesh(pyramid, bank, o.global_align, &mesh);
     mesh.WriteQuads(&coarse);
   }
+
+  frame_stats.global_ms = lap();
 
   // 2. Particles: second-order dynamics around each texton's track, shifted by the global
   //    correction, scored by the image likelihood at a coarse level.
@@ -294,9 +343,10 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     TextonTrack& t = s.textons[k];
     const double sigma = o.particles.sigma_fraction * QuadMeanSide(t.quad);
     t.particles->Predict(ConstantVelocityDynamics{Eigen::Vector2d(sigma, sigma)}, s.rng);
-    const cv::Point2d correction =
-        QuadCentre(coarse.textons[k].quad) - QuadCentre(predicted.textons[k].quad);
-    t.particles->Shift(ToVector(correction));
+    // The particles' own prediction is the constant-velocity one, 2 c_{t-1} - c_{t-2}: move
+    // them by everything the global motion and the coarse alignment added to it.
+    const cv::Point2d constant_velocity = 2.0 * QuadCentre(t.quad) - QuadCentre(t.previous);
+    t.particles->Shift(ToVector(QuadCentre(coarse.textons[k].quad) - constant_velocity));
   }
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
@@ -318,6 +368,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     }
   });
+
+  frame_stats.particles_ms = lap();
 
   // 3. Belief propagation over the particles with springs between texton centres.
   SpringNetwork springs(predicted, o.springs);
@@ -360,6 +412,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
   }
 
+  frame_stats.bp_ms = lap();
+
   // 4. Coupled refinement against the current templates, then drift correction against the
   //    first frame's (eqs. 21-22).
   Lattice refined = inferred;
@@ -382,6 +436,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
     frame_stats.rms_residual = final_alignment.rms_residual;
   }
+
+  frame_stats.refine_ms = lap();
 
   // 5. Visibility, occluded textons, templates, springs.
   std::vector<double> visibility(n, 0.0);
@@ -459,6 +515,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
                    CellKey{s.textons[sp.b].i, s.textons[sp.b].j}}] = sp.rest_length;
   }
 
+  frame_stats.visibility_ms = lap();
+
   // Textons that left the frame are dropped; new ones entering are grown.
   std::vector<TextonTrack> kept;
   for (int k = 0; k < n; ++k) {
@@ -513,6 +571,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
   }
 
+  frame_stats.grow_ms = lap();
   Lattice out = s.CurrentLattice();
   frame_stats.textons = static_cast<int>(out.textons.size());
   frame_stats.visible = out.NumVisible();

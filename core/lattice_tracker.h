@@ -73,7 +73,7 @@ struct OcclusionOptions {
   double inlier_sigmas = 3.0;
   // Floor of the residual scale (intensity units), so clean synthetic textons are not all
   // declared occluded by sensor noise alone.
-  double min_residual_scale = 0.02;
+  double min_residual_scale = 0.05;
   // A texton whose inside-the-frame fraction falls below this is dropped.
   double drop_inside_fraction = 0.05;
 
@@ -91,8 +91,13 @@ struct TrackerOptions {
   ParticleOptions particles;
   TemplateUpdateOptions update;
   OcclusionOptions occlusion;
+  // Estimate the frame's global translation (phase correlation) and use it where it disagrees
+  // with the constant-velocity prediction by more than a quarter texton.
+  bool global_motion = true;
+  // Phase-correlation peak response below which the global estimate is ignored, in [0, 1].
+  double global_motion_min_response = 0.05;
   // Look for textons entering the frame every this many frames (0 = never).
-  int grow_every_frames = 1;
+  int grow_every_frames = 3;
   // Seed of the particle noise; the same input and seed give the same output.
   uint64_t seed = 1;
 
@@ -107,6 +112,15 @@ struct TrackFrameStats {
   double rms_residual = 0.0;
   int bp_iterations = 0;
   double ms = 0.0;
+  // Where the time went, ms: the coarse global alignment, particle scoring, belief
+  // propagation, the coupled refinement with drift correction, visibility and templates,
+  // and growing entering textons.
+  double global_ms = 0.0;
+  double particles_ms = 0.0;
+  double bp_ms = 0.0;
+  double refine_ms = 0.0;
+  double visibility_ms = 0.0;
+  double grow_ms = 0.0;
 };
 
 // Tracks one lattice through a shot. Feed frames in order. Not thread-safe; internally parallel

@@ -19,3 +19,13 @@ foreach(module IN ITEMS core editing synth eval cli)
     add_subdirectory(${module})
   endif()
 endforeach()
+
+# The reduced accuracy suite with floors (tests/accuracy/floors.txt): renders short shots with
+# the built tools and checks detection and tracking against them.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  add_test(NAME AccuracyFloors
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/accuracy/accuracy_check.sh
+            ${CMAKE_BINARY_DIR}/bin ${CMAKE_BINARY_DIR}/accuracy)
+  set_tests_properties(AccuracyFloors PROPERTIES LABELS accuracy TIMEOUT 900)
+endif()

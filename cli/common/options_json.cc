@@ -220,6 +220,8 @@ Status ApplyTrackerOptions(const Json& object,
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
+  NRT_RETURN_IF_ERROR(f.Read("global_motion", &o->global_motion));
+  NRT_RETURN_IF_ERROR(f.Read("global_motion_min_response", &o->global_motion_min_response));
   int seed = -1;
   NRT_RETURN_IF_ERROR(f.Read("seed", &seed));
   if (seed >= 0) o->seed = static_cast<uint64_t>(seed);

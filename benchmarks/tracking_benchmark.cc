@@ -1,0 +1,117 @@
+// Detection and tracking speed on nrt-synth's waving cloth (640x360), against OpenCV's DIS
+// optical flow (medium preset) on the same frames, single-threaded unless the benchmark's name
+// says otherwise. Run: build/bin/tracking_benchmark (see README "Benchmarks").
+#include <benchmark/benchmark.h>
+
+#include <opencv2/core.hpp>
+#include <map>
+#include <opencv2/video.hpp>
+
+#include "core/check.h"
+#include "core/color.h"
+#include "core/lattice_detector.h"
+#include "core/lattice_tracker.h"
+#include "synth/renderer.h"
+
+namespace nrt {
+namespace {
+
+struct Shot {
+  std::vector<cv::Mat> gray;  // CV_32FC1 in [0, 1].
+  TextonPoints init;
+};
+
+// Renders (once per texton size) a cloth shot: ~150 textons at 32 px.
+const Shot& ClothShot(double texton_px, int frames) {
+  static std::map<std::pair<double, int>, Shot> cache;
+  auto key = std::make_pair(texton_px, frames);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  synth::SynthOptions o;
+  o.scene = synth::SceneKind::kCloth;
+  o.texton_px = texton_px;
+  o.num_frames = frames;
+  o.supersample = 2;
+  auto renderer = synth::SynthRenderer::Create(o);
+  NRT_CHECK(renderer.ok());
+  Shot shot;
+  shot.init = (*renderer)->InitPoints();
+  for (int k = 0; k < frames; ++k) {
+    auto f = (*renderer)->Render(k);
+    NRT_CHECK(f.ok());
+    shot.gray.push_back(RgbToGrayFloat(f->rgb, Transfer::kSrgb));
+  }
+  return cache.emplace(key, std::move(shot)).first->second;
+}
+
+void BM_Detect(benchmark::State& state) {
+  cv::setNumThreads(static_cast<int>(state.range(1)));
+  const Shot& shot = ClothShot(static_cast<double>(state.range(0)), 1);
+  size_t textons = 0;
+  for (auto _ : state) {
+    auto r = DetectLattice(shot.gray[0], shot.init, DetectOptions());
+    NRT_CHECK(r.ok());
+    textons = r->lattice.textons.size();
+  }
+  state.counters["textons"] = static_cast<double>(textons);
+  state.counters["ms_per_texton"] = benchmark::Counter(
+      static_cast<double>(textons), benchmark::Counter::kIsIterationInvariantRate |
+                                        benchmark::Counter::kInvert);
+  cv::setNumThreads(-1);
+}
+// Texton side 48, 32, 24, 16 px: about 65, 150, 270, 600 textons.
+BENCHMARK(BM_Detect)
+    ->ArgsProduct({{48, 32, 24, 16}, {1}})
+    ->ArgNames({"texton_px", "threads"})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Detect)->Args({32, 0})->ArgNames({"texton_px", "threads"})->Unit(benchmark::kMillisecond);
+
+constexpr int kTrackFrames = 16;
+
+void BM_TrackFrame(benchmark::State& state) {
+  cv::setNumThreads(static_cast<int>(state.range(0)));
+  const Shot& shot = ClothShot(32, kTrackFrames);
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto tracker = LatticeTracker::Create(shot.gray[0], shot.init, TrackerOptions());
+    NRT_CHECK(tracker.ok());
+    state.ResumeTiming();
+    for (int k = 1; k < kTrackFrames; ++k) {
+      auto lattice = (*tracker)->Track(shot.gray[k]);
+      NRT_CHECK(lattice.ok());
+    }
+  }
+  state.SetItemsProcessed(state.iterations() * (kTrackFrames - 1));
+  state.counters["ms_per_frame"] = benchmark::Counter(
+      (kTrackFrames - 1) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
+                                      benchmark::Counter::kInvert);
+  cv::setNumThreads(-1);
+}
+BENCHMARK(BM_TrackFrame)->Arg(1)->Arg(0)->ArgName("threads")->Unit(benchmark::kMillisecond);
+
+void BM_DisMediumFrame(benchmark::State& state) {
+  cv::setNumThreads(static_cast<int>(state.range(0)));
+  const Shot& shot = ClothShot(32, kTrackFrames);
+  std::vector<cv::Mat> gray8;
+  for (const cv::Mat& g : shot.gray) {
+    cv::Mat g8;
+    g.convertTo(g8, CV_8U, 255.0);
+    gray8.push_back(g8);
+  }
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  cv::Mat flow;
+  for (auto _ : state) {
+    for (int k = 1; k < kTrackFrames; ++k) dis->calc(gray8[k - 1], gray8[k], flow);
+  }
+  state.SetItemsProcessed(state.iterations() * (kTrackFrames - 1));
+  state.counters["ms_per_frame"] = benchmark::Counter(
+      (kTrackFrames - 1) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
+                                      benchmark::Counter::kInvert);
+  cv::setNumThreads(-1);
+}
+BENCHMARK(BM_DisMediumFrame)->Arg(1)->Arg(0)->ArgName("threads")->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace nrt
+
+BENCHMARK_MAIN();

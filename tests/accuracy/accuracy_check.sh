@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Reduced accuracy suite with floors, run by CTest (label "accuracy") on every CI run, so a
+# regression in detection or tracking fails CI. Renders short nrt-synth shots, runs nrt-detect
+# and nrt-track, scores them with nrt-eval beside the LK baseline, and checks each metric
+# against a floor. Floors sit a margin below (or above, for errors) what the tools measure
+# today; the issue targets are checked by the full suite (scripts/run-benchmarks.sh).
+#
+# usage: accuracy_check.sh TOOLS_DIR WORK_DIR
+set -euo pipefail
+tools=$1
+work=$2
+mkdir -p "$work"
+failures=0
+
+metric() {  # metric JSON_FILE NAME -> value
+  python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"
+}
+check() {  # check LABEL VALUE OP LIMIT; a limit of "-" means no floor for that metric yet
+  if [ "$4" = "-" ]; then
+    printf '  --    %-34s %8.4f (no floor)\n' "$1" "$2"
+    return
+  fi
+  if python3 -c "import sys; v=float(sys.argv[1]); l=float(sys.argv[3]); sys.exit(0 if (v<=l if sys.argv[2]=='le' else v>=l) else 1)" "$2" "$3" "$4"; then
+    printf '  ok    %-34s %8.4f (%s %s)\n' "$1" "$2" "$3" "$4"
+  else
+    printf '  FAIL  %-34s %8.4f (must be %s %s)\n' "$1" "$2" "$3" "$4"
+    failures=$((failures + 1))
+  fi
+}
+
+# floors.txt: scene frames | detect: min recall, max rmse | track: max rmse, max slip, min recall
+while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall; do
+  dir="$work/$scene"
+  "$tools/nrt-synth" --scene "$scene" --frames "$frames" -o "$dir" --quiet
+  coupling=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['coupling'])" "$dir/gt.json")
+  "$tools/nrt-detect" "$dir/video.mp4" --texton "$(cat "$dir/init.txt")" --coupling "$coupling" \
+    -o "$dir/detect.json" --quiet
+  "$tools/nrt-eval" "$dir/gt.json" "$dir/detect.json" --frame 0 --gt-visible-min 0.99 --json \
+    > "$dir/detect_eval.json"
+  "$tools/nrt-track" "$dir/video.mp4" --texton "$(cat "$dir/init.txt")" --coupling "$coupling" \
+    -o "$dir/nrt.json" --quiet
+  "$tools/nrt-eval" "$dir/gt.json" "$dir/nrt.json" --json > "$dir/nrt_eval.json"
+  "$tools/nrt-eval" --baseline lk "$dir/video.mp4" "$dir/gt.json" -o "$dir/lk.json" --json --quiet \
+    > "$dir/lk_eval.json"
+  echo "$scene ($coupling, $frames frames): nrt rmse $(metric "$dir/nrt_eval.json" rmse)," \
+       "lk rmse $(metric "$dir/lk_eval.json" rmse)"
+  check "$scene detect recall" "$(metric "$dir/detect_eval.json" recall)" ge "$d_recall"
+  check "$scene detect rmse" "$(metric "$dir/detect_eval.json" rmse)" le "$d_rmse"
+  check "$scene detect false_vis" "$(metric "$dir/detect_eval.json" false_vis)" le 0
+  check "$scene track rmse" "$(metric "$dir/nrt_eval.json" rmse)" le "$t_rmse"
+  check "$scene track slip" "$(metric "$dir/nrt_eval.json" slip)" le "$t_slip"
+  check "$scene track recall" "$(metric "$dir/nrt_eval.json" recall)" ge "$t_recall"
+done < "$(dirname "$0")/floors.txt"
+
+if [ "$failures" -gt 0 ]; then
+  echo "accuracy: $failures check(s) below their floor"
+  exit 1
+fi
+echo "accuracy: all floors held"
