@@ -321,8 +321,16 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   Lattice coarse = predicted;
   if (n > 0 && predicted.NumVisible() > 0) {
     TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
-    const TemplateBank bank = TemplateBank::Build(current_templates, o.global_align.num_levels);
-    AlignMesh(pyramid, bank, o.global_align, &mesh);
+    // No coarser than textons of about 8 px: below that a vertex that only one texton holds
+    // (the lattice's outer corners) has too little image to stay put.
+    double side = 0.0;
+    for (const TextonTrack& t : s.textons) side += QuadMeanSide(t.quad) / n;
+    MeshAlignOptions global = o.global_align;
+    const int useful = 1 + static_cast<int>(std::floor(std::log2(std::max(side, 8.0) / 8.0)));
+    global.num_levels = std::min(global.num_levels, useful);
+    global.finest_level = std::min(global.finest_level, global.num_levels - 1);
+    const TemplateBank bank = TemplateBank::Build(current_templates, global.num_levels);
+    AlignMesh(pyramid, bank, global, &mesh);
     mesh.WriteQuads(&coarse);
   }
 
@@ -420,7 +428,18 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   std::vector<double> drift(n, 0.0);
   MeshAlignResult final_alignment;
   if (n > 0) {
-    for (int k = 0; k < n; ++k) refined.textons[k].visibility = std::max(s.textons[k].visibility, 0.05);
+    // Weights: the previous visibility, lowered at once where the inferred position already
+    // shows something else (an occluder arriving), so that it does not drag its neighbours.
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const TextonTrack& t = s.textons[k];
+        const Appearance a = MeasureAppearance(gray, t.current_template, s.samples_at_level[0],
+                                               inferred.textons[k].quad, 2.0 * t.typical_scale,
+                                               o.occlusion);
+        refined.textons[k].visibility =
+            std::max(std::min(t.visibility, a.inlier_fraction), 0.05);
+      }
+    });
     TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
     AlignMesh(pyramid, TemplateBank::Build(current_templates, o.align.num_levels), o.align, &mesh);
     Lattice tracked = refined;
@@ -458,7 +477,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     }
   });
-  // Occluded textons take the motion of their visible neighbours, relative to the prediction.
+  // Occluded textons move with their visible neighbours: each takes the mean frame-to-frame
+  // motion of the visible textons around it (the image at its own place shows the occluder).
   const auto index = predicted.IndexByCell();
   for (int k = 0; k < n; ++k) {
     if (visibility[k] >= kVisibleThreshold) continue;
@@ -468,11 +488,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       auto it = index.find({s.textons[k].i + d.first, s.textons[k].j + d.second});
       if (it == index.end() || visibility[it->second] < kVisibleThreshold) continue;
       const int m = it->second;
-      sum += QuadCentre(refined.textons[m].quad) - QuadCentre(coarse.textons[m].quad);
+      sum += QuadCentre(refined.textons[m].quad) - QuadCentre(s.textons[m].quad);
       weight += 1.0;
     }
-    const cv::Point2d shift = weight > 0 ? sum * (1.0 / weight) : cv::Point2d(0, 0);
-    refined.textons[k].quad = Translate(coarse.textons[k].quad, shift);
+    // With no visible neighbour at all, the constant-velocity prediction is all there is.
+    refined.textons[k].quad = weight > 0 ? Translate(s.textons[k].quad, sum * (1.0 / weight))
+                                         : predicted.textons[k].quad;
   }
   if (o.coupling == Coupling::kTight && n > 0) {
     // Shared corners: a visible texton's corner wins over an occluded neighbour's guess.
