@@ -79,15 +79,21 @@ void AccumulateCell(const LevelState& level,
     float gy = 0.0f;
     SampleBilinear(*level.grad_x, x, y, &gx);
     SampleBilinear(*level.grad_y, x, y, &gy);
-    Vector10 j;
-    for (int k = 0; k < 4; ++k) {
-      j[2 * k] = -s.weight[k] * gx;
-      j[2 * k + 1] = -s.weight[k] * gy;
+    // Only the three corners of the sample's triangle have non-zero weight: accumulate the
+    // 8 x 8 lower triangle over (those corners' x, y, gain, bias) instead of the full 10 x 10.
+    const int k0 = s.triangle == 0 ? 0 : 1;
+    const int index[8] = {2 * k0,     2 * k0 + 1, 2 * k0 + 2, 2 * k0 + 3,
+                          2 * k0 + 4, 2 * k0 + 5, 8,          9};
+    const double j[8] = {-s.weight[k0] * gx,     -s.weight[k0] * gy,
+                         -s.weight[k0 + 1] * gx, -s.weight[k0 + 1] * gy,
+                         -s.weight[k0 + 2] * gx, -s.weight[k0 + 2] * gy,
+                         t,                      1.0};
+    const double wr = weight * robust;
+    for (int a = 0; a < 8; ++a) {
+      const double ja = wr * j[a];
+      out->gradient[index[a]] += ja * r;
+      for (int b = 0; b <= a; ++b) out->hessian(index[a], index[b]) += ja * j[b];
     }
-    j[8] = t;
-    j[9] = 1.0;
-    out->hessian.selfadjointView<Eigen::Lower>().rankUpdate(j, weight * robust);
-    out->gradient += weight * robust * r * j;
   }
   if (with_derivatives) out->hessian = out->hessian.selfadjointView<Eigen::Lower>();
 }
@@ -232,6 +238,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
 
     double damping = options.initial_damping;
     double cost = evaluate(x, gain, bias, true);
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+    bool analysed = false;
     bool level_converged = false;
     for (int it = 0; it < options.max_iterations; ++it) {
       ++result.iterations;
@@ -241,9 +249,11 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       Eigen::VectorXd gradient = Eigen::VectorXd::Zero(num_unknowns);
       double diag_sum = 0.0;
       int diag_count = 0;
+      // Every cell and every diagonal entry is in the pattern, zero or not, so the sparsity
+      // pattern is the same in every iteration and is analysed once per level.
+      for (int u = 0; u < num_unknowns; ++u) triplets.emplace_back(u, u, 0.0);
       for (int c = 0; c < num_cells; ++c) {
         const CellSystem& s = systems[c];
-        if (s.valid == 0) continue;
         int index[kCellParams];
         for (int k = 0; k < 4; ++k) {
           index[2 * k] = 2 * mesh->cells[c].corner[k];
@@ -254,10 +264,9 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         const int params = options.estimate_gain_bias ? kCellParams : 8;
         for (int a = 0; a < params; ++a) {
           gradient[index[a]] += s.gradient[a];
-          for (int b = 0; b < params; ++b) {
-            if (s.hessian(a, b) != 0.0) triplets.emplace_back(index[a], index[b], s.hessian(a, b));
-          }
+          for (int b = 0; b < params; ++b) triplets.emplace_back(index[a], index[b], s.hessian(a, b));
         }
+        if (s.valid == 0) continue;
         for (int a = 0; a < 8; ++a) {
           diag_sum += s.hessian(a, a);
           ++diag_count;
@@ -287,7 +296,11 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         for (int u = 0; u < num_unknowns; ++u) {
           damped.coeffRef(u, u) = diag[u] * (1.0 + damping) + 1e-9 * mean_diag + 1e-12;
         }
-        Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(damped);
+        if (!analysed) {
+          solver.analyzePattern(damped);
+          analysed = true;
+        }
+        solver.factorize(damped);
         if (solver.info() != Eigen::Success) {
           damping = std::max(damping * 10.0, 1e-6);
           if (damping > 1e8) break;
