@@ -275,25 +275,21 @@ class Grower {
     return n;
   }
 
+  // Shape validation against what the neighbours predict for this cell (the extrapolation
+  // of lattice_prediction.h, which follows perspective and bending), not against the
+  // neighbours themselves: under strong perspective adjacent textons legitimately differ by
+  // more than the tolerance.
   bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad) const {
     if (!IsConvexWithOrientation(quad, orientation_)) return false;
-    const double area = QuadArea(quad);
+    const std::optional<Quad> reference = PredictQuad(known_, cell.first, cell.second);
+    if (!reference) return false;
     const std::array<double, 4> sides = Sides(quad);
-    double area_sum = 0.0;
-    int n = 0;
-    for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
-      auto it = known_.find({cell.first + d.first, cell.second + d.second});
-      if (it == known_.end()) continue;
-      area_sum += QuadArea(it->second);
-      ++n;
-      const std::array<double, 4> nb = Sides(it->second);
-      for (int k = 0; k < 4; ++k) {
-        if (std::abs(sides[k] - nb[k]) > options_.max_side_change * nb[k]) return false;
-      }
+    const std::array<double, 4> expected = Sides(*reference);
+    for (int k = 0; k < 4; ++k) {
+      if (std::abs(sides[k] - expected[k]) > options_.max_side_change * expected[k]) return false;
     }
-    if (n == 0) return false;
-    const double mean_area = area_sum / n;
-    return std::abs(area - mean_area) <= options_.max_area_change * mean_area;
+    const double expected_area = QuadArea(*reference);
+    return std::abs(QuadArea(quad) - expected_area) <= options_.max_area_change * expected_area;
   }
 
   void Evaluate(Candidate* c) const {

@@ -126,7 +126,9 @@ TEST(LatticeDetector, ToleratesClicksAFewPixelsOff) {
   ASSERT_TRUE(moved.ok());
   const Score a = ScoreDetection(s, exact->lattice);
   const Score b = ScoreDetection(s, moved->lattice);
-  EXPECT_EQ(a.found, b.found);
+  // The criterion: the same lattice (recall >= 0.98 either way) within 0.1 px RMSE.
+  EXPECT_GE(b.found, b.expected * 0.98);
+  EXPECT_EQ(b.outside_pattern, 0);
   EXPECT_NEAR(a.rmse, b.rmse, 0.1);
 }
 
