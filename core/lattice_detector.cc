@@ -275,20 +275,39 @@ class Grower {
     return n;
   }
 
-  // Shape validation against what the neighbours predict for this cell (the extrapolation
-  // of lattice_prediction.h, which follows perspective and bending), not against the
-  // neighbours themselves: under strong perspective adjacent textons legitimately differ by
-  // more than the tolerance.
+  // Shape validation. Tight: against what the neighbours predict for this cell (the
+  // extrapolation of lattice_prediction.h, which follows perspective and bending), not against
+  // the neighbours themselves: under strong perspective adjacent textons legitimately differ
+  // by more than the tolerance.
   bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad) const {
     if (!IsConvexWithOrientation(quad, orientation_)) return false;
-    const std::optional<Quad> reference = PredictQuad(known_, cell.first, cell.second);
-    if (!reference) return false;
+    std::array<double, 4> expected{};
+    double expected_area = 0.0;
+    if (options_.coupling == Coupling::kTight) {
+      const std::optional<Quad> reference = PredictQuad(known_, cell.first, cell.second);
+      if (!reference) return false;
+      expected = Sides(*reference);
+      expected_area = QuadArea(*reference);
+    } else {
+      // Loose textons each carry their own jitter: extrapolating it would amplify it, so the
+      // reference is the mean shape of the known 4-neighbours.
+      int n = 0;
+      for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+        auto it = known_.find({cell.first + d.first, cell.second + d.second});
+        if (it == known_.end()) continue;
+        const std::array<double, 4> nb = Sides(it->second);
+        for (int k = 0; k < 4; ++k) expected[k] += nb[k];
+        expected_area += QuadArea(it->second);
+        ++n;
+      }
+      if (n == 0) return false;
+      for (double& side : expected) side /= n;
+      expected_area /= n;
+    }
     const std::array<double, 4> sides = Sides(quad);
-    const std::array<double, 4> expected = Sides(*reference);
     for (int k = 0; k < 4; ++k) {
       if (std::abs(sides[k] - expected[k]) > options_.max_side_change * expected[k]) return false;
     }
-    const double expected_area = QuadArea(*reference);
     return std::abs(QuadArea(quad) - expected_area) <= options_.max_area_change * expected_area;
   }
 
@@ -412,7 +431,13 @@ class Grower {
     TextonMesh mesh = TextonMesh::FromLattice(lattice, options_.coupling);
     const TemplateBank bank = TemplateBank::Build(
         std::vector<cv::Mat>(lattice.textons.size(), template_), options_.align.num_levels);
-    last_alignment_ = AlignMesh(pyramid_, bank, options_.align, &mesh);
+    // Loose textons have no shared corners to hold them: give them the candidates' stronger
+    // anchor, or a blurred or varied texton (under water, a crowd) drifts out of shape.
+    MeshAlignOptions align = options_.align;
+    if (options_.coupling == Coupling::kLoose) {
+      align.anchor_weight = std::max(align.anchor_weight, options_.candidate_align.anchor_weight);
+    }
+    last_alignment_ = AlignMesh(pyramid_, bank, align, &mesh);
     mesh.WriteQuads(&lattice);
     for (const Texton& t : lattice.textons) known_[{t.i, t.j}] = t.quad;
   }
