@@ -26,6 +26,11 @@ std::string SizeText(int w, int h) { return std::to_string(w) + "x" + std::to_st
 
 Status AsIo(const Status& s) { return s.ok() ? s : Status(StatusCode::kIoError, s.message()); }
 
+// Bad input data (not bad usage): exit 1.
+Status AsData(const Status& s) {
+  return s.code() == StatusCode::kInvalidArgument ? Status(StatusCode::kCorruptData, s.message()) : s;
+}
+
 // Tracks the whole shot from the three points of texton (0, 0) in frame 0.
 StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
   TrackerOptions options;
@@ -173,7 +178,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   std::vector<std::string> names;
   if (!flags.texton.empty()) {
     auto tracked = TrackShot(flags, quiet);
-    if (!tracked.ok()) return Fail(tool, tracked.status());
+    if (!tracked.ok()) return Fail(tool, AsData(tracked.status()));
     patches.push_back(std::move(*tracked));
     names.push_back("--texton");
   } else {
@@ -181,7 +186,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       auto seq = ReadLatticeFile(path);
       if (!seq.ok()) return Fail(tool, seq.status());
       if (seq->width != info.width || seq->height != info.height) {
-        return Fail(tool, InvalidArgument(path + ": lattice is for " + SizeText(seq->width, seq->height) +
+        return Fail(tool, CorruptData(path + ": lattice is for " + SizeText(seq->width, seq->height) +
                                           " frames but " + flags.input + " is " +
                                           SizeText(info.width, info.height)));
       }
@@ -207,9 +212,9 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     auto smoothed = SmoothLatticeSequence(patches[p], smoothing);
     if (!smoothed.ok()) return Fail(tool, smoothed.status());
     auto insert = make_insert(static_cast<int>(p), *smoothed);
-    if (!insert.ok()) return Fail(tool, insert.status());
+    if (!insert.ok()) return Fail(tool, AsData(insert.status()));
     auto editor = PatchEditor::Create(std::move(*smoothed), std::move(*insert), options);
-    if (!editor.ok()) return Fail(tool, InvalidArgument(names[p] + ": " + editor.status().message()));
+    if (!editor.ok()) return Fail(tool, CorruptData(names[p] + ": " + editor.status().message()));
     radius = std::max(radius, (*editor)->lighting_radius());
     editors.push_back(std::move(*editor));
   }
@@ -263,7 +268,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       p.linear = info.transfer == Transfer::kLinear ? p.frame.rgb : SrgbToLinear(p.frame.rgb);
       for (size_t k = 0; k < editors.size(); ++k) {
         Status s = editors[k]->Observe(p.frame.index, p.linear);
-        if (!s.ok()) return Fail(tool, Status(s.code(), names[k] + ": " + s.message()));
+        if (!s.ok()) return Fail(tool, AsData(Status(s.code(), names[k] + ": " + s.message())));
       }
       last_index = p.frame.index;
       window.push_back(std::move(p));
@@ -271,12 +276,12 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     // Render every frame whose lighting window is complete.
     while (!window.empty() && (ended || window.front().frame.index + radius <= last_index)) {
       if (Status s = render_front(ended ? last_index : window.front().frame.index + radius); !s.ok()) {
-        return Fail(tool, s);
+        return Fail(tool, AsData(s));
       }
     }
   }
   progress.Finish();
-  if (rendered == 0) return Fail(tool, InvalidArgument(flags.input + ": no frames"));
+  if (rendered == 0) return Fail(tool, CorruptData(flags.input + ": no frames"));
   if (Status s = (*writer)->Finish(); !s.ok()) return Fail(tool, s);
   if (Status s = exr.Commit(); !s.ok()) return Fail(tool, s);
 

@@ -51,7 +51,9 @@ int Main(int argc, char** argv) {
   EditFlags flags;
   std::vector<std::string> textures;
   std::string span_text = "1";
-  double lod_bias = 0.0;
+  // Half a mip level sharper than the footprint: trilinear filtering over-blurs, and -0.5 is
+  // closest to a 4 x 4 box-filtered render (measured on nrt-synth's cloth).
+  double lod_bias = -0.5;
   AddEditFlags(app, &flags);
   app.add_option("--texture", textures,
                  "Replacement texture (PNG, JPEG, TIFF, EXR); one for all patches or one per --lattice")
@@ -75,7 +77,10 @@ int Main(int argc, char** argv) {
   std::vector<cv::Mat> images;
   for (const std::string& path : textures) {
     auto image = ReadImageLinear(path);
-    if (!image.ok()) return Fail(kTool, image.status());
+    if (!image.ok()) {
+      const Status& s = image.status();
+      return Fail(kTool, s.code() == StatusCode::kInvalidArgument ? CorruptData(s.message()) : s);
+    }
     images.push_back(*image);
   }
   TexturePlacement placement;

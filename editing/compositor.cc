@@ -117,30 +117,31 @@ Status Composite(const cv::Mat& frame_linear,
     }
   });
   if (options.keep_occluders) {
-    // The observation is tested against the envelope of the expected colour over a 3 x 3
-    // neighbourhood, so sub-pixel misfits and blur at the pattern's own edges do not count, and
-    // the residual is relative to the local light level (L times the texton's mean colour), so
-    // dark pattern parts are not over-weighted.
-    cv::Mat lo_env, hi_env;
-    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3));
-    cv::erode(expected, lo_env, kernel);
-    cv::dilate(expected, hi_env, kernel);
+    // The residual is the smallest over the expected colours of the pixel and its four
+    // neighbours, so sub-pixel misfits and blur at the pattern's own edges do not count, and it
+    // is relative to the local light level (L times the texton's mean colour), so dark pattern
+    // parts are not over-weighted.
     ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
       for (int y = range.start; y < range.end; ++y) {
         const float* cov = field.coverage.ptr<float>(y);
         const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y);
-        const cv::Vec3f* lo = lo_env.ptr<cv::Vec3f>(y);
-        const cv::Vec3f* hi = hi_env.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* row[3] = {expected.ptr<cv::Vec3f>(std::max(0, y - 1)), expected.ptr<cv::Vec3f>(y),
+                                   expected.ptr<cv::Vec3f>(std::min(size.height - 1, y + 1))};
         const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
         float* r = residual.ptr<float>(y);
         for (int x = 0; x < size.width; ++x) {
           if (!(cov[x] > 0)) continue;
-          float num = 0, den = 0;
-          for (int c = 0; c < 3; ++c) {
-            num += std::max(0.0f, obs[x][c] - hi[x][c]) + std::max(0.0f, lo[x][c] - obs[x][c]);
-            den += g[x][c] * median_mean[c] + eps;
+          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][std::max(0, x - 1)],
+                                      &row[1][std::min(size.width - 1, x + 1)]};
+          float best = 1e30f;
+          for (const cv::Vec3f* e : cand) {
+            const float d = std::abs(obs[x][0] - (*e)[0]) + std::abs(obs[x][1] - (*e)[1]) +
+                            std::abs(obs[x][2] - (*e)[2]);
+            best = std::min(best, d);
           }
-          r[x] = num / den;
+          float den = 0;
+          for (int c = 0; c < 3; ++c) den += g[x][c] * median_mean[c] + eps;
+          r[x] = best / den;
         }
       }
     });
@@ -154,6 +155,7 @@ Status Composite(const cv::Mat& frame_linear,
       const cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
       const float* cov = field.coverage.ptr<float>(y);
       const float* r = residual.ptr<float>(y);
+      const int* cl = field.cell.ptr<int>(y);
       const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
       cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
       float* matte = layers->matte.ptr<float>(y);
@@ -164,7 +166,11 @@ Status Composite(const cv::Mat& frame_linear,
         if (!(cov[x] > 0)) continue;
         float match = 1.0f;
         if (options.keep_occluders) {
-          const float t = std::clamp((r[x] - lo) / span, 0.0f, 1.0f);
+          // Textons the lattice calls occluded need stronger evidence to be replaced: the
+          // thresholds shrink with their visibility below kVisibleThreshold.
+          const float v = field.cell_visibility[cl[x]];
+          const float k = v >= kVisibleThreshold ? 1.0f : (v / float(kVisibleThreshold)) * (v / float(kVisibleThreshold));
+          const float t = k > 0 ? std::clamp((r[x] - lo * k) / (span * k), 0.0f, 1.0f) : 1.0f;
           match = 1.0f - t * t * (3 - 2 * t);
         }
         const float alpha = cov[x] * match;

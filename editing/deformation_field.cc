@@ -297,6 +297,10 @@ DeformationField ComputeDeformationField(const LatticeSurface& surface,
   field.cell.setTo(cv::Scalar::all(-1));
   field.coverage.create(size, CV_32FC1);
   field.coverage.setTo(cv::Scalar::all(0));
+  field.cell_visibility.resize(cells.size());
+  for (size_t c = 0; c < cells.size(); ++c) {
+    field.cell_visibility[c] = cells[c].texton < 0 ? 0.0f : static_cast<float>(cells[c].visibility);
+  }
   cv::Mat zbuf(size, CV_32FC1, cv::Scalar::all(-1));
 
   auto rasterize = [&](const cv::Range& range) {

@@ -106,6 +106,8 @@ struct DeformationField {
   cv::Mat jacobian;
   // CV_32SC1 index into LatticeSurface::cells() of the covering cell, -1 for none.
   cv::Mat cell;
+  // Visibility of each of LatticeSurface::cells() (0 for extrapolated cells), by cell index.
+  std::vector<float> cell_visibility;
   // CV_32FC1 fraction of the pixel covered by tracked textons, in [0, 1]: 4 x 4 stratified
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.

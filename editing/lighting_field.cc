@@ -11,9 +11,8 @@
 namespace nrt {
 namespace {
 
-// Weight of the fill levels against the local window: small, so they matter only where the
-// local window saw (almost) nothing.
-constexpr double kFillWeight = 1e-3;
+// Weight of the canvas-wide ratio in the fill window: it matters only where the fill window saw
+// (almost) nothing.
 constexpr double kTotalWeight = 1e-6;
 
 std::string Num(double v) {
@@ -53,6 +52,9 @@ Status LightingFieldOptions::Validate() const {
   if (!(outlier_residual > 0 && outlier_residual <= 10)) {
     return InvalidArgument(p + "outlier_residual = " + Num(outlier_residual) +
                            ", must be in (0, 10]");
+  }
+  if (!(saturation > 0)) {
+    return InvalidArgument(p + "saturation = " + Num(saturation) + ", must be > 0");
   }
   if (!(epsilon >= 0 && epsilon <= 1)) {
     return InvalidArgument(p + "epsilon = " + Num(epsilon) + ", must be in [0, 1]");
@@ -156,16 +158,24 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   obs.canvas = aligned.canvas;
   const double sigma = options.sigma_textons * aligned.canvas.s;
   const cv::Mat m = TileMedian(median, aligned.canvas);
+  cv::Mat weight = aligned.weight.clone();
+  {
+    std::vector<cv::Mat> ch;
+    cv::split(aligned.rgb, ch);
+    cv::Mat peak = cv::max(cv::max(ch[0], ch[1]), ch[2]);
+    weight.setTo(0, peak >= options.saturation);
+  }
   cv::Mat w3;
-  cv::merge(std::vector<cv::Mat>{aligned.weight, aligned.weight, aligned.weight}, w3);
+  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
   cv::Mat wm = w3.mul(m);
-  cv::Mat num = Blur(wm.mul(aligned.rgb), sigma), den = Blur(wm.mul(m), sigma);
+  // The first fit is over the wide window, where a few samples of an occluder are outvoted;
+  // the second, local fit leaves out the samples that do not look like the pattern under the
+  // first fit's light (an occluder over part of a texton, a fold's other layer).
+  const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
+  cv::Mat num = Blur(wm.mul(aligned.rgb), fill_sigma), den = Blur(wm.mul(m), fill_sigma);
 
-  // Second fit without the samples that do not look like the pattern under the first fit's
-  // light (an occluder over part of a texton, a fold's other layer).
   const float eps = static_cast<float>(options.epsilon);
   const float limit = static_cast<float>(options.outlier_residual);
-  cv::Mat weight = aligned.weight.clone();
   for (int y = 0; y < weight.rows; ++y) {
     float* w = weight.ptr<float>(y);
     const cv::Vec3f* z = aligned.rgb.ptr<cv::Vec3f>(y);
@@ -189,7 +199,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
   obs.num = Blur(wzm, sigma);
   obs.den = Blur(wmm, sigma);
-  const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
+  obs.support = Blur(weight, sigma);
   obs.num_fill = Blur(wzm, fill_sigma);
   obs.den_fill = Blur(wmm, fill_sigma);
   const double n_px = std::max(1.0, double(wzm.total()));
@@ -206,15 +216,20 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
   const LatticeCanvas canvas = observations[0]->canvas;
   const cv::Size size = canvas.size();
   cv::Mat num(size, CV_32FC3, cv::Scalar::all(0)), den = num.clone();
+  cv::Mat num_fill = num.clone(), den_fill = num.clone();
+  cv::Mat support(size, CV_32FC1, cv::Scalar::all(0));
   cv::Vec3d nt(0, 0, 0), dt(0, 0, 0);
+  double w_sum = 0;
   for (size_t k = 0; k < observations.size(); ++k) {
     const LightingObservation& o = *observations[k];
     NRT_CHECK(o.num.size() == size);
     const double w = weights[k];
     cv::scaleAdd(o.num, w, num, num);
     cv::scaleAdd(o.den, w, den, den);
-    cv::scaleAdd(o.num_fill, w * kFillWeight, num, num);
-    cv::scaleAdd(o.den_fill, w * kFillWeight, den, den);
+    cv::scaleAdd(o.num_fill, w, num_fill, num_fill);
+    cv::scaleAdd(o.den_fill, w, den_fill, den_fill);
+    cv::scaleAdd(o.support, w, support, support);
+    w_sum += w;
     nt += w * o.num_total;
     dt += w * o.den_total;
   }
@@ -224,15 +239,22 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
   }
   cv::Mat gain(size, CV_32FC3);
   const float lo = static_cast<float>(options.min_gain), hi = static_cast<float>(options.max_gain);
+  const float inv_w = w_sum > 0 ? static_cast<float>(1.0 / w_sum) : 0.0f;
   for (int y = 0; y < size.height; ++y) {
     const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
     const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* nf = num_fill.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* df = den_fill.ptr<cv::Vec3f>(y);
+    const float* sup = support.ptr<float>(y);
     cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
     for (int x = 0; x < size.width; ++x) {
+      // Local where at least 3/4 of the window was seen, the fill window where under 1/4.
+      const float t = std::clamp((sup[x] * inv_w - 0.25f) * 2.0f, 0.0f, 1.0f);
       for (int ch = 0; ch < 3; ++ch) {
-        const double dd = d[x][ch] + kTotalWeight * dt[ch];
-        const double v = dd > 1e-20 ? (n[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
-        g[x][ch] = std::clamp(static_cast<float>(v), lo, hi);
+        const double dd = df[x][ch] + kTotalWeight * dt[ch];
+        const double fill = dd > 1e-20 ? (nf[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
+        const double local = d[x][ch] > 1e-20 ? n[x][ch] / d[x][ch] : fill;
+        g[x][ch] = std::clamp(static_cast<float>(t * local + (1 - t) * fill), lo, hi);
       }
     }
   }

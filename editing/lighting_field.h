@@ -10,8 +10,9 @@
 //   L = G * (w z M) / G * (w M M),
 // which low-passes the shading on the regular canvas (no seams between textons) and weights
 // dark texture samples by how much they can tell. w is 0 for occluded textons (visibility
-// below 0.5) and for samples that do not match the pattern after a first fit (an occluder over
-// part of a texton), so those are filled from their neighbours; larger windows fill bigger
+// below 0.5), for clipped samples, and for samples that do not match the pattern under a first
+// fit over the wider fill window (an occluder over part of a texton), so those are filled from
+// their neighbours; larger windows fill bigger
 // holes. The observation (the numerator and denominator canvases) is kept separate from the
 // solve so that observations of several frames can be averaged along each texton's trajectory
 // before the ratio (field_smoothing.h).
@@ -41,6 +42,9 @@ struct LightingFieldOptions {
   // A canvas sample whose relative residual |z - L M| / (L M + epsilon) (mean over channels)
   // exceeds this after the first fit is left out of the second. Range (0, 10].
   double outlier_residual = 0.35;
+  // Samples with a channel at or above this linear value are clipped by the camera and say
+  // nothing about the light: left out. Range (0, inf); a large value keeps them.
+  double saturation = 1e30;
   // Linear-light floor of the relative residual's denominator. Range [0, 1].
   double epsilon = 0.008;
   // The gain is clamped to [min_gain, max_gain]. 0 < min_gain < max_gain.
@@ -88,6 +92,7 @@ struct LightingObservation {
   cv::Mat den;       // CV_32FC3: G * (w M M).
   cv::Mat num_fill;  // CV_32FC3: the same at fill_sigma_textons.
   cv::Mat den_fill;
+  cv::Mat support;   // CV_32FC1: G * w, the share of the local window that was seen.
   cv::Vec3d num_total{0, 0, 0};  // Sums over the canvas (the last resort of the fill).
   cv::Vec3d den_total{0, 0, 0};
 };
@@ -116,8 +121,9 @@ class LightingField {
 };
 
 // The gain from observations of one or more frames (all on the same canvas), weighted:
-// L = sum_k w_k num_k / sum_k w_k den_k, with the fill levels taking over where a window saw
-// nothing.
+// L = sum_k w_k num_k / sum_k w_k den_k where the local window saw most of its samples, the
+// same ratio over the wide fill window where it saw few (inside an occluded texton), blended
+// by the support in between.
 LightingField SolveLighting(const std::vector<const LightingObservation*>& observations,
                             const std::vector<double>& weights,
                             const LightingFieldOptions& options);

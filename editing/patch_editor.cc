@@ -1,7 +1,11 @@
 #include "editing/patch_editor.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <string>
+
+#include "core/color.h"
 
 namespace nrt {
 namespace {
@@ -17,7 +21,11 @@ Status PatchEditorOptions::Validate() const {
   NRT_RETURN_IF_ERROR(lighting.Validate());
   NRT_RETURN_IF_ERROR(lighting_smoothing.Validate());
   NRT_RETURN_IF_ERROR(compositor.Validate());
-  if (reference_samples < 2 || reference_samples > 64) {
+  if (!(white_level >= 0 && white_level <= 1)) {
+    return InvalidArgument("PatchEditorOptions.white_level = " + std::to_string(white_level) +
+                           ", must be 0 or in (0, 1]");
+  }
+  if (reference_samples != 0 && (reference_samples < 2 || reference_samples > 64)) {
     return InvalidArgument("PatchEditorOptions.reference_samples = " +
                            std::to_string(reference_samples) + ", must be in [2, 64]");
   }
@@ -37,7 +45,15 @@ StatusOr<std::unique_ptr<PatchEditor>> PatchEditor::Create(LatticeSequence latti
   }
   if (e->lattice_of_.empty()) return InvalidArgument("the lattice has no textons in any frame");
   e->canvas_ = CanvasFor(e->lattices_, options.lighting.samples_per_texton);
-  e->reference_canvas_ = CanvasFor(e->lattices_, options.reference_samples);
+  int reference = options.reference_samples;
+  if (reference == 0) {
+    const Lattice& first = e->lattices_.frames[e->lattice_of_.begin()->second];
+    double side = 0;
+    for (const Texton& t : first.textons) side += t.MeanSide();
+    side /= first.textons.size();
+    reference = std::clamp(static_cast<int>(std::lround(side)), 8, 64);
+  }
+  e->reference_canvas_ = CanvasFor(e->lattices_, reference);
   return e;
 }
 
@@ -67,6 +83,16 @@ Status PatchEditor::Observe(int frame_index, const cv::Mat& frame_linear) {
     median_ = *median;
     const AlignedTextons fine = SampleAlignedTextons(frame_linear, surface, reference_canvas_);
     NRT_ASSIGN_OR_RETURN(median_reference_, MedianTexton(fine));
+    if (options_.white_level > 0) {
+      double peak = 0;
+      cv::minMaxLoc(RgbToLuma(median_reference_), nullptr, &peak);
+      if (peak > 1e-6) {
+        // Scaling the reference by white / peak makes the gain the absolute light.
+        const double scale = options_.white_level / peak;
+        median_ *= scale;
+        median_reference_ *= scale;
+      }
+    }
   }
   LightingObservation lighting = ObserveLighting(aligned, median_, options_.lighting);
   stats_.lighting_ms += MsSince(start);

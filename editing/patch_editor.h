@@ -33,8 +33,15 @@ struct PatchEditorOptions {
   LightingSmoothingOptions lighting_smoothing;
   CompositorOptions compositor;
   // Samples per texton side of the median texton the occluder test compares against (a finer
-  // canvas than the lighting's). Range [2, 64].
-  int reference_samples = 24;
+  // canvas than the lighting's); 0 = the mean texton side in pixels of the first frame, clamped
+  // to [8, 64], so thin lines of the pattern survive. Range 0 or [2, 64].
+  int reference_samples = 0;
+  // The absolute light level cannot be known from the video (only albedo times light is seen),
+  // so it is fixed by assuming that the brightest colour of the median texton has this linear
+  // luminance (a white-patch assumption; light fabric or paper is about 0.8). The insert then
+  // shows its own albedo under that light and clips where the original clipped. 0 = relative
+  // lighting (gain 1 = the reference frame's median texton). Range 0 or (0, 1].
+  double white_level = 0.8;
 
   Status Validate() const;
 };

@@ -11,3 +11,26 @@ nrt_add_test(editing_tests
     video_writer_test.cc
   LIBS nrt::editing OpenImageIO::OpenImageIO
   LABELS unit)
+
+# The editing stage: deformation fields, lighting, smoothing, compositing, text.
+nrt_add_test(editing_stage_tests
+  SOURCES
+    compositor_test.cc
+    deformation_field_test.cc
+    field_smoothing_test.cc
+    lattice_texture_test.cc
+    lighting_field_test.cc
+    patch_editor_test.cc
+  LIBS nrt::editing nrt::synth OpenImageIO::OpenImageIO
+  LABELS unit)
+# The editing tools and their acceptance on reduced nrt-synth shots.
+nrt_add_test(editing_accuracy_tests
+  SOURCES editing_accuracy_test.cc
+  LIBS nrt::editing
+  LABELS accuracy)
+add_dependencies(editing_accuracy_tests nrt-synth nrt-replace)
+nrt_add_test(editing_tools_tests
+  SOURCES editing_tools_test.cc
+  LIBS nrt::editing OpenImageIO::OpenImageIO
+  LABELS cli)
+add_dependencies(editing_tools_tests nrt-synth nrt-replace nrt-superimpose)

@@ -1,0 +1,119 @@
+#include "editing/deformation_field.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/editing/editing_test_util.h"
+
+namespace nrt {
+namespace {
+
+// A gently curved sheet: the kind of map on which piecewise-bilinear textons leave error.
+cv::Point2d Curved(double a, double b) {
+  return cv::Point2d(20 + 16 * a + 3 * std::sin(0.6 * b), 15 + 16 * b + 3 * std::sin(0.5 * a));
+}
+
+TEST(LatticeSurface, CatmullRomPassesThroughVerticesAndBeatsBilinear) {
+  const Lattice lattice = testing::LatticeFromMap(8, 6, Curved);
+  DeformationFieldOptions smooth, flat;
+  flat.smooth = false;
+  auto s = LatticeSurface::Create(lattice, Coupling::kTight, smooth);
+  auto f = LatticeSurface::Create(lattice, Coupling::kTight, flat);
+  ASSERT_TRUE(s.ok() && f.ok());
+  double err_smooth = 0, err_flat = 0;
+  int n = 0;
+  for (int c = 0; c < s->num_tracked(); ++c) {
+    const auto& cell = s->cells()[c];
+    const cv::Point2f at_c1 = s->Map(c, 0, 0);
+    EXPECT_NEAR(at_c1.x, Curved(cell.i, cell.j).x, 1e-3);
+    EXPECT_NEAR(at_c1.y, Curved(cell.i, cell.j).y, 1e-3);
+    // Interior cells (the outer ring's Catmull-Rom leans on extrapolated points).
+    if (cell.i == 0 || cell.j == 0 || cell.i == 7 || cell.j == 5) continue;
+    const cv::Point2d truth = Curved(cell.i + 0.5, cell.j + 0.5);
+    err_smooth += cv::norm(cv::Point2d(s->Map(c, 0.5, 0.5)) - truth);
+    err_flat += cv::norm(cv::Point2d(f->Map(c, 0.5, 0.5)) - truth);
+    ++n;
+  }
+  err_smooth /= n;
+  err_flat /= n;
+  // Bilinear misses the sine's curvature by ~0.15 px at the texton centre; Catmull-Rom
+  // reproduces cubics exactly and is several times closer.
+  EXPECT_LT(err_smooth, 0.5 * err_flat);
+  EXPECT_LT(err_smooth, 0.05);
+}
+
+TEST(DeformationField, InvertsAnAffineLatticeAtPixelCentres) {
+  const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
+  const Lattice lattice = testing::LatticeFromMap(5, 4, map);
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(96, 64), options);
+  // Inverse of the affine map.
+  const cv::Matx22d m(12.0, -2.0, 1.5, 11.0);
+  const cv::Matx22d inv = m.inv();
+  int interior = 0;
+  for (int y = 0; y < 64; ++y) {
+    for (int x = 0; x < 96; ++x) {
+      const cv::Vec2d ab = inv * cv::Vec2d(x - 10.3, y - 8.7);
+      const bool inside = ab[0] > 0.2 && ab[0] < 4.8 && ab[1] > 0.2 && ab[1] < 3.8;
+      const bool outside = ab[0] < -0.2 || ab[0] > 5.2 || ab[1] < -0.2 || ab[1] > 4.2;
+      const float cov = field.coverage.at<float>(y, x);
+      if (inside) {
+        ++interior;
+        const cv::Vec2f got = field.ab.at<cv::Vec2f>(y, x);
+        EXPECT_NEAR(got[0], ab[0], 1e-3) << x << "," << y;
+        EXPECT_NEAR(got[1], ab[1], 1e-3) << x << "," << y;
+        EXPECT_EQ(cov, 1.0f);
+      } else if (outside) {
+        EXPECT_EQ(cov, 0.0f) << x << "," << y;
+      }
+    }
+  }
+  EXPECT_GT(interior, 1500);
+}
+
+TEST(DeformationField, EdgeCoverageIsThePixelFraction) {
+  // Axis-aligned lattice whose left edge is at x = 20.25: pixel 20 (covering [19.5, 20.5]) is a
+  // quarter covered (4 x 4 samples: exactly 1 column of 4), pixel 21 fully.
+  const Lattice lattice = testing::LatticeFromMap(3, 3, testing::AffineMap({20.25, 10}, {10, 0}, {0, 10}));
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(64, 48), options);
+  EXPECT_NEAR(field.coverage.at<float>(20, 20), 0.25f, 1e-6);
+  EXPECT_EQ(field.coverage.at<float>(20, 21), 1.0f);
+  EXPECT_EQ(field.coverage.at<float>(20, 19), 0.0f);
+}
+
+TEST(DeformationField, SeenLayerOfAFoldWins) {
+  // Two loose textons over the same pixels; the visible one must own them.
+  Lattice lattice;
+  Texton hidden, seen;
+  hidden.i = 0;
+  hidden.quad = {cv::Point2d(10, 10), {30, 10}, {10, 30}, {30, 30}};
+  hidden.visibility = 0.1;
+  seen = hidden;
+  seen.i = 5;
+  seen.visibility = 0.9;
+  lattice.textons = {seen, hidden};
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kLoose, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(40, 40), options);
+  EXPECT_NEAR(field.ab.at<cv::Vec2f>(20, 20)[0], 5.5f, 1e-4);
+}
+
+TEST(DeformationFieldOptions, RejectsOutOfRange) {
+  DeformationFieldOptions o;
+  o.subdiv = 0;
+  EXPECT_FALSE(o.Validate().ok());
+  o = DeformationFieldOptions();
+  o.margin_px = -1;
+  EXPECT_FALSE(o.Validate().ok());
+  EXPECT_FALSE(LatticeSurface::Create(Lattice(), Coupling::kTight, DeformationFieldOptions()).ok());
+}
+
+}  // namespace
+}  // namespace nrt

@@ -1,0 +1,250 @@
+// nrt-replace and nrt-superimpose end to end on a small nrt-synth shot (160x96, 8 frames, exact
+// lattice): EXR layers, the ST-map convention against OpenImageIO's st_warp, the text matte
+// against nrt-synth's text mask, and the error paths (clear message, exit code, nothing left).
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/color.h"
+#include "editing/media.h"
+#include "tests/editing/edit_metrics.h"
+#include "tests/editing/media_test_util.h"
+
+namespace nrt {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Tool(const std::string& name) { return std::string(NRT_TOOLS_DIR) + "/" + name; }
+
+// Exit status of a shell command (stdout/stderr to `log` when given).
+int Shell(const std::string& command, const std::string& log = "/dev/null") {
+  const int rc = std::system((command + " > " + log + " 2>&1").c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+// One named EXR channel as CV_32FC1 (empty if missing).
+cv::Mat ExrChannel(const std::string& path, const std::string& name) {
+  OIIO::ImageBuf buf(path);
+  if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return cv::Mat();
+  const int c = buf.spec().channelindex(name);
+  if (c < 0) return cv::Mat();
+  cv::Mat out(buf.spec().height, buf.spec().width, CV_32FC1);
+  buf.get_pixels(OIIO::ROI(0, out.cols, 0, out.rows, 0, 1, c, c + 1), OIIO::TypeDesc::FLOAT, out.data);
+  return out;
+}
+
+class EditingTools : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    texture_ = dir_->File("texture.png");
+    constexpr int n = 32;  // Minified about 2x on 16 px textons: the filters matter.
+    cv::Mat tex(n, n, CV_32FC3);
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        cv::Vec3f c(0.2f + 0.7f * x / (n - 1.0f), 0.3f + 0.5f * y / (n - 1.0f), 0.6f);
+        if ((x * 32 / n >= 4 && x * 32 / n < 12) || (y * 32 / n >= 20 && y * 32 / n < 26)) c *= 0.3f;
+        tex.at<cv::Vec3f>(y, x) = c;
+      }
+    }
+    ASSERT_TRUE(WriteImage(texture_, tex).ok());
+    shot_ = dir_->File("shot");
+    ASSERT_EQ(Shell(Tool("nrt-synth") + " --scene cloth --size 160x96 --frames 8 --texton-px 16 "
+                    "--text AB --text-at -1,-1 --text-height 2 -q -o " + shot_),
+              0);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static std::string Video() { return shot_ + "/video.mp4"; }
+  static std::string Gt() { return shot_ + "/gt.json"; }
+
+  static testing::TempDir* dir_;
+  static std::string texture_;
+  static std::string shot_;
+};
+testing::TempDir* EditingTools::dir_ = nullptr;
+std::string EditingTools::texture_;
+std::string EditingTools::shot_;
+
+TEST_F(EditingTools, ReplaceWritesMp4AndExrLayers) {
+  testing::TempDir out;
+  fs::create_directories(out.path() / "exr");
+  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                  " -q -o " + out.File("out.mp4") + " --exr " + out.File("exr/out.####.exr")),
+            0);
+  const auto frames = testing::ReadAllFrames(out.File("out.mp4"));
+  EXPECT_EQ(frames.size(), 8u);
+  const std::string exr = out.File("exr/out.0003.exr");
+  auto input = OIIO::ImageInput::open(exr);
+  ASSERT_TRUE(input) << exr;
+  const OIIO::ImageSpec spec = input->spec();
+  EXPECT_EQ(spec.width, 160);
+  EXPECT_EQ(spec.height, 96);
+  for (const char* name : {"R", "G", "B", "A", "st.u", "st.v", "shading.R", "matte.A"}) {
+    EXPECT_GE(spec.channelindex(name), 0) << name;
+  }
+  // ST coordinates are data: 32-bit float; colour is half.
+  EXPECT_EQ(spec.channelformat(spec.channelindex("st.u")), OIIO::TypeDesc::FLOAT);
+  EXPECT_EQ(spec.channelformat(spec.channelindex("R")), OIIO::TypeDesc::HALF);
+  EXPECT_EQ(spec.get_string_attribute("compression"), "zip");
+  // The EXR composite is the linear version of the MP4 frame, to coding error: 4:2:0 chroma
+  // subsampling of a sharp colour texture at 16 px per texton costs about 28 dB here.
+  cv::Mat rgb;
+  cv::merge(std::vector<cv::Mat>{ExrChannel(exr, "R"), ExrChannel(exr, "G"), ExrChannel(exr, "B")}, rgb);
+  EXPECT_GT(testing::Psnr(LinearToSrgb(rgb), frames[3]), 25.0);
+}
+
+// The ST map into the texture, warped by OpenImageIO's st_warp, reproduces the unlit composite.
+// We write Nuke's convention (normalised, origin bottom-left, pixel centres at (x + 0.5) / W);
+// OIIO 2.4's st_warp takes a top-left origin unless flip_t is set. Its Gaussian filter is the
+// closest to our trilinear mip-mapping (a triangle filter agrees to 80+ dB where the texture is
+// magnified, which pins the geometry; minified, filter shapes differ at sharp edges).
+TEST_F(EditingTools, StMapReproducesGeometryWithOiioStWarp) {
+  testing::TempDir out;
+  fs::create_directories(out.path() / "exr");
+  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                  " --no-lighting --no-occluders -q -o " + out.File("out.mp4") + " --exr " +
+                  out.File("exr/out.####.exr")),
+            0);
+  const std::string exr = out.File("exr/out.0004.exr");
+  auto tex = ReadImageLinear(texture_);
+  ASSERT_TRUE(tex.ok());
+  OIIO::ImageBuf src(OIIO::ImageSpec(tex->cols, tex->rows, 3, OIIO::TypeDesc::FLOAT), tex->data);
+  OIIO::ImageBuf st(exr);
+  ASSERT_TRUE(st.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+  const int cu = st.spec().channelindex("st.u"), cv_ = st.spec().channelindex("st.v");
+  OIIO::ImageBuf warped = OIIO::ImageBufAlgo::st_warp(
+      src, st, "gaussian", 0, cu, cv_, false, /*flip_t=*/true,
+      OIIO::ROI(0, st.spec().width, 0, st.spec().height, 0, 1, 0, 3));
+  ASSERT_FALSE(warped.has_error()) << warped.geterror();
+  cv::Mat w(warped.spec().height, warped.spec().width, CV_32FC3);
+  warped.get_pixels(OIIO::ROI(0, w.cols, 0, w.rows, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, w.data);
+  cv::Mat comp;
+  cv::merge(std::vector<cv::Mat>{ExrChannel(exr, "R"), ExrChannel(exr, "G"), ExrChannel(exr, "B")}, comp);
+  const cv::Mat matte = ExrChannel(exr, "matte.A");
+  // Interior pixels of the pattern, 2 px away from the texture's wrap seams, where st_warp's
+  // derivative-sized filter spans the jump from 1 to 0 (a compositor tiles with a wrap mode).
+  const cv::Mat su = ExrChannel(exr, "st.u"), sv = ExrChannel(exr, "st.v");
+  double sse = 0, n = 0;
+  constexpr int kSeamPx = 2;
+  for (int y = kSeamPx; y < w.rows - kSeamPx; ++y) {
+    for (int x = kSeamPx; x < w.cols - kSeamPx; ++x) {
+      if (matte.at<float>(y, x) < 0.999f) continue;
+      bool seam = false;
+      for (int dy = -kSeamPx; dy <= kSeamPx; ++dy) {
+        for (int dx = -kSeamPx; dx <= kSeamPx; ++dx) {
+          seam |= std::abs(su.at<float>(y + dy, x + dx) - su.at<float>(y, x)) > 0.5f ||
+                  std::abs(sv.at<float>(y + dy, x + dx) - sv.at<float>(y, x)) > 0.5f ||
+                  matte.at<float>(y + dy, x + dx) < 0.999f;
+        }
+      }
+      if (seam) continue;
+      const cv::Vec3f d = LinearToSrgb(w)(cv::Rect(x, y, 1, 1)).at<cv::Vec3f>(0, 0) -
+                          LinearToSrgb(comp)(cv::Rect(x, y, 1, 1)).at<cv::Vec3f>(0, 0);
+      sse += d.dot(d);
+      n += 3;
+    }
+  }
+  ASSERT_GT(n, 3 * 300);
+  const double psnr = testing::PsnrFromMse(sse / n);
+  std::printf("st_warp vs unlit composite: %.2f dB over %.0f pixels\n", psnr, n / 3);
+  EXPECT_GE(psnr, 35.0);
+}
+
+TEST_F(EditingTools, SuperimposedTextMatchesGroundTruthMask) {
+  testing::TempDir out;
+  fs::create_directories(out.path() / "exr");
+  ASSERT_EQ(Shell(Tool("nrt-superimpose") + " " + Video() + " --lattice " + Gt() +
+                  " --text AB --at -1,-1 --height 2 -q -o " + out.File("out.mp4") + " --exr " +
+                  out.File("exr/out.####.exr")),
+            0);
+  std::vector<cv::Mat> ours, truth;
+  for (int f = 0; f < 8; ++f) {
+    ours.push_back(ExrChannel(ExpandFramePattern(out.File("exr/out.####.exr"), f), "matte.A"));
+    auto mask = ReadImage(ExpandFramePattern(shot_ + "/text_mask/mask.%04d.png", f));
+    ASSERT_TRUE(mask.ok());
+    std::vector<cv::Mat> ch;
+    cv::split(mask->pixels, ch);
+    truth.push_back(ch[0]);
+    ASSERT_FALSE(ours.back().empty());
+  }
+  const double iou = testing::MaskIou(ours, truth);
+  std::printf("text matte IoU %.3f\n", iou);
+  EXPECT_GE(iou, 0.9);
+}
+
+// Every failure: exit 1 (2 for usage), one line naming the problem, no output left behind.
+class EditingToolErrors : public EditingTools {
+ protected:
+  void ExpectFailure(const std::string& args, int code, const std::string& needle) {
+    testing::TempDir out;
+    const std::string log = out.File("log.txt");
+    EXPECT_EQ(Shell(args + " -o " + out.File("out.mp4") + " --exr " + out.File("out.####.exr"), log),
+              code)
+        << args;
+    const std::string message = testing::Capture("cat " + log);
+    EXPECT_NE(message.find(needle), std::string::npos) << message;
+    std::vector<std::string> left;
+    for (const auto& e : fs::directory_iterator(out.path())) {
+      if (e.path().filename() != "log.txt") left.push_back(e.path().filename().string());
+    }
+    EXPECT_TRUE(left.empty()) << args << " left " << (left.empty() ? "" : left[0]);
+  }
+};
+
+TEST_F(EditingToolErrors, MissingTexture) {
+  ExpectFailure(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture /nonexistent/t.png",
+                1, "/nonexistent/t.png");
+}
+
+TEST_F(EditingToolErrors, UnreadableTexture) {
+  testing::TempDir d;
+  const std::string bad = d.File("bad.png");
+  std::FILE* f = std::fopen(bad.c_str(), "w");
+  std::fputs("not a png", f);
+  std::fclose(f);
+  ExpectFailure(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + bad, 1, "bad.png");
+}
+
+TEST_F(EditingToolErrors, LatticeFromAnotherVideoSize) {
+  testing::TempDir d;
+  ASSERT_EQ(Shell(Tool("nrt-synth") + " --scene cloth --size 128x64 --frames 2 --texton-px 16 -q -o " +
+                  d.File("other")),
+            0);
+  ExpectFailure(Tool("nrt-replace") + " " + Video() + " --lattice " + d.File("other/gt.json") +
+                    " --texture " + texture_,
+                1, "128x64");
+}
+
+TEST_F(EditingToolErrors, TextWithNoGlyphs) {
+  ExpectFailure(Tool("nrt-superimpose") + " " + Video() + " --lattice " + Gt() + " --text '   '", 1,
+                "no glyphs");
+}
+
+TEST_F(EditingToolErrors, UnwritableOutputDirectory) {
+  testing::TempDir d;
+  const std::string log = d.File("log.txt");
+  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                      " -o /nonexistent-dir/out.mp4",
+                  log),
+            1);
+  EXPECT_NE(testing::Capture("cat " + log).find("/nonexistent-dir"), std::string::npos);
+  EXPECT_FALSE(fs::exists("/nonexistent-dir"));
+}
+
+TEST_F(EditingToolErrors, NeitherLatticeNorTexton) {
+  ExpectFailure(Tool("nrt-replace") + " " + Video() + " --texture " + texture_, 2, "--lattice");
+}
+
+}  // namespace
+}  // namespace nrt

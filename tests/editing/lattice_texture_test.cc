@@ -1,0 +1,70 @@
+#include "editing/lattice_texture.h"
+
+#include <gtest/gtest.h>
+
+namespace nrt {
+namespace {
+
+cv::Mat Ramp(int w, int h) {
+  cv::Mat m(h, w, CV_32FC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) m.at<cv::Vec3f>(y, x) = cv::Vec3f(float(x), float(y), 1.0f);
+  return m;
+}
+
+TEST(LatticeTexture, StIsNukeConventionAtTexelCentres) {
+  auto t = LatticeTexture::Create(Ramp(8, 4), TexturePlacement());
+  ASSERT_TRUE(t.ok());
+  // Texel (x, y) centre at lattice (i + (x + 0.5) / W, j + (y + 0.5) / H) for any texton.
+  const cv::Vec2f st = t->St(3 + 2.5f / 8, -2 + 1.5f / 4);
+  EXPECT_NEAR(st[0], 2.5f / 8, 1e-6);
+  EXPECT_NEAR(st[1], 1.0f - 1.5f / 4, 1e-6);  // Origin bottom-left.
+  const cv::Vec4f texel = t->Sample(3 + 2.5f / 8, -2 + 1.5f / 4, 1e-4f, 1e-4f);
+  EXPECT_NEAR(texel[0], 2.0f, 1e-5);
+  EXPECT_NEAR(texel[1], 1.0f, 1e-5);
+  EXPECT_NEAR(texel[3], 1.0f, 1e-6);
+}
+
+TEST(LatticeTexture, SpanAndWrap) {
+  TexturePlacement p;
+  p.span_a = 2;
+  p.span_b = 4;
+  auto t = LatticeTexture::Create(Ramp(8, 8), p);
+  ASSERT_TRUE(t.ok());
+  // One copy over 2 x 4 textons: a = 1.0 is the middle column's left edge of texel 4.
+  EXPECT_NEAR(t->St(1.0f, 0.0f)[0], 0.5f, 1e-6);
+  EXPECT_NEAR(t->St(2.0f + 1.0f, 0.0f)[0], 0.5f, 1e-6);
+  EXPECT_NEAR(t->St(0.0f, 2.0f)[1], 0.5f, 1e-6);
+}
+
+TEST(LatticeTexture, LargeFootprintAveragesTheTexture) {
+  auto t = LatticeTexture::Create(Ramp(16, 16), TexturePlacement());
+  ASSERT_TRUE(t.ok());
+  // A pixel covering a whole texton sees the mean texel (7.5) instead of aliasing.
+  const cv::Vec4f m = t->Sample(0.3f, 0.6f, 0.5f, 0.5f);
+  EXPECT_NEAR(m[0], 7.5f, 0.6f);
+  EXPECT_NEAR(m[1], 7.5f, 0.6f);
+}
+
+TEST(LatticeTexture, PlacedImageIsTransparentOutside) {
+  TexturePlacement p;
+  p.periodic = false;
+  p.origin_a = 2;
+  p.origin_b = 1;
+  cv::Mat rgba(4, 8, CV_32FC4, cv::Scalar(0.5, 0.5, 0.5, 1.0));
+  auto t = LatticeTexture::Create(rgba, p);
+  ASSERT_TRUE(t.ok());
+  EXPECT_NEAR(t->Sample(2.5f, 1.5f, 0.01f, 0.01f)[3], 1.0f, 1e-6);
+  EXPECT_EQ(t->Sample(5.0f, 1.5f, 0.01f, 0.01f)[3], 0.0f);
+  EXPECT_EQ(t->Sample(1.0f, 1.5f, 0.01f, 0.01f)[3], 0.0f);
+}
+
+TEST(TexturePlacement, RejectsBadSpan) {
+  TexturePlacement p;
+  p.span_a = 0;
+  EXPECT_FALSE(p.Validate().ok());
+  EXPECT_FALSE(LatticeTexture::Create(cv::Mat(), TexturePlacement()).ok());
+}
+
+}  // namespace
+}  // namespace nrt

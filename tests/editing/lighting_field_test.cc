@@ -1,0 +1,96 @@
+#include "editing/lighting_field.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/editing/editing_test_util.h"
+
+namespace nrt {
+namespace {
+
+// A checker texton (2 x 2 squares) seen on an axis-aligned 16 px lattice under a smooth
+// horizontal light ramp: frame = albedo x shading, in linear light.
+struct Scene {
+  Lattice lattice;
+  cv::Mat frame;
+  static float Shading(double x) { return static_cast<float>(0.5 + x / 160.0); }
+};
+
+Scene MakeScene() {
+  Scene s;
+  s.lattice = testing::LatticeFromMap(8, 5, testing::AffineMap({15.5, 7.5}, {16, 0}, {0, 16}));
+  s.frame = cv::Mat(96, 160, CV_32FC3, cv::Scalar(0.2, 0.2, 0.2));
+  for (int y = 0; y < 96; ++y) {
+    for (int x = 0; x < 160; ++x) {
+      const double a = (x - 15.5) / 16, b = (y - 7.5) / 16;
+      if (a < 0 || b < 0 || a >= 8 || b >= 5) continue;
+      const bool dark = (int(std::floor(2 * a)) + int(std::floor(2 * b))) % 2 == 0;
+      const cv::Vec3f albedo = dark ? cv::Vec3f(0.05f, 0.08f, 0.2f) : cv::Vec3f(0.8f, 0.7f, 0.6f);
+      s.frame.at<cv::Vec3f>(y, x) = albedo * Scene::Shading(x);
+    }
+  }
+  return s;
+}
+
+TEST(LightingField, RecoversShadingUpToOneGain) {
+  const Scene s = MakeScene();
+  LightingFieldOptions options;
+  auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  LatticeSequence seq;
+  seq.frames = {s.lattice};
+  const LatticeCanvas canvas = CanvasFor(seq, options.samples_per_texton);
+  const AlignedTextons aligned = SampleAlignedTextons(s.frame, *surface, canvas);
+  auto median = MedianTexton(aligned);
+  ASSERT_TRUE(median.ok());
+  const LightingObservation obs = ObserveLighting(aligned, *median, options);
+  const LightingField field = SolveLighting({&obs}, {1.0}, options);
+  // The median texton is the albedo times one light level, so gain / shading is one constant
+  // everywhere. A linear ramp survives the Gaussian low-pass; 2 % covers the canvas sampling.
+  const double ref = field.Sample(1.5f, 2.5f)[0] / Scene::Shading(15.5 + 16 * 1.5);
+  for (double a = 1.5; a < 6.6; a += 1.0) {
+    const double x = 15.5 + 16 * a;
+    const cv::Vec3f g = field.Sample(static_cast<float>(a), 2.5f);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(g[c] / Scene::Shading(x), ref, 0.02 * ref) << a;
+  }
+}
+
+TEST(LightingField, FillsAnOccludedTextonFromItsNeighbours) {
+  Scene s = MakeScene();
+  // Texton (4, 2) is covered by a grey occluder and marked occluded.
+  for (Texton& t : s.lattice.textons) {
+    if (t.i == 4 && t.j == 2) t.visibility = 0.0;
+  }
+  s.frame(cv::Rect(15 + 64, 7 + 32, 18, 18)).setTo(cv::Scalar(0.5, 0.1, 0.9));
+  LightingFieldOptions options;
+  auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  LatticeSequence seq;
+  seq.frames = {s.lattice};
+  const LatticeCanvas canvas = CanvasFor(seq, options.samples_per_texton);
+  const AlignedTextons aligned = SampleAlignedTextons(s.frame, *surface, canvas);
+  auto median = MedianTexton(aligned);
+  ASSERT_TRUE(median.ok());
+  const LightingObservation obs = ObserveLighting(aligned, *median, options);
+  const LightingField field = SolveLighting({&obs}, {1.0}, options);
+  const cv::Vec3f inside = field.Sample(4.5f, 2.5f);
+  const cv::Vec3f left = field.Sample(3.5f, 2.5f), right = field.Sample(5.5f, 2.5f);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(inside[c], 0.5f * (left[c] + right[c]), 0.05f);
+  }
+}
+
+TEST(LightingFieldOptions, RejectsOutOfRange) {
+  LightingFieldOptions o;
+  o.samples_per_texton = 1;
+  EXPECT_FALSE(o.Validate().ok());
+  o = LightingFieldOptions();
+  o.min_gain = 2;
+  o.max_gain = 1;
+  EXPECT_FALSE(o.Validate().ok());
+  EXPECT_TRUE(LightingFieldOptions().Validate().ok());
+}
+
+}  // namespace
+}  // namespace nrt
