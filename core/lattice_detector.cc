@@ -204,6 +204,7 @@ class Grower {
       template_ = NormalisedMedian();
       RefineAll();
     }
+    if (DropInvalid() > 0) RefineAll();
     Finish(rings, result);
   }
 
@@ -288,6 +289,12 @@ class Grower {
       if (!reference) return false;
       expected = Sides(*reference);
       expected_area = QuadArea(*reference);
+      // Every corner near its prediction: a texton whose free corner (at the lattice's edge)
+      // was pulled away keeps plausible sides but not its shape.
+      const double tolerance = options_.max_shared_corner_offset * MeanSide(*reference);
+      for (int k = 0; k < 4; ++k) {
+        if (cv::norm(quad[k] - (*reference)[k]) > tolerance) return false;
+      }
     } else {
       // Loose textons each carry their own jitter: extrapolating it would amplify it, so the
       // reference is the mean shape of the known 4-neighbours.

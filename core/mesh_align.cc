@@ -142,6 +142,7 @@ Status MeshAlignOptions::Validate() const {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
   if (!(anchor_weight >= 0)) return InvalidArgument("MeshAlignOptions.anchor_weight must be >= 0");
+  if (sample_stride < 1) return InvalidArgument("MeshAlignOptions.sample_stride must be >= 1");
   if (!(huber_threshold >= 0)) {
     return InvalidArgument("MeshAlignOptions.huber_threshold must be >= 0");
   }
@@ -198,7 +199,18 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     const double scale = 1.0 / (1 << l);
     const LevelState level{&image.image[l], &image.grad_x[l], &image.grad_y[l], scale};
     const std::vector<cv::Mat>& templates = bank.level[l];
-    const std::vector<TemplateSample> samples = TemplateSamples(templates[0].size());
+    std::vector<TemplateSample> samples = TemplateSamples(templates[0].size());
+    const cv::Size tsize = templates[0].size();
+    if (options.sample_stride > 1 && std::min(tsize.width, tsize.height) >= 16) {
+      const int k = options.sample_stride;
+      std::vector<TemplateSample> kept;
+      for (const TemplateSample& s : samples) {
+        if (static_cast<int>(s.u) % k == k / 2 && static_cast<int>(s.v) % k == k / 2) {
+          kept.push_back(s);
+        }
+      }
+      samples = std::move(kept);
+    }
     std::vector<cv::Point2d> x(num_vertices);
     for (int v = 0; v < num_vertices; ++v) x[v] = mesh->vertices[v] * scale;
     std::vector<double> gain = result.cell_gain;

@@ -42,6 +42,10 @@ struct MeshAlignOptions {
   // Huber threshold on the residual (intensity units, images in [0, 1]); residuals beyond it
   // count linearly, so occluder pixels inside a texton pull less. 0 = plain least squares.
   double huber_threshold = 0.0;
+  // Use every n-th template sample along each axis on levels whose template is at least 16 px
+  // a side (1 = all). 2 quarters the cost; the 8 + 2 unknowns of a texton stay well
+  // determined by the remaining hundreds of samples.
+  int sample_stride = 1;
 
   Status Validate() const;
 };
