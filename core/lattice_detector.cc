@@ -153,7 +153,7 @@ class Grower {
         RefineAll();
         // The joint refinement can pull a texton with little support (at the pattern's or the
         // frame's edge) out of shape: validate again and let the rest settle without it.
-        if (DropInvalid() > 0) RefineAll();
+        if (DropInvalid(/*strict=*/true) > 0) RefineAll();
       }
     }
     return rings;
@@ -161,12 +161,14 @@ class Grower {
 
   // Removes textons (other than the marked one) that no longer pass validation; returns how
   // many. Removed cells are not tried again.
-  int DropInvalid() {
+  // `strict` adds the corner test of ShapeAgreesWithNeighbours, for the final, refined lattice
+  // (during growth the marked texton's template may still be off by the click error).
+  int DropInvalid(bool strict) {
     std::vector<CellKey> invalid;
     for (const CellKey& cell : order_) {
       if (cell == CellKey{0, 0}) continue;
       const Quad& q = known_.at(cell);
-      bool ok = InsideFrame(q, gray_.size()) && ShapeAgreesWithNeighbours(cell, q);
+      bool ok = InsideFrame(q, gray_.size()) && ShapeAgreesWithNeighbours(cell, q, strict);
       if (ok) {
         cv::Mat valid;
         const cv::Mat texton = ExtractAlignedTexton(gray_, q, template_size_, &valid);
@@ -204,7 +206,7 @@ class Grower {
       template_ = NormalisedMedian();
       RefineAll();
     }
-    if (DropInvalid() > 0) RefineAll();
+    if (DropInvalid(/*strict=*/true) > 0) RefineAll();
     Finish(rings, result);
   }
 
@@ -280,7 +282,7 @@ class Grower {
   // extrapolation of lattice_prediction.h, which follows perspective and bending), not against
   // the neighbours themselves: under strong perspective adjacent textons legitimately differ
   // by more than the tolerance.
-  bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad) const {
+  bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad, bool strict = false) const {
     if (!IsConvexWithOrientation(quad, orientation_)) return false;
     std::array<double, 4> expected{};
     double expected_area = 0.0;
@@ -289,10 +291,10 @@ class Grower {
       if (!reference) return false;
       expected = Sides(*reference);
       expected_area = QuadArea(*reference);
-      // Every corner near its prediction: a texton whose free corner (at the lattice's edge)
-      // was pulled away keeps plausible sides but not its shape.
-      const double tolerance = options_.max_shared_corner_offset * MeanSide(*reference);
-      for (int k = 0; k < 4; ++k) {
+      // Strict: every corner near its prediction. A texton whose free corner (at the
+      // lattice's edge) was pulled away keeps plausible sides but not its shape.
+      const double tolerance = options_.max_corner_offset * MeanSide(*reference);
+      for (int k = 0; strict && k < 4; ++k) {
         if (cv::norm(quad[k] - (*reference)[k]) > tolerance) return false;
       }
     } else {
@@ -516,6 +518,7 @@ Status DetectOptions::Validate() const {
   }
   if (!(max_area_change > 0)) return InvalidArgument("DetectOptions.max_area_change must be > 0");
   if (!(max_side_change > 0)) return InvalidArgument("DetectOptions.max_side_change must be > 0");
+  if (!(max_corner_offset > 0)) return InvalidArgument("DetectOptions.max_corner_offset must be > 0");
   if (!(max_shared_corner_offset > 0)) {
     return InvalidArgument("DetectOptions.max_shared_corner_offset must be > 0");
   }

@@ -43,6 +43,9 @@ struct DetectOptions {
   // Corner sharing (tight): a candidate's corner may be this fraction of the texton's mean
   // side away from the known vertex it shares, or the candidate is a topology violation.
   double max_shared_corner_offset = 0.25;
+  // Final check of the refined lattice: each corner within this fraction of the mean side of
+  // where its neighbours predict it (catches a free edge corner pulled out of shape).
+  double max_corner_offset = 0.4;
   // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
   // is clearly there; corrects clicks that are a few pixels off.
   bool snap_points_to_corners = true;

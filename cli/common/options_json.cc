@@ -120,6 +120,7 @@ Status ApplyDetectOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("max_area_change", &o->max_area_change));
   NRT_RETURN_IF_ERROR(f.Read("max_side_change", &o->max_side_change));
   NRT_RETURN_IF_ERROR(f.Read("max_shared_corner_offset", &o->max_shared_corner_offset));
+  NRT_RETURN_IF_ERROR(f.Read("max_corner_offset", &o->max_corner_offset));
   NRT_RETURN_IF_ERROR(f.Read("snap_points_to_corners", &o->snap_points_to_corners));
   NRT_RETURN_IF_ERROR(f.Read("template_refinements", &o->template_refinements));
   NRT_RETURN_IF_ERROR(f.Read("min_inside_fraction", &o->min_inside_fraction));
