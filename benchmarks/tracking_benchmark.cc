@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <opencv2/core.hpp>
+#include <chrono>
 #include <map>
 #include <opencv2/video.hpp>
 
@@ -44,8 +45,12 @@ const Shot& ClothShot(double texton_px, int frames) {
   return cache.emplace(key, std::move(shot)).first->second;
 }
 
+// threads: 1 = single-threaded, 0 = all cores (OpenCV's default pool; cv::setNumThreads(0)
+// would mean "no threading" to OpenCV).
+void SetThreads(int64_t threads) { cv::setNumThreads(threads == 0 ? -1 : static_cast<int>(threads)); }
+
 void BM_Detect(benchmark::State& state) {
-  cv::setNumThreads(static_cast<int>(state.range(1)));
+  SetThreads(state.range(1));
   const Shot& shot = ClothShot(static_cast<double>(state.range(0)), 1);
   size_t textons = 0;
   for (auto _ : state) {
@@ -54,9 +59,7 @@ void BM_Detect(benchmark::State& state) {
     textons = r->lattice.textons.size();
   }
   state.counters["textons"] = static_cast<double>(textons);
-  state.counters["ms_per_texton"] = benchmark::Counter(
-      static_cast<double>(textons), benchmark::Counter::kIsIterationInvariantRate |
-                                        benchmark::Counter::kInvert);
+  state.counters["textons"] = static_cast<double>(textons);
   cv::setNumThreads(-1);
 }
 // Texton side 48, 32, 24, 16 px: about 65, 150, 270, 600 textons.
@@ -69,28 +72,30 @@ BENCHMARK(BM_Detect)->Args({32, 0})->ArgNames({"texton_px", "threads"})->Unit(be
 constexpr int kTrackFrames = 16;
 
 void BM_TrackFrame(benchmark::State& state) {
-  cv::setNumThreads(static_cast<int>(state.range(0)));
+  SetThreads(state.range(0));
   const Shot& shot = ClothShot(32, kTrackFrames);
+  double tracked_ms = 0.0;
   for (auto _ : state) {
     state.PauseTiming();
     auto tracker = LatticeTracker::Create(shot.gray[0], shot.init, TrackerOptions());
     NRT_CHECK(tracker.ok());
     state.ResumeTiming();
+    const auto start = std::chrono::steady_clock::now();
     for (int k = 1; k < kTrackFrames; ++k) {
       auto lattice = (*tracker)->Track(shot.gray[k]);
       NRT_CHECK(lattice.ok());
     }
+    tracked_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
   state.SetItemsProcessed(state.iterations() * (kTrackFrames - 1));
-  state.counters["ms_per_frame"] = benchmark::Counter(
-      (kTrackFrames - 1) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
-                                      benchmark::Counter::kInvert);
+  state.counters["ms_per_frame"] = tracked_ms / (state.iterations() * (kTrackFrames - 1));
   cv::setNumThreads(-1);
 }
 BENCHMARK(BM_TrackFrame)->Arg(1)->Arg(0)->ArgName("threads")->Unit(benchmark::kMillisecond);
 
 void BM_DisMediumFrame(benchmark::State& state) {
-  cv::setNumThreads(static_cast<int>(state.range(0)));
+  SetThreads(state.range(0));
   const Shot& shot = ClothShot(32, kTrackFrames);
   std::vector<cv::Mat> gray8;
   for (const cv::Mat& g : shot.gray) {
@@ -100,13 +105,15 @@ void BM_DisMediumFrame(benchmark::State& state) {
   }
   auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
   cv::Mat flow;
+  double flow_ms = 0.0;
   for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
     for (int k = 1; k < kTrackFrames; ++k) dis->calc(gray8[k - 1], gray8[k], flow);
+    flow_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
   state.SetItemsProcessed(state.iterations() * (kTrackFrames - 1));
-  state.counters["ms_per_frame"] = benchmark::Counter(
-      (kTrackFrames - 1) * 1e-3, benchmark::Counter::kIsIterationInvariantRate |
-                                      benchmark::Counter::kInvert);
+  state.counters["ms_per_frame"] = flow_ms / (state.iterations() * (kTrackFrames - 1));
   cv::setNumThreads(-1);
 }
 BENCHMARK(BM_DisMediumFrame)->Arg(1)->Arg(0)->ArgName("threads")->Unit(benchmark::kMillisecond);

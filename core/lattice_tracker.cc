@@ -446,6 +446,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     mesh.WriteQuads(&tracked);
     MeshAlignOptions correct = o.align;
     correct.num_levels = 1;
+    correct.sample_stride = 1;  // The result: every sample.
     final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, 1), correct, &mesh);
     mesh.WriteQuads(&refined);
     for (int k = 0; k < n; ++k) {

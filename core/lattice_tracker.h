@@ -83,7 +83,10 @@ struct OcclusionOptions {
 struct TrackerOptions {
   Coupling coupling = Coupling::kTight;
   DetectOptions detect;          // Frame-0 detection and entering textons.
-  MeshAlignOptions align = {.num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08};
+  // Coupled refinement against the current templates; its sample stride 2 quarters the cost,
+  // and the drift-correcting pass after it uses every sample at full resolution.
+  MeshAlignOptions align = {
+      .num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 2};
   MeshAlignOptions global_align = {.num_levels = 4, .finest_level = 1, .max_iterations = 10};
   SpringOptions springs;
   VisibilityOptions visibility;
