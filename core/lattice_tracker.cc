@@ -98,11 +98,9 @@ Appearance MeasureAppearance(const cv::Mat& image,
   t_values.reserve(samples.size());
   i_values.reserve(samples.size());
   for (const TemplateSample& s : samples) {
-    double x = 0, y = 0;
-    for (int k = 0; k < 4; ++k) {
-      x += s.weight[k] * quad[k].x;
-      y += s.weight[k] * quad[k].y;
-    }
+    const cv::Point2d at = WarpSample(s, quad);
+    const double x = at.x;
+    const double y = at.y;
     float v = 0;
     if (!SampleBilinear(image, x, y, &v)) continue;
     t_values.push_back(templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)));
@@ -186,25 +184,6 @@ LatticeTracker::LatticeTracker(const TrackerOptions& options)
 
 LatticeTracker::~LatticeTracker() = default;
 
-namespace {
-
-cv::Mat MedianTemplate(const std::vector<cv::Mat>& aligned) {
-  NRT_CHECK(!aligned.empty());
-  const cv::Size size = aligned[0].size();
-  cv::Mat median(size, CV_32FC1);
-  std::vector<float> values(aligned.size());
-  for (int y = 0; y < size.height; ++y) {
-    for (int x = 0; x < size.width; ++x) {
-      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
-      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-      median.at<float>(y, x) = values[values.size() / 2];
-    }
-  }
-  return median;
-}
-
-}  // namespace
-
 StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& gray,
                                                                   const TextonPoints& points,
                                                                   const TrackerOptions& options) {
@@ -217,7 +196,8 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   State& s = *tracker->state_;
   s.rng.seed(options.seed);
   s.template_size = detection.template_size;
-  s.median_template = MedianTemplate(detection.aligned);
+  // Detection's final template is already the median texton of the first frame.
+  s.median_template = detection.template_image;
   s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
                                options.particles.score_level + 1,
                                options.detect.candidate_align.num_levels});

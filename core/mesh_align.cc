@@ -51,12 +51,9 @@ void AccumulateCell(const LevelState& level,
   *out = CellSystem();
   out->total = static_cast<int>(samples.size());
   for (const TemplateSample& s : samples) {
-    double x = 0.0;
-    double y = 0.0;
-    for (int k = 0; k < 4; ++k) {
-      x += s.weight[k] * quad[k].x;
-      y += s.weight[k] * quad[k].y;
-    }
+    const cv::Point2d at = WarpSample(s, quad);
+    const double x = at.x;
+    const double y = at.y;
     float value = 0.0f;
     if (!SampleBilinear(*level.image, x, y, &value)) {
       out->cost += weight * kOutsidePenalty;
@@ -108,12 +105,9 @@ void FitGainBias(const LevelState& level,
   double st = 0, si = 0, stt = 0, sti = 0;
   int n = 0;
   for (const TemplateSample& s : samples) {
-    double x = 0.0;
-    double y = 0.0;
-    for (int k = 0; k < 4; ++k) {
-      x += s.weight[k] * quad[k].x;
-      y += s.weight[k] * quad[k].y;
-    }
+    const cv::Point2d at = WarpSample(s, quad);
+    const double x = at.x;
+    const double y = at.y;
     float value = 0.0f;
     if (!SampleBilinear(*level.image, x, y, &value)) continue;
     const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));

@@ -125,11 +125,9 @@ double SampledNcc(const cv::Mat& image,
   double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
   int n = 0;
   for (const TemplateSample& s : samples) {
-    double x = 0, y = 0;
-    for (int k = 0; k < 4; ++k) {
-      x += s.weight[k] * quad[k].x;
-      y += s.weight[k] * quad[k].y;
-    }
+    const cv::Point2d at = WarpSample(s, quad);
+    const double x = at.x;
+    const double y = at.y;
     float v = 0;
     if (!SampleBilinear(image, x, y, &v)) continue;
     const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
@@ -155,12 +153,9 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   cv::Mat map_x(size, CV_32FC1);
   cv::Mat map_y(size, CV_32FC1);
   for (const TemplateSample& s : TemplateSamples(size)) {
-    double x = 0.0;
-    double y = 0.0;
-    for (int k = 0; k < 4; ++k) {
-      x += s.weight[k] * quad[k].x;
-      y += s.weight[k] * quad[k].y;
-    }
+    const cv::Point2d at = WarpSample(s, quad);
+    const double x = at.x;
+    const double y = at.y;
     map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(x);
     map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(y);
   }

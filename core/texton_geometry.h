@@ -46,6 +46,13 @@ struct TemplateSample {
   std::array<float, 4> weight{};  // Weights of c1, c2, c3, c4 (one of them is 0).
 };
 
+// Where template sample `s` lands in the image for texton corners `quad` (level coordinates):
+// the piecewise-affine warp W(p) = sum_k weight_k c_k.
+inline cv::Point2d WarpSample(const TemplateSample& s, const std::array<cv::Point2d, 4>& quad) {
+  return s.weight[0] * quad[0] + s.weight[1] * quad[1] + s.weight[2] * quad[2] +
+         s.weight[3] * quad[3];
+}
+
 // All template pixel centres of a w x h template with their corner weights. Pixels on the
 // diagonal belong to triangle 0. Computed once per template size.
 std::vector<TemplateSample> TemplateSamples(cv::Size template_size);
