@@ -22,6 +22,8 @@ std::array<double, 4> Sides(const Quad& q) {
       cv::norm(q[1] - q[0]), cv::norm(q[3] - q[2]), cv::norm(q[2] - q[0]), cv::norm(q[3] - q[1])};
 }
 
+cv::Point2d QuadCentre(const Quad& q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25; }
+
 double QuadArea(const Quad& q) {
   Texton t;
   t.quad = q;
@@ -324,6 +326,8 @@ class Grower {
     if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
+    const cv::Point2d predicted_centre = QuadCentre(c->quad);
+    const double side = MeanSide(c->quad);
     c->quad = SearchTranslation(c->quad);
     Lattice one;
     Texton t;
@@ -333,13 +337,23 @@ class Grower {
     const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
     c->quad = mesh.Quad(0);
     if (aligned.cell_valid_fraction[0] < options_.min_inside_fraction) return;
+    // A candidate that slid most of a texton away has locked onto its neighbour (or onto the
+    // pattern from the background): it is not this cell.
+    if (cv::norm(QuadCentre(c->quad) - predicted_centre) > 0.4 * side) return;
     if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
     cv::Mat valid;
     const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
     c->ncc = ZeroMeanNcc(texton, template_, valid);
-    c->valid = c->ncc >= options_.min_ncc;
+    // Contrast: NCC ignores it, so a faint background texture can correlate with the template
+    // after the warp's freedom; the pattern's own textons keep a comparable contrast.
+    cv::Scalar mean_t, std_t, mean_c, std_c;
+    cv::meanStdDev(template_, mean_t, std_t);
+    cv::meanStdDev(texton, mean_c, std_c, valid);
+    const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
+    c->valid = c->ncc >= options_.min_ncc && contrast >= options_.min_contrast_ratio &&
+               contrast <= 1.0 / options_.min_contrast_ratio;
   }
 
   // The translation (on a coarse level, within a quarter of a side) that best matches the
@@ -518,6 +532,9 @@ Status DetectOptions::Validate() const {
   }
   if (!(max_area_change > 0)) return InvalidArgument("DetectOptions.max_area_change must be > 0");
   if (!(max_side_change > 0)) return InvalidArgument("DetectOptions.max_side_change must be > 0");
+  if (!(min_contrast_ratio > 0 && min_contrast_ratio <= 1)) {
+    return InvalidArgument("DetectOptions.min_contrast_ratio must be in (0, 1]");
+  }
   if (!(max_corner_offset > 0)) return InvalidArgument("DetectOptions.max_corner_offset must be > 0");
   if (!(max_shared_corner_offset > 0)) {
     return InvalidArgument("DetectOptions.max_shared_corner_offset must be > 0");

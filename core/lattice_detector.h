@@ -36,6 +36,9 @@ struct DetectOptions {
   // [-1, 1]. The paper gives no threshold; 0.6 keeps shaded and foreshortened textons and
   // rejects background.
   double min_ncc = 0.6;
+  // Contrast validation: a candidate's intensity standard deviation over the template's must be
+  // in [r, 1/r]. Lighting changes of 3x either way pass; faint background does not.
+  double min_contrast_ratio = 0.33;
   // Shape validation: a candidate's area may differ from its known neighbours' mean by this
   // fraction, and each side from the corresponding side of a neighbour by `max_side_change`.
   double max_area_change = 0.5;

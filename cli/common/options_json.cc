@@ -117,6 +117,7 @@ Status ApplyDetectOptions(const Json& object,
                                               &o->candidate_align));
   }
   NRT_RETURN_IF_ERROR(f.Read("min_ncc", &o->min_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("min_contrast_ratio", &o->min_contrast_ratio));
   NRT_RETURN_IF_ERROR(f.Read("max_area_change", &o->max_area_change));
   NRT_RETURN_IF_ERROR(f.Read("max_side_change", &o->max_side_change));
   NRT_RETURN_IF_ERROR(f.Read("max_shared_corner_offset", &o->max_shared_corner_offset));

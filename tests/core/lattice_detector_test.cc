@@ -6,56 +6,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/lattice_prediction.h"
+#include "tests/core/checker_scene.h"
 
 namespace nrt {
 namespace {
 
-// A checkerboard texton (2x2 squares per lattice cell) seen through homography `h` on lattice
-// coordinates, over cells [i0, i1) x [j0, j1), on a noisy non-periodic background. Rendered
-// with 4x4 supersampling so edges are area-filtered like a camera's.
-struct Scene {
-  cv::Matx33d h;
-  int i0, i1, j0, j1;
-  cv::Mat gray;
-
-  cv::Point2d Point(double a, double b) const {
-    const cv::Vec3d p = h * cv::Vec3d(a, b, 1);
-    return {p[0] / p[2], p[1] / p[2]};
-  }
-};
-
-Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
-  Scene s{h, i0, i1, j0, j1, cv::Mat(size, CV_32FC1)};
-  const cv::Matx33d inv = h.inv();
-  cv::Mat background(size, CV_32FC1);
-  cv::RNG rng(4);
-  rng.fill(background, cv::RNG::UNIFORM, 0.3, 0.7);
-  cv::GaussianBlur(background, background, cv::Size(0, 0), 3.0);
-  constexpr int kSs = 4;
-  for (int y = 0; y < size.height; ++y) {
-    for (int x = 0; x < size.width; ++x) {
-      double sum = 0.0;
-      for (int sy = 0; sy < kSs; ++sy) {
-        for (int sx = 0; sx < kSs; ++sx) {
-          const double px = x - 0.5 + (sx + 0.5) / kSs;
-          const double py = y - 0.5 + (sy + 0.5) / kSs;
-          const cv::Vec3d l = inv * cv::Vec3d(px, py, 1);
-          const double a = l[0] / l[2];
-          const double b = l[1] / l[2];
-          if (a < i0 || a >= i1 || b < j0 || b >= j1) {
-            sum += background.at<float>(y, x);
-          } else {
-            const int parity =
-                (static_cast<int>(std::floor(2 * a)) + static_cast<int>(std::floor(2 * b))) & 1;
-            sum += parity ? 0.85 : 0.15;
-          }
-        }
-      }
-      s.gray.at<float>(y, x) = static_cast<float>(sum / (kSs * kSs));
-    }
-  }
-  return s;
-}
+using testing::RenderCheckerScene;
+using testing::Scene;
 
 struct Score {
   int found = 0;

@@ -1,0 +1,83 @@
+#include "core/lattice_tracker.h"
+
+#include <gtest/gtest.h>
+
+#include "tests/core/checker_scene.h"
+
+namespace nrt {
+namespace {
+
+using testing::RenderCheckerScene;
+using testing::Scene;
+
+// A checkerboard in perspective sliding by a known, accelerating sub-texton step per frame.
+std::vector<Scene> SlidingShot(int frames) {
+  std::vector<Scene> shot;
+  for (int t = 0; t < frames; ++t) {
+    const double dx = 3.0 * t + 0.4 * t * t;  // Up to ~0.6 texton per frame.
+    const cv::Matx33d h(22, 3, 150 + dx, -1.5, 20, 110 + 0.5 * dx, 0.0009, 0.0035, 1);
+    shot.push_back(RenderCheckerScene(h, -4, 5, -3, 4, cv::Size(320, 240)));
+  }
+  return shot;
+}
+
+double Rmse(const Scene& s, const Lattice& lattice) {
+  double sum = 0.0;
+  int n = 0;
+  const int ci[4] = {0, 1, 0, 1};
+  const int cj[4] = {0, 0, 1, 1};
+  for (const Texton& t : lattice.textons) {
+    if (!t.Visible()) continue;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2d e = t.quad[k] - s.Point(t.i + ci[k], t.j + cj[k]);
+      sum += e.dot(e);
+      ++n;
+    }
+  }
+  return n > 0 ? std::sqrt(sum / n) : 1e9;
+}
+
+TEST(LatticeTracker, FollowsASlidingLatticeWithoutSlipping) {
+  const std::vector<Scene> shot = SlidingShot(6);
+  const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};
+  auto tracker = LatticeTracker::Create(shot[0].gray, marked, TrackerOptions());
+  ASSERT_TRUE(tracker.ok()) << tracker.status().message();
+  const size_t textons = (*tracker)->first().textons.size();
+  for (size_t t = 1; t < shot.size(); ++t) {
+    auto lattice = (*tracker)->Track(shot[t].gray);
+    ASSERT_TRUE(lattice.ok());
+    // Sub-pixel on every frame: a slip to a neighbouring texton would cost ~20 px.
+    EXPECT_LT(Rmse(shot[t], *lattice), 0.3) << "frame " << t;
+    EXPECT_GE(lattice->NumVisible(), static_cast<int>(0.9 * textons)) << "frame " << t;
+  }
+}
+
+TEST(LatticeTracker, SameInputAndSeedGiveTheSameLattices) {
+  const std::vector<Scene> shot = SlidingShot(3);
+  const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};
+  std::vector<Lattice> runs[2];
+  for (auto& run : runs) {
+    auto tracker = LatticeTracker::Create(shot[0].gray, marked, TrackerOptions());
+    ASSERT_TRUE(tracker.ok());
+    for (size_t t = 1; t < shot.size(); ++t) run.push_back(*(*tracker)->Track(shot[t].gray));
+  }
+  for (size_t f = 0; f < runs[0].size(); ++f) {
+    ASSERT_EQ(runs[0][f].textons.size(), runs[1][f].textons.size());
+    for (size_t k = 0; k < runs[0][f].textons.size(); ++k) {
+      for (int c = 0; c < 4; ++c) {
+        EXPECT_EQ(runs[0][f].textons[k].quad[c], runs[1][f].textons[k].quad[c]);
+      }
+    }
+  }
+}
+
+TEST(LatticeTracker, RejectsBadOptions) {
+  TrackerOptions options;
+  options.particles.num_particles = 0;
+  const Status s = options.Validate();
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("num_particles"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace nrt
