@@ -37,4 +37,34 @@ inline bool SampleBilinear(const cv::Mat& img, double x, double y, float* value)
   return true;
 }
 
+// The image and both gradients at one point, sharing the interpolation weights (the inner
+// loop of alignment). False if the 2x2 neighbourhood is not inside the image.
+inline bool SampleWithGradient(const cv::Mat& img,
+                               const cv::Mat& grad_x,
+                               const cv::Mat& grad_y,
+                               double x,
+                               double y,
+                               float* value,
+                               float* gx,
+                               float* gy) {
+  const int x0 = static_cast<int>(std::floor(x));
+  const int y0 = static_cast<int>(std::floor(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= img.cols || y0 + 1 >= img.rows) return false;
+  const float fx = static_cast<float>(x - x0);
+  const float fy = static_cast<float>(y - y0);
+  const float w00 = (1 - fx) * (1 - fy);
+  const float w01 = fx * (1 - fy);
+  const float w10 = (1 - fx) * fy;
+  const float w11 = fx * fy;
+  auto at = [&](const cv::Mat& m) {
+    const float* r0 = m.ptr<float>(y0) + x0;
+    const float* r1 = m.ptr<float>(y0 + 1) + x0;
+    return w00 * r0[0] + w01 * r0[1] + w10 * r1[0] + w11 * r1[1];
+  };
+  *value = at(img);
+  *gx = at(grad_x);
+  *gy = at(grad_y);
+  return true;
+}
+
 }  // namespace nrt

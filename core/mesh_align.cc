@@ -55,7 +55,13 @@ void AccumulateCell(const LevelState& level,
     const double x = at.x;
     const double y = at.y;
     float value = 0.0f;
-    if (!SampleBilinear(*level.image, x, y, &value)) {
+    float gx = 0.0f;
+    float gy = 0.0f;
+    const bool inside =
+        with_derivatives
+            ? SampleWithGradient(*level.image, *level.grad_x, *level.grad_y, x, y, &value, &gx, &gy)
+            : SampleBilinear(*level.image, x, y, &value);
+    if (!inside) {
       out->cost += weight * kOutsidePenalty;
       continue;
     }
@@ -72,10 +78,6 @@ void AccumulateCell(const LevelState& level,
       out->cost += weight * r * r;
     }
     if (!with_derivatives) continue;
-    float gx = 0.0f;
-    float gy = 0.0f;
-    SampleBilinear(*level.grad_x, x, y, &gx);
-    SampleBilinear(*level.grad_y, x, y, &gy);
     // Only the three corners of the sample's triangle have non-zero weight: accumulate the
     // 8 x 8 lower triangle over (those corners' x, y, gain, bias) instead of the full 10 x 10.
     const int k0 = s.triangle == 0 ? 0 : 1;
