@@ -1,9 +1,9 @@
 // Temporal tracking of a dynamic near-regular texture (Lin & Liu 2007, Secs. 4.2.4-5.4).
 //
 // Per frame:
-//  1. predict every texton by the second-order constant-velocity model (eqs. 19-20), and
-//     correct the prediction by a coarse alignment of the whole lattice (the global motion,
-//     so that motion of more than a texton per frame does not slip);
+//  1. predict every texton by the second-order constant-velocity model (eqs. 19-20), correct
+//     it by the frame's global translation (phase correlation) where the two disagree, and
+//     refine it by a coarse alignment of the whole lattice, so that fast motion does not slip;
 //  2. draw each texton's particles (translations, eq. 20) around that prediction and score them
 //     by the image likelihood (eq. 13) against its template;
 //  3. infer the lattice by belief propagation over the particles with 12-neighbour springs of
