@@ -14,9 +14,9 @@ std::optional<Coupling> ParseCoupling(const std::string& name) {
   return std::nullopt;
 }
 
-cv::Point2d Texton::Centre() const { return (quad[0] + quad[1] + quad[2] + quad[3]) * 0.25; }
+cv::Point2d QuadCentre(const Quad& quad) { return (quad[0] + quad[1] + quad[2] + quad[3]) * 0.25; }
 
-double Texton::Area() const {
+double QuadArea(const Quad& quad) {
   // Boundary order c1 -> c2 -> c4 -> c3.
   const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
   double twice_area = 0.0;
@@ -28,7 +28,7 @@ double Texton::Area() const {
   return std::abs(twice_area) * 0.5;
 }
 
-double Texton::MeanSide() const {
+double QuadMeanSide(const Quad& quad) {
   const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
   double sum = 0.0;
   for (int k = 0; k < 4; ++k) sum += cv::norm(ring[(k + 1) % 4] - ring[k]);

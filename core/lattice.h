@@ -31,21 +31,29 @@ enum class Coupling { kTight, kLoose };
 const char* CouplingName(Coupling coupling);
 std::optional<Coupling> ParseCoupling(const std::string& name);
 
+// The four corners of a texton: c1, c2, c3, c4 (lattice points (i,j), (i+1,j), (i,j+1),
+// (i+1,j+1)), px.
+using Quad = std::array<cv::Point2d, 4>;
+
+// Mean of the four corners (the paper's c_m, eq. 4).
+cv::Point2d QuadCentre(const Quad& quad);
+// Area of the quad c1 c2 c4 c3 (shoelace), px^2, positive for either orientation.
+double QuadArea(const Quad& quad);
+// Mean length of the four sides, px.
+double QuadMeanSide(const Quad& quad);
+
 struct Texton {
   int i = 0;
   int j = 0;
   // c1 = point (i, j), c2 = (i+1, j), c3 = (i, j+1), c4 = (i+1, j+1), in pixels.
-  std::array<cv::Point2d, 4> quad;
+  Quad quad;
   // Fraction in [0, 1]; kVisibleThreshold and above is visible.
   double visibility = 1.0;
 
   bool Visible() const { return visibility >= kVisibleThreshold; }
-  // Mean of the four corners (the paper's c_m, eq. 4).
-  cv::Point2d Centre() const;
-  // Area of the quad c1 c2 c4 c3 (shoelace), in px^2; positive for either orientation.
-  double Area() const;
-  // Mean length of the four sides, in px.
-  double MeanSide() const;
+  cv::Point2d Centre() const { return QuadCentre(quad); }
+  double Area() const { return QuadArea(quad); }
+  double MeanSide() const { return QuadMeanSide(quad); }
 };
 
 // The textons of one frame.

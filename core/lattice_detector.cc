@@ -22,14 +22,6 @@ std::array<double, 4> Sides(const Quad& q) {
       cv::norm(q[1] - q[0]), cv::norm(q[3] - q[2]), cv::norm(q[2] - q[0]), cv::norm(q[3] - q[1])};
 }
 
-cv::Point2d QuadCentre(const Quad& q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25; }
-
-double QuadArea(const Quad& q) {
-  Texton t;
-  t.quad = q;
-  return t.Area();
-}
-
 // A convex quad c1 c2 c4 c3 whose turn direction matches `orientation` (+1 or -1).
 bool IsConvexWithOrientation(const Quad& q, double orientation) {
   const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
@@ -295,7 +287,7 @@ class Grower {
       expected_area = QuadArea(*reference);
       // Strict: every corner near its prediction. A texton whose free corner (at the
       // lattice's edge) was pulled away keeps plausible sides but not its shape.
-      const double tolerance = options_.max_corner_offset * MeanSide(*reference);
+      const double tolerance = options_.max_corner_offset * QuadMeanSide(*reference);
       for (int k = 0; strict && k < 4; ++k) {
         if (cv::norm(quad[k] - (*reference)[k]) > tolerance) return false;
       }
@@ -327,7 +319,7 @@ class Grower {
       return;
     }
     const cv::Point2d predicted_centre = QuadCentre(c->quad);
-    const double side = MeanSide(c->quad);
+    const double side = QuadMeanSide(c->quad);
     c->quad = SearchTranslation(c->quad);
     Lattice one;
     Texton t;
@@ -366,7 +358,7 @@ class Grower {
     const std::vector<TemplateSample> samples = TemplateSamples(templ.size());
     Quad base = predicted;
     for (cv::Point2d& p : base) p *= scale;
-    const int radius = std::max(1, static_cast<int>(std::ceil(0.25 * MeanSide(base))));
+    const int radius = std::max(1, static_cast<int>(std::ceil(0.25 * QuadMeanSide(base))));
     double best = -2.0;
     cv::Point2d best_offset(0, 0);
     for (int dy = -radius; dy <= radius; ++dy) {
@@ -390,7 +382,7 @@ class Grower {
     if (options_.coupling != Coupling::kTight) return true;
     constexpr int kDi[4] = {0, 1, 0, 1};
     constexpr int kDj[4] = {0, 0, 1, 1};
-    const double tolerance = options_.max_shared_corner_offset * MeanSide(c.quad);
+    const double tolerance = options_.max_shared_corner_offset * QuadMeanSide(c.quad);
     for (int k = 0; k < 4; ++k) {
       const int pi = c.cell.first + kDi[k];
       const int pj = c.cell.second + kDj[k];
@@ -402,11 +394,6 @@ class Grower {
       }
     }
     return true;
-  }
-
-  static double MeanSide(const Quad& q) {
-    const auto s = Sides(q);
-    return (s[0] + s[1] + s[2] + s[3]) / 4.0;
   }
 
   // Per-pixel median of every texton aligned to the template frame, each first normalised to

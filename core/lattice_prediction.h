@@ -19,7 +19,6 @@
 
 namespace nrt {
 
-using Quad = std::array<cv::Point2d, 4>;
 using CellKey = std::pair<int, int>;
 
 // Homography mapping the unit cell's corners (0,0), (1,0), (0,1), (1,1) to quad c1..c4.

@@ -72,11 +72,6 @@ struct TextonTrack {
 
 Eigen::VectorXd ToVector(const cv::Point2d& p) { return Eigen::Vector2d(p.x, p.y); }
 cv::Point2d ToPoint(const Eigen::VectorXd& v) { return {v[0], v[1]}; }
-cv::Point2d QuadCentre(const Quad& q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25; }
-double QuadMeanSide(const Quad& q) {
-  return 0.25 * (cv::norm(q[1] - q[0]) + cv::norm(q[3] - q[2]) + cv::norm(q[2] - q[0]) +
-                 cv::norm(q[3] - q[1]));
-}
 Quad Translate(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
 
 // Fraction of template samples that the image explains at `quad` after a trimmed
