@@ -110,12 +110,7 @@ int Main(int argc, char** argv) {
   app.add_flag("--json", json, "Print machine-readable JSON on stdout");
   app.add_flag("-q,--quiet", quiet, "No progress on stderr");
   app.set_version_flag("--version", VersionString());
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    // CLI11 prints help/version (exit 0) or the error; its own codes map to our usage code.
-    return app.exit(e) == 0 ? kExitOk : kExitUsage;
-  }
+  if (auto code = ParseCommandLine(app, kTool, argc, argv)) return *code;
   const auto usage = [&](const std::string& message) {
     PrintError(kTool, message + " (see --help)");
     return kExitUsage;
