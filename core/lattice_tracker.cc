@@ -74,6 +74,26 @@ Eigen::VectorXd ToVector(const cv::Point2d& p) { return Eigen::Vector2d(p.x, p.y
 cv::Point2d ToPoint(const Eigen::VectorXd& v) { return {v[0], v[1]}; }
 Quad Translate(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
 
+// A new track at texton `t`, moving from `previous` (its velocity), with its first template.
+TextonTrack StartTrack(const Texton& t,
+                       const Quad& previous,
+                       const cv::Mat& first_template,
+                       const TrackerOptions& options) {
+  TextonTrack track;
+  track.i = t.i;
+  track.j = t.j;
+  track.quad = t.quad;
+  track.previous = previous;
+  track.visibility = 1.0;
+  track.first_template = first_template;
+  track.current_template = first_template.clone();
+  track.typical_scale = options.occlusion.min_residual_scale;
+  track.particles = std::make_unique<ParticleSet>(options.particles.num_particles,
+                                                  ToVector(QuadCentre(t.quad)),
+                                                  ToVector(QuadCentre(previous)));
+  return track;
+}
+
 // Fraction of template samples that the image explains at `quad` after a trimmed
 // least-squares gain/bias fit: an estimate of the fraction of the texton that is seen.
 struct Appearance {
@@ -92,15 +112,10 @@ Appearance MeasureAppearance(const cv::Mat& image,
   std::vector<float> i_values;
   t_values.reserve(samples.size());
   i_values.reserve(samples.size());
-  for (const TemplateSample& s : samples) {
-    const cv::Point2d at = WarpSample(s, quad);
-    const double x = at.x;
-    const double y = at.y;
-    float v = 0;
-    if (!SampleBilinear(image, x, y, &v)) continue;
-    t_values.push_back(templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)));
-    i_values.push_back(v);
-  }
+  VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
+    t_values.push_back(static_cast<float>(t));
+    i_values.push_back(static_cast<float>(v));
+  });
   Appearance a;
   const size_t n = t_values.size();
   a.inside_fraction = samples.empty() ? 0.0 : double(n) / samples.size();
@@ -203,19 +218,11 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   }
   for (size_t k = 0; k < detection.lattice.textons.size(); ++k) {
     const Texton& t = detection.lattice.textons[k];
-    TextonTrack track;
-    track.i = t.i;
-    track.j = t.j;
-    track.quad = t.quad;
-    track.previous = t.quad;
-    track.visibility = 1.0;
-    track.first_template = options.update.mode == TemplateMode::kSingle ? s.median_template
-                                                                        : detection.aligned[k];
-    track.current_template = track.first_template.clone();
-    track.typical_scale = options.occlusion.min_residual_scale;
-    const Eigen::VectorXd c = ToVector(QuadCentre(t.quad));
-    track.particles = std::make_unique<ParticleSet>(options.particles.num_particles, c, c);
-    s.textons.push_back(std::move(track));
+    s.textons.push_back(StartTrack(t, t.quad,
+                                   options.update.mode == TemplateMode::kSingle
+                                       ? s.median_template
+                                       : detection.aligned[k],
+                                   options));
   }
   if (options.global_motion) {
     const GrayPyramid first = BuildGrayPyramid(gray, 2);
@@ -539,11 +546,6 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const std::vector<Texton> added = GrowLattice(gray, pyramid, visible_lattice, s.median_template,
                                                   excluded, o.detect, /*max_rings=*/2);
     for (const Texton& a : added) {
-      TextonTrack track;
-      track.i = a.i;
-      track.j = a.j;
-      track.quad = a.quad;
-      track.previous = a.quad;
       // Entering textons start with the velocity of the lattice around them.
       cv::Point2d velocity(0, 0);
       int count = 0;
@@ -553,17 +555,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           ++count;
         }
       }
-      if (count > 0) track.previous = Translate(a.quad, -velocity * (1.0 / count));
-      track.visibility = 1.0;
-      track.first_template = o.update.mode == TemplateMode::kSingle
-                                 ? s.median_template
-                                 : ExtractAlignedTexton(gray, a.quad, s.template_size);
-      track.current_template = track.first_template.clone();
-      track.typical_scale = o.occlusion.min_residual_scale;
-      track.particles = std::make_unique<ParticleSet>(
-          o.particles.num_particles, ToVector(QuadCentre(a.quad)),
-          ToVector(QuadCentre(track.previous)));
-      s.textons.push_back(std::move(track));
+      const Quad previous = count > 0 ? Translate(a.quad, -velocity * (1.0 / count)) : a.quad;
+      s.textons.push_back(StartTrack(a, previous,
+                                     o.update.mode == TemplateMode::kSingle
+                                         ? s.median_template
+                                         : ExtractAlignedTexton(gray, a.quad, s.template_size),
+                                     o));
       ++frame_stats.added;
     }
   }

@@ -105,20 +105,12 @@ void FitGainBias(const LevelState& level,
                  double* gain,
                  double* bias) {
   double st = 0, si = 0, stt = 0, sti = 0;
-  int n = 0;
-  for (const TemplateSample& s : samples) {
-    const cv::Point2d at = WarpSample(s, quad);
-    const double x = at.x;
-    const double y = at.y;
-    float value = 0.0f;
-    if (!SampleBilinear(*level.image, x, y, &value)) continue;
-    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
+  const int n = VisitWarpedSamples(*level.image, templ, samples, quad, [&](double t, double v) {
     st += t;
-    si += value;
+    si += v;
     stt += t * t;
-    sti += t * value;
-    ++n;
-  }
+    sti += t * v;
+  });
   if (n < 3) return;
   const double var_t = stt / n - (st / n) * (st / n);
   if (var_t < 1e-8) return;

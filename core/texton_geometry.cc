@@ -123,21 +123,13 @@ double SampledNcc(const cv::Mat& image,
                   const std::vector<TemplateSample>& samples,
                   const std::array<cv::Point2d, 4>& quad) {
   double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
-  int n = 0;
-  for (const TemplateSample& s : samples) {
-    const cv::Point2d at = WarpSample(s, quad);
-    const double x = at.x;
-    const double y = at.y;
-    float v = 0;
-    if (!SampleBilinear(image, x, y, &v)) continue;
-    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
+  const int n = VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
     st += t;
     si += v;
     stt += t * t;
-    sii += double(v) * v;
+    sii += v * v;
     sti += t * v;
-    ++n;
-  }
+  });
   if (n < 0.5 * samples.size()) return -1.0;  // Mostly off the image: as bad as it gets.
   const double vt = stt - st * st / n;
   const double vi = sii - si * si / n;

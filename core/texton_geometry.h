@@ -11,6 +11,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "core/image_pyramid.h"
 #include "core/lattice.h"
 #include "core/status.h"
 
@@ -51,6 +52,27 @@ struct TemplateSample {
 inline cv::Point2d WarpSample(const TemplateSample& s, const std::array<cv::Point2d, 4>& quad) {
   return s.weight[0] * quad[0] + s.weight[1] * quad[1] + s.weight[2] * quad[2] +
          s.weight[3] * quad[3];
+}
+
+// Calls visit(template_value, image_value) for every sample whose warped position (bilinear
+// neighbourhood) lies inside `image`, in sample order; returns how many did. `templ` and
+// `image` are CV_32FC1; `quad` is in `image`'s coordinates.
+template <typename Visit>
+int VisitWarpedSamples(const cv::Mat& image,
+                       const cv::Mat& templ,
+                       const std::vector<TemplateSample>& samples,
+                       const std::array<cv::Point2d, 4>& quad,
+                       Visit&& visit) {
+  int inside = 0;
+  for (const TemplateSample& s : samples) {
+    const cv::Point2d at = WarpSample(s, quad);
+    float value = 0.0f;
+    if (!SampleBilinear(image, at.x, at.y, &value)) continue;
+    visit(static_cast<double>(templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u))),
+          static_cast<double>(value));
+    ++inside;
+  }
+  return inside;
 }
 
 // All template pixel centres of a w x h template with their corner weights. Pixels on the
