@@ -34,15 +34,6 @@ inline cv::Vec3f SampleTexton(const cv::Mat& m, float a, float b) {
   return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
 }
 
-template <typename F>
-void ForRows(int rows, int num_threads, F body) {
-  if (num_threads == 1) {
-    body(cv::Range(0, rows));
-  } else {
-    cv::parallel_for_(cv::Range(0, rows), body, std::max(1.0, rows / 16.0));
-  }
-}
-
 }  // namespace
 
 Status CompositorOptions::Validate() const {
@@ -90,49 +81,78 @@ Status Composite(const cv::Mat& frame_linear,
     return InvalidArgument("Composite: frame, field, lighting and layers must match (" +
                            std::to_string(size.width) + "x" + std::to_string(size.height) + ")");
   }
+  const cv::Rect roi = field.bounds & cv::Rect(0, 0, size.width, size.height);
+  if (roi.empty()) return Status::Ok();
   const float eps = static_cast<float>(options.epsilon);
-  cv::Mat residual(size, CV_32FC1, cv::Scalar::all(0));
-  cv::Mat gain(size, CV_32FC3, cv::Scalar::all(1));
-  cv::Mat expected;
-  if (options.keep_occluders) expected.create(size, CV_32FC3);
   const cv::Scalar mean_m = cv::mean(median_texton);
   const cv::Vec3f median_mean{float(mean_m[0]), float(mean_m[1]), float(mean_m[2])};
+  const float lo = static_cast<float>(options.mismatch_low);
+  const float span = static_cast<float>(options.mismatch_high - options.mismatch_low);
+  // The mip level is constant over a facet (its footprint is).
+  std::vector<float> lod(field.facets.size());
+  for (size_t f = 0; f < field.facets.size(); ++f) {
+    lod[f] = insert.Lod(field.facets[f].footprint[0], field.facets[f].footprint[1]);
+  }
 
-  // Pass 1: gain and expected pattern colour per pixel.
-  ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
-    for (int y = range.start; y < range.end; ++y) {
-      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-      const float* cov = field.coverage.ptr<float>(y);
-      cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
-      cv::Vec3f* ex = options.keep_occluders ? expected.ptr<cv::Vec3f>(y) : nullptr;
-      for (int x = 0; x < size.width; ++x) {
+  // One pass over the rows of the field's bounds. The occluder test needs the expected colour
+  // of the rows above and below, kept in a ring of three row buffers (rows outside the bounds
+  // have none: 0, as pixels outside the pattern); a stripe recomputes its two halo rows.
+  const int w = roi.width;
+  auto body = [&](const cv::Range& range) {
+    std::vector<cv::Vec3f> gain_rows(3 * static_cast<size_t>(w));
+    std::vector<cv::Vec3f> expected_rows(3 * static_cast<size_t>(w + 2));
+    // Row y's gain and expected colour into slot k; false when the row is outside the bounds.
+    auto fill_row = [&](int y, int k) {
+      cv::Vec3f* g = gain_rows.data() + static_cast<size_t>(k) * w;
+      cv::Vec3f* e = expected_rows.data() + static_cast<size_t>(k) * (w + 2) + 1;
+      if (y < roi.y || y >= roi.y + roi.height) {
+        std::fill(e - 1, e + w + 1, cv::Vec3f(0, 0, 0));
+        return;
+      }
+      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + roi.x;
+      const float* cov = field.coverage.ptr<float>(y) + roi.x;
+      for (int x = 0; x < w; ++x) {
         if (!(cov[x] > 0)) {
-          if (ex) ex[x] = cv::Vec3f(0, 0, 0);
+          e[x] = cv::Vec3f(0, 0, 0);
           continue;
         }
         const cv::Vec3f L = lighting.Sample(ab[x][0], ab[x][1]);
         g[x] = L;
-        if (ex) ex[x] = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
+        e[x] = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
       }
-    }
-  });
-  if (options.keep_occluders) {
-    // The residual is the smallest over the expected colours of the pixel and its four
-    // neighbours, so sub-pixel misfits and blur at the pattern's own edges do not count, and it
-    // is relative to the local light level (L times the texton's mean colour), so dark pattern
-    // parts are not over-weighted.
-    ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
-      for (int y = range.start; y < range.end; ++y) {
-        const float* cov = field.coverage.ptr<float>(y);
-        const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y);
-        const cv::Vec3f* row[3] = {expected.ptr<cv::Vec3f>(std::max(0, y - 1)), expected.ptr<cv::Vec3f>(y),
-                                   expected.ptr<cv::Vec3f>(std::min(size.height - 1, y + 1))};
-        const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
-        float* r = residual.ptr<float>(y);
-        for (int x = 0; x < size.width; ++x) {
-          if (!(cov[x] > 0)) continue;
-          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][std::max(0, x - 1)],
-                                      &row[1][std::min(size.width - 1, x + 1)]};
+      // Neighbours beyond the bounds are outside the pattern; at the frame's edge the pixel
+      // is its own neighbour.
+      e[-1] = roi.x > 0 ? cv::Vec3f(0, 0, 0) : e[0];
+      e[w] = roi.x + w < size.width ? cv::Vec3f(0, 0, 0) : e[w - 1];
+    };
+    auto row_of = [&](int y) { return std::clamp(y, 0, size.height - 1); };
+    int slot_prev = 0, slot_cur = 1, slot_next = 2;
+    fill_row(row_of(range.start - 1), slot_prev);
+    fill_row(range.start, slot_cur);
+    for (int y = range.start; y < range.end; ++y) {
+      fill_row(row_of(y + 1), slot_next);
+      const cv::Vec3f* g = gain_rows.data() + static_cast<size_t>(slot_cur) * w;
+      const cv::Vec3f* row[3] = {expected_rows.data() + static_cast<size_t>(slot_prev) * (w + 2) + 1,
+                                 expected_rows.data() + static_cast<size_t>(slot_cur) * (w + 2) + 1,
+                                 expected_rows.data() + static_cast<size_t>(slot_next) * (w + 2) + 1};
+      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + roi.x;
+      const float* cov = field.coverage.ptr<float>(y) + roi.x;
+      const int* fc = field.facet.ptr<int>(y) + roi.x;
+      const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + roi.x;
+      cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y) + roi.x;
+      float* matte = layers->matte.ptr<float>(y) + roi.x;
+      cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y) + roi.x;
+      cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y) + roi.x;
+      cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y) + roi.x;
+      for (int x = 0; x < w; ++x) {
+        if (!(cov[x] > 0)) continue;
+        float match = 1.0f;
+        if (options.keep_occluders) {
+          // The residual is the smallest over the expected colours of the pixel and its four
+          // neighbours, so sub-pixel misfits and blur at the pattern's own edges do not count,
+          // and it is relative to the local light level (L times the texton's mean colour), so
+          // dark pattern parts are not over-weighted.
+          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][x - 1], &row[1][x + 1]};
           float best = 1e30f;
           for (const cv::Vec3f* e : cand) {
             const float d = std::abs(obs[x][0] - (*e)[0]) + std::abs(obs[x][1] - (*e)[1]) +
@@ -141,41 +161,17 @@ Status Composite(const cv::Mat& frame_linear,
           }
           float den = 0;
           for (int c = 0; c < 3; ++c) den += g[x][c] * median_mean[c] + eps;
-          r[x] = best / den;
-        }
-      }
-    });
-  }
-  const float lo = static_cast<float>(options.mismatch_low);
-  const float span = static_cast<float>(options.mismatch_high - options.mismatch_low);
-
-  ForRows(size.height, options.num_threads, [&](const cv::Range& range) {
-    for (int y = range.start; y < range.end; ++y) {
-      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-      const cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
-      const float* cov = field.coverage.ptr<float>(y);
-      const float* r = residual.ptr<float>(y);
-      const int* cl = field.cell.ptr<int>(y);
-      const cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
-      cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
-      float* matte = layers->matte.ptr<float>(y);
-      cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
-      cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
-      cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
-      for (int x = 0; x < size.width; ++x) {
-        if (!(cov[x] > 0)) continue;
-        float match = 1.0f;
-        if (options.keep_occluders) {
+          const float r = best / den;
           // Textons the lattice calls occluded need stronger evidence to be replaced: the
           // thresholds shrink with their visibility below kVisibleThreshold.
-          const float v = field.cell_visibility[cl[x]];
+          const float v = field.cell_visibility[field.facets[fc[x]].cell];
           const float k = v >= kVisibleThreshold ? 1.0f : (v / float(kVisibleThreshold)) * (v / float(kVisibleThreshold));
-          const float t = k > 0 ? std::clamp((r[x] - lo * k) / (span * k), 0.0f, 1.0f) : 1.0f;
+          const float t = k > 0 ? std::clamp((r - lo * k) / (span * k), 0.0f, 1.0f) : 1.0f;
           match = 1.0f - t * t * (3 - 2 * t);
         }
         const float alpha = cov[x] * match;
         if (alpha <= 0) continue;
-        const cv::Vec4f n = insert.Sample(ab[x][0], ab[x][1], fp[x][0], fp[x][1]);
+        const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]]);
         const cv::Vec3f L = options.apply_lighting ? g[x] : cv::Vec3f(1, 1, 1);
         const float keep = 1.0f - alpha * n[3];
         for (int c = 0; c < 3; ++c) {
@@ -188,8 +184,18 @@ Status Composite(const cv::Mat& frame_linear,
           st[x] = insert.St(ab[x][0], ab[x][1]);
         }
       }
+      const int recycled = slot_prev;
+      slot_prev = slot_cur;
+      slot_cur = slot_next;
+      slot_next = recycled;
     }
-  });
+  };
+  const cv::Range rows(roi.y, roi.y + roi.height);
+  if (options.num_threads == 1) {
+    body(rows);
+  } else {
+    cv::parallel_for_(rows, body, std::max(1.0, roi.height / 32.0));
+  }
   return Status::Ok();
 }
 

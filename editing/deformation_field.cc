@@ -221,6 +221,17 @@ cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
 DeformationField ComputeDeformationField(const LatticeSurface& surface,
                                          cv::Size size,
                                          const DeformationFieldOptions& options) {
+  DeformationField field;
+  ComputeDeformationField(surface, size, options, &field);
+  return field;
+}
+
+void ComputeDeformationField(const LatticeSurface& surface,
+                             cv::Size size,
+                             const DeformationFieldOptions& options,
+                             DeformationField* out) {
+  NRT_CHECK(out != nullptr);
+  DeformationField& field = *out;
   const int n = options.subdiv;
   const auto& cells = surface.cells();
   const bool loose = surface.coupling() == Coupling::kLoose;
@@ -272,11 +283,42 @@ DeformationField ComputeDeformationField(const LatticeSurface& surface,
     }
   }
 
+  // The facets: the inverse map of each triangle, (a, b) = affine(x, y), the barycentric
+  // interpolation written as an affine map. Degenerate triangles are dropped.
+  struct Setup {
+    double inv = 0;
+    bool skip = true;
+  };
+  std::vector<Setup> setup(triangles.size());
+  field.facets.assign(triangles.size(), DeformationField::Facet());
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const Triangle& tri = triangles[t];
+    const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
+    const double det = double(B.x - A.x) * (C.y - A.y) - double(C.x - A.x) * (B.y - A.y);
+    DeformationField::Facet& f = field.facets[t];
+    f.cell = tri.cell;
+    f.priority = tri.priority;
+    if (std::abs(det) < 1e-9) continue;
+    const double inv = 1.0 / det;
+    setup[t] = {inv, false};
+    auto grad = [&](double fa, double fb, double fc, double* gx, double* gy) {
+      *gx = ((fb - fa) * (C.y - A.y) - (fc - fa) * (B.y - A.y)) * inv;
+      *gy = ((fc - fa) * (B.x - A.x) - (fb - fa) * (C.x - A.x)) * inv;
+    };
+    double ax, ay, bx, by;
+    grad(A.a, B.a, C.a, &ax, &ay);
+    grad(A.b, B.b, C.b, &bx, &by);
+    f.jacobian = cv::Vec4f(float(ax), float(ay), float(bx), float(by));
+    f.footprint = cv::Vec2f(static_cast<float>(0.5 * (std::abs(ax) + std::abs(ay))),
+                            static_cast<float>(0.5 * (std::abs(bx) + std::abs(by))));
+  }
+
   // Bin the triangles into bands of rows; each band is rasterised by one worker in drawing
   // order, so the result does not depend on the number of threads.
   const int num_bands = (size.height + kBandRows - 1) / kBandRows;
   std::vector<std::vector<int>> bins(num_bands);
   for (size_t t = 0; t < triangles.size(); ++t) {
+    if (setup[t].skip) continue;
     const Triangle& tri = triangles[t];
     const float y0 = std::min({tri.v[0].y, tri.v[1].y, tri.v[2].y});
     const float y1 = std::max({tri.v[0].y, tri.v[1].y, tri.v[2].y});
@@ -286,83 +328,85 @@ DeformationField ComputeDeformationField(const LatticeSurface& surface,
     for (int b = b0; b <= b1; ++b) bins[b].push_back(static_cast<int>(t));
   }
 
-  DeformationField field;
-  field.ab.create(size, CV_32FC2);
-  field.ab.setTo(cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()));
-  field.footprint.create(size, CV_32FC2);
-  field.footprint.setTo(cv::Scalar::all(0));
-  field.jacobian.create(size, CV_32FC4);
-  field.jacobian.setTo(cv::Scalar::all(0));
-  field.cell.create(size, CV_32SC1);
-  field.cell.setTo(cv::Scalar::all(-1));
-  field.coverage.create(size, CV_32FC1);
-  field.coverage.setTo(cv::Scalar::all(0));
+  // Buffers of the right size are reused: only what the previous frame wrote (its bounds) is
+  // cleared, band by band below.
+  cv::Rect stale(0, 0, size.width, size.height);
+  if (field.ab.size() == size && field.ab.type() == CV_32FC2 && field.facet.size() == size &&
+      field.facet.type() == CV_32SC1 && field.coverage.size() == size &&
+      field.coverage.type() == CV_32FC1) {
+    stale = field.bounds;
+  } else {
+    field.ab.create(size, CV_32FC2);
+    field.facet.create(size, CV_32SC1);
+    field.coverage.create(size, CV_32FC1);
+  }
   field.cell_visibility.resize(cells.size());
   for (size_t c = 0; c < cells.size(); ++c) {
     field.cell_visibility[c] = cells[c].texton < 0 ? 0.0f : static_cast<float>(cells[c].visibility);
   }
-  cv::Mat zbuf(size, CV_32FC1, cv::Scalar::all(-1));
+  // Columns [x_lo, x_hi] each band wrote, for the bounds.
+  std::vector<int> band_x_lo(num_bands, std::numeric_limits<int>::max());
+  std::vector<int> band_x_hi(num_bands, std::numeric_limits<int>::min());
+  const float kNaN = std::numeric_limits<float>::quiet_NaN();
+  const DeformationField::Facet* facets = field.facets.data();
 
   auto rasterize = [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       const int row0 = band * kBandRows, row1 = std::min(size.height, row0 + kBandRows);
+      for (int y = std::max(row0, stale.y); y < std::min(row1, stale.y + stale.height); ++y) {
+        cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+        int* fc = field.facet.ptr<int>(y);
+        float* cov = field.coverage.ptr<float>(y);
+        std::fill(ab + stale.x, ab + stale.x + stale.width, cv::Vec2f(kNaN, kNaN));
+        std::fill(fc + stale.x, fc + stale.x + stale.width, -1);
+        std::fill(cov + stale.x, cov + stale.x + stale.width, 0.0f);
+      }
+      int x_lo = std::numeric_limits<int>::max(), x_hi = std::numeric_limits<int>::min();
       for (int t : bins[band]) {
         const Triangle& tri = triangles[t];
         const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
-        const double det = double(B.x - A.x) * (C.y - A.y) - double(C.x - A.x) * (B.y - A.y);
-        if (std::abs(det) < 1e-9) continue;
-        // (a, b) = affine(x, y): the barycentric interpolation written as an affine map.
-        const double inv = 1.0 / det;
-        auto grad = [&](double fa, double fb, double fc, double* gx, double* gy) {
-          *gx = ((fb - fa) * (C.y - A.y) - (fc - fa) * (B.y - A.y)) * inv;
-          *gy = ((fc - fa) * (B.x - A.x) - (fb - fa) * (C.x - A.x)) * inv;
-        };
-        double ax, ay, bx, by;
-        grad(A.a, B.a, C.a, &ax, &ay);
-        grad(A.b, B.b, C.b, &bx, &by);
-        const cv::Vec4f jacobian{float(ax), float(ay), float(bx), float(by)};
-        const float ha = static_cast<float>(0.5 * (std::abs(ax) + std::abs(ay)));
-        const float hb = static_cast<float>(0.5 * (std::abs(bx) + std::abs(by)));
+        const double inv = setup[t].inv;
         const float xmin = std::min({A.x, B.x, C.x}), xmax = std::max({A.x, B.x, C.x});
         const float ymin = std::min({A.y, B.y, C.y}), ymax = std::max({A.y, B.y, C.y});
         const int x0 = std::max(0, static_cast<int>(std::ceil(xmin)));
         const int x1 = std::min(size.width - 1, static_cast<int>(std::floor(xmax)));
         const int y0 = std::max(row0, static_cast<int>(std::ceil(ymin)));
         const int y1 = std::min(row1 - 1, static_cast<int>(std::floor(ymax)));
+        const float prio = tri.priority;
         constexpr double kEps = -1e-7;
         for (int y = y0; y <= y1; ++y) {
-          float* z = zbuf.ptr<float>(y);
           cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-          cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
-          cv::Vec4f* jac = field.jacobian.ptr<cv::Vec4f>(y);
-          int* cl = field.cell.ptr<int>(y);
+          int* fc = field.facet.ptr<int>(y);
           for (int x = x0; x <= x1; ++x) {
             // Barycentric weights of B and C; inside when all three are >= 0.
             const double l1 = ((x - A.x) * double(C.y - A.y) - (y - A.y) * double(C.x - A.x)) * inv;
             const double l2 = ((y - A.y) * double(B.x - A.x) - (x - A.x) * double(B.y - A.y)) * inv;
             if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
-            if (tri.priority < z[x]) continue;
-            z[x] = tri.priority;
+            if (fc[x] >= 0 && prio < facets[fc[x]].priority) continue;
+            fc[x] = t;
             ab[x] = cv::Vec2f(static_cast<float>(A.a + l1 * (B.a - A.a) + l2 * (C.a - A.a)),
                               static_cast<float>(A.b + l1 * (B.b - A.b) + l2 * (C.b - A.b)));
-            fp[x] = cv::Vec2f(ha, hb);
-            jac[x] = jacobian;
-            cl[x] = tri.cell;
+            x_lo = std::min(x_lo, x);
+            x_hi = std::max(x_hi, x);
           }
         }
       }
+      band_x_lo[band] = x_lo;
+      band_x_hi[band] = x_hi;
+      if (x_lo > x_hi) continue;
       // Coverage: 4 x 4 stratified samples of the pixel square, through the local Jacobian.
       for (int y = row0; y < row1; ++y) {
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-        const cv::Vec2f* fp = field.footprint.ptr<cv::Vec2f>(y);
-        const cv::Vec4f* jac = field.jacobian.ptr<cv::Vec4f>(y);
-        const int* cl = field.cell.ptr<int>(y);
+        const int* fc = field.facet.ptr<int>(y);
         float* cov = field.coverage.ptr<float>(y);
-        for (int x = 0; x < size.width; ++x) {
-          if (cl[x] < 0) continue;
+        for (int x = x_lo; x <= x_hi; ++x) {
+          if (fc[x] < 0) continue;
+          const DeformationField::Facet& f = facets[fc[x]];
+          const cv::Vec2f& fp = f.footprint;
+          const cv::Vec4f& jac = f.jacobian;
           const double a = ab[x][0], b = ab[x][1];
-          const double alo = a - fp[x][0], ahi = a + fp[x][0], blo = b - fp[x][1], bhi = b + fp[x][1];
-          const LatticeSurface::Cell& own = cells[cl[x]];
+          const double alo = a - fp[0], ahi = a + fp[0], blo = b - fp[1], bhi = b + fp[1];
+          const LatticeSurface::Cell& own = cells[f.cell];
           auto inside = [&](double sa, double sb) {
             const int ci = static_cast<int>(std::floor(sa)), cj = static_cast<int>(std::floor(sb));
             if (loose) return ci == own.i && cj == own.j;
@@ -380,7 +424,7 @@ DeformationField ComputeDeformationField(const LatticeSurface& surface,
             const double dy = (ky + 0.5) / 4 - 0.5;
             for (int kx = 0; kx < 4; ++kx) {
               const double dx = (kx + 0.5) / 4 - 0.5;
-              hits += inside(a + jac[x][0] * dx + jac[x][1] * dy, b + jac[x][2] * dx + jac[x][3] * dy);
+              hits += inside(a + jac[0] * dx + jac[1] * dy, b + jac[2] * dx + jac[3] * dy);
             }
           }
           cov[x] = hits / 16.0f;
@@ -393,7 +437,21 @@ DeformationField ComputeDeformationField(const LatticeSurface& surface,
   } else {
     cv::parallel_for_(cv::Range(0, num_bands), rasterize);
   }
-  return field;
+  int x_lo = std::numeric_limits<int>::max(), x_hi = std::numeric_limits<int>::min();
+  int band_lo = num_bands, band_hi = -1;
+  for (int b = 0; b < num_bands; ++b) {
+    if (band_x_lo[b] > band_x_hi[b]) continue;
+    x_lo = std::min(x_lo, band_x_lo[b]);
+    x_hi = std::max(x_hi, band_x_hi[b]);
+    band_lo = std::min(band_lo, b);
+    band_hi = std::max(band_hi, b);
+  }
+  if (band_hi < 0) {
+    field.bounds = cv::Rect();
+  } else {
+    const int y0 = band_lo * kBandRows, y1 = std::min(size.height, (band_hi + 1) * kBandRows);
+    field.bounds = cv::Rect(x_lo, y0, x_hi - x_lo + 1, y1 - y0);
+  }
 }
 
 }  // namespace nrt

@@ -95,28 +95,56 @@ class LatticeSurface {
   std::vector<std::array<cv::Point2d, 4>> quads_;
 };
 
-// The per-pixel field of one frame.
+// The per-pixel field of one frame. The inverse map is affine on each mesh triangle, so
+// quantities constant over a triangle (Jacobian, footprint, cell) are stored once per facet and
+// each pixel keeps the index of the facet that covers it.
 struct DeformationField {
+  // One triangle of the rasterised mesh.
+  struct Facet {
+    // Jacobian (da/dx, da/dy, db/dx, db/dy) of the inverse map.
+    cv::Vec4f jacobian;
+    // Half-extent (lattice units) of a pixel's footprint along a and b: the texture-filter
+    // width and the edge matte's ramp.
+    cv::Vec2f footprint;
+    // Index into LatticeSurface::cells() of the cell the facet belongs to.
+    int cell = -1;
+    // Drawing order: the facet of highest priority owns a pixel (the seen layer of a fold).
+    float priority = 0;
+  };
+
   // CV_32FC2 (a, b) per pixel; NaN where no surface covers the pixel centre.
   cv::Mat ab;
-  // CV_32FC2 half-extent (lattice units) of the pixel's footprint along a and b: the
-  // texture-filter width and the edge matte's ramp.
-  cv::Mat footprint;
-  // CV_32FC4 Jacobian (da/dx, da/dy, db/dx, db/dy) of the inverse map, per pixel.
-  cv::Mat jacobian;
-  // CV_32SC1 index into LatticeSurface::cells() of the covering cell, -1 for none.
-  cv::Mat cell;
+  // CV_32SC1 index into `facets` of the covering facet, -1 for none.
+  cv::Mat facet;
+  std::vector<Facet> facets;
   // Visibility of each of LatticeSurface::cells() (0 for extrapolated cells), by cell index.
   std::vector<float> cell_visibility;
   // CV_32FC1 fraction of the pixel covered by tracked textons, in [0, 1]: 4 x 4 stratified
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.
   cv::Mat coverage;
+  // Every pixel with a facet lies inside this rectangle (empty when none does); outside it ab
+  // is NaN, facet -1 and coverage 0. Per-pixel passes need only visit it.
+  cv::Rect bounds;
+
+  // Index into LatticeSurface::cells() of the cell covering pixel (x, y), -1 for none.
+  int CellAt(int x, int y) const {
+    const int f = facet.at<int>(y, x);
+    return f < 0 ? -1 : facets[f].cell;
+  }
 };
 
 // Rasterises the inverse map of `surface` into a width x height field.
 DeformationField ComputeDeformationField(const LatticeSurface& surface,
                                          cv::Size size,
                                          const DeformationFieldOptions& options);
+
+// The same into `field`, reusing its buffers when they already have `size` (a per-frame hot
+// path: only the previous bounds are cleared). `field` must come from an earlier call or be
+// default-constructed.
+void ComputeDeformationField(const LatticeSurface& surface,
+                             cv::Size size,
+                             const DeformationFieldOptions& options,
+                             DeformationField* field);
 
 }  // namespace nrt

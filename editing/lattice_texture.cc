@@ -86,17 +86,20 @@ cv::Vec4f LatticeTexture::SampleLevel(int level, double u, double v) const {
          (at(x0, y1) * (1 - tx) + at(x1, y1) * tx) * ty;
 }
 
-cv::Vec4f LatticeTexture::Sample(float a, float b, float ha, float hb) const {
-  const double u = (a - placement_.origin_a) / placement_.span_a;
-  const double v = (b - placement_.origin_b) / placement_.span_b;
-  if (!placement_.periodic && (u < -0.1 || v < -0.1 || u > 1.1 || v > 1.1)) return cv::Vec4f(0, 0, 0, 0);
+float LatticeTexture::Lod(float ha, float hb) const {
   const cv::Size full = levels_[0].size();
   const double texels = std::max(2.0 * ha / placement_.span_a * full.width,
                                  2.0 * hb / placement_.span_b * full.height);
-  const double lod = std::clamp(std::log2(std::max(texels, 1e-6)) + placement_.lod_bias, 0.0,
-                                double(levels_.size() - 1));
-  const int l0 = static_cast<int>(lod);
-  const float t = static_cast<float>(lod - l0);
+  return static_cast<float>(std::clamp(std::log2(std::max(texels, 1e-6)) + placement_.lod_bias, 0.0,
+                                       double(levels_.size() - 1)));
+}
+
+cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod) const {
+  const double u = (a - placement_.origin_a) / placement_.span_a;
+  const double v = (b - placement_.origin_b) / placement_.span_b;
+  if (!placement_.periodic && (u < -0.1 || v < -0.1 || u > 1.1 || v > 1.1)) return cv::Vec4f(0, 0, 0, 0);
+  const int l0 = std::min(static_cast<int>(lod), static_cast<int>(levels_.size()) - 1);
+  const float t = lod - l0;
   const cv::Vec4f s0 = SampleLevel(l0, u, v);
   if (t <= 1e-4f || l0 + 1 >= static_cast<int>(levels_.size())) return s0;
   return s0 * (1 - t) + SampleLevel(l0 + 1, u, v) * t;

@@ -45,7 +45,13 @@ class LatticeTexture {
 
   // Premultiplied RGBA at (a, b) for a pixel whose footprint has half-extents (ha, hb) lattice
   // units: trilinear between the two mip levels around the footprint's size in texels.
-  cv::Vec4f Sample(float a, float b, float ha, float hb) const;
+  cv::Vec4f Sample(float a, float b, float ha, float hb) const {
+    return SampleAtLod(a, b, Lod(ha, hb));
+  }
+  // The two halves of Sample, for callers that share one footprint over many pixels: the mip
+  // level (fractional) of a footprint, and the sample at that level.
+  float Lod(float ha, float hb) const;
+  cv::Vec4f SampleAtLod(float a, float b, float lod) const;
 
   // Nuke-convention ST coordinates of (a, b).
   cv::Vec2f St(float a, float b) const;

@@ -71,7 +71,6 @@ Status PatchEditor::Observe(int frame_index, const cv::Mat& frame_linear) {
   auto start = std::chrono::steady_clock::now();
   NRT_ASSIGN_OR_RETURN(LatticeSurface surface,
                        LatticeSurface::Create(lattice, lattices_.coupling, options_.field));
-  DeformationField field = ComputeDeformationField(surface, frame_linear.size(), options_.field);
   stats_.field_ms += MsSince(start);
   start = std::chrono::steady_clock::now();
   const AlignedTextons aligned = SampleAlignedTextons(frame_linear, surface, canvas_);
@@ -97,7 +96,7 @@ Status PatchEditor::Observe(int frame_index, const cv::Mat& frame_linear) {
   LightingObservation lighting = ObserveLighting(aligned, median_, options_.lighting);
   stats_.lighting_ms += MsSince(start);
   observed_[frame_index] = std::make_unique<Observed>(
-      Observed{std::move(surface), std::move(field), std::move(lighting)});
+      Observed{std::move(surface), std::move(lighting)});
   ++stats_.frames_observed;
   return Status::Ok();
 }
@@ -125,7 +124,11 @@ Status PatchEditor::Render(int frame_index,
   const LightingField lighting = SolveLighting(obs, weights, options_.lighting);
   stats_.lighting_ms += MsSince(start);
   start = std::chrono::steady_clock::now();
-  NRT_RETURN_IF_ERROR(Composite(frame_linear, self->second->field, lighting, median_reference_,
+  ComputeDeformationField(self->second->surface, cv::Size(lattices_.width, lattices_.height),
+                          options_.field, &field_);
+  stats_.field_ms += MsSince(start);
+  start = std::chrono::steady_clock::now();
+  NRT_RETURN_IF_ERROR(Composite(frame_linear, field_, lighting, median_reference_,
                                 insert_, options_.compositor, layers));
   stats_.composite_ms += MsSince(start);
   ++stats_.frames_rendered;

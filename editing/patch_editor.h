@@ -1,10 +1,10 @@
 // One edited patch of a shot: a tracked lattice sequence and the insert laid on it, composited
 // frame by frame with the lighting smoothed over a window of frames.
 //
-// The frames flow one way: Observe(k) for every frame k in order (it builds frame k's
-// deformation field and lighting observation and keeps them), then Render(t) once frames up to
-// t + lighting_radius() are observed (or the shot has ended); Render drops what it no longer
-// needs. The reference median texton comes from the first observed frame that has a lattice.
+// The frames flow one way: Observe(k) for every frame k in order (it builds frame k's surface
+// and lighting observation and keeps them), then Render(t) once frames up to
+// t + lighting_radius() are observed (or the shot has ended); Render rasterises frame t's
+// deformation field and drops what it no longer needs. The reference median texton comes from the first observed frame that has a lattice.
 // Several PatchEditors can composite into the same CompositeLayers (two trouser legs).
 //
 // Lattice frames are matched to video frames by frame_index; frames without a lattice pass
@@ -76,7 +76,6 @@ class PatchEditor {
  private:
   struct Observed {
     LatticeSurface surface;
-    DeformationField field;
     LightingObservation lighting;
   };
   PatchEditor(LatticeSequence lattices, LatticeTexture insert, PatchEditorOptions options)
@@ -91,6 +90,8 @@ class PatchEditor {
   cv::Mat median_;            // At the lighting canvas resolution.
   cv::Mat median_reference_;  // At reference_samples.
   std::map<int, std::unique_ptr<Observed>> observed_;
+  // The deformation field of the frame being rendered; its buffers are reused frame to frame.
+  DeformationField field_;
   PatchEditorStats stats_;
 };
 

@@ -105,6 +105,39 @@ TEST(DeformationField, SeenLayerOfAFoldWins) {
   EXPECT_NEAR(field.ab.at<cv::Vec2f>(20, 20)[0], 5.5f, 1e-4);
 }
 
+TEST(DeformationField, ReusedBuffersMatchAFreshField) {
+  // A large sheet, then a small one elsewhere into the same buffers: nothing of the first may
+  // remain, and the bounds must hold every covered pixel.
+  DeformationFieldOptions options;
+  const cv::Size size(120, 90);
+  auto big = LatticeSurface::Create(testing::LatticeFromMap(6, 5, Curved), Coupling::kTight, options);
+  auto small = LatticeSurface::Create(
+      testing::LatticeFromMap(2, 2, testing::AffineMap({70.4, 50.2}, {9.0, 1.0}, {-1.0, 8.0})),
+      Coupling::kTight, options);
+  ASSERT_TRUE(big.ok() && small.ok());
+  DeformationField reused;
+  ComputeDeformationField(*big, size, options, &reused);
+  ComputeDeformationField(*small, size, options, &reused);
+  const DeformationField fresh = ComputeDeformationField(*small, size, options);
+  ASSERT_FALSE(fresh.bounds.empty());
+  EXPECT_EQ(reused.bounds, fresh.bounds);
+  int covered = 0;
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      const cv::Vec2f a = reused.ab.at<cv::Vec2f>(y, x), b = fresh.ab.at<cv::Vec2f>(y, x);
+      ASSERT_EQ(std::isnan(a[0]), std::isnan(b[0])) << x << "," << y;
+      if (!std::isnan(b[0])) {
+        EXPECT_EQ(a, b);
+        EXPECT_TRUE(fresh.bounds.contains(cv::Point(x, y))) << x << "," << y;
+      }
+      EXPECT_EQ(reused.coverage.at<float>(y, x), fresh.coverage.at<float>(y, x));
+      EXPECT_EQ(reused.CellAt(x, y), fresh.CellAt(x, y));
+      covered += fresh.coverage.at<float>(y, x) > 0;
+    }
+  }
+  EXPECT_GT(covered, 200);
+}
+
 TEST(DeformationFieldOptions, RejectsOutOfRange) {
   DeformationFieldOptions o;
   o.subdiv = 0;
