@@ -1,10 +1,18 @@
-// The editing stage alone at 1920x1080: deformation field, lighting field (observation and
-// temporally smoothed solve), compositing with the occluder test, and the geometry smoothing
-// amortised per frame. No decode or encode. Report: ms/frame ("real_time" per iteration).
+// The editing stage alone at 1920x1080, as nrt-replace runs it per frame
+// (cli/editing_session.cc): geometry smoothing and the editor's set-up amortised over the shot,
+// then per frame PatchEditor::Observe, CompositeLayers::Start and PatchEditor::Render
+// (deformation field, temporally smoothed lighting, compositing with the occluder test). No
+// decode, colour conversion or encode. One iteration is one pass over the shot.
 //
-//   build/bin/editing_benchmark --benchmark_min_time=2
+// Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
+// 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
+// (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Start; smoothing_ms,
+// the amortised geometry smoothing and set-up.
+//
+//   build/bin/editing_benchmark --benchmark_filter=BM_EditFrame1080p
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
 
 #include <opencv2/core.hpp>
@@ -72,39 +80,62 @@ void BM_EditFrame1080p(benchmark::State& state) {
   cv::randu(tile, 0.0, 1.0);
   auto texture = LatticeTexture::Create(tile, TexturePlacement());
   PatchEditorOptions options;
-  int f = 0;
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double, std::milli>(b - a).count();
+  };
   int64_t frames = 0;
-  double field_ms = 0, lighting_ms = 0, composite_ms = 0;
+  double total_ms = 0, field_ms = 0, lighting_ms = 0, composite_ms = 0, layers_ms = 0, smoothing_ms = 0;
   for (auto _ : state) {
-    // A fresh editor per pass of the shot (its window state), smoothing amortised over it.
-    state.PauseTiming();
+    // A fresh editor per pass of the shot (its window state), as nrt-replace makes per shot.
+    const auto start = Clock::now();
     auto smoothed = SmoothLatticeSequence(shot.lattices, GeometrySmoothingOptions());
     auto editor = PatchEditor::Create(*smoothed, *texture, options);
-    state.ResumeTiming();
-    for (f = 0; f < kFrames; ++f) {
+    if (!editor.ok()) state.SkipWithError("create");
+    smoothing_ms += ms(start, Clock::now());
+    auto render = [&](int f) {
+      const auto t0 = Clock::now();
+      CompositeLayers layers = CompositeLayers::Start(shot.frames[f]);
+      layers_ms += ms(t0, Clock::now());
+      if (!(*editor)->Render(f, shot.frames[f], kFrames - 1, &layers).ok()) state.SkipWithError("render");
+      benchmark::DoNotOptimize(layers.rgb.data);
+      ++frames;
+    };
+    // Render each frame once its lighting window is observed, as nrt-replace does.
+    const int radius = (*editor)->lighting_radius();
+    int next = 0;
+    for (int f = 0; f < kFrames; ++f) {
       if (!(*editor)->Observe(f, shot.frames[f]).ok()) state.SkipWithError("observe");
-      if (f >= 1) {
-        CompositeLayers layers = CompositeLayers::Start(shot.frames[f - 1]);
-        if (!(*editor)->Render(f - 1, shot.frames[f - 1], kFrames - 1, &layers).ok()) state.SkipWithError("render");
-        benchmark::DoNotOptimize(layers.rgb.data);
-        ++frames;
-      }
+      for (; next + radius <= f; ++next) render(next);
     }
-    CompositeLayers layers = CompositeLayers::Start(shot.frames[kFrames - 1]);
-    (void)(*editor)->Render(kFrames - 1, shot.frames[kFrames - 1], kFrames - 1, &layers);
-    ++frames;
+    for (; next < kFrames; ++next) render(next);
+    total_ms += ms(start, Clock::now());
     const PatchEditorStats& st = (*editor)->stats();
     field_ms += st.field_ms;
     lighting_ms += st.lighting_ms;
     composite_ms += st.composite_ms;
   }
   state.counters["frames"] = static_cast<double>(frames);
+  state.counters["ms_per_frame"] = total_ms / frames;
   state.counters["field_ms"] = field_ms / frames;
   state.counters["lighting_ms"] = lighting_ms / frames;
   state.counters["composite_ms"] = composite_ms / frames;
+  state.counters["layers_ms"] = layers_ms / frames;
+  state.counters["smoothing_ms"] = smoothing_ms / frames;
   state.counters["edit_ms_per_frame"] = (field_ms + lighting_ms + composite_ms) / frames;
 }
-BENCHMARK(BM_EditFrame1080p)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+BENCHMARK(BM_EditFrame1080p)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(5);
+
+// The per-frame layer set-up nrt-replace does before compositing (a copy of the frame and four
+// neutral layers).
+void BM_CompositeLayersStart1080p(benchmark::State& state) {
+  const cv::Mat frame(kHeight, kWidth, CV_32FC3, cv::Scalar(0.2, 0.3, 0.4));
+  for (auto _ : state) {
+    CompositeLayers layers = CompositeLayers::Start(frame);
+    benchmark::DoNotOptimize(layers.rgb.data);
+  }
+}
+BENCHMARK(BM_CompositeLayersStart1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_GeometrySmoothing(benchmark::State& state) {
   static const Shot shot = MakeShot();

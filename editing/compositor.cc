@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <opencv2/imgproc.hpp>
 #include <string>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 namespace nrt {
 namespace {
@@ -14,11 +19,17 @@ std::string Num(double v) {
   return buf;
 }
 
+// floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
+inline int FloorToInt(float x) {
+  const int i = static_cast<int>(x);
+  return i - (x < i);
+}
+
 // Bilinear, periodic sample of a square-ish CV_32FC3 texton at lattice coordinates (a, b).
 inline cv::Vec3f SampleTexton(const cv::Mat& m, float a, float b) {
   const int w = m.cols, h = m.rows;
-  const float x = (a - std::floor(a)) * w - 0.5f, y = (b - std::floor(b)) * h - 0.5f;
-  int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float x = (a - FloorToInt(a)) * w - 0.5f, y = (b - FloorToInt(b)) * h - 0.5f;
+  int x0 = FloorToInt(x), y0 = FloorToInt(y);
   const float tx = x - x0, ty = y - y0;
   int x1 = x0 + 1, y1 = y0 + 1;
   if (x0 < 0) x0 += w;
@@ -33,6 +44,67 @@ inline cv::Vec3f SampleTexton(const cv::Mat& m, float a, float b) {
   const cv::Vec3f* r1 = m.ptr<cv::Vec3f>(y1);
   return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
 }
+
+#if defined(__linux__)
+// Frame-sized layers are allocated anew for every frame. Fresh 4 KiB pages cost a page fault
+// each on first touch (about 6500 per 1080p RGB float layer); mapping them as transparent huge
+// pages where the kernel allows it (madvise mode) makes that a few dozen. The mapping comes
+// zero-filled, so zero layers need no fill. Small buffers use OpenCV's default allocator.
+class FrameLayerAllocator final : public cv::MatAllocator {
+ public:
+  static constexpr size_t kMinBytes = size_t(4) << 20;
+  static constexpr size_t kHugePage = size_t(2) << 20;
+
+  cv::UMatData* allocate(int dims, const int* sizes, int type, void* data0, size_t* step,
+                         cv::AccessFlag flags, cv::UMatUsageFlags usage) const override {
+    size_t total = CV_ELEM_SIZE(type);
+    for (int i = 0; i < dims; ++i) total *= sizes[i];
+    if (data0 || step == nullptr || total < kMinBytes) {
+      return cv::Mat::getStdAllocator()->allocate(dims, sizes, type, data0, step, flags, usage);
+    }
+    size_t bytes = CV_ELEM_SIZE(type);
+    for (int i = dims - 1; i >= 0; --i) {
+      step[i] = bytes;
+      bytes *= sizes[i];
+    }
+    // Over-allocate one huge page so that the region can be aligned to huge pages.
+    const size_t length = total + kHugePage;
+    void* base = mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (base == MAP_FAILED) {
+      return cv::Mat::getStdAllocator()->allocate(dims, sizes, type, data0, step, flags, usage);
+    }
+    const uintptr_t aligned = (reinterpret_cast<uintptr_t>(base) + kHugePage - 1) & ~(kHugePage - 1);
+    madvise(reinterpret_cast<void*>(aligned), total, MADV_HUGEPAGE);  // Advice only.
+    cv::UMatData* u = new cv::UMatData(this);
+    u->data = reinterpret_cast<uchar*>(aligned);
+    u->origdata = reinterpret_cast<uchar*>(base);
+    u->size = length;
+    return u;
+  }
+
+  bool allocate(cv::UMatData* u, cv::AccessFlag, cv::UMatUsageFlags) const override {
+    return u != nullptr;
+  }
+
+  void deallocate(cv::UMatData* u) const override {
+    if (u == nullptr) return;
+    munmap(u->origdata, u->size);
+    delete u;
+  }
+};
+
+// A zero-filled frame-sized Mat.
+cv::Mat ZeroLayer(cv::Size size, int type) {
+  static FrameLayerAllocator* const allocator = new FrameLayerAllocator();  // Never destroyed.
+  cv::Mat m;
+  m.allocator = allocator;
+  m.create(size, type);
+  if (m.u == nullptr || m.u->currAllocator != allocator) m.setTo(cv::Scalar::all(0));
+  return m;
+}
+#else
+cv::Mat ZeroLayer(cv::Size size, int type) { return cv::Mat(size, type, cv::Scalar::all(0)); }
+#endif
 
 }  // namespace
 
@@ -58,11 +130,14 @@ Status CompositorOptions::Validate() const {
 
 CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
   CompositeLayers l;
-  l.rgb = frame_linear.clone();
-  l.matte = cv::Mat(frame_linear.size(), CV_32FC1, cv::Scalar::all(0));
-  l.shading = cv::Mat(frame_linear.size(), CV_32FC3, cv::Scalar::all(1));
-  l.st = cv::Mat(frame_linear.size(), CV_32FC2, cv::Scalar::all(0));
-  l.unlit = cv::Mat(frame_linear.size(), CV_32FC3, cv::Scalar::all(0));
+  const cv::Size size = frame_linear.size();
+  l.rgb = ZeroLayer(size, frame_linear.type());
+  frame_linear.copyTo(l.rgb);
+  l.matte = ZeroLayer(size, CV_32FC1);
+  l.shading = ZeroLayer(size, CV_32FC3);
+  l.shading.setTo(cv::Scalar::all(1));
+  l.st = ZeroLayer(size, CV_32FC2);
+  l.unlit = ZeroLayer(size, CV_32FC3);
   return l;
 }
 

@@ -14,7 +14,13 @@ std::string Num(double v) {
   return buf;
 }
 
-inline double Frac(double x) { return x - std::floor(x); }
+// floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
+inline int FloorToInt(double x) {
+  const int i = static_cast<int>(x);
+  return i - (x < i);
+}
+
+inline double Frac(double x) { return x - FloorToInt(x); }
 
 }  // namespace
 
@@ -65,7 +71,7 @@ cv::Vec4f LatticeTexture::SampleLevel(int level, double u, double v) const {
     v = Frac(v);
   }
   const double x = u * w - 0.5, y = v * h - 0.5;
-  int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  int x0 = FloorToInt(x), y0 = FloorToInt(y);
   const float tx = static_cast<float>(x - x0), ty = static_cast<float>(y - y0);
   int x1 = x0 + 1, y1 = y0 + 1;
   if (placement_.periodic) {
@@ -74,8 +80,8 @@ cv::Vec4f LatticeTexture::SampleLevel(int level, double u, double v) const {
     if (x1 >= w) x1 -= w;
     if (y0 < 0) y0 += h;
     if (y1 >= h) y1 -= h;
-    const cv::Vec4f* r0 = img.ptr<cv::Vec4f>(y0);
-    const cv::Vec4f* r1 = img.ptr<cv::Vec4f>(y1);
+    const cv::Vec4f* r0 = reinterpret_cast<const cv::Vec4f*>(img.data + y0 * img.step[0]);
+    const cv::Vec4f* r1 = reinterpret_cast<const cv::Vec4f*>(img.data + y1 * img.step[0]);
     return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
   }
   auto at = [&](int xx, int yy) {

@@ -261,17 +261,4 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
   return LightingField(canvas, std::move(gain));
 }
 
-cv::Vec3f LightingField::Sample(float a, float b) const {
-  const int s = canvas_.s;
-  const float fx = (a - canvas_.i_begin) * s - 0.5f, fy = (b - canvas_.j_begin) * s - 0.5f;
-  const int w = gain_.cols, h = gain_.rows;
-  const float cx = std::clamp(fx, 0.0f, float(w - 1)), cy = std::clamp(fy, 0.0f, float(h - 1));
-  const int x0 = std::min(static_cast<int>(cx), w - 1), y0 = std::min(static_cast<int>(cy), h - 1);
-  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-  const float tx = cx - x0, ty = cy - y0;
-  const cv::Vec3f* r0 = gain_.ptr<cv::Vec3f>(y0);
-  const cv::Vec3f* r1 = gain_.ptr<cv::Vec3f>(y1);
-  return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
-}
-
 }  // namespace nrt
