@@ -10,6 +10,7 @@ add_library(nrt_core
   texton_mesh.cc
   color.cc
   frame_source.cc
+  global_motion.cc
   lattice.cc
   lattice_detector.cc
   lattice_io.cc

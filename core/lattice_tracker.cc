@@ -50,6 +50,7 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(particles.Validate());
   NRT_RETURN_IF_ERROR(update.Validate());
   NRT_RETURN_IF_ERROR(occlusion.Validate());
+  NRT_RETURN_IF_ERROR(global_motion.Validate());
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
   return Status::Ok();
 }
@@ -155,9 +156,36 @@ Appearance MeasureAppearance(const cv::Mat& image,
   return a;
 }
 
-// Half resolution is plenty for the global motion and four times cheaper.
-const cv::Mat& MotionImage(const GrayPyramid& pyramid) {
-  return pyramid.image[std::min(1, pyramid.num_levels() - 1)];
+// The lattice's motion that the constant-velocity prediction implies: its bounding box and
+// lattice vectors now, and the least-squares affine map of texton centres from `textons`
+// (frame t-1) to `predicted` (frame t), as a translation of their centroid and a linear part.
+LatticeMotionPrior PredictedMotion(const std::vector<TextonTrack>& textons, const Lattice& predicted) {
+  LatticeMotionPrior prior;
+  const int n = static_cast<int>(textons.size());
+  cv::Point2d low(1e30, 1e30), high(-1e30, -1e30), moved(0, 0);
+  for (int k = 0; k < n; ++k) {
+    const Quad& q = textons[k].quad;
+    prior.centre += QuadCentre(q) * (1.0 / n);
+    moved += QuadCentre(predicted.textons[k].quad) * (1.0 / n);
+    prior.t1 += 0.5 * ((q[1] - q[0]) + (q[3] - q[2])) * (1.0 / n);
+    prior.t2 += 0.5 * ((q[2] - q[0]) + (q[3] - q[1])) * (1.0 / n);
+    for (const cv::Point2d& c : q) {
+      low = {std::min(low.x, c.x), std::min(low.y, c.y)};
+      high = {std::max(high.x, c.x), std::max(high.y, c.y)};
+    }
+  }
+  prior.box = cv::Rect2d(low, high);
+  prior.translation = moved - prior.centre;
+  cv::Matx22d pp = cv::Matx22d::zeros(), qp = cv::Matx22d::zeros();
+  for (int k = 0; k < n; ++k) {
+    const cv::Vec2d p(QuadCentre(textons[k].quad) - prior.centre);
+    const cv::Vec2d q(QuadCentre(predicted.textons[k].quad) - moved);
+    pp += p * p.t();
+    qp += q * p.t();
+  }
+  // A single row or column of textons does not fix a linear map: keep the identity.
+  if (cv::determinant(pp) > 1e-6 * std::pow(cv::trace(pp), 2)) prior.linear = qp * pp.inv();
+  return prior;
 }
 
 }  // namespace
@@ -172,7 +200,7 @@ struct LatticeTracker::State {
   std::vector<std::vector<TemplateSample>> samples_at_level;
   std::vector<cv::Size> size_at_level;
   int pyramid_levels = 1;
-  cv::Mat previous_gray;  // Level 1 of the previous frame, for the global motion.
+  std::vector<cv::Mat> previous_levels;  // The previous frame's pyramid, for the global motion.
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -209,7 +237,7 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   // Detection's final template is already the median texton of the first frame.
   s.median_template = detection.template_image;
   s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
-                               options.particles.score_level + 1,
+                               options.particles.score_level + 1, options.global_motion.max_level + 1,
                                options.detect.candidate_align.num_levels});
   const TemplateBank sizes = TemplateBank::Build({s.median_template}, s.pyramid_levels);
   for (const auto& level : sizes.level) {
@@ -224,9 +252,8 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
                                        : detection.aligned[k],
                                    options));
   }
-  if (options.global_motion) {
-    const GrayPyramid first = BuildGrayPyramid(gray, 2);
-    if (first.num_levels() == 2) s.previous_gray = first.image[1].clone();
+  if (options.global_motion.enabled) {
+    s.previous_levels = BuildGrayPyramid(gray, s.pyramid_levels).image;
   }
   tracker->detection_ = std::move(detection);
   tracker->first_ = s.CurrentLattice();
@@ -256,7 +283,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   const int n = static_cast<int>(s.textons.size());
   TrackFrameStats frame_stats;
   if (n == 0) {
-    s.previous_gray.release();
+    s.previous_levels.clear();
     // Every texton has left the frame: the lattice is lost (an outcome, not an error).
     if (stats) *stats = frame_stats;
     return s.CurrentLattice();
@@ -270,30 +297,27 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
     predicted.textons[k].visibility = t.visibility >= kVisibleThreshold ? 1.0 : 0.0;
   }
-  // Global motion: the whole frame's translation by phase correlation. The pattern's edge and
-  // the background make it unambiguous where the periodic interior is not, so it catches what
-  // the constant-velocity model cannot: the first frame (no velocity yet) and sudden
-  // accelerations of more than a fraction of a texton.
-  if (o.global_motion && !s.previous_gray.empty()) {
-    cv::Mat window;
-    cv::createHanningWindow(window, s.previous_gray.size(), CV_32F);
-    double response = 0.0;
-    const cv::Point2d global =
-        cv::phaseCorrelate(s.previous_gray, MotionImage(pyramid), window, &response) * 2.0;
-    cv::Point2d mean_prediction(0, 0);
-    double side = 0.0;
-    for (int k = 0; k < n; ++k) {
-      mean_prediction += QuadCentre(predicted.textons[k].quad) - QuadCentre(s.textons[k].quad);
-      side += QuadMeanSide(s.textons[k].quad);
-    }
-    mean_prediction *= 1.0 / n;
-    side /= n;
-    const cv::Point2d correction = global - mean_prediction;
-    if (response >= o.global_motion_min_response && cv::norm(correction) > 0.25 * side) {
+  // Global motion: the pattern's translation, whose edge against the background tells the
+  // true shift from its aliases a texton away. It catches what the constant-velocity model
+  // cannot: the first frame (no velocity yet) and accelerations of more than a fraction of a
+  // texton per frame.
+  if (o.global_motion.enabled && !s.previous_levels.empty()) {
+    const LatticeMotionPrior prior = PredictedMotion(s.textons, predicted);
+    const int level = GlobalMotionLevel(0.5 * (cv::norm(prior.t1) + cv::norm(prior.t2)),
+                                        std::min<int>(pyramid.num_levels(), s.previous_levels.size()),
+                                        o.global_motion);
+    const GlobalMotion global =
+        EstimateGlobalMotion(s.previous_levels[level], pyramid.image[level], 1.0 / (1 << level),
+                             prior, o.global_motion);
+    frame_stats.global_peak = global.peak;
+    frame_stats.global_alias_peak = global.alias_peak;
+    if (global.found) {
+      const cv::Point2d correction = global.shift - prior.translation;
       for (Texton& t : predicted.textons) t.quad = Translate(t.quad, correction);
+      frame_stats.global_correction = true;
     }
   }
-  s.previous_gray = MotionImage(pyramid).clone();
+  if (o.global_motion.enabled) s.previous_levels = pyramid.image;
   std::vector<cv::Mat> current_templates(n);
   std::vector<cv::Mat> first_templates(n);
   for (int k = 0; k < n; ++k) {

@@ -2,7 +2,7 @@
 //
 // Per frame:
 //  1. predict every texton by the second-order constant-velocity model (eqs. 19-20), correct
-//     it by the frame's global translation (phase correlation) where the two disagree, and
+//     it by the pattern's global translation (core/global_motion.h) where the two disagree, and
 //     refine it by a coarse alignment of the whole lattice, so that fast motion does not slip;
 //  2. draw each texton's particles (translations, eq. 20) around that prediction and score them
 //     by the image likelihood (eq. 13) against its template;
@@ -26,6 +26,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/belief_propagation.h"
+#include "core/global_motion.h"
 #include "core/lattice.h"
 #include "core/lattice_detector.h"
 #include "core/lattice_mrf.h"
@@ -94,11 +95,9 @@ struct TrackerOptions {
   ParticleOptions particles;
   TemplateUpdateOptions update;
   OcclusionOptions occlusion;
-  // Estimate the frame's global translation (phase correlation) and use it where it disagrees
-  // with the constant-velocity prediction by more than a quarter texton.
-  bool global_motion = true;
-  // Phase-correlation peak response below which the global estimate is ignored, in [0, 1].
-  double global_motion_min_response = 0.05;
+  // The pattern's frame-to-frame translation, used where it disagrees with the
+  // constant-velocity prediction by more than a quarter texton.
+  GlobalMotionOptions global_motion;
   // Look for textons entering the frame every this many frames (0 = never).
   int grow_every_frames = 3;
   // Seed of the particle noise; the same input and seed give the same output.
@@ -114,6 +113,11 @@ struct TrackFrameStats {
   int dropped = 0;
   double rms_residual = 0.0;
   int bp_iterations = 0;
+  // The global motion estimate replaced the constant-velocity prediction.
+  bool global_correction = false;
+  // Its correlation peak and the best alias a texton away (-1: not estimated).
+  double global_peak = -1.0;
+  double global_alias_peak = -1.0;
   double ms = 0.0;
   // Where the time went, ms: the coarse global alignment, particle scoring, belief
   // propagation, the coupled refinement with drift correction, visibility and templates,

@@ -223,8 +223,17 @@ Status ApplyTrackerOptions(const Json& object,
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
-  NRT_RETURN_IF_ERROR(f.Read("global_motion", &o->global_motion));
-  NRT_RETURN_IF_ERROR(f.Read("global_motion_min_response", &o->global_motion_min_response));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("enabled", &o->global_motion.enabled));
+    NRT_RETURN_IF_ERROR(g.Read("max_level", &o->global_motion.max_level));
+    NRT_RETURN_IF_ERROR(g.Read("min_texton_px", &o->global_motion.min_texton_px));
+    NRT_RETURN_IF_ERROR(g.Read("search_textons", &o->global_motion.search_textons));
+    NRT_RETURN_IF_ERROR(g.Read("margin_textons", &o->global_motion.margin_textons));
+    NRT_RETURN_IF_ERROR(g.Read("min_peak_gap", &o->global_motion.min_peak_gap));
+    NRT_RETURN_IF_ERROR(g.Read("min_region_textons", &o->global_motion.min_region_textons));
+    return g.Finish();
+  }));
   int seed = -1;
   NRT_RETURN_IF_ERROR(f.Read("seed", &seed));
   if (seed >= 0) o->seed = static_cast<uint64_t>(seed);

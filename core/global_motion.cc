@@ -1,0 +1,164 @@
+#include "core/global_motion.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace nrt {
+
+Status GlobalMotionOptions::Validate() const {
+  if (max_level < 0) return InvalidArgument("GlobalMotionOptions.max_level must be >= 0");
+  if (!(min_texton_px > 0)) return InvalidArgument("GlobalMotionOptions.min_texton_px must be > 0");
+  if (!(search_textons > 0)) return InvalidArgument("GlobalMotionOptions.search_textons must be > 0");
+  if (!(margin_textons >= 0)) return InvalidArgument("GlobalMotionOptions.margin_textons must be >= 0");
+  if (!(min_peak_gap >= 0)) return InvalidArgument("GlobalMotionOptions.min_peak_gap must be >= 0");
+  if (!(min_region_textons > 0)) {
+    return InvalidArgument("GlobalMotionOptions.min_region_textons must be > 0");
+  }
+  return Status::Ok();
+}
+
+namespace {
+
+// Sub-pixel peak by a parabola through the neighbours along one axis.
+double ParabolicOffset(float left, float centre, float right) {
+  const double denom = left - 2.0 * centre + right;
+  return std::abs(denom) > 1e-12 ? std::clamp(0.5 * (left - right) / denom, -0.5, 0.5) : 0.0;
+}
+
+// Zero-mean NCC of `templ` at every placement inside `search` (a rectangle of `image` that may
+// reach outside it), over the pixels that fall inside `image` only: with V the validity of the
+// padded search image, every sum is one correlation (sum T I V, sum T V, sum T^2 V, sum I V,
+// sum I^2 V, sum V). Placements with less than half the template inside get -1.
+cv::Mat MaskedZeroMeanNcc(const cv::Mat& image, const cv::Rect& search, const cv::Mat& templ) {
+  cv::Mat padded(search.size(), CV_32FC1, cv::Scalar(0));
+  cv::Mat valid(search.size(), CV_32FC1, cv::Scalar(0));
+  const cv::Rect inside = search & cv::Rect(0, 0, image.cols, image.rows);
+  if (!inside.empty()) {
+    const cv::Rect local(inside.x - search.x, inside.y - search.y, inside.width, inside.height);
+    image(inside).copyTo(padded(local));
+    valid(local).setTo(1.0f);
+  }
+  const cv::Mat ones(templ.size(), CV_32FC1, cv::Scalar(1));
+  const cv::Mat templ_sq = templ.mul(templ);
+  const cv::Mat padded_sq = padded.mul(padded);
+  cv::Mat s_ti, s_t, s_tt, s_i, s_ii, s_n;
+  cv::matchTemplate(padded, templ, s_ti, cv::TM_CCORR);
+  cv::matchTemplate(valid, templ, s_t, cv::TM_CCORR);
+  cv::matchTemplate(valid, templ_sq, s_tt, cv::TM_CCORR);
+  cv::matchTemplate(padded, ones, s_i, cv::TM_CCORR);
+  cv::matchTemplate(padded_sq, ones, s_ii, cv::TM_CCORR);
+  cv::matchTemplate(valid, ones, s_n, cv::TM_CCORR);
+  cv::Mat response(s_ti.size(), CV_32FC1);
+  const double min_count = 0.5 * templ.total();
+  for (int y = 0; y < response.rows; ++y) {
+    for (int x = 0; x < response.cols; ++x) {
+      const double count = s_n.at<float>(y, x);
+      float& out = response.at<float>(y, x);
+      out = -1.0f;
+      if (count < min_count) continue;
+      const double mt = s_t.at<float>(y, x) / count, mi = s_i.at<float>(y, x) / count;
+      const double cov = s_ti.at<float>(y, x) / count - mt * mi;
+      const double vt = s_tt.at<float>(y, x) / count - mt * mt;
+      const double vi = s_ii.at<float>(y, x) / count - mi * mi;
+      if (vt > 1e-12 && vi > 1e-12) out = static_cast<float>(cov / std::sqrt(vt * vi));
+    }
+  }
+  return response;
+}
+
+}  // namespace
+
+int GlobalMotionLevel(double texton_px, int num_levels, const GlobalMotionOptions& options) {
+  int level = 0;
+  while (level < options.max_level && level + 1 < num_levels &&
+         texton_px / (2 << level) >= options.min_texton_px) {
+    ++level;
+  }
+  return level;
+}
+
+GlobalMotion EstimateGlobalMotion(const cv::Mat& previous,
+                                  const cv::Mat& current,
+                                  double level_scale,
+                                  const LatticeMotionPrior& prior,
+                                  const GlobalMotionOptions& options) {
+  GlobalMotion result;
+  if (previous.empty() || previous.size() != current.size()) return result;
+  const double side = 0.5 * (cv::norm(prior.t1) + cv::norm(prior.t2)) * level_scale;
+  if (!(side > 1.0)) return result;
+  const int radius = static_cast<int>(std::ceil(options.search_textons * side));
+  const cv::Point2d centre = prior.translation * level_scale;
+  const int cx = static_cast<int>(std::lround(centre.x));
+  const int cy = static_cast<int>(std::lround(centre.y));
+  // The region of the previous frame: the lattice with its margin, inside the frame.
+  const double margin = options.margin_textons * side;
+  const cv::Rect2d& lattice_box = prior.box;
+  const cv::Rect2d box(lattice_box.x * level_scale - margin, lattice_box.y * level_scale - margin,
+                       lattice_box.width * level_scale + 2 * margin,
+                       lattice_box.height * level_scale + 2 * margin);
+  const int x0 = std::max(static_cast<int>(std::floor(box.x)), 0);
+  const int y0 = std::max(static_cast<int>(std::floor(box.y)), 0);
+  const int x1 = std::min(static_cast<int>(std::ceil(box.x + box.width)), previous.cols);
+  const int y1 = std::min(static_cast<int>(std::ceil(box.y + box.height)), previous.rows);
+  const double min_extent = options.min_region_textons * side;
+  if (x1 - x0 < min_extent || y1 - y0 < min_extent) return result;
+  const cv::Rect region(x0, y0, x1 - x0, y1 - y0);
+  // The searched part of the current frame; where it leaves the frame it is padded and left
+  // out of the correlation, so that a pattern moving out of view is not penalised.
+  const cv::Rect search(x0 + cx - radius, y0 + cy - radius, region.width + 2 * radius,
+                        region.height + 2 * radius);
+  // The previous frame as it should look now but for the translation: deformed by the
+  // predicted linear motion about the lattice's centre, x -> c + L (x - c).
+  const cv::Point2d c = prior.centre * level_scale;
+  const cv::Matx22d inverse = prior.linear.inv();
+  const cv::Point2d offset_c = c - inverse * c;
+  const cv::Matx23d to_previous(inverse(0, 0), inverse(0, 1), offset_c.x, inverse(1, 0),
+                                inverse(1, 1), offset_c.y);
+  cv::Mat templ;
+  cv::Matx23d in_region = to_previous;
+  const cv::Point2d origin = to_previous * cv::Vec3d(region.x, region.y, 1.0);
+  in_region(0, 2) = origin.x;
+  in_region(1, 2) = origin.y;
+  cv::warpAffine(previous, templ, in_region, region.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_REPLICATE);
+  const cv::Mat response = MaskedZeroMeanNcc(current, search, templ);
+  cv::Point best;
+  double peak = 0.0;
+  cv::minMaxLoc(response, nullptr, &peak, nullptr, &best);
+  result.peak = peak;
+  // The aliases: the best response near each of the eight shifts by one texton.
+  const cv::Point2d lt1 = prior.linear * prior.t1 * level_scale;
+  const cv::Point2d lt2 = prior.linear * prior.t2 * level_scale;
+  const int window = std::max(1, static_cast<int>(std::lround(0.25 * side)));
+  for (int a = -1; a <= 1; ++a) {
+    for (int b = -1; b <= 1; ++b) {
+      if (a == 0 && b == 0) continue;
+      const cv::Point2d p = cv::Point2d(best) + double(a) * lt1 + double(b) * lt2;
+      const cv::Rect around(static_cast<int>(std::lround(p.x)) - window,
+                            static_cast<int>(std::lround(p.y)) - window, 2 * window + 1,
+                            2 * window + 1);
+      const cv::Rect inside = around & cv::Rect(0, 0, response.cols, response.rows);
+      if (inside.empty()) continue;
+      double alias = 0.0;
+      cv::minMaxLoc(response(inside), nullptr, &alias);
+      result.alias_peak = std::max(result.alias_peak, alias);
+    }
+  }
+  cv::Point2d offset(0, 0);
+  if (best.x > 0 && best.x + 1 < response.cols) {
+    offset.x = ParabolicOffset(response.at<float>(best.y, best.x - 1), response.at<float>(best),
+                               response.at<float>(best.y, best.x + 1));
+  }
+  if (best.y > 0 && best.y + 1 < response.rows) {
+    offset.y = ParabolicOffset(response.at<float>(best.y - 1, best.x), response.at<float>(best),
+                               response.at<float>(best.y + 1, best.x));
+  }
+  const cv::Point2d shift(cx - radius + best.x + offset.x, cy - radius + best.y + offset.y);
+  result.shift = shift * (1.0 / level_scale);
+  result.found = peak - result.alias_peak >= options.min_peak_gap;
+  return result;
+}
+
+}  // namespace nrt
