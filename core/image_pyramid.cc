@@ -29,8 +29,11 @@ GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels) {
     cv::Mat gy;
     cv::Scharr(img, gx, CV_32F, 1, 0, 1.0 / 32.0, 0, cv::BORDER_REPLICATE);
     cv::Scharr(img, gy, CV_32F, 0, 1, 1.0 / 32.0, 0, cv::BORDER_REPLICATE);
+    cv::Mat packed;
+    cv::merge(std::vector<cv::Mat>{img, gx, gy, cv::Mat::zeros(img.size(), CV_32FC1)}, packed);
     pyr.grad_x.push_back(gx);
     pyr.grad_y.push_back(gy);
+    pyr.packed.push_back(packed);
   }
   return pyr;
 }

@@ -15,12 +15,15 @@ struct GrayPyramid {
   std::vector<cv::Mat> image;   // CV_32FC1 per level, values as given (e.g. [0, 1]).
   std::vector<cv::Mat> grad_x;  // d image / dx per level, per pixel of that level (Scharr).
   std::vector<cv::Mat> grad_y;
+  // Per level, CV_32FC4: (image, grad_x, grad_y, 0) interleaved, so that the alignment's inner
+  // loop reads a pixel's value and gradients as one 16-byte texel.
+  std::vector<cv::Mat> packed;
 
   int num_levels() const { return static_cast<int>(image.size()); }
 };
 
 // `gray` is CV_32FC1 (or CV_8UC1, scaled to [0, 1]). Stops early when a level would be smaller
-// than 16 px on a side.
+// than 16 px on a side. Fills every member.
 GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);
 
 // Bilinear sample of a CV_32FC1 image at (x, y); false (and *value untouched) if the 2x2

@@ -31,13 +31,42 @@ struct CellSystem {
 
 struct LevelState {
   const cv::Mat* image;
-  const cv::Mat* grad_x;
-  const cv::Mat* grad_y;
-  double scale;  // Level coordinates = level-0 coordinates * scale.
+  const cv::Mat* packed;  // CV_32FC4 (image, grad_x, grad_y, 0).
+  double scale;           // Level coordinates = level-0 coordinates * scale.
 };
 
-// Accumulates one cell's normal equations (or only its cost when `with_derivatives` is false)
-// at vertex positions `quad` (level coordinates).
+// Jacobian entries of a sample, in float: its triangle's three corners (x, y), gain and bias.
+// Rows of the 10-parameter cell system they land in, per triangle.
+constexpr int kSampleParams = 8;
+constexpr int kTriangleIndex[2][kSampleParams] = {{0, 1, 2, 3, 4, 5, 8, 9},
+                                                 {2, 3, 4, 5, 6, 7, 8, 9}};
+// Samples accumulated in float before they are added to the double cell system: bounds the
+// float rounding to sums of a few dozen terms.
+constexpr int kFloatChunk = 64;
+
+struct FloatNormals {
+  float hessian[2][kSampleParams][kSampleParams];  // Per triangle; lower triangle is used.
+  float gradient[2][kSampleParams];
+};
+
+// Adds `acc` (weighted by `weight`) into `out` and clears it.
+void FlushNormals(double weight, FloatNormals* acc, CellSystem* out) {
+  for (int r = 0; r < 2; ++r) {
+    const int* index = kTriangleIndex[r];
+    for (int a = 0; a < kSampleParams; ++a) {
+      out->gradient[index[a]] += weight * acc->gradient[r][a];
+      for (int b = 0; b <= a; ++b) {
+        out->hessian(index[a], index[b]) += weight * acc->hessian[r][a][b];
+      }
+    }
+  }
+  *acc = FloatNormals{};
+}
+
+// Accumulates one cell's normal equations and cost (or only its cost when `kDerivatives` is
+// false) at vertex positions `quad` (level coordinates). Only the lower triangle of the cell
+// Hessian is filled.
+template <bool kDerivatives>
 void AccumulateCell(const LevelState& level,
                     const std::vector<TemplateSample>& samples,
                     const cv::Mat& templ,
@@ -46,55 +75,86 @@ void AccumulateCell(const LevelState& level,
                     double bias,
                     double weight,
                     double huber,
-                    bool with_derivatives,
                     CellSystem* out) {
   *out = CellSystem();
-  out->total = static_cast<int>(samples.size());
-  for (const TemplateSample& s : samples) {
-    const cv::Point2d at = WarpSample(s, quad);
-    const double x = at.x;
-    const double y = at.y;
-    float value = 0.0f;
-    float gx = 0.0f;
-    float gy = 0.0f;
-    const bool inside =
-        with_derivatives
-            ? SampleWithGradient(*level.image, *level.grad_x, *level.grad_y, x, y, &value, &gx, &gy)
-            : SampleBilinear(*level.image, x, y, &value);
-    if (!inside) {
-      out->cost += weight * kOutsidePenalty;
-      continue;
+  const int n = static_cast<int>(samples.size());
+  out->total = n;
+  const cv::Mat& packed = *level.packed;
+  const int cols = packed.cols;
+  const int rows = packed.rows;
+  const size_t step = packed.step1();
+  const float* data = packed.ptr<float>();
+  double cost = 0.0;  // Unweighted; the cell weight multiplies it at the end.
+  double sum_sq = 0.0;
+  int valid = 0;
+  int outside = 0;
+  FloatNormals acc{};
+  for (int chunk = 0; chunk < n; chunk += kFloatChunk) {
+    const int chunk_end = std::min(n, chunk + kFloatChunk);
+    for (int i = chunk; i < chunk_end; ++i) {
+      const TemplateSample& s = samples[i];
+      const cv::Point2d at = WarpSample(s, quad);
+      // Truncation is floor for the non-negative positions that pass the first test.
+      if (!(at.x >= 0.0 && at.y >= 0.0)) {
+        ++outside;
+        continue;
+      }
+      const int x0 = static_cast<int>(at.x);
+      const int y0 = static_cast<int>(at.y);
+      if (x0 + 1 >= cols || y0 + 1 >= rows) {
+        ++outside;
+        continue;
+      }
+      const float fx = static_cast<float>(at.x - x0);
+      const float fy = static_cast<float>(at.y - y0);
+      const float w00 = (1 - fx) * (1 - fy);
+      const float w01 = fx * (1 - fy);
+      const float w10 = (1 - fx) * fy;
+      const float w11 = fx * fy;
+      // Value and gradients with shared weights, in the order SampleWithGradient sums them.
+      const float* p00 = data + static_cast<size_t>(y0) * step + 4 * static_cast<size_t>(x0);
+      const float* p10 = p00 + step;
+      float texel[4];
+      for (int k = 0; k < 4; ++k) {
+        texel[k] = w00 * p00[k] + w01 * p00[4 + k] + w10 * p10[k] + w11 * p10[4 + k];
+      }
+      const float value = texel[0];
+      const float t = templ.ptr<float>(static_cast<int>(s.v))[static_cast<int>(s.u)];
+      const double r = gain * t + bias - value;
+      ++valid;
+      sum_sq += r * r;
+      // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
+      float robust = 1.0f;
+      const double abs_r = std::abs(r);
+      if (huber > 0.0 && abs_r > huber) {
+        robust = static_cast<float>(huber / abs_r);
+        cost += 2.0 * huber * abs_r - huber * huber;
+      } else {
+        cost += r * r;
+      }
+      if constexpr (kDerivatives) {
+        const float gx = texel[1];
+        const float gy = texel[2];
+        // Only the three corners of the sample's triangle have non-zero weight.
+        const int tri = s.triangle;
+        const float* w = s.weight.data() + tri;
+        const float j[kSampleParams] = {
+            -w[0] * gx, -w[0] * gy, -w[1] * gx, -w[1] * gy, -w[2] * gx, -w[2] * gy, t, 1.0f};
+        const float rr = robust * static_cast<float>(r);
+        float(*h)[kSampleParams] = acc.hessian[tri];
+        float* g = acc.gradient[tri];
+        for (int a = 0; a < kSampleParams; ++a) {
+          const float ja = robust * j[a];
+          g[a] += rr * j[a];
+          for (int b = 0; b < kSampleParams; ++b) h[a][b] += ja * j[b];
+        }
+      }
     }
-    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
-    const double r = gain * t + bias - value;
-    ++out->valid;
-    out->sum_sq += r * r;
-    // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
-    double robust = 1.0;
-    if (huber > 0.0 && std::abs(r) > huber) {
-      robust = huber / std::abs(r);
-      out->cost += weight * (2.0 * huber * std::abs(r) - huber * huber);
-    } else {
-      out->cost += weight * r * r;
-    }
-    if (!with_derivatives) continue;
-    // Only the three corners of the sample's triangle have non-zero weight: accumulate the
-    // 8 x 8 lower triangle over (those corners' x, y, gain, bias) instead of the full 10 x 10.
-    const int k0 = s.triangle == 0 ? 0 : 1;
-    const int index[8] = {2 * k0,     2 * k0 + 1, 2 * k0 + 2, 2 * k0 + 3,
-                          2 * k0 + 4, 2 * k0 + 5, 8,          9};
-    const double j[8] = {-s.weight[k0] * gx,     -s.weight[k0] * gy,
-                         -s.weight[k0 + 1] * gx, -s.weight[k0 + 1] * gy,
-                         -s.weight[k0 + 2] * gx, -s.weight[k0 + 2] * gy,
-                         t,                      1.0};
-    const double wr = weight * robust;
-    for (int a = 0; a < 8; ++a) {
-      const double ja = wr * j[a];
-      out->gradient[index[a]] += ja * r;
-      for (int b = 0; b <= a; ++b) out->hessian(index[a], index[b]) += ja * j[b];
-    }
+    if constexpr (kDerivatives) FlushNormals(weight, &acc, out);
   }
-  if (with_derivatives) out->hessian = out->hessian.selfadjointView<Eigen::Lower>();
+  out->valid = valid;
+  out->sum_sq = sum_sq;
+  out->cost = weight * (cost + outside * kOutsidePenalty);
 }
 
 // Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position.
@@ -160,6 +220,71 @@ TemplateBank TemplateBank::Build(const std::vector<cv::Mat>& templates, int num_
   return bank;
 }
 
+namespace {
+
+// The sparse normal equations' pattern (lower triangle, compressed columns): every diagonal
+// entry and every cell's block, zero or not, so that it is analysed once per alignment.
+struct NormalPattern {
+  Eigen::SparseMatrix<double> matrix;  // Values are scratch.
+  std::vector<int> diagonal_slot;      // Value index of (u, u).
+  std::vector<int> cell_slot;          // Value index of cell c's (a, b), a >= b: c * 100 + 10 a + b.
+  int params = kCellParams;            // Cell parameters in the system (8 without gain, bias).
+};
+
+NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool gain_bias) {
+  const int num_cells = static_cast<int>(mesh.cells.size());
+  const int num_vertices = static_cast<int>(mesh.vertices.size());
+  NormalPattern p;
+  p.params = gain_bias ? kCellParams : 8;
+  std::vector<std::array<int, kCellParams>> cell_index(num_cells);
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(static_cast<size_t>(num_cells) * 55 + num_unknowns);
+  for (int u = 0; u < num_unknowns; ++u) triplets.emplace_back(u, u, 0.0);
+  for (int c = 0; c < num_cells; ++c) {
+    auto& index = cell_index[c];
+    for (int k = 0; k < 4; ++k) {
+      index[2 * k] = 2 * mesh.cells[c].corner[k];
+      index[2 * k + 1] = 2 * mesh.cells[c].corner[k] + 1;
+    }
+    index[8] = 2 * num_vertices + 2 * c;
+    index[9] = 2 * num_vertices + 2 * c + 1;
+    for (int a = 0; a < p.params; ++a) {
+      for (int b = 0; b < p.params; ++b) {
+        if (index[a] >= index[b]) triplets.emplace_back(index[a], index[b], 0.0);
+      }
+    }
+  }
+  p.matrix.resize(num_unknowns, num_unknowns);
+  p.matrix.setFromTriplets(triplets.begin(), triplets.end());
+  p.matrix.makeCompressed();
+  const int* outer = p.matrix.outerIndexPtr();
+  const int* inner = p.matrix.innerIndexPtr();
+  auto slot = [&](int row, int col) {
+    const int* begin = inner + outer[col];
+    const int* end = inner + outer[col + 1];
+    const int* it = std::lower_bound(begin, end, row);
+    NRT_DCHECK(it != end && *it == row);
+    return static_cast<int>(it - inner);
+  };
+  p.diagonal_slot.resize(num_unknowns);
+  for (int u = 0; u < num_unknowns; ++u) p.diagonal_slot[u] = slot(u, u);
+  p.cell_slot.assign(static_cast<size_t>(num_cells) * kCellParams * kCellParams, -1);
+  for (int c = 0; c < num_cells; ++c) {
+    const auto& index = cell_index[c];
+    for (int a = 0; a < p.params; ++a) {
+      for (int b = 0; b <= a; ++b) {
+        // The cell's (a, b) and (b, a) are one lower-triangle entry of the global matrix.
+        const int row = std::max(index[a], index[b]);
+        const int col = std::min(index[a], index[b]);
+        p.cell_slot[static_cast<size_t>(c) * 100 + 10 * a + b] = slot(row, col);
+      }
+    }
+  }
+  return p;
+}
+
+}  // namespace
+
 MeshAlignResult AlignMesh(const GrayPyramid& image,
                           const TemplateBank& bank,
                           const MeshAlignOptions& options,
@@ -179,13 +304,30 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       std::min({options.num_levels, image.num_levels(), static_cast<int>(bank.level.size())});
   const int num_unknowns = 2 * num_vertices + 2 * num_cells;
   const std::vector<cv::Point2d> start = mesh->vertices;
+  // Cell systems at the current position and at a trial step; an accepted step swaps them.
   std::vector<CellSystem> systems(num_cells);
+  std::vector<CellSystem> trial(num_cells);
   bool converged_finest = false;
+
+  NormalPattern pattern = BuildNormalPattern(*mesh, num_unknowns, options.estimate_gain_bias);
+  const int nnz = static_cast<int>(pattern.matrix.nonZeros());
+  std::vector<double> hessian(nnz);
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  solver.analyzePattern(pattern.matrix);
+  Eigen::VectorXd gradient(num_unknowns);
+  Eigen::VectorXd diag(num_unknowns);
 
   const int finest = std::min(options.finest_level, levels - 1);
   for (int l = levels - 1; l >= finest; --l) {
     const double scale = 1.0 / (1 << l);
-    const LevelState level{&image.image[l], &image.grad_x[l], &image.grad_y[l], scale};
+    cv::Mat packed_here;
+    if (static_cast<int>(image.packed.size()) <= l) {  // A pyramid built by hand.
+      cv::merge(std::vector<cv::Mat>{image.image[l], image.grad_x[l], image.grad_y[l],
+                                     cv::Mat::zeros(image.image[l].size(), CV_32FC1)},
+                packed_here);
+    }
+    const LevelState level{
+        &image.image[l], packed_here.empty() ? &image.packed[l] : &packed_here, scale};
     const std::vector<cv::Mat>& templates = bank.level[l];
     std::vector<TemplateSample> samples = TemplateSamples(templates[0].size());
     const cv::Size tsize = templates[0].size();
@@ -208,23 +350,24 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       const auto& k = mesh->cells[c].corner;
       return std::array<cv::Point2d, 4>{pts[k[0]], pts[k[1]], pts[k[2]], pts[k[3]]};
     };
+    // Fills `out` at (pts, g, b) and returns the total cost, summed in cell order.
     auto evaluate = [&](const std::vector<cv::Point2d>& pts,
                         const std::vector<double>& g,
                         const std::vector<double>& b,
-                        bool with_derivatives) {
+                        std::vector<CellSystem>* out) {
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         for (int c = range.start; c < range.end; ++c) {
           const double w = mesh->cells[c].weight;
           if (w <= 0.0) {
-            systems[c] = CellSystem();
+            (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
-                         options.huber_threshold, with_derivatives, &systems[c]);
+          AccumulateCell<true>(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
+                               options.huber_threshold, &(*out)[c]);
         }
       });
       double cost = 0.0;
-      for (const CellSystem& s : systems) cost += s.cost;
+      for (const CellSystem& s : *out) cost += s.cost;
       return cost;
     };
 
@@ -237,34 +380,35 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     }
 
     double damping = options.initial_damping;
-    double cost = evaluate(x, gain, bias, true);
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
-    bool analysed = false;
+    double cost = evaluate(x, gain, bias, &systems);
     bool level_converged = false;
+    std::vector<cv::Point2d> x_new(num_vertices);
+    std::vector<double> gain_new(num_cells);
+    std::vector<double> bias_new(num_cells);
     for (int it = 0; it < options.max_iterations; ++it) {
       ++result.iterations;
       // Assemble the sparse normal equations from the per-cell blocks.
-      std::vector<Eigen::Triplet<double>> triplets;
-      triplets.reserve(static_cast<size_t>(num_cells) * kCellParams * kCellParams);
-      Eigen::VectorXd gradient = Eigen::VectorXd::Zero(num_unknowns);
+      std::fill(hessian.begin(), hessian.end(), 0.0);
+      gradient.setZero();
       double diag_sum = 0.0;
       int diag_count = 0;
-      // Every cell and every diagonal entry is in the pattern, zero or not, so the sparsity
-      // pattern is the same in every iteration and is analysed once per level.
-      for (int u = 0; u < num_unknowns; ++u) triplets.emplace_back(u, u, 0.0);
       for (int c = 0; c < num_cells; ++c) {
         const CellSystem& s = systems[c];
-        int index[kCellParams];
+        const int* slot = &pattern.cell_slot[static_cast<size_t>(c) * 100];
+        const auto& corner = mesh->cells[c].corner;
         for (int k = 0; k < 4; ++k) {
-          index[2 * k] = 2 * mesh->cells[c].corner[k];
-          index[2 * k + 1] = 2 * mesh->cells[c].corner[k] + 1;
+          gradient[2 * corner[k]] += s.gradient[2 * k];
+          gradient[2 * corner[k] + 1] += s.gradient[2 * k + 1];
         }
-        index[8] = 2 * num_vertices + 2 * c;
-        index[9] = 2 * num_vertices + 2 * c + 1;
-        const int params = options.estimate_gain_bias ? kCellParams : 8;
-        for (int a = 0; a < params; ++a) {
-          gradient[index[a]] += s.gradient[a];
-          for (int b = 0; b < params; ++b) triplets.emplace_back(index[a], index[b], s.hessian(a, b));
+        if (pattern.params == kCellParams) {
+          gradient[2 * num_vertices + 2 * c] += s.gradient[8];
+          gradient[2 * num_vertices + 2 * c + 1] += s.gradient[9];
+        }
+        for (int a = 0; a < pattern.params; ++a) {
+          for (int b = 0; b < a; ++b) hessian[slot[10 * a + b]] += s.hessian(a, b);
+          // A vertex shared by two of the cell's corners does not occur; a diagonal entry
+          // of the cell is a diagonal entry of the global matrix.
+          hessian[slot[10 * a + a]] += s.hessian(a, a);
         }
         if (s.valid == 0) continue;
         for (int a = 0; a < 8; ++a) {
@@ -277,11 +421,9 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         result.termination = AlignTermination::kNoValidPixels;
         break;
       }
-      Eigen::SparseMatrix<double> hessian(num_unknowns, num_unknowns);
-      hessian.setFromTriplets(triplets.begin(), triplets.end());
       // Anchor: a weak spring from each vertex to its start (level coordinates).
       const double anchor = options.anchor_weight * mean_diag;
-      Eigen::VectorXd diag = hessian.diagonal();
+      for (int u = 0; u < num_unknowns; ++u) diag[u] = hessian[pattern.diagonal_slot[u]];
       for (int v = 0; v < num_vertices; ++v) {
         for (int d = 0; d < 2; ++d) {
           const double offset = d == 0 ? x[v].x - start[v].x * scale : x[v].y - start[v].y * scale;
@@ -292,49 +434,47 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       // Levenberg-Marquardt on the diagonal, plus a tiny ridge for unobserved unknowns.
       bool accepted = false;
       while (!accepted) {
-        Eigen::SparseMatrix<double> damped = hessian;
+        double* damped = pattern.matrix.valuePtr();
+        std::copy(hessian.begin(), hessian.end(), damped);
         for (int u = 0; u < num_unknowns; ++u) {
-          damped.coeffRef(u, u) = diag[u] * (1.0 + damping) + 1e-9 * mean_diag + 1e-12;
+          damped[pattern.diagonal_slot[u]] = diag[u] * (1.0 + damping) + 1e-9 * mean_diag + 1e-12;
         }
-        if (!analysed) {
-          solver.analyzePattern(damped);
-          analysed = true;
-        }
-        solver.factorize(damped);
+        solver.factorize(pattern.matrix);
         if (solver.info() != Eigen::Success) {
           damping = std::max(damping * 10.0, 1e-6);
           if (damping > 1e8) break;
           continue;
         }
         const Eigen::VectorXd delta = solver.solve(-gradient);
-        std::vector<cv::Point2d> x_new = x;
         double max_step = 0.0;
         for (int v = 0; v < num_vertices; ++v) {
-          x_new[v].x += delta[2 * v];
-          x_new[v].y += delta[2 * v + 1];
+          x_new[v].x = x[v].x + delta[2 * v];
+          x_new[v].y = x[v].y + delta[2 * v + 1];
           max_step = std::max({max_step, std::abs(delta[2 * v]), std::abs(delta[2 * v + 1])});
         }
-        std::vector<double> gain_new = gain;
-        std::vector<double> bias_new = bias;
-        if (options.estimate_gain_bias) {
-          for (int c = 0; c < num_cells; ++c) {
+        for (int c = 0; c < num_cells; ++c) {
+          gain_new[c] = gain[c];
+          bias_new[c] = bias[c];
+          if (options.estimate_gain_bias) {
             gain_new[c] += delta[2 * num_vertices + 2 * c];
             bias_new[c] += delta[2 * num_vertices + 2 * c + 1];
           }
         }
-        const double new_cost = evaluate(x_new, gain_new, bias_new, false);
+        const double new_cost = evaluate(x_new, gain_new, bias_new, &trial);
         if (new_cost <= cost) {
           accepted = true;
-          x = std::move(x_new);
-          gain = std::move(gain_new);
-          bias = std::move(bias_new);
-          cost = evaluate(x, gain, bias, true);
           damping = std::max(damping * 0.1, 1e-7);
+          x.swap(x_new);
+          gain.swap(gain_new);
+          bias.swap(bias_new);
+          systems.swap(trial);
+          cost = new_cost;
           if (max_step / scale < options.min_step_px) level_converged = true;
         } else {
           damping = std::max(damping * 10.0, 1e-6);
-          // No descent direction left at any damping: at a minimum to numerical precision.
-          if (damping > 1e8 || max_step / scale < 0.1 * options.min_step_px) {
+          // No descent direction left at any damping, or the step that fails to descend is
+          // already below the tolerance: at a minimum to within min_step_px.
+          if (damping > 1e8 || max_step / scale < options.min_step_px) {
             level_converged = true;
             break;
           }
@@ -349,7 +489,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       converged_finest = level_converged;
       double weighted = 0.0;
       double weight_sum = 0.0;
-      evaluate(x, gain, bias, false);
+      // `systems` holds the cells at the final position.
       for (int c = 0; c < num_cells; ++c) {
         const CellSystem& s = systems[c];
         result.cell_valid_fraction[c] = s.total > 0 ? double(s.valid) / s.total : 0.0;
