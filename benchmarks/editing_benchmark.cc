@@ -7,13 +7,15 @@
 // Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
 // 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
 // (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Start; smoothing_ms,
-// the amortised geometry smoothing and set-up.
+// the amortised geometry smoothing and set-up; cpu_ms_per_frame, the process's CPU time per
+// frame over all threads (steadier than wall time on a shared machine).
 //
 //   build/bin/editing_benchmark --benchmark_filter=BM_EditFrame1080p
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <cmath>
+#include <ctime>
 
 #include <opencv2/core.hpp>
 
@@ -84,11 +86,18 @@ void BM_EditFrame1080p(benchmark::State& state) {
   auto ms = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double, std::milli>(b - a).count();
   };
+  auto cpu_ms = [] {
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  };
   int64_t frames = 0;
+  double cpu_total_ms = 0;
   double total_ms = 0, field_ms = 0, lighting_ms = 0, composite_ms = 0, layers_ms = 0, smoothing_ms = 0;
   for (auto _ : state) {
     // A fresh editor per pass of the shot (its window state), as nrt-replace makes per shot.
     const auto start = Clock::now();
+    const double cpu_start = cpu_ms();
     auto smoothed = SmoothLatticeSequence(shot.lattices, GeometrySmoothingOptions());
     auto editor = PatchEditor::Create(*smoothed, *texture, options);
     if (!editor.ok()) state.SkipWithError("create");
@@ -110,6 +119,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
     }
     for (; next < kFrames; ++next) render(next);
     total_ms += ms(start, Clock::now());
+    cpu_total_ms += cpu_ms() - cpu_start;
     const PatchEditorStats& st = (*editor)->stats();
     field_ms += st.field_ms;
     lighting_ms += st.lighting_ms;
@@ -117,6 +127,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   }
   state.counters["frames"] = static_cast<double>(frames);
   state.counters["ms_per_frame"] = total_ms / frames;
+  state.counters["cpu_ms_per_frame"] = cpu_total_ms / frames;
   state.counters["field_ms"] = field_ms / frames;
   state.counters["lighting_ms"] = lighting_ms / frames;
   state.counters["composite_ms"] = composite_ms / frames;

@@ -163,10 +163,17 @@ Status Composite(const cv::Mat& frame_linear,
   const cv::Vec3f median_mean{float(mean_m[0]), float(mean_m[1]), float(mean_m[2])};
   const float lo = static_cast<float>(options.mismatch_low);
   const float span = static_cast<float>(options.mismatch_high - options.mismatch_low);
-  // The mip level is constant over a facet (its footprint is).
-  std::vector<float> lod(field.facets.size());
-  for (size_t f = 0; f < field.facets.size(); ++f) {
-    lod[f] = insert.Lod(field.facets[f].footprint[0], field.facets[f].footprint[1]);
+  // Per facet: the mip level (its footprint is constant) and the occluder test's threshold
+  // scale. Textons the lattice calls occluded need stronger evidence to be replaced: the
+  // thresholds shrink with their visibility below kVisibleThreshold.
+  const size_t num_facets = field.facets.size();
+  std::vector<float> lod(num_facets), strictness(num_facets);
+  for (size_t f = 0; f < num_facets; ++f) {
+    const DeformationField::Facet& facet = field.facets[f];
+    lod[f] = insert.Lod(facet.footprint[0], facet.footprint[1]);
+    const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
+    const float q = v / float(kVisibleThreshold);
+    strictness[f] = v >= kVisibleThreshold ? 1.0f : q * q;
   }
 
   // One pass over the rows of the field's bounds. The occluder test needs the expected colour
@@ -237,16 +244,14 @@ Status Composite(const cv::Mat& frame_linear,
           float den = 0;
           for (int c = 0; c < 3; ++c) den += g[x][c] * median_mean[c] + eps;
           const float r = best / den;
-          // Textons the lattice calls occluded need stronger evidence to be replaced: the
-          // thresholds shrink with their visibility below kVisibleThreshold.
-          const float v = field.cell_visibility[field.facets[fc[x]].cell];
-          const float k = v >= kVisibleThreshold ? 1.0f : (v / float(kVisibleThreshold)) * (v / float(kVisibleThreshold));
+          const float k = strictness[fc[x]];
           const float t = k > 0 ? std::clamp((r - lo * k) / (span * k), 0.0f, 1.0f) : 1.0f;
           match = 1.0f - t * t * (3 - 2 * t);
         }
         const float alpha = cov[x] * match;
         if (alpha <= 0) continue;
-        const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]]);
+        cv::Vec2f st_x;
+        const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]], &st_x);
         const cv::Vec3f L = options.apply_lighting ? g[x] : cv::Vec3f(1, 1, 1);
         const float keep = 1.0f - alpha * n[3];
         for (int c = 0; c < 3; ++c) {
@@ -256,7 +261,7 @@ Status Composite(const cv::Mat& frame_linear,
         matte[x] = 1.0f - (1.0f - matte[x]) * keep;
         if (n[3] > 0) {
           shading[x] = g[x];
-          st[x] = insert.St(ab[x][0], ab[x][1]);
+          st[x] = st_x;
         }
       }
       const int recycled = slot_prev;

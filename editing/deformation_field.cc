@@ -25,6 +25,12 @@ inline cv::Point2d Bilinear(const std::array<cv::Point2d, 4>& q, double u, doubl
   return (1 - u) * (1 - v) * q[0] + u * (1 - v) * q[1] + (1 - u) * v * q[2] + u * v * q[3];
 }
 
+// floor for the frame's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
+inline int FloorToInt(double x) {
+  const int i = static_cast<int>(x);
+  return i - (x < i);
+}
+
 struct Vertex {
   float x, y, a, b;
 };
@@ -243,44 +249,58 @@ void ComputeDeformationField(const LatticeSurface& surface,
   auto priority = [&](int c) { return cells[c].texton < 0 ? 0.0f : 1.0f + float(cells[c].visibility); };
   std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return priority(x) < priority(y); });
 
+  // 2 n^2 triangles per cell, built in parallel in drawing order; cells entirely outside the
+  // frame are dropped afterwards.
+  const size_t per_cell = static_cast<size_t>(2 * n * n);
+  std::vector<Triangle> built(order.size() * per_cell);
+  std::vector<char> in_frame(order.size(), 0);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(order.size())), [&](const cv::Range& range) {
+    std::vector<cv::Point2f> grid((n + 1) * (n + 1));
+    std::vector<cv::Point2f> lab((n + 1) * (n + 1));
+    for (int o = range.start; o < range.end; ++o) {
+      const int c = order[o];
+      const LatticeSurface::Cell& cell = cells[c];
+      double lo = 0, hi = 1;
+      if (loose && options.margin_px > 0) {
+        const cv::Point2f c1 = surface.Map(c, 0, 0), c4 = surface.Map(c, 1, 1);
+        const cv::Point2f c2 = surface.Map(c, 1, 0), c3 = surface.Map(c, 0, 1);
+        const double side = 0.5 * (cv::norm(c4 - c1) + cv::norm(c3 - c2)) / std::sqrt(2.0);
+        const double e = side > 1e-6 ? std::min(0.5, options.margin_px / side) : 0.0;
+        lo = -e;
+        hi = 1 + e;
+      }
+      float xmin = 1e30f, xmax = -1e30f, ymin = 1e30f, ymax = -1e30f;
+      for (int l = 0; l <= n; ++l) {
+        for (int k = 0; k <= n; ++k) {
+          const double u = lo + (hi - lo) * k / n, v = lo + (hi - lo) * l / n;
+          const cv::Point2f p = surface.Map(c, u, v);
+          grid[l * (n + 1) + k] = p;
+          lab[l * (n + 1) + k] = cv::Point2f(static_cast<float>(cell.i + u), static_cast<float>(cell.j + v));
+          xmin = std::min(xmin, p.x);
+          xmax = std::max(xmax, p.x);
+          ymin = std::min(ymin, p.y);
+          ymax = std::max(ymax, p.y);
+        }
+      }
+      if (xmax < -1 || ymax < -1 || xmin > size.width || ymin > size.height) continue;
+      in_frame[o] = 1;
+      const float prio = priority(c);
+      Triangle* out = built.data() + o * per_cell;
+      for (int l = 0; l < n; ++l) {
+        for (int k = 0; k < n; ++k) {
+          const int p00 = l * (n + 1) + k, p10 = p00 + 1, p01 = p00 + n + 1, p11 = p01 + 1;
+          auto vert = [&](int p) { return Vertex{grid[p].x, grid[p].y, lab[p].x, lab[p].y}; };
+          *out++ = {{vert(p00), vert(p10), vert(p01)}, prio, c};
+          *out++ = {{vert(p10), vert(p11), vert(p01)}, prio, c};
+        }
+      }
+    }
+  });
   std::vector<Triangle> triangles;
-  triangles.reserve(cells.size() * n * n * 2);
-  std::vector<cv::Point2f> grid((n + 1) * (n + 1));
-  std::vector<cv::Point2f> lab((n + 1) * (n + 1));
-  for (int c : order) {
-    const LatticeSurface::Cell& cell = cells[c];
-    double lo = 0, hi = 1;
-    if (loose && options.margin_px > 0) {
-      const cv::Point2f c1 = surface.Map(c, 0, 0), c4 = surface.Map(c, 1, 1);
-      const cv::Point2f c2 = surface.Map(c, 1, 0), c3 = surface.Map(c, 0, 1);
-      const double side = 0.5 * (cv::norm(c4 - c1) + cv::norm(c3 - c2)) / std::sqrt(2.0);
-      const double e = side > 1e-6 ? std::min(0.5, options.margin_px / side) : 0.0;
-      lo = -e;
-      hi = 1 + e;
-    }
-    float xmin = 1e30f, xmax = -1e30f, ymin = 1e30f, ymax = -1e30f;
-    for (int l = 0; l <= n; ++l) {
-      for (int k = 0; k <= n; ++k) {
-        const double u = lo + (hi - lo) * k / n, v = lo + (hi - lo) * l / n;
-        const cv::Point2f p = surface.Map(c, u, v);
-        grid[l * (n + 1) + k] = p;
-        lab[l * (n + 1) + k] = cv::Point2f(static_cast<float>(cell.i + u), static_cast<float>(cell.j + v));
-        xmin = std::min(xmin, p.x);
-        xmax = std::max(xmax, p.x);
-        ymin = std::min(ymin, p.y);
-        ymax = std::max(ymax, p.y);
-      }
-    }
-    if (xmax < -1 || ymax < -1 || xmin > size.width || ymin > size.height) continue;
-    const float prio = priority(c);
-    for (int l = 0; l < n; ++l) {
-      for (int k = 0; k < n; ++k) {
-        const int p00 = l * (n + 1) + k, p10 = p00 + 1, p01 = p00 + n + 1, p11 = p01 + 1;
-        auto vert = [&](int p) { return Vertex{grid[p].x, grid[p].y, lab[p].x, lab[p].y}; };
-        triangles.push_back({{vert(p00), vert(p10), vert(p01)}, prio, c});
-        triangles.push_back({{vert(p10), vert(p11), vert(p01)}, prio, c});
-      }
-    }
+  triangles.reserve(built.size());
+  for (size_t o = 0; o < order.size(); ++o) {
+    if (!in_frame[o]) continue;
+    triangles.insert(triangles.end(), built.begin() + o * per_cell, built.begin() + (o + 1) * per_cell);
   }
 
   // The facets: the inverse map of each triangle, (a, b) = affine(x, y), the barycentric
@@ -374,10 +394,35 @@ void ComputeDeformationField(const LatticeSurface& surface,
         const int y1 = std::min(row1 - 1, static_cast<int>(std::floor(ymax)));
         const float prio = tri.priority;
         constexpr double kEps = -1e-7;
+        // Along a row the three barycentric weights are linear in x: l = p + q x. The span where
+        // all are >= kEps, widened by a pixel against rounding, bounds the pixels to test.
+        const double q1 = double(C.y - A.y) * inv, q2 = -double(B.y - A.y) * inv;
         for (int y = y0; y <= y1; ++y) {
           cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
           int* fc = field.facet.ptr<int>(y);
-          for (int x = x0; x <= x1; ++x) {
+          const double p1 = -A.x * q1 - (y - A.y) * double(C.x - A.x) * inv;
+          const double p2 = -A.x * q2 + (y - A.y) * double(B.x - A.x) * inv;
+          double lo = x0, hi = x1;
+          bool empty = false;
+          auto clip = [&](double p, double q) {  // p + q x >= kEps.
+            if (std::abs(q) < 1e-12) {
+              empty |= p < kEps - 1e-6;
+              return;
+            }
+            const double bound = (kEps - p) / q;
+            if (q > 0) {
+              lo = std::max(lo, bound);
+            } else {
+              hi = std::min(hi, bound);
+            }
+          };
+          clip(p1, q1);
+          clip(p2, q2);
+          clip(1 - p1 - p2, -q1 - q2);
+          if (empty || !(lo <= hi + 2)) continue;
+          const int xs = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
+          const int xe = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
+          for (int x = xs; x <= xe; ++x) {
             // Barycentric weights of B and C; inside when all three are >= 0.
             const double l1 = ((x - A.x) * double(C.y - A.y) - (y - A.y) * double(C.x - A.x)) * inv;
             const double l2 = ((y - A.y) * double(B.x - A.x) - (x - A.x) * double(B.y - A.y)) * inv;
@@ -408,13 +453,13 @@ void ComputeDeformationField(const LatticeSurface& surface,
           const double alo = a - fp[0], ahi = a + fp[0], blo = b - fp[1], bhi = b + fp[1];
           const LatticeSurface::Cell& own = cells[f.cell];
           auto inside = [&](double sa, double sb) {
-            const int ci = static_cast<int>(std::floor(sa)), cj = static_cast<int>(std::floor(sb));
+            const int ci = FloorToInt(sa), cj = FloorToInt(sb);
             if (loose) return ci == own.i && cj == own.j;
             return surface.FindTracked(ci, cj) >= 0;
           };
           // Whole pixel inside one tracked cell (the common case) or clearly outside.
-          const int ci0 = static_cast<int>(std::floor(alo)), ci1 = static_cast<int>(std::floor(ahi));
-          const int cj0 = static_cast<int>(std::floor(blo)), cj1 = static_cast<int>(std::floor(bhi));
+          const int ci0 = FloorToInt(alo), ci1 = FloorToInt(ahi);
+          const int cj0 = FloorToInt(blo), cj1 = FloorToInt(bhi);
           if (ci0 == ci1 && cj0 == cj1) {
             cov[x] = inside(a, b) ? 1.0f : 0.0f;
             continue;

@@ -60,6 +60,9 @@ StatusOr<LatticeTexture> LatticeTexture::Create(const cv::Mat& rgba,
     t.levels_.push_back(next);
     level = next;
   }
+  for (const cv::Mat& l : t.levels_) {
+    t.views_.push_back({l.ptr<cv::Vec4f>(0), l.step1() / 4, l.cols, l.rows});
+  }
   return t;
 }
 

@@ -12,6 +12,7 @@
 // 1 - (y + 0.5) / H) at texel centres.
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -52,15 +53,63 @@ class LatticeTexture {
   // level (fractional) of a footprint, and the sample at that level.
   float Lod(float ha, float hb) const;
   cv::Vec4f SampleAtLod(float a, float b, float lod) const;
+  // SampleAtLod and St(a, b) in one lookup (the per-pixel path of the compositor).
+  cv::Vec4f SampleAtLod(float a, float b, float lod, cv::Vec2f* st) const;
 
   // Nuke-convention ST coordinates of (a, b).
   cv::Vec2f St(float a, float b) const;
 
  private:
+  struct LevelView {
+    const cv::Vec4f* data = nullptr;
+    size_t stride = 0;  // Texels per row.
+    int w = 0;
+    int h = 0;
+  };
+  // floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without
+  // SSE4.1.
+  static int FloorToInt(double x) {
+    const int i = static_cast<int>(x);
+    return i - (x < i);
+  }
   cv::Vec4f SampleLevel(int level, double u, double v) const;
+  // Bilinear, periodic, at (fu, fv) in [0, 1)^2.
+  cv::Vec4f SamplePeriodic(int level, double fu, double fv) const {
+    const LevelView& l = views_[level];
+    const double x = fu * l.w - 0.5, y = fv * l.h - 0.5;
+    int x0 = FloorToInt(x), y0 = FloorToInt(y);
+    const float tx = static_cast<float>(x - x0), ty = static_cast<float>(y - y0);
+    int x1 = x0 + 1, y1 = y0 + 1;
+    // fu in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
+    if (x0 < 0) x0 += l.w;
+    if (x1 >= l.w) x1 -= l.w;
+    if (y0 < 0) y0 += l.h;
+    if (y1 >= l.h) y1 -= l.h;
+    const cv::Vec4f* r0 = l.data + y0 * l.stride;
+    const cv::Vec4f* r1 = l.data + y1 * l.stride;
+    return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+  }
 
   TexturePlacement placement_;
   std::vector<cv::Mat> levels_;  // CV_32FC4, level 0 full size, each half the previous.
+  std::vector<LevelView> views_;  // Into levels_' pixels (shared by copies of the Mats).
 };
+
+inline cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod, cv::Vec2f* st) const {
+  if (!placement_.periodic) {
+    *st = St(a, b);
+    return SampleAtLod(a, b, lod);
+  }
+  const double u = (a - placement_.origin_a) / placement_.span_a;
+  const double v = (b - placement_.origin_b) / placement_.span_b;
+  const double fu = u - FloorToInt(u), fv = v - FloorToInt(v);
+  *st = cv::Vec2f(static_cast<float>(fu), static_cast<float>(1.0 - fv));
+  const int last = static_cast<int>(views_.size()) - 1;
+  const int l0 = std::min(static_cast<int>(lod), last);
+  const float t = lod - l0;
+  const cv::Vec4f s0 = SamplePeriodic(l0, fu, fv);
+  if (t <= 1e-4f || l0 + 1 > last) return s0;
+  return s0 * (1 - t) + SamplePeriodic(l0 + 1, fu, fv) * t;
+}
 
 }  // namespace nrt

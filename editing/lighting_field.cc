@@ -21,10 +21,19 @@ std::string Num(double v) {
   return buf;
 }
 
-cv::Mat Blur(const cv::Mat& m, double sigma_px) {
-  cv::Mat out;
-  cv::GaussianBlur(m, out, cv::Size(0, 0), sigma_px, sigma_px, cv::BORDER_REFLECT);
-  return out;
+// Independent blurs run side by side (each is serial inside OpenCV at the canvas's size).
+struct BlurJob {
+  const cv::Mat* src;
+  double sigma_px;
+  cv::Mat* dst;
+};
+void BlurAll(const std::vector<BlurJob>& jobs) {
+  cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k) {
+      cv::GaussianBlur(*jobs[k].src, *jobs[k].dst, cv::Size(0, 0), jobs[k].sigma_px, jobs[k].sigma_px,
+                       cv::BORDER_REFLECT);
+    }
+  });
 }
 
 // The median texton tiled over the canvas.
@@ -99,23 +108,25 @@ AlignedTextons SampleAlignedTextons(const cv::Mat& frame_linear,
   const int s = canvas.s;
   const float w_max = static_cast<float>(frame_linear.cols) - 0.5f;
   const float h_max = static_cast<float>(frame_linear.rows) - 0.5f;
-  for (int cj = 0; cj < canvas.nj; ++cj) {
-    for (int ci = 0; ci < canvas.ni; ++ci) {
-      const int cell = surface.FindTracked(canvas.i_begin + ci, canvas.j_begin + cj);
-      if (cell < 0) continue;
-      const float w = surface.cells()[cell].visibility >= kVisibleThreshold ? 1.0f : 0.0f;
-      for (int y = 0; y < s; ++y) {
-        cv::Vec2f* m = map.ptr<cv::Vec2f>(cj * s + y) + ci * s;
-        float* wt = out.weight.ptr<float>(cj * s + y) + ci * s;
-        for (int x = 0; x < s; ++x) {
-          const cv::Point2f p = surface.Map(cell, (x + 0.5) / s, (y + 0.5) / s);
-          m[x] = cv::Vec2f(p.x, p.y);
-          const bool inside = p.x >= -0.5f && p.y >= -0.5f && p.x <= w_max && p.y <= h_max;
-          wt[x] = inside ? w : 0.0f;
+  cv::parallel_for_(cv::Range(0, canvas.nj), [&](const cv::Range& rows) {
+    for (int cj = rows.start; cj < rows.end; ++cj) {
+      for (int ci = 0; ci < canvas.ni; ++ci) {
+        const int cell = surface.FindTracked(canvas.i_begin + ci, canvas.j_begin + cj);
+        if (cell < 0) continue;
+        const float w = surface.cells()[cell].visibility >= kVisibleThreshold ? 1.0f : 0.0f;
+        for (int y = 0; y < s; ++y) {
+          cv::Vec2f* m = map.ptr<cv::Vec2f>(cj * s + y) + ci * s;
+          float* wt = out.weight.ptr<float>(cj * s + y) + ci * s;
+          for (int x = 0; x < s; ++x) {
+            const cv::Point2f p = surface.Map(cell, (x + 0.5) / s, (y + 0.5) / s);
+            m[x] = cv::Vec2f(p.x, p.y);
+            const bool inside = p.x >= -0.5f && p.y >= -0.5f && p.x <= w_max && p.y <= h_max;
+            wt[x] = inside ? w : 0.0f;
+          }
         }
       }
     }
-  }
+  });
   cv::remap(frame_linear, out.rgb, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   return out;
 }
@@ -172,7 +183,11 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   // the second, local fit leaves out the samples that do not look like the pattern under the
   // first fit's light (an occluder over part of a texton, a fold's other layer).
   const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
-  cv::Mat num = Blur(wm.mul(aligned.rgb), fill_sigma), den = Blur(wm.mul(m), fill_sigma);
+  cv::Mat num, den;
+  {
+    const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
+    BlurAll({{&wzm, fill_sigma, &num}, {&wmm, fill_sigma, &den}});
+  }
 
   const float eps = static_cast<float>(options.epsilon);
   const float limit = static_cast<float>(options.outlier_residual);
@@ -197,11 +212,12 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
   wm = w3.mul(m);
   const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
-  obs.num = Blur(wzm, sigma);
-  obs.den = Blur(wmm, sigma);
-  obs.support = Blur(weight, sigma);
-  obs.num_fill = Blur(wzm, fill_sigma);
-  obs.den_fill = Blur(wmm, fill_sigma);
+  // The two wide blurs first, so that two workers finish together.
+  BlurAll({{&wzm, fill_sigma, &obs.num_fill},
+           {&wmm, fill_sigma, &obs.den_fill},
+           {&wzm, sigma, &obs.num},
+           {&wmm, sigma, &obs.den},
+           {&weight, sigma, &obs.support}});
   const double n_px = std::max(1.0, double(wzm.total()));
   const cv::Scalar nt = cv::sum(wzm), dt = cv::sum(wmm);
   obs.num_total = cv::Vec3d(nt[0], nt[1], nt[2]) / n_px;
@@ -215,23 +231,17 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
   NRT_CHECK(!observations.empty() && observations.size() == weights.size());
   const LatticeCanvas canvas = observations[0]->canvas;
   const cv::Size size = canvas.size();
-  cv::Mat num(size, CV_32FC3, cv::Scalar::all(0)), den = num.clone();
-  cv::Mat num_fill = num.clone(), den_fill = num.clone();
-  cv::Mat support(size, CV_32FC1, cv::Scalar::all(0));
+  const size_t num_obs = observations.size();
   cv::Vec3d nt(0, 0, 0), dt(0, 0, 0);
   double w_sum = 0;
-  for (size_t k = 0; k < observations.size(); ++k) {
+  std::vector<float> w(num_obs);
+  for (size_t k = 0; k < num_obs; ++k) {
     const LightingObservation& o = *observations[k];
     NRT_CHECK(o.num.size() == size);
-    const double w = weights[k];
-    cv::scaleAdd(o.num, w, num, num);
-    cv::scaleAdd(o.den, w, den, den);
-    cv::scaleAdd(o.num_fill, w, num_fill, num_fill);
-    cv::scaleAdd(o.den_fill, w, den_fill, den_fill);
-    cv::scaleAdd(o.support, w, support, support);
-    w_sum += w;
-    nt += w * o.num_total;
-    dt += w * o.den_total;
+    w[k] = static_cast<float>(weights[k]);
+    w_sum += weights[k];
+    nt += weights[k] * o.num_total;
+    dt += weights[k] * o.den_total;
   }
   cv::Vec3f global(1, 1, 1);
   for (int ch = 0; ch < 3; ++ch) {
@@ -240,24 +250,51 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
   cv::Mat gain(size, CV_32FC3);
   const float lo = static_cast<float>(options.min_gain), hi = static_cast<float>(options.max_gain);
   const float inv_w = w_sum > 0 ? static_cast<float>(1.0 / w_sum) : 0.0f;
-  for (int y = 0; y < size.height; ++y) {
-    const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* nf = num_fill.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* df = den_fill.ptr<cv::Vec3f>(y);
-    const float* sup = support.ptr<float>(y);
-    cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < size.width; ++x) {
-      // Local where at least 3/4 of the window was seen, the fill window where under 1/4.
-      const float t = std::clamp((sup[x] * inv_w - 0.25f) * 2.0f, 0.0f, 1.0f);
-      for (int ch = 0; ch < 3; ++ch) {
-        const double dd = df[x][ch] + kTotalWeight * dt[ch];
-        const double fill = dd > 1e-20 ? (nf[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
-        const double local = d[x][ch] > 1e-20 ? n[x][ch] / d[x][ch] : fill;
-        g[x][ch] = std::clamp(static_cast<float>(t * local + (1 - t) * fill), lo, hi);
+  // One pass: the weighted sums of the observations (in frame order, float, as a chain of
+  // scaleAdds would) and the ratio, row by row.
+  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range& rows) {
+    const int width = size.width;
+    std::vector<cv::Vec3f> n(width), d(width), nf(width), df(width);
+    std::vector<float> sup(width);
+    for (int y = rows.start; y < rows.end; ++y) {
+      std::fill(n.begin(), n.end(), cv::Vec3f(0, 0, 0));
+      std::fill(d.begin(), d.end(), cv::Vec3f(0, 0, 0));
+      std::fill(nf.begin(), nf.end(), cv::Vec3f(0, 0, 0));
+      std::fill(df.begin(), df.end(), cv::Vec3f(0, 0, 0));
+      std::fill(sup.begin(), sup.end(), 0.0f);
+      for (size_t k = 0; k < num_obs; ++k) {
+        const LightingObservation& o = *observations[k];
+        const float wk = w[k];
+        const float* on = o.num.ptr<float>(y);
+        const float* od = o.den.ptr<float>(y);
+        const float* onf = o.num_fill.ptr<float>(y);
+        const float* odf = o.den_fill.ptr<float>(y);
+        const float* os = o.support.ptr<float>(y);
+        float* pn = n[0].val;
+        float* pd = d[0].val;
+        float* pnf = nf[0].val;
+        float* pdf = df[0].val;
+        for (int i = 0; i < 3 * width; ++i) {
+          pn[i] = on[i] * wk + pn[i];
+          pd[i] = od[i] * wk + pd[i];
+          pnf[i] = onf[i] * wk + pnf[i];
+          pdf[i] = odf[i] * wk + pdf[i];
+        }
+        for (int x = 0; x < width; ++x) sup[x] = os[x] * wk + sup[x];
+      }
+      cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < width; ++x) {
+        // Local where at least 3/4 of the window was seen, the fill window where under 1/4.
+        const float t = std::clamp((sup[x] * inv_w - 0.25f) * 2.0f, 0.0f, 1.0f);
+        for (int ch = 0; ch < 3; ++ch) {
+          const double dd = df[x][ch] + kTotalWeight * dt[ch];
+          const double fill = dd > 1e-20 ? (nf[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
+          const double local = d[x][ch] > 1e-20 ? n[x][ch] / d[x][ch] : fill;
+          g[x][ch] = std::clamp(static_cast<float>(t * local + (1 - t) * fill), lo, hi);
+        }
       }
     }
-  }
+  });
   return LightingField(canvas, std::move(gain));
 }
 
