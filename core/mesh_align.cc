@@ -63,10 +63,8 @@ void FlushNormals(double weight, FloatNormals* acc, CellSystem* out) {
   *acc = FloatNormals{};
 }
 
-// Accumulates one cell's normal equations and cost (or only its cost when `kDerivatives` is
-// false) at vertex positions `quad` (level coordinates). Only the lower triangle of the cell
-// Hessian is filled.
-template <bool kDerivatives>
+// Accumulates one cell's normal equations and cost at vertex positions `quad` (level
+// coordinates). Only the lower triangle of the cell Hessian is filled.
 void AccumulateCell(const LevelState& level,
                     const std::vector<TemplateSample>& samples,
                     const cv::Mat& templ,
@@ -132,7 +130,7 @@ void AccumulateCell(const LevelState& level,
       } else {
         cost += r * r;
       }
-      if constexpr (kDerivatives) {
+      {
         const float gx = texel[1];
         const float gy = texel[2];
         // Only the three corners of the sample's triangle have non-zero weight.
@@ -150,7 +148,7 @@ void AccumulateCell(const LevelState& level,
         }
       }
     }
-    if constexpr (kDerivatives) FlushNormals(weight, &acc, out);
+    FlushNormals(weight, &acc, out);
   }
   out->valid = valid;
   out->sum_sq = sum_sq;
@@ -362,7 +360,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateCell<true>(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
+          AccumulateCell(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
                                options.huber_threshold, &(*out)[c]);
         }
       });
@@ -405,10 +403,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           gradient[2 * num_vertices + 2 * c + 1] += s.gradient[9];
         }
         for (int a = 0; a < pattern.params; ++a) {
-          for (int b = 0; b < a; ++b) hessian[slot[10 * a + b]] += s.hessian(a, b);
-          // A vertex shared by two of the cell's corners does not occur; a diagonal entry
-          // of the cell is a diagonal entry of the global matrix.
-          hessian[slot[10 * a + a]] += s.hessian(a, a);
+          for (int b = 0; b <= a; ++b) hessian[slot[10 * a + b]] += s.hessian(a, b);
         }
         if (s.valid == 0) continue;
         for (int a = 0; a < 8; ++a) {
