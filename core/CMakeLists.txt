@@ -17,6 +17,7 @@ add_library(nrt_core
   lattice_mrf.cc
   lattice_overlay.cc
   lattice_prediction.cc
+  local_motion.cc
   lattice_tracker.cc
   status.cc
 )

@@ -9,6 +9,7 @@
 
 #include "core/check.h"
 #include "core/image_pyramid.h"
+#include "core/local_motion.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
 
@@ -51,6 +52,7 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(update.Validate());
   NRT_RETURN_IF_ERROR(occlusion.Validate());
   NRT_RETURN_IF_ERROR(global_motion.Validate());
+  NRT_RETURN_IF_ERROR(local_motion.Validate());
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
   return Status::Ok();
 }
@@ -484,23 +486,51 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     }
   });
-  // Occluded textons move with their visible neighbours: each takes the mean frame-to-frame
-  // motion of the visible textons around it (the image at its own place shows the occluder).
-  const auto index = predicted.IndexByCell();
-  for (int k = 0; k < n; ++k) {
-    if (visibility[k] >= kVisibleThreshold) continue;
-    cv::Point2d sum(0, 0);
-    double weight = 0.0;
-    for (const CellKey& d : NeighbourOffsets(Neighbourhood::k16)) {
-      auto it = index.find({s.textons[k].i + d.first, s.textons[k].j + d.second});
-      if (it == index.end() || visibility[it->second] < kVisibleThreshold) continue;
-      const int m = it->second;
-      sum += QuadCentre(refined.textons[m].quad) - QuadCentre(s.textons[m].quad);
-      weight += 1.0;
+  // Occluded textons move with the surface around them: the local affine motion of the visible
+  // textons (the image at their own place shows the occluder). A visible texton that moved
+  // unlike its neighbours has been dragged off by an occluder's texture: it is lost this frame
+  // and placed like an occluded one.
+  {
+    std::vector<cv::Point> cells(n);
+    std::vector<cv::Point2d> from(n), to(n);
+    std::vector<bool> reliable(n);
+    for (int k = 0; k < n; ++k) {
+      cells[k] = {s.textons[k].i, s.textons[k].j};
+      from[k] = QuadCentre(s.textons[k].quad);
+      to[k] = QuadCentre(refined.textons[k].quad);
+      reliable[k] = visibility[k] >= kVisibleThreshold;
     }
-    // With no visible neighbour at all, the constant-velocity prediction is all there is.
-    refined.textons[k].quad = weight > 0 ? Translate(s.textons[k].quad, sum * (1.0 / weight))
-                                         : predicted.textons[k].quad;
+    std::vector<cv::Matx23d> motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
+    bool lost_any = false;
+    for (int k = 0; k < n; ++k) {
+      if (!reliable[k]) continue;
+      // Every corner, not just the centre: a texton pulled onto an occluder's texture is
+      // usually distorted as well as displaced.
+      double deviation = 0.0;
+      for (int c = 0; c < 4; ++c) {
+        deviation = std::max(deviation, cv::norm(refined.textons[k].quad[c] -
+                                                 ApplyMotion(motion[k], s.textons[k].quad[c])));
+      }
+      if (deviation > o.local_motion.max_deviation_fraction * QuadMeanSide(s.textons[k].quad)) {
+        reliable[k] = false;
+        visibility[k] = std::min(visibility[k], 0.5 * kVisibleThreshold);
+        ++frame_stats.lost;
+        lost_any = true;
+      }
+    }
+    if (lost_any) motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
+    const bool any_reliable = std::find(reliable.begin(), reliable.end(), true) != reliable.end();
+    for (int k = 0; k < n; ++k) {
+      if (reliable[k]) continue;
+      // With nothing visible at all, the constant-velocity prediction is all there is.
+      if (!any_reliable) {
+        refined.textons[k].quad = predicted.textons[k].quad;
+        continue;
+      }
+      for (int c = 0; c < 4; ++c) {
+        refined.textons[k].quad[c] = ApplyMotion(motion[k], s.textons[k].quad[c]);
+      }
+    }
   }
   if (o.coupling == Coupling::kTight && n > 0) {
     // Shared corners: a visible texton's corner wins over an occluded neighbour's guess.

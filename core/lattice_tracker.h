@@ -12,8 +12,9 @@
 //  4. refine all vertices by the tightly (eq. 7) or loosely (eq. 6) coupled alignment from the
 //     inferred positions, then again against the first frame's templates (drift correction,
 //     eqs. 21-22), updating templates whose correction is small;
-//  5. score visibility (eq. 8 with an appearance inlier test), give occluded textons the
-//     position their visible neighbours predict, update the springs' rest lengths, add textons
+//  5. score visibility (eq. 8 with an appearance inlier test), give occluded textons (and
+//     visible ones that moved unlike their neighbours) the position the local motion of the
+//     visible textons predicts, update the springs' rest lengths, add textons
 //     entering the frame and drop those that left.
 #pragma once
 
@@ -30,6 +31,7 @@
 #include "core/lattice.h"
 #include "core/lattice_detector.h"
 #include "core/lattice_mrf.h"
+#include "core/local_motion.h"
 #include "core/mesh_align.h"
 #include "core/particle_filter.h"
 #include "core/status.h"
@@ -98,6 +100,8 @@ struct TrackerOptions {
   // The pattern's frame-to-frame translation, used where it disagrees with the
   // constant-velocity prediction by more than a quarter texton.
   GlobalMotionOptions global_motion;
+  // The surface's local motion, which places occluded textons and catches dragged ones.
+  LocalMotionOptions local_motion;
   // Look for textons entering the frame every this many frames (0 = never).
   int grow_every_frames = 3;
   // Seed of the particle noise; the same input and seed give the same output.
@@ -111,6 +115,7 @@ struct TrackFrameStats {
   int visible = 0;
   int added = 0;
   int dropped = 0;
+  int lost = 0;  // Visible textons that moved unlike their neighbours, treated as occluded.
   double rms_residual = 0.0;
   int bp_iterations = 0;
   // The global motion estimate replaced the constant-velocity prediction.

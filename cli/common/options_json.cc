@@ -222,6 +222,12 @@ Status ApplyTrackerOptions(const Json& object,
     NRT_RETURN_IF_ERROR(g.Read("drop_inside_fraction", &o->occlusion.drop_inside_fraction));
     return g.Finish();
   }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "local_motion", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("sigma_cells", &o->local_motion.sigma_cells));
+    NRT_RETURN_IF_ERROR(g.Read("max_deviation_fraction", &o->local_motion.max_deviation_fraction));
+    return g.Finish();
+  }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {
     JsonFields g(j, source, p);

@@ -10,6 +10,7 @@ nrt_add_test(core_tests
     lattice_prediction_test.cc
     lattice_test.cc
     lattice_tracker_test.cc
+    local_motion_test.cc
     mesh_align_test.cc
     particle_filter_test.cc
     texton_geometry_test.cc

@@ -1,0 +1,67 @@
+#include "core/local_motion.h"
+
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace nrt {
+
+Status LocalMotionOptions::Validate() const {
+  if (!(sigma_cells > 0)) return InvalidArgument("LocalMotionOptions.sigma_cells must be > 0");
+  if (!(max_deviation_fraction > 0)) {
+    return InvalidArgument("LocalMotionOptions.max_deviation_fraction must be > 0");
+  }
+  return Status::Ok();
+}
+
+std::vector<cv::Matx23d> FitLocalMotions(const std::vector<cv::Point>& cells,
+                                         const std::vector<cv::Point2d>& from,
+                                         const std::vector<cv::Point2d>& to,
+                                         const std::vector<bool>& reliable,
+                                         const LocalMotionOptions& options) {
+  const size_t n = cells.size();
+  std::vector<cv::Matx23d> motion(n, cv::Matx23d(1, 0, 0, 0, 1, 0));
+  const double inv_two_sigma_sq = 1.0 / (2.0 * options.sigma_cells * options.sigma_cells);
+  for (size_t k = 0; k < n; ++k) {
+    // Weighted least squares of d = A (p - p_k) + b over the reliable others, in coordinates
+    // centred on texton k so that b is its predicted displacement.
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Matrix<double, 3, 2> rhs = Eigen::Matrix<double, 3, 2>::Zero();
+    double total = 0.0, spread = 0.0;
+    int used = 0;
+    for (size_t m = 0; m < n; ++m) {
+      if (m == k || !reliable[m]) continue;
+      const double di = cells[m].x - cells[k].x, dj = cells[m].y - cells[k].y;
+      const double w = std::exp(-(di * di + dj * dj) * inv_two_sigma_sq);
+      if (w < 1e-12) continue;
+      const Eigen::Vector3d x(from[m].x - from[k].x, from[m].y - from[k].y, 1.0);
+      const Eigen::Vector2d d(to[m].x - from[m].x, to[m].y - from[m].y);
+      normal += w * x * x.transpose();
+      rhs += w * x * d.transpose();
+      total += w;
+      spread += w * (x[0] * x[0] + x[1] * x[1]);
+      ++used;
+    }
+    if (used == 0) continue;
+    Eigen::Matrix<double, 3, 2> coefficients;
+    if (used < 3) {
+      coefficients.setZero();
+      coefficients.row(2) = rhs.row(2) / total;  // The weighted mean translation.
+    } else {
+      // A light ridge on the linear part keeps a single row or column of neighbours (which
+      // fixes A only along it) from extrapolating wildly across it.
+      normal(0, 0) += 1e-3 * spread / 2;
+      normal(1, 1) += 1e-3 * spread / 2;
+      coefficients = normal.ldlt().solve(rhs);
+    }
+    // x' = x + A (x - p_k) + b.
+    const double a00 = coefficients(0, 0), a01 = coefficients(1, 0), b0 = coefficients(2, 0);
+    const double a10 = coefficients(0, 1), a11 = coefficients(1, 1), b1 = coefficients(2, 1);
+    const cv::Point2d p = from[k];
+    motion[k] = cv::Matx23d(1 + a00, a01, b0 - a00 * p.x - a01 * p.y,  //
+                            a10, 1 + a11, b1 - a10 * p.x - a11 * p.y);
+  }
+  return motion;
+}
+
+}  // namespace nrt

@@ -1,0 +1,45 @@
+// A lattice's smooth frame-to-frame motion, seen from each texton through the others.
+//
+// Each texton's motion is predicted by a weighted least-squares affine fit to the motion of the
+// other reliable textons, weighted by a Gaussian of their distance in lattice cells. The fit
+// excludes the texton itself, so it says where the texton should be if it moved with the
+// surface around it: the position of an occluded texton, and the test that catches a texton
+// dragged off by an occluder's own texture.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/status.h"
+
+namespace nrt {
+
+struct LocalMotionOptions {
+  // Spread of the neighbours' weights, lattice cells. Two cells follow cloth-like bending while
+  // still averaging over a dozen textons.
+  double sigma_cells = 2.0;
+  // A reliable texton with a corner that departs from its neighbours' prediction by more than
+  // this fraction of a texton side is treated as lost (dragged by an occluder): one frame's
+  // relative motion of neighbouring textons on a surface stays far below it.
+  double max_deviation_fraction = 0.2;
+
+  Status Validate() const;
+};
+
+// For every texton k, the affine map (x' = M [x; 1], level-0 px) that moves points around it
+// from the previous frame to the current one, fitted to the textons m != k with `reliable[m]`:
+// their `cells` (i, j), and their centres `from` (previous frame) and `to` (current frame).
+// With fewer than three reliable textons the fit is a weighted mean translation; with none,
+// the identity.
+std::vector<cv::Matx23d> FitLocalMotions(const std::vector<cv::Point>& cells,
+                                         const std::vector<cv::Point2d>& from,
+                                         const std::vector<cv::Point2d>& to,
+                                         const std::vector<bool>& reliable,
+                                         const LocalMotionOptions& options);
+
+inline cv::Point2d ApplyMotion(const cv::Matx23d& m, const cv::Point2d& p) {
+  return {m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2), m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2)};
+}
+
+}  // namespace nrt

@@ -1,0 +1,70 @@
+#include "core/local_motion.h"
+
+#include <gtest/gtest.h>
+
+namespace nrt {
+namespace {
+
+struct Grid {
+  std::vector<cv::Point> cells;
+  std::vector<cv::Point2d> from, to;
+};
+
+// A 6 x 5 lattice of 20 px textons moved by the affine map `m`.
+Grid MovedGrid(const cv::Matx23d& m) {
+  Grid g;
+  for (int j = 0; j < 5; ++j) {
+    for (int i = 0; i < 6; ++i) {
+      g.cells.push_back({i, j});
+      const cv::Point2d p(100 + 20 * i + 2 * j, 50 + 20 * j);
+      g.from.push_back(p);
+      g.to.push_back(ApplyMotion(m, p));
+    }
+  }
+  return g;
+}
+
+TEST(LocalMotion, RecoversAnAffineMotionFromTheOtherTextons) {
+  const cv::Matx23d m(1.02, -0.05, 7.5, 0.04, 0.99, -3.25);
+  const Grid g = MovedGrid(m);
+  std::vector<bool> reliable(g.cells.size(), true);
+  reliable[8] = false;  // An occluded texton: predicted from the others only.
+  const auto motion = FitLocalMotions(g.cells, g.from, g.to, reliable, LocalMotionOptions());
+  for (size_t k = 0; k < g.cells.size(); ++k) {
+    // The ridge on the linear part biases it by ~1e-3 of the spread; well under 0.01 px here.
+    const cv::Point2d corner = g.from[k] + cv::Point2d(10, -10);
+    EXPECT_LT(cv::norm(ApplyMotion(motion[k], corner) - ApplyMotion(m, corner)), 0.01) << k;
+  }
+}
+
+TEST(LocalMotion, ExcludesTheTextonItselfSoADraggedOneStandsOut) {
+  Grid g = MovedGrid(cv::Matx23d(1, 0, 4, 0, 1, 1));
+  g.to[14] += cv::Point2d(12, 0);  // Dragged by an occluder.
+  const std::vector<bool> reliable(g.cells.size(), true);
+  const LocalMotionOptions options;
+  const auto motion = FitLocalMotions(g.cells, g.from, g.to, reliable, options);
+  const double side = 20.0;
+  EXPECT_GT(cv::norm(g.to[14] - ApplyMotion(motion[14], g.from[14])),
+            options.max_deviation_fraction * side);
+  // Its neighbours are pulled a little by it, but stay within the test's tolerance.
+  for (int k : {13, 15, 8, 20}) {
+    EXPECT_LT(cv::norm(g.to[k] - ApplyMotion(motion[k], g.from[k])),
+              options.max_deviation_fraction * side)
+        << k;
+  }
+}
+
+TEST(LocalMotion, FallsBackToTheMeanTranslationAndThenToRest) {
+  Grid g = MovedGrid(cv::Matx23d(1, 0, 3, 0, 1, -2));
+  std::vector<bool> reliable(g.cells.size(), false);
+  reliable[0] = reliable[1] = true;  // Two reliable textons: a mean translation.
+  auto motion = FitLocalMotions(g.cells, g.from, g.to, reliable, LocalMotionOptions());
+  EXPECT_NEAR(ApplyMotion(motion[10], g.from[10]).x - g.from[10].x, 3.0, 1e-9);
+  EXPECT_NEAR(ApplyMotion(motion[10], g.from[10]).y - g.from[10].y, -2.0, 1e-9);
+  reliable.assign(g.cells.size(), false);
+  motion = FitLocalMotions(g.cells, g.from, g.to, reliable, LocalMotionOptions());
+  EXPECT_EQ(ApplyMotion(motion[3], g.from[3]), g.from[3]);
+}
+
+}  // namespace
+}  // namespace nrt
