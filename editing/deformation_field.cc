@@ -224,6 +224,36 @@ cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
   return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
 }
 
+void LatticeSurface::MapSamples(int cell, int s, cv::Point2f* out) const {
+  NRT_DCHECK(cell >= 0 && cell < static_cast<int>(cells_.size()));
+  if (coupling_ == Coupling::kLoose || !smooth_) {
+    for (int y = 0; y < s; ++y) {
+      for (int x = 0; x < s; ++x) out[y * s + x] = Map(cell, (x + 0.5) / s, (y + 0.5) / s);
+    }
+    return;
+  }
+  const Cell& c = cells_[cell];
+  cv::Point2d p[4][4];
+  for (int l = 0; l < 4; ++l) {
+    for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
+  }
+  std::vector<std::array<double, 4>> w(s);
+  for (int x = 0; x < s; ++x) CatmullRomWeights((x + 0.5) / s, w[x].data());
+  for (int y = 0; y < s; ++y) {
+    const double* wv = w[y].data();
+    for (int x = 0; x < s; ++x) {
+      const double* wu = w[x].data();
+      cv::Point2d q(0, 0);
+      for (int l = 0; l < 4; ++l) {
+        cv::Point2d row(0, 0);
+        for (int k = 0; k < 4; ++k) row += wu[k] * p[l][k];
+        q += wv[l] * row;
+      }
+      out[y * s + x] = cv::Point2f(static_cast<float>(q.x), static_cast<float>(q.y));
+    }
+  }
+}
+
 DeformationField ComputeDeformationField(const LatticeSurface& surface,
                                          cv::Size size,
                                          const DeformationFieldOptions& options) {

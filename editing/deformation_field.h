@@ -74,6 +74,10 @@ class LatticeSurface {
   // little outside for the margin).
   cv::Point2f Map(int cell, double u, double v) const;
 
+  // Map at the s x s sample centres ((x + 0.5) / s, (y + 0.5) / s) of cell `cell`, row-major
+  // into out[0 .. s * s): the values of Map, with the cell's control points fetched once.
+  void MapSamples(int cell, int s, cv::Point2f* out) const;
+
   // Index of the tracked cell (i, j) in cells(), or -1. For loose lattices the first texton with
   // that label.
   int FindTracked(int i, int j) const;

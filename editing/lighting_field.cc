@@ -109,16 +109,18 @@ AlignedTextons SampleAlignedTextons(const cv::Mat& frame_linear,
   const float w_max = static_cast<float>(frame_linear.cols) - 0.5f;
   const float h_max = static_cast<float>(frame_linear.rows) - 0.5f;
   cv::parallel_for_(cv::Range(0, canvas.nj), [&](const cv::Range& rows) {
+    std::vector<cv::Point2f> samples(static_cast<size_t>(s) * s);
     for (int cj = rows.start; cj < rows.end; ++cj) {
       for (int ci = 0; ci < canvas.ni; ++ci) {
         const int cell = surface.FindTracked(canvas.i_begin + ci, canvas.j_begin + cj);
         if (cell < 0) continue;
         const float w = surface.cells()[cell].visibility >= kVisibleThreshold ? 1.0f : 0.0f;
+        surface.MapSamples(cell, s, samples.data());
         for (int y = 0; y < s; ++y) {
           cv::Vec2f* m = map.ptr<cv::Vec2f>(cj * s + y) + ci * s;
           float* wt = out.weight.ptr<float>(cj * s + y) + ci * s;
           for (int x = 0; x < s; ++x) {
-            const cv::Point2f p = surface.Map(cell, (x + 0.5) / s, (y + 0.5) / s);
+            const cv::Point2f p = samples[y * s + x];
             m[x] = cv::Vec2f(p.x, p.y);
             const bool inside = p.x >= -0.5f && p.y >= -0.5f && p.x <= w_max && p.y <= h_max;
             wt[x] = inside ? w : 0.0f;
@@ -184,13 +186,12 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   // first fit's light (an occluder over part of a texton, a fold's other layer).
   const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
   cv::Mat num, den;
-  {
-    const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
-    BlurAll({{&wzm, fill_sigma, &num}, {&wmm, fill_sigma, &den}});
-  }
+  const cv::Mat wzm0 = wm.mul(aligned.rgb), wmm0 = wm.mul(m);
+  BlurAll({{&wzm0, fill_sigma, &num}, {&wmm0, fill_sigma, &den}});
 
   const float eps = static_cast<float>(options.epsilon);
   const float limit = static_cast<float>(options.outlier_residual);
+  cv::Rect removed;  // Bounding box of the samples the first fit leaves out.
   for (int y = 0; y < weight.rows; ++y) {
     float* w = weight.ptr<float>(y);
     const cv::Vec3f* z = aligned.rgb.ptr<cv::Vec3f>(y);
@@ -206,18 +207,58 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
         r += std::abs(z[x][ch] - expected);
         e += expected + eps;
       }
-      if (r > limit * e) w[x] = 0;
+      if (r > limit * e) {
+        w[x] = 0;
+        removed |= cv::Rect(x, y, 1, 1);
+      }
     }
   }
-  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
-  wm = w3.mul(m);
-  const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
-  // The two wide blurs first, so that two workers finish together.
-  BlurAll({{&wzm, fill_sigma, &obs.num_fill},
-           {&wmm, fill_sigma, &obs.den_fill},
-           {&wzm, sigma, &obs.num},
-           {&wmm, sigma, &obs.den},
-           {&weight, sigma, &obs.support}});
+  cv::Mat wzm = wzm0, wmm = wmm0;
+  if (!removed.empty()) {
+    cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
+    wm = w3.mul(m);
+    wzm = wm.mul(aligned.rgb);
+    wmm = wm.mul(m);
+  }
+  // The wide blurs of the second fit differ from the first's only by the blur of the samples
+  // left out (the blur is linear), which is zero beyond a kernel radius of their bounding box:
+  // where that region is small, only it is blurred again and subtracted.
+  const int fill_radius = (cvRound(fill_sigma * 8 + 1) | 1) / 2;  // GaussianBlur's kernel.
+  const cv::Rect canvas_rect(0, 0, weight.cols, weight.rows);
+  const cv::Rect region =
+      removed.empty() ? cv::Rect()
+                      : cv::Rect(removed.x - fill_radius, removed.y - fill_radius,
+                                 removed.width + 2 * fill_radius, removed.height + 2 * fill_radius) &
+                            canvas_rect;
+  if (!removed.empty() && region.area() > canvas_rect.area() / 2) {
+    // The two wide blurs first, so that two workers finish together.
+    BlurAll({{&wzm, fill_sigma, &obs.num_fill},
+             {&wmm, fill_sigma, &obs.den_fill},
+             {&wzm, sigma, &obs.num},
+             {&wmm, sigma, &obs.den},
+             {&weight, sigma, &obs.support}});
+  } else {
+    obs.num_fill = num;
+    obs.den_fill = den;
+    cv::Mat dn, dd, bn, bd;
+    if (!removed.empty()) {
+      dn = wzm0(region) - wzm(region);
+      dd = wmm0(region) - wmm(region);
+    }
+    std::vector<BlurJob> jobs = {{&wzm, sigma, &obs.num}, {&wmm, sigma, &obs.den}, {&weight, sigma, &obs.support}};
+    if (!removed.empty()) {
+      jobs.push_back({&dn, fill_sigma, &bn});
+      jobs.push_back({&dd, fill_sigma, &bd});
+    }
+    BlurAll(jobs);
+    if (!removed.empty()) {
+      // Beyond the region's inner edges the left-out samples are more than a radius away, so
+      // the region's own border (reflected zeros) is exact there; at the canvas's edges it is
+      // the canvas's border.
+      obs.num_fill(region) -= bn;
+      obs.den_fill(region) -= bd;
+    }
+  }
   const double n_px = std::max(1.0, double(wzm.total()));
   const cv::Scalar nt = cv::sum(wzm), dt = cv::sum(wmm);
   obs.num_total = cv::Vec3d(nt[0], nt[1], nt[2]) / n_px;
