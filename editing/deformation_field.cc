@@ -284,7 +284,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
   const size_t per_cell = static_cast<size_t>(2 * n * n);
   std::vector<Triangle> built(order.size() * per_cell);
   std::vector<char> in_frame(order.size(), 0);
-  cv::parallel_for_(cv::Range(0, static_cast<int>(order.size())), [&](const cv::Range& range) {
+  auto build = [&](const cv::Range& range) {
     std::vector<cv::Point2f> grid((n + 1) * (n + 1));
     std::vector<cv::Point2f> lab((n + 1) * (n + 1));
     for (int o = range.start; o < range.end; ++o) {
@@ -325,7 +325,13 @@ void ComputeDeformationField(const LatticeSurface& surface,
         }
       }
     }
-  });
+  };
+  const cv::Range all_cells(0, static_cast<int>(order.size()));
+  if (options.num_threads == 1) {
+    build(all_cells);
+  } else {
+    cv::parallel_for_(all_cells, build);
+  }
   std::vector<Triangle> triangles;
   triangles.reserve(built.size());
   for (size_t o = 0; o < order.size(); ++o) {
