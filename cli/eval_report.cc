@@ -25,6 +25,17 @@ void AddMetrics(const EvalMetrics& m, nlohmann::json& j) {
   j["false_vis"] = JsonNumber(m.false_vis);
 }
 
+// reacquired_3 and reacquire_max are null without events.
+void AddReacquire(const ReacquireSummary& r, nlohmann::json& j) {
+  j["reacquire_window_frames"] = r.window_frames;
+  j["reacquire_events"] = r.events;
+  j["reacquire_never"] = r.never;
+  j["reacquire_unjudged"] = r.unjudged;
+  j["reacquired_3"] = JsonNumber(r.ReacquiredFraction());
+  j["reacquire_max"] = r.events > 0 ? nlohmann::json(r.max_delay_frames) : nlohmann::json(nullptr);
+  j["reacquire_max_never"] = r.max_delay_is_never;
+}
+
 std::string Pad(const std::string& s, size_t width, bool left_align) {
   if (s.size() >= width) return s;
   const std::string fill(width - s.size(), ' ');
@@ -51,7 +62,17 @@ nlohmann::json EvalToJson(const EvalResult& r, bool per_frame) {
   j["frames"] = r.frames;
   j["track_frames_missing"] = r.track_frames_missing;
   AddMetrics(r.metrics, j);
+  AddReacquire(r.reacquire, j);
   if (per_frame) {
+    nlohmann::json events = nlohmann::json::array();
+    for (const ReacquireEvent& e : r.reacquire_events) {
+      events.push_back({{"i", e.i},
+                        {"j", e.j},
+                        {"index", e.frame_index},
+                        {"reacquired", e.reacquired},
+                        {"delay_frames", e.delay_frames}});
+    }
+    j["reacquisitions"] = std::move(events);
     nlohmann::json rows = nlohmann::json::array();
     for (const FrameEval& f : r.per_frame) {
       nlohmann::json row = CountsToJson(f.counts);
@@ -75,6 +96,22 @@ std::string EvalToText(const EvalResult& r) {
   s += line("slip", FormatMetric(r.metrics.slip));
   s += line("recall", FormatMetric(r.metrics.recall));
   s += line("false_vis", FormatMetric(r.metrics.false_vis));
+  const ReacquireSummary& q = r.reacquire;
+  const std::string window = std::to_string(q.window_frames);
+  if (q.events > 0) {
+    s += line("reacquired_" + window,
+              FormatMetric(q.ReacquiredFraction()) + " (" + std::to_string(q.within_window) +
+                  " of " + std::to_string(q.events) + " re-appearances within " + window +
+                  " frames" +
+                  (q.never > 0 ? ", " + std::to_string(q.never) + " never re-acquired" : "") + ")");
+    s +=
+        line("reacquire_max",
+             std::to_string(q.max_delay_frames) + " frames" +
+                 (q.max_delay_is_never ? " (never re-acquired: the frames left in the shot)" : ""));
+  } else {
+    s += line("reacquired_" + window, "- (no re-appearance after occlusion)");
+    s += line("reacquire_max", "-");
+  }
   s += line("frames",
             std::to_string(r.frames) +
                 (r.track_frames_missing > 0
@@ -83,17 +120,40 @@ std::string EvalToText(const EvalResult& r) {
   s += line("gt_visible", std::to_string(r.counts.gt_visible));
   s += line("matched", std::to_string(r.counts.matched));
   s += line("track_visible", std::to_string(r.counts.track_visible));
+  if (q.unjudged > 0) {
+    s += line("unjudged",
+              std::to_string(q.unjudged) + " re-appearances with fewer than " + window +
+                  " frames left in the shot");
+  }
   return s;
 }
 
+std::string FormatReacquired(const ReacquireSummary& r) {
+  return r.events > 0 ? FormatMetric(r.ReacquiredFraction()) : "-";
+}
+
+std::string FormatReacquireMax(const ReacquireSummary& r) {
+  if (r.events == 0) return "-";
+  return std::to_string(r.max_delay_frames) + (r.max_delay_is_never ? "+" : "");
+}
+
 std::string SuiteTable(const std::vector<SuiteRow>& rows) {
-  const std::vector<std::string> header = {
-      "scene", "tracker", "rmse", "delta_avg", "slip", "recall", "false_vis", "ms/frame"};
+  const std::vector<std::string> header = {"scene",
+                                           "tracker",
+                                           "rmse",
+                                           "delta_avg",
+                                           "slip",
+                                           "recall",
+                                           "false_vis",
+                                           "reacq3",
+                                           "reacq_max",
+                                           "ms/frame"};
+  bool any_never = false;
   std::vector<std::vector<std::string>> cells;
   std::vector<std::string> failures;
   for (const SuiteRow& r : rows) {
     if (!r.ok) {
-      cells.push_back({r.scene, r.tracker, "FAILED", "", "", "", "", ""});
+      cells.push_back({r.scene, r.tracker, "FAILED", "", "", "", "", "", "", ""});
       failures.push_back(r.scene + "/" + r.tracker + ": " + r.error);
       continue;
     }
@@ -104,7 +164,10 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
                      FormatMetric(r.metrics.slip),
                      FormatMetric(r.metrics.recall),
                      FormatMetric(r.metrics.false_vis),
+                     FormatReacquired(r.reacquire),
+                     FormatReacquireMax(r.reacquire),
                      FormatMetric(r.ms_per_frame, 2)});
+    any_never = any_never || (r.reacquire.events > 0 && r.reacquire.max_delay_is_never);
   }
   // Mean over scenes per tracker, of the defined values only, in first-seen tracker order.
   std::vector<std::string> order;
@@ -130,6 +193,20 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
         }
         return n > 0 ? sum / n : std::nan("");
       };
+      // The worst re-acquisition delay over the scenes with events.
+      ReacquireSummary worst;
+      for (const SuiteRow* r : by_tracker[tracker]) {
+        const ReacquireSummary& q = r->reacquire;
+        if (q.events == 0) continue;
+        if (worst.events == 0 || q.max_delay_frames > worst.max_delay_frames ||
+            (q.max_delay_frames == worst.max_delay_frames && q.max_delay_is_never)) {
+          worst.max_delay_frames = q.max_delay_frames;
+          worst.max_delay_is_never = q.max_delay_is_never;
+        }
+        worst.events += q.events;
+      }
+      const double reacq = mean([](const SuiteRow& r) { return r.reacquire.ReacquiredFraction(); });
+      const std::string reacq_mean = std::isfinite(reacq) ? FormatMetric(reacq) : "-";
       cells.push_back({"mean",
                        tracker,
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.rmse_px; })),
@@ -137,6 +214,8 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.slip; })),
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.recall; })),
                        FormatMetric(mean([](const SuiteRow& r) { return r.metrics.false_vis; })),
+                       reacq_mean,
+                       FormatReacquireMax(worst),
                        FormatMetric(mean([](const SuiteRow& r) { return r.ms_per_frame; }), 2)});
     }
   }
@@ -156,6 +235,9 @@ std::string SuiteTable(const std::vector<SuiteRow>& rows) {
   };
   std::string out = format_row(header);
   for (const auto& row : cells) out += format_row(row);
+  if (any_never) {
+    out += "reacq_max N+: an event never re-acquired, counted as the N frames left in the shot\n";
+  }
   for (const std::string& f : failures) out += "FAILED " + f + "\n";
   return out;
 }
@@ -170,6 +252,7 @@ nlohmann::json SuiteToJson(const std::vector<SuiteRow>& rows) {
       j.update(CountsToJson(r.counts));
       j["frames"] = r.frames;
       AddMetrics(r.metrics, j);
+      AddReacquire(r.reacquire, j);
       j["ms_per_frame"] = JsonNumber(r.ms_per_frame);
     }
     out.push_back(std::move(j));

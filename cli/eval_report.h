@@ -30,12 +30,20 @@ struct SuiteRow {
   std::string error;  // When !ok.
   EvalMetrics metrics;
   EvalCounts counts;
+  ReacquireSummary reacquire;
   int frames = 0;
   double ms_per_frame = 0.0;  // NaN if unknown.
 };
 
-// Columns scene, tracker, rmse, delta_avg, slip, recall, false_vis, ms/frame, aligned, followed
-// by one mean row per tracker over the scenes it ran on, and failures as "FAILED: why".
+// Suite cells of re-acquisition, "-" without events: reacquired_3 as "0.750"; reacquire_max as
+// "5", or "12+" when it comes from an event never re-acquired (12 frames were left).
+std::string FormatReacquired(const ReacquireSummary& r);
+std::string FormatReacquireMax(const ReacquireSummary& r);
+
+// Columns scene, tracker, rmse, delta_avg, slip, recall, false_vis, reacq3, reacq_max, ms/frame,
+// aligned, followed by one mean row per tracker over the scenes it ran on (reacq3: the mean over
+// scenes with events; reacq_max: the worst), a note when a "+" appears, and failures as
+// "FAILED: why".
 std::string SuiteTable(const std::vector<SuiteRow>& rows);
 
 nlohmann::json SuiteToJson(const std::vector<SuiteRow>& rows);

@@ -114,6 +114,7 @@ SuiteRow ScoredRow(const std::string& scene,
   row.ok = true;
   row.metrics = eval.metrics;
   row.counts = eval.counts;
+  row.reacquire = eval.reacquire;
   row.frames = eval.frames;
   row.ms_per_frame = ms_per_frame;
   return row;

@@ -32,6 +32,10 @@ Metrics (frames after the first, every GT texton; GT visible >= 0.75, occluded <
   slip       fraction of matched textons whose centre is off by > half a side
   recall     matched / GT-visible
   false_vis  track-visible textons that GT calls occluded or lacks / track-visible
+  reacquired_3   of the textons GT-visible again after an occlusion (with 3 frames left), the
+                 fraction matched and not slipped within 3 frames of re-appearing
+  reacquire_max  the worst such delay, frames; "N+" (suite) when never re-acquired, N being
+                 the frames left in the shot; "-" without re-appearances
 ms/frame is the baselines' tracking time alone (no decoding), with OpenCV on one thread.
 The suite renders DIR/NAME with the nrt-synth beside nrt-eval, unless DIR/NAME already holds
 gt.json, video.mp4, init.txt and a scene.json whose width, height and frames match (and gt.json
@@ -76,7 +80,8 @@ std::vector<std::string> SplitList(const std::string& text) {
 int Main(int argc, char** argv) {
   CLI::App app(
       "Scores lattice tracks against ground truth (rmse, delta_avg, slip, recall, "
-      "false_vis), runs the LK and DIS baselines, and runs the synthetic suite.",
+      "false_vis, re-acquisition after occlusion), runs the LK and DIS baselines, and runs the "
+      "synthetic suite.",
       kTool);
   app.footer(kExamples);
   std::vector<std::string> positional;
@@ -102,9 +107,10 @@ int Main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Baseline: write the track (nrt-lattice v1) here");
   int only_frame = -1;
   double gt_visible_min = EvalOptions().gt_visible_min;
-  app.add_option("--frame", only_frame,
-                 "Score only this frame, the first included (for detection results)");
-  app.add_option("--gt-visible-min", gt_visible_min,
+  app.add_option(
+      "--frame", only_frame, "Score only this frame, the first included (for detection results)");
+  app.add_option("--gt-visible-min",
+                 gt_visible_min,
                  "GT visibility from which a texton is scored as visible (default 0.75; 1 = "
                  "only textons fully inside the image and unoccluded)");
   app.add_flag("--json", json, "Print machine-readable JSON on stdout");

@@ -1,10 +1,12 @@
 #include "eval/metrics.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <map>
 #include <set>
+#include <tuple>
 #include <utility>
 
 namespace nrt {
@@ -35,7 +37,87 @@ StatusOr<std::map<std::pair<int, int>, const Texton*>> IndexFrame(const Lattice&
   return index;
 }
 
+// A GT texton on one frame, as re-acquisition needs it.
+struct CellObservation {
+  double gt_visibility = 0.0;
+  bool hit = false;  // Matched and not slipped.
+};
+
+using Cell = std::pair<int, int>;
+// By frame index, then cell: the iteration order of re-acquisition.
+using Observations = std::map<int, std::map<Cell, CellObservation>>;
+
+void FindReacquisitions(const Observations& observations,
+                        const EvalOptions& options,
+                        EvalResult& result) {
+  ReacquireSummary& summary = result.reacquire;
+  summary = ReacquireSummary();
+  summary.window_frames = options.reacquire_window_frames;
+  result.reacquire_events.clear();
+  if (observations.empty()) return;
+  const int last = observations.rbegin()->first;
+
+  struct CellState {
+    bool seen_visible = false;
+    bool hidden = false;       // GT-occluded since it was last GT-visible.
+    std::vector<int> pending;  // Event frames awaiting re-acquisition.
+  };
+  std::map<Cell, CellState> states;
+  std::vector<ReacquireEvent> events;
+  const auto close = [&](const Cell& cell, int t, bool reacquired, int delay) {
+    if (last - t < options.reacquire_window_frames) {
+      ++summary.unjudged;
+      return;
+    }
+    ReacquireEvent e;
+    e.i = cell.first;
+    e.j = cell.second;
+    e.frame_index = t;
+    e.reacquired = reacquired;
+    e.delay_frames = delay;
+    events.push_back(e);
+  };
+  for (const auto& [frame_index, cells] : observations) {
+    for (const auto& [cell, obs] : cells) {
+      CellState& st = states[cell];
+      if (obs.gt_visibility >= options.gt_visible_min) {
+        if (st.seen_visible && st.hidden) st.pending.push_back(frame_index);
+        st.seen_visible = true;
+        st.hidden = false;
+        if (obs.hit) {
+          for (int t : st.pending) close(cell, t, true, frame_index - t);
+          st.pending.clear();
+        }
+      } else if (obs.gt_visibility <= options.gt_occluded_max && st.seen_visible) {
+        st.hidden = true;
+      }
+    }
+  }
+  for (const auto& [cell, st] : states) {
+    for (int t : st.pending) close(cell, t, false, last - t + 1);
+  }
+  std::sort(events.begin(), events.end(), [](const ReacquireEvent& a, const ReacquireEvent& b) {
+    return std::tie(a.frame_index, a.j, a.i) < std::tie(b.frame_index, b.j, b.i);
+  });
+  for (const ReacquireEvent& e : events) {
+    ++summary.events;
+    if (e.reacquired && e.delay_frames <= options.reacquire_window_frames) ++summary.within_window;
+    if (!e.reacquired) ++summary.never;
+    if (e.delay_frames > summary.max_delay_frames || summary.events == 1) {
+      summary.max_delay_frames = e.delay_frames;
+      summary.max_delay_is_never = !e.reacquired;
+    } else if (e.delay_frames == summary.max_delay_frames && !e.reacquired) {
+      summary.max_delay_is_never = true;
+    }
+  }
+  result.reacquire_events = std::move(events);
+}
+
 }  // namespace
+
+double ReacquireSummary::ReacquiredFraction() const { return Ratio(within_window, events); }
+
+double ReacquireSummary::MaxDelay() const { return events > 0 ? max_delay_frames : kNaN; }
 
 Status EvalOptions::Validate() const {
   if (!(gt_visible_min > gt_occluded_max && gt_visible_min <= 1.0)) {
@@ -62,6 +144,10 @@ Status EvalOptions::Validate() const {
   if (!(slip_fraction > 0.0) || !std::isfinite(slip_fraction)) {
     return InvalidArgument("EvalOptions.slip_fraction = " + std::to_string(slip_fraction) +
                            ", must be > 0");
+  }
+  if (reacquire_window_frames < 0) {
+    return InvalidArgument("EvalOptions.reacquire_window_frames = " +
+                           std::to_string(reacquire_window_frames) + ", must be >= 0");
   }
   return Status::Ok();
 }
@@ -105,6 +191,12 @@ std::string EvalResult::BriefReport() const {
                   Num(metrics.delta_avg, "%.3f") + ", slip " + Num(metrics.slip, "%.3f") +
                   ", recall " + Num(metrics.recall, "%.3f") + ", false_vis " +
                   Num(metrics.false_vis, "%.3f");
+  if (reacquire.events > 0) {
+    s += ", reacquired_" + std::to_string(reacquire.window_frames) + " " +
+         Num(reacquire.ReacquiredFraction(), "%.3f") + " of " + std::to_string(reacquire.events) +
+         " events, reacquire_max " + std::to_string(reacquire.max_delay_frames) + " frames" +
+         (reacquire.max_delay_is_never ? " (never re-acquired)" : "");
+  }
   if (track_frames_missing > 0) {
     s += ", " + std::to_string(track_frames_missing) + " track frames missing";
   }
@@ -148,11 +240,17 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
   EvalResult result;
   result.counts.vertices_within.assign(num_thresholds, 0);
   std::set<int> seen_gt_frames;
+  const bool tracking = options.only_frame < 0;
+  Observations observations;
   for (const Lattice& gt_frame : gt.frames) {
-    if (options.only_frame >= 0 ? gt_frame.frame_index != options.only_frame
-                                : gt_frame.frame_index <= first_index) {
+    if (tracking && gt_frame.frame_index <= first_index) {
+      // The start: not scored, but a texton visible here can re-appear after an occlusion.
+      for (const Texton& g : gt_frame.textons) {
+        observations[gt_frame.frame_index][{g.i, g.j}].gt_visibility = g.visibility;
+      }
       continue;
     }
+    if (!tracking && gt_frame.frame_index != options.only_frame) continue;
     if (!seen_gt_frames.insert(gt_frame.frame_index).second) {
       return InvalidArgument(gt_name + ": frame index " + std::to_string(gt_frame.frame_index) +
                              " appears twice");
@@ -172,7 +270,14 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
       NRT_ASSIGN_OR_RETURN(track_cells, IndexFrame(*it->second, track_name));
     }
 
+    std::map<Cell, CellObservation>* frame_observations =
+        tracking ? &observations[gt_frame.frame_index] : nullptr;
     for (const auto& [cell, g] : gt_cells) {
+      CellObservation* obs = nullptr;
+      if (frame_observations != nullptr) {
+        obs = &(*frame_observations)[cell];
+        obs->gt_visibility = g->visibility;
+      }
       if (g->visibility <= options.gt_occluded_max) ++c.gt_occluded;
       if (g->visibility < options.gt_visible_min) continue;
       ++c.gt_visible;
@@ -192,6 +297,8 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
       }
       if (cv::norm(t.Centre() - g->Centre()) > options.slip_fraction * g->MeanSide()) {
         ++c.slipped;
+      } else if (obs != nullptr) {
+        obs->hit = true;
       }
     }
     for (const auto& [cell, t] : track_cells) {
@@ -210,6 +317,8 @@ StatusOr<EvalResult> EvaluateTrack(const LatticeSequence& gt,
   }
   result.frames = static_cast<int>(result.per_frame.size());
   result.metrics = MetricsFromCounts(result.counts, options);
+  if (tracking) FindReacquisitions(observations, options, result);
+  result.reacquire.window_frames = options.reacquire_window_frames;
   return result;
 }
 

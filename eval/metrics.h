@@ -16,6 +16,21 @@
 //  - false_vis: track-visible textons that GT calls occluded or lacks, over all track-visible
 //    textons (those whose GT texton is in the unscored band count in neither).
 //
+// Re-acquisition after occlusion (issue 4: "every texton is re-acquired within 3 frames of
+// becoming visible again"). Per GT texton, frames in index order, the GT's first frame included:
+// a *re-appearance event* at frame t is the first GT-visible frame after a GT-occluded one, for a
+// texton that was GT-visible before it was occluded (it was tracked, then hidden; frames in the
+// unscored band between change nothing). The event is *re-acquired* at the first frame t' >= t
+// at which the texton is GT-visible, matched (as recall counts it) and not slipped (centre error
+// within slip_fraction of the GT's mean side, as slip counts it); its delay is t' - t frames.
+// An event never re-acquired has the delay last - t + 1 (the frames left in the shot, from t on,
+// to the GT's last frame `last`): more than any re-acquired event at t could have, and flagged.
+// Events with fewer than reacquire_window_frames frames after t (last - t < window) cannot be
+// judged and are counted apart (`unjudged`). Over the judged events:
+//  - reacquired_3: fraction re-acquired with delay <= reacquire_window_frames (3);
+//  - reacquire_max: the largest delay, frames (flagged when it is a never re-acquired event).
+// Both are NaN when there is no judged event. Not computed with only_frame (a single frame).
+//
 // A track frame that is missing makes all of that frame's textons missing. Track frames whose
 // index is not a scored GT frame are ignored. A ratio with an empty denominator is NaN.
 // Coordinates: pixels, pixel centres at integer coordinates (core/lattice.h).
@@ -44,6 +59,9 @@ struct EvalOptions {
   // >= 0: score only the frame with this index, which may be the first (detection is scored
   // on the frame it ran on). -1: every frame after the first (tracking).
   int only_frame = -1;
+  // Frames after a re-appearance within which the track must re-acquire the texton, >= 0. An
+  // event with fewer frames than this left in the shot is not judged. Issue 4: 3.
+  int reacquire_window_frames = 3;
 
   Status Validate() const;
 };
@@ -81,15 +99,45 @@ struct FrameEval {
   EvalMetrics metrics;
 };
 
+// One judged re-appearance of a GT texton after occlusion (see the top of this file).
+struct ReacquireEvent {
+  int i = 0;  // The texton's cell.
+  int j = 0;
+  int frame_index = 0;      // t: the first GT-visible frame after the occlusion.
+  bool reacquired = false;  // Whether the track re-acquired it before the shot ended.
+  // t' - t when re-acquired at t'; otherwise last - t + 1, the frames left in the shot.
+  int delay_frames = 0;
+};
+
+// Re-acquisition over the judged events.
+struct ReacquireSummary {
+  int window_frames = 3;     // EvalOptions::reacquire_window_frames.
+  int events = 0;            // Judged re-appearance events.
+  int within_window = 0;     // Of those, re-acquired with delay <= window_frames.
+  int never = 0;             // Of those, never re-acquired.
+  int unjudged = 0;          // Events with fewer than window_frames frames left, not counted.
+  int max_delay_frames = 0;  // reacquire_max; 0 when there is no event.
+  bool max_delay_is_never = false;  // The max comes from a never re-acquired event.
+
+  // reacquired_3: within_window / events, NaN without events.
+  double ReacquiredFraction() const;
+  // reacquire_max as a number, NaN without events.
+  double MaxDelay() const;
+};
+
 struct EvalResult {
   int frames = 0;  // Scored frames.
   int track_frames_missing = 0;
   EvalCounts counts;
   EvalMetrics metrics;
   std::vector<FrameEval> per_frame;
+  ReacquireSummary reacquire;
+  // The judged events, by frame index, then cell.
+  std::vector<ReacquireEvent> reacquire_events;
 
   // "59 frames, 1770 GT-visible textons, rmse 0.42 px, delta_avg 0.93, slip 0.00, recall 0.98,
-  // false_vis 0.01".
+  // false_vis 0.01" and, when there are re-appearance events, ", reacquired_3 0.95 of 63
+  // events, reacquire_max 5 frames".
   std::string BriefReport() const;
 };
 

@@ -110,6 +110,38 @@ TEST_F(CliTest, GtAgainstItselfIsPerfect) {
   EXPECT_NE(text.out.find("recall        1.000"), std::string::npos) << text.out;
 }
 
+TEST_F(CliTest, ReportsReacquisitionAfterOcclusion) {
+  // Texton (0, 0) is hidden on frames 2..3; the track finds it 2 frames after it re-appears.
+  LatticeSequence gt = testing::Sequence(96, 64);
+  for (int f = 0; f < 10; ++f) {
+    gt.frames.push_back(testing::GridLattice(f, 3, 2, {20, 16}, 16.0));
+    if (f == 2 || f == 3) gt.frames.back().textons[0].visibility = 0.0;
+  }
+  LatticeSequence track = gt;
+  for (Lattice& f : track.frames) {
+    if (f.frame_index >= 2 && f.frame_index < 6) f.textons[0].visibility = 0.0;
+  }
+  ASSERT_TRUE(WriteLatticeFile(Path("gt.json"), gt).ok());
+  ASSERT_TRUE(WriteLatticeFile(Path("track.json"), track).ok());
+  const Output o = Run("nrt-eval", Path("gt.json") + " " + Path("track.json") + " --json");
+  ASSERT_EQ(o.rc, 0) << o.err;
+  const nlohmann::json j = ParseJson(o.out);
+  EXPECT_EQ(j["reacquire_events"].get<int>(), 1);
+  EXPECT_EQ(j["reacquired_3"].get<double>(), 1.0);
+  EXPECT_EQ(j["reacquire_max"].get<int>(), 2);
+  EXPECT_FALSE(j["reacquire_max_never"].get<bool>());
+  ASSERT_EQ(j["reacquisitions"].size(), 1u);
+  EXPECT_EQ(j["reacquisitions"][0]["index"].get<int>(), 4);
+  const Output text = Run("nrt-eval", Path("gt.json") + " " + Path("track.json"));
+  ASSERT_EQ(text.rc, 0);
+  EXPECT_NE(text.out.find("reacquire_max 2 frames"), std::string::npos) << text.out;
+  // No occlusion: no events, null.
+  const std::string plain = WriteGt("plain.json");
+  const Output none = Run("nrt-eval", plain + " " + plain + " --json");
+  ASSERT_EQ(none.rc, 0) << none.err;
+  EXPECT_TRUE(ParseJson(none.out)["reacquired_3"].is_null());
+}
+
 TEST_F(CliTest, ErrorsNameTheFileAndExitNonZero) {
   const std::string gt = WriteGt("gt.json");
   Output o = Run("nrt-eval", gt + " " + Path("missing.json"));

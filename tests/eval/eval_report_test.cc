@@ -60,6 +60,79 @@ TEST(SuiteTable, AlignsColumnsAndAddsMeansAndFailures) {
   EXPECT_EQ(lines[7], "FAILED fold/dis: fold/video.mp4: truncated");
 }
 
+ReacquireSummary Reacquire(int events, int within, int max_delay, bool never) {
+  ReacquireSummary q;
+  q.events = events;
+  q.within_window = within;
+  q.never = never ? 1 : 0;
+  q.max_delay_frames = max_delay;
+  q.max_delay_is_never = never;
+  return q;
+}
+
+TEST(SuiteTable, ReacquisitionColumnsWithDashWithoutEvents) {
+  SuiteRow occluder = Row("occluder", "nrt", 1.0, 2.0);
+  occluder.reacquire = Reacquire(4, 3, 5, false);
+  SuiteRow fold = Row("fold", "nrt", 1.0, 2.0);
+  fold.reacquire = Reacquire(2, 1, 9, true);
+  const SuiteRow cloth = Row("cloth", "nrt", 1.0, 2.0);  // No events.
+  const std::vector<std::string> lines = Lines(SuiteTable({occluder, fold, cloth}));
+  ASSERT_EQ(lines.size(), 1u + 3u + 1u + 1u);  // Header, rows, mean, the "+" note.
+  const size_t reacq3_end = lines[0].find("reacq3") + 6;
+  const size_t max_end = lines[0].find("reacq_max") + 9;
+  ASSERT_NE(reacq3_end, std::string::npos + 6);
+  EXPECT_EQ(lines[1].substr(reacq3_end - 5, 5), "0.750");
+  EXPECT_EQ(lines[1].substr(max_end - 2, 2), " 5");
+  EXPECT_EQ(lines[2].substr(reacq3_end - 5, 5), "0.500");
+  EXPECT_EQ(lines[2].substr(max_end - 2, 2), "9+");
+  EXPECT_EQ(lines[3].substr(reacq3_end - 2, 2), " -");
+  EXPECT_EQ(lines[3].substr(max_end - 2, 2), " -");
+  // Mean of the scenes with events (0.625), the worst delay over them.
+  EXPECT_EQ(lines[4].find("mean"), 0u);
+  EXPECT_EQ(lines[4].substr(reacq3_end - 5, 5), "0.625");
+  EXPECT_EQ(lines[4].substr(max_end - 2, 2), "9+");
+  EXPECT_EQ(lines[5].find("reacq_max N+"), 0u);
+  // Without any "+", no note.
+  EXPECT_EQ(Lines(SuiteTable({occluder, cloth})).size(), 1u + 2u + 1u);
+}
+
+TEST(EvalReport, ReacquisitionInTextAndJson) {
+  EvalResult r;
+  r.reacquire = Reacquire(4, 3, 5, false);
+  r.reacquire.unjudged = 1;
+  r.reacquire_events.push_back({2, 1, 30, true, 5});
+  const std::string text = EvalToText(r);
+  EXPECT_NE(text.find("reacquired_3  0.750 (3 of 4 re-appearances within 3 frames)"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("reacquire_max 5 frames\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("unjudged      1 re-appearances"), std::string::npos) << text;
+  nlohmann::json j = EvalToJson(r, true);
+  EXPECT_EQ(j["reacquire_events"], 4);
+  EXPECT_EQ(j["reacquired_3"].get<double>(), 0.75);
+  EXPECT_EQ(j["reacquire_max"], 5);
+  EXPECT_FALSE(j["reacquire_max_never"].get<bool>());
+  EXPECT_EQ(j["reacquire_unjudged"], 1);
+  ASSERT_EQ(j["reacquisitions"].size(), 1u);
+  EXPECT_EQ(j["reacquisitions"][0]["index"], 30);
+  EXPECT_EQ(j["reacquisitions"][0]["delay_frames"], 5);
+  // No events: null in JSON, "-" in text.
+  const EvalResult none;
+  j = EvalToJson(none, false);
+  EXPECT_EQ(j["reacquire_events"], 0);
+  EXPECT_TRUE(j["reacquired_3"].is_null());
+  EXPECT_TRUE(j["reacquire_max"].is_null());
+  EXPECT_NE(EvalToText(none).find("reacquired_3  - (no re-appearance after occlusion)"),
+            std::string::npos);
+  // The suite's JSON rows carry the same keys.
+  SuiteRow row = Row("fold", "nrt", 1.0, 2.0);
+  row.reacquire = Reacquire(2, 1, 9, true);
+  j = SuiteToJson({row});
+  EXPECT_EQ(j[0]["reacquire_max"], 9);
+  EXPECT_TRUE(j[0]["reacquire_max_never"].get<bool>());
+  EXPECT_EQ(j[0]["reacquired_3"].get<double>(), 0.5);
+}
+
 TEST(SuiteToJson, FailedRowsCarryTheError) {
   SuiteRow failed;
   failed.scene = "fold";

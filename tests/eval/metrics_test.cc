@@ -212,6 +212,164 @@ TEST(EvaluateTrack, RejectsDuplicateCellsAndShortGt) {
   EXPECT_FALSE(EvaluateTrack(one, one, EvalOptions()).ok());
 }
 
+// Re-acquisition: GT of 2x1 textons on frames 0..11 (last = 11). Texton (0, 0) is GT-occluded
+// on frames [hide, show) and GT-visible again from `show` on.
+constexpr int kLast = 11;
+
+LatticeSequence OccludedGt(int hide, int show) {
+  LatticeSequence gt = Sequence(200, 100);
+  for (int f = 0; f <= kLast; ++f) {
+    gt.frames.push_back(GridLattice(f, 2, 1, {10, 10}, kSide));
+    if (f >= hide && f < show) gt.frames.back().textons[0].visibility = 0.0;
+  }
+  return gt;
+}
+
+// The GT as a track that marks texton (0, 0) occluded on frames [hide, found).
+LatticeSequence FoundAt(const LatticeSequence& gt, int hide, int found) {
+  LatticeSequence track = gt;
+  for (Lattice& f : track.frames) {
+    f.textons[0].visibility = f.frame_index >= hide && f.frame_index < found ? 0.0 : 1.0;
+  }
+  return track;
+}
+
+TEST(Reacquisition, WithinTheWindowAfterTwoFrames) {
+  const LatticeSequence gt = OccludedGt(2, 4);
+  const EvalResult r = Eval(gt, FoundAt(gt, 2, 6));
+  EXPECT_EQ(r.reacquire.events, 1);
+  EXPECT_EQ(r.reacquire.within_window, 1);
+  EXPECT_EQ(r.reacquire.never, 0);
+  EXPECT_NEAR(r.reacquire.ReacquiredFraction(), 1.0, kTol);
+  EXPECT_EQ(r.reacquire.max_delay_frames, 2);
+  EXPECT_FALSE(r.reacquire.max_delay_is_never);
+  ASSERT_EQ(r.reacquire_events.size(), 1u);
+  const ReacquireEvent& e = r.reacquire_events[0];
+  EXPECT_EQ(e.i, 0);
+  EXPECT_EQ(e.j, 0);
+  EXPECT_EQ(e.frame_index, 4);
+  EXPECT_TRUE(e.reacquired);
+  EXPECT_EQ(e.delay_frames, 2);
+  // Found on the frame it re-appears: delay 0; exactly the window (3) still counts.
+  EXPECT_EQ(Eval(gt, FoundAt(gt, 2, 4)).reacquire.max_delay_frames, 0);
+  EXPECT_EQ(Eval(gt, FoundAt(gt, 2, 7)).reacquire.within_window, 1);
+}
+
+TEST(Reacquisition, LateAfterFiveFrames) {
+  const LatticeSequence gt = OccludedGt(2, 4);
+  const EvalResult r = Eval(gt, FoundAt(gt, 2, 9));
+  EXPECT_EQ(r.reacquire.events, 1);
+  EXPECT_EQ(r.reacquire.within_window, 0);
+  EXPECT_EQ(r.reacquire.never, 0);
+  EXPECT_NEAR(r.reacquire.ReacquiredFraction(), 0.0, kTol);
+  EXPECT_EQ(r.reacquire.max_delay_frames, 5);
+  EXPECT_FALSE(r.reacquire.max_delay_is_never);
+}
+
+TEST(Reacquisition, NeverCountsTheFramesLeftAndIsFlagged) {
+  const LatticeSequence gt = OccludedGt(2, 4);
+  const EvalResult r = Eval(gt, FoundAt(gt, 2, kLast + 1));
+  EXPECT_EQ(r.reacquire.events, 1);
+  EXPECT_EQ(r.reacquire.never, 1);
+  EXPECT_EQ(r.reacquire.within_window, 0);
+  // Frames 4..11 were left: 8, one more than a re-acquisition on the last frame could take.
+  EXPECT_EQ(r.reacquire.max_delay_frames, kLast - 4 + 1);
+  EXPECT_TRUE(r.reacquire.max_delay_is_never);
+  EXPECT_FALSE(r.reacquire_events[0].reacquired);
+  EXPECT_NE(r.BriefReport().find("reacquired_3 0.000 of 1 events, reacquire_max 8 frames "
+                                 "(never re-acquired)"),
+            std::string::npos)
+      << r.BriefReport();
+}
+
+TEST(Reacquisition, SlippedOrUnmatchedIsNotReacquired) {
+  // Visible on time but on its right neighbour's cell for two frames: re-acquired only after.
+  const LatticeSequence gt = OccludedGt(2, 4);
+  LatticeSequence track = FoundAt(gt, 2, 4);
+  for (int f = 4; f < 6; ++f) track.frames[f].textons[0] = SquareTexton(0, 0, {30, 10}, kSide);
+  EXPECT_EQ(Eval(gt, track).reacquire.max_delay_frames, 2);
+  // A missing track frame re-acquires nothing.
+  track = FoundAt(gt, 2, 4);
+  track.frames.erase(track.frames.begin() + 4);
+  EXPECT_EQ(Eval(gt, track).reacquire.max_delay_frames, 1);
+}
+
+TEST(Reacquisition, TooCloseToTheEndIsNotJudged) {
+  // Re-appears at 9: 2 frames left (< 3), not counted; at 8: 3 left, judged.
+  LatticeSequence gt = OccludedGt(2, 9);
+  EvalResult r = Eval(gt, FoundAt(gt, 2, kLast + 1));
+  EXPECT_EQ(r.reacquire.events, 0);
+  EXPECT_EQ(r.reacquire.unjudged, 1);
+  EXPECT_TRUE(r.reacquire_events.empty());
+  EXPECT_TRUE(std::isnan(r.reacquire.ReacquiredFraction()));
+  EXPECT_TRUE(std::isnan(r.reacquire.MaxDelay()));
+  gt = OccludedGt(2, 8);
+  r = Eval(gt, FoundAt(gt, 2, kLast + 1));
+  EXPECT_EQ(r.reacquire.events, 1);
+  EXPECT_EQ(r.reacquire.unjudged, 0);
+  EXPECT_EQ(r.reacquire.max_delay_frames, 4);
+}
+
+TEST(Reacquisition, NoEvents) {
+  // Always visible.
+  LatticeSequence gt = OccludedGt(0, 0);
+  EvalResult r = Eval(gt, gt);
+  EXPECT_EQ(r.reacquire.events, 0);
+  EXPECT_EQ(r.reacquire.unjudged, 0);
+  EXPECT_TRUE(std::isnan(r.reacquire.ReacquiredFraction()));
+  EXPECT_EQ(r.BriefReport().find("reacquired"), std::string::npos);
+  // Occluded from the start, then visible: never tracked before, an entry, not a re-appearance.
+  gt = OccludedGt(0, 4);
+  EXPECT_EQ(Eval(gt, FoundAt(gt, 0, 9)).reacquire.events, 0);
+  // A dip into the unscored band (0.25, 0.75) is no occlusion.
+  gt = OccludedGt(0, 0);
+  for (int f = 2; f < 4; ++f) gt.frames[f].textons[0].visibility = 0.5;
+  EXPECT_EQ(Eval(gt, FoundAt(gt, 2, 9)).reacquire.events, 0);
+  // Detection scoring (one frame) has none.
+  EvalOptions only;
+  only.only_frame = 5;
+  gt = OccludedGt(2, 4);
+  StatusOr<EvalResult> single = EvaluateTrack(gt, FoundAt(gt, 2, 9), only);
+  ASSERT_TRUE(single.ok());
+  EXPECT_EQ(single->reacquire.events, 0);
+}
+
+TEST(Reacquisition, EventStartsAtTheFirstVisibleFrameAfterTheBand) {
+  // Occluded on 2..3, unscored band on 4..5, visible from 6: the event is at 6.
+  LatticeSequence gt = OccludedGt(2, 4);
+  for (int f = 4; f < 6; ++f) gt.frames[f].textons[0].visibility = 0.5;
+  const EvalResult r = Eval(gt, FoundAt(gt, 2, 7));
+  ASSERT_EQ(r.reacquire_events.size(), 1u);
+  EXPECT_EQ(r.reacquire_events[0].frame_index, 6);
+  EXPECT_EQ(r.reacquire_events[0].delay_frames, 1);
+}
+
+TEST(Reacquisition, SummarisesSeveralEvents) {
+  // Three textons hidden on 2..3: found 2 frames, 5 frames after and never.
+  LatticeSequence gt = Sequence(200, 100);
+  for (int f = 0; f <= kLast; ++f) {
+    gt.frames.push_back(GridLattice(f, 3, 1, {10, 10}, kSide));
+    for (Texton& t : gt.frames.back().textons) t.visibility = f == 2 || f == 3 ? 0.0 : 1.0;
+  }
+  LatticeSequence track = gt;
+  const int found[3] = {6, 9, kLast + 1};
+  for (Lattice& f : track.frames) {
+    for (int k = 0; k < 3; ++k) {
+      f.textons[k].visibility = f.frame_index >= 2 && f.frame_index < found[k] ? 0.0 : 1.0;
+    }
+  }
+  const EvalResult r = Eval(gt, track);
+  EXPECT_EQ(r.reacquire.events, 3);
+  EXPECT_EQ(r.reacquire.within_window, 1);
+  EXPECT_EQ(r.reacquire.never, 1);
+  EXPECT_NEAR(r.reacquire.ReacquiredFraction(), 1.0 / 3.0, kTol);
+  EXPECT_EQ(r.reacquire.max_delay_frames, 8);
+  EXPECT_TRUE(r.reacquire.max_delay_is_never);
+  ASSERT_EQ(r.reacquire_events.size(), 3u);
+  EXPECT_EQ(r.reacquire_events[1].i, 1);
+  EXPECT_EQ(r.reacquire_events[1].delay_frames, 5);
+}
+
 TEST(EvalOptions, ValidateNamesTheField) {
   EXPECT_TRUE(EvalOptions().Validate().ok());
   EvalOptions o;
@@ -223,6 +381,9 @@ TEST(EvalOptions, ValidateNamesTheField) {
   o = EvalOptions();
   o.slip_fraction = 0.0;
   EXPECT_FALSE(o.Validate().ok());
+  EvalOptions w;
+  w.reacquire_window_frames = -1;
+  EXPECT_NE(w.Validate().message().find("reacquire_window_frames"), std::string::npos);
   EXPECT_FALSE(EvaluateTrack(Gt(), Gt(), o).ok());
 }
 
@@ -238,7 +399,7 @@ TEST(EvaluateTrack, OnlyFrameScoresADetectionOnItsOwnFrame) {
   gt.frames.push_back(GridLattice(0, 3, 2, {10, 10}, 20));
   LatticeSequence det = Sequence(200, 100);
   det.frames.push_back(GridLattice(0, 3, 2, {10, 10}, 20, {0.3, 0.4}));  // 0.5 px off.
-  det.frames[0].textons.pop_back();                                       // One missed.
+  det.frames[0].textons.pop_back();                                      // One missed.
   EvalOptions options;
   options.only_frame = 0;
   auto r = EvaluateTrack(gt, det, options, "gt.json", "det.json");
