@@ -59,6 +59,33 @@ TEST(LatticeTexture, PlacedImageIsTransparentOutside) {
   EXPECT_EQ(t->Sample(1.0f, 1.5f, 0.01f, 0.01f)[3], 0.0f);
 }
 
+TEST(LatticeTexture, OneLookupMatchesSampleAndSt) {
+  // The compositor's fused lookup (mip level per facet, texture and ST map together) must give
+  // what Sample and St give, periodic or placed once.
+  for (const bool periodic : {true, false}) {
+    TexturePlacement p;
+    p.periodic = periodic;
+    p.origin_a = -0.3;
+    p.span_a = 1.7;
+    p.span_b = 0.9;
+    auto t = LatticeTexture::Create(Ramp(16, 8), p);
+    ASSERT_TRUE(t.ok());
+    for (float a = -2.1f; a < 3.0f; a += 0.137f) {
+      for (float b = -1.3f; b < 2.0f; b += 0.211f) {
+        for (const float h : {0.01f, 0.08f, 0.3f}) {
+          cv::Vec2f st;
+          const cv::Vec4f fused = t->SampleAtLod(a, b, t->Lod(h, 0.5f * h), &st);
+          const cv::Vec4f plain = t->Sample(a, b, h, 0.5f * h);
+          for (int c = 0; c < 4; ++c) EXPECT_NEAR(fused[c], plain[c], 1e-6f) << a << "," << b;
+          const cv::Vec2f st_plain = t->St(a, b);
+          EXPECT_NEAR(st[0], st_plain[0], 1e-6f);
+          EXPECT_NEAR(st[1], st_plain[1], 1e-6f);
+        }
+      }
+    }
+  }
+}
+
 TEST(TexturePlacement, RejectsBadSpan) {
   TexturePlacement p;
   p.span_a = 0;
