@@ -20,6 +20,7 @@ add_library(nrt_core
   local_motion.cc
   lattice_tracker.cc
   status.cc
+  template_pca.cc
 )
 add_library(nrt::core ALIAS nrt_core)
 target_include_directories(nrt_core PUBLIC ${PROJECT_SOURCE_DIR})

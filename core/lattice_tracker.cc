@@ -10,6 +10,7 @@
 #include "core/check.h"
 #include "core/image_pyramid.h"
 #include "core/local_motion.h"
+#include "core/template_pca.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
 
@@ -27,6 +28,9 @@ Status ParticleOptions::Validate() const {
 
 Status TemplateUpdateOptions::Validate() const {
   if (!(max_drift_px >= 0)) return InvalidArgument("TemplateUpdateOptions.max_drift_px must be >= 0");
+  if (!(pca_energy > 0 && pca_energy <= 1)) {
+    return InvalidArgument("TemplateUpdateOptions.pca_energy must be in (0, 1]");
+  }
   return Status::Ok();
 }
 
@@ -45,6 +49,7 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(detect.Validate());
   NRT_RETURN_IF_ERROR(align.Validate());
   NRT_RETURN_IF_ERROR(global_align.Validate());
+  NRT_RETURN_IF_ERROR(drift_align.Validate());
   NRT_RETURN_IF_ERROR(springs.Validate());
   NRT_RETURN_IF_ERROR(visibility.Validate());
   NRT_RETURN_IF_ERROR(bp.Validate());
@@ -326,6 +331,11 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     current_templates[k] = s.textons[k].current_template;
     first_templates[k] = s.textons[k].first_template;
   }
+  if (o.update.mode == TemplateMode::kPca) {
+    PcaTemplates pca = ProjectTemplates(current_templates, o.update.pca_energy);
+    current_templates = std::move(pca.templates);
+    frame_stats.template_bases = pca.num_bases;
+  }
   Lattice coarse = predicted;
   if (n > 0 && predicted.NumVisible() > 0) {
     TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
@@ -452,10 +462,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     AlignMesh(pyramid, TemplateBank::Build(current_templates, o.align.num_levels), o.align, &mesh);
     Lattice tracked = refined;
     mesh.WriteQuads(&tracked);
-    MeshAlignOptions correct = o.align;
-    correct.num_levels = 1;
-    correct.sample_stride = 1;  // The result: every sample.
-    final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, 1), correct, &mesh);
+    final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),
+                                o.drift_align, &mesh);
     mesh.WriteQuads(&refined);
     for (int k = 0; k < n; ++k) {
       for (int c = 0; c < 4; ++c) {
@@ -488,47 +496,69 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   });
   // Occluded textons move with the surface around them: the local affine motion of the visible
   // textons (the image at their own place shows the occluder). A visible texton that moved
-  // unlike its neighbours has been dragged off by an occluder's texture: it is lost this frame
-  // and placed like an occluded one.
+  // unlike its neighbours has been dragged off by an occluder's texture; one coming back from
+  // occlusion away from the place the lattice around it gives it has come back onto a
+  // neighbouring texton. Either is lost this frame: the first placed like an occluded texton,
+  // the second at the lattice's place, from which it is re-acquired.
   {
     std::vector<cv::Point> cells(n);
     std::vector<cv::Point2d> from(n), to(n);
-    std::vector<bool> reliable(n);
+    std::vector<Quad> quads(n);
+    std::vector<bool> reliable(n), reentering(n, false);
     for (int k = 0; k < n; ++k) {
       cells[k] = {s.textons[k].i, s.textons[k].j};
       from[k] = QuadCentre(s.textons[k].quad);
       to[k] = QuadCentre(refined.textons[k].quad);
+      quads[k] = refined.textons[k].quad;
       reliable[k] = visibility[k] >= kVisibleThreshold;
     }
     std::vector<cv::Matx23d> motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
+    std::vector<Quad> placed = FitLocalLattice(cells, quads, reliable, o.local_motion);
+    auto max_corner_distance = [](const Quad& a, const Quad& b) {
+      double d = 0.0;
+      for (int c = 0; c < 4; ++c) d = std::max(d, cv::norm(a[c] - b[c]));
+      return d;
+    };
     bool lost_any = false;
     for (int k = 0; k < n; ++k) {
       if (!reliable[k]) continue;
-      // Every corner, not just the centre: a texton pulled onto an occluder's texture is
-      // usually distorted as well as displaced.
-      double deviation = 0.0;
-      for (int c = 0; c < 4; ++c) {
-        deviation = std::max(deviation, cv::norm(refined.textons[k].quad[c] -
-                                                 ApplyMotion(motion[k], s.textons[k].quad[c])));
+      const double side = QuadMeanSide(s.textons[k].quad);
+      const bool was_visible = s.textons[k].visibility >= kVisibleThreshold;
+      bool lost = false;
+      if (was_visible) {
+        // Every corner, not just the centre: a texton pulled onto an occluder's texture is
+        // usually distorted as well as displaced.
+        Quad moved;
+        for (int c = 0; c < 4; ++c) moved[c] = ApplyMotion(motion[k], s.textons[k].quad[c]);
+        lost = max_corner_distance(quads[k], moved) > o.local_motion.max_deviation_fraction * side;
+      } else {
+        lost = max_corner_distance(quads[k], placed[k]) >
+               o.local_motion.max_reentry_deviation_fraction * side;
+        reentering[k] = lost;
       }
-      if (deviation > o.local_motion.max_deviation_fraction * QuadMeanSide(s.textons[k].quad)) {
+      if (lost) {
         reliable[k] = false;
         visibility[k] = std::min(visibility[k], 0.5 * kVisibleThreshold);
         ++frame_stats.lost;
         lost_any = true;
       }
     }
-    if (lost_any) motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
+    if (lost_any) {
+      motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
+      placed = FitLocalLattice(cells, quads, reliable, o.local_motion);
+    }
     const bool any_reliable = std::find(reliable.begin(), reliable.end(), true) != reliable.end();
     for (int k = 0; k < n; ++k) {
       if (reliable[k]) continue;
       // With nothing visible at all, the constant-velocity prediction is all there is.
       if (!any_reliable) {
         refined.textons[k].quad = predicted.textons[k].quad;
-        continue;
-      }
-      for (int c = 0; c < 4; ++c) {
-        refined.textons[k].quad[c] = ApplyMotion(motion[k], s.textons[k].quad[c]);
+      } else if (reentering[k]) {
+        refined.textons[k].quad = placed[k];
+      } else {
+        for (int c = 0; c < 4; ++c) {
+          refined.textons[k].quad[c] = ApplyMotion(motion[k], s.textons[k].quad[c]);
+        }
       }
     }
   }
@@ -558,7 +588,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const Quad& q = refined.textons[k].quad;
     centres[k] = QuadCentre(q);
     visible[k] = visibility[k] >= kVisibleThreshold;
-    if (o.update.enabled && o.update.mode == TemplateMode::kPerTexton && visible[k] &&
+    if (o.update.enabled && o.update.mode != TemplateMode::kSingle && visible[k] &&
         visibility[k] >= 0.9 && drift[k] <= o.update.max_drift_px) {
       t.current_template = ExtractAlignedTexton(gray, q, s.template_size);
     }

@@ -57,6 +57,7 @@ struct ParticleOptions {
 enum class TemplateMode {
   kPerTexton,  // Each texton its own template (the paper's default, Sec. 4.1).
   kSingle,     // One template, the median texton of the first frame (Sec. 6.5.2).
+  kPca,        // Per-texton templates represented by their principal components (Sec. 6.5.2).
 };
 
 struct TemplateUpdateOptions {
@@ -66,6 +67,8 @@ struct TemplateUpdateOptions {
   // Largest vertex correction of the drift-correcting alignment that still allows the update,
   // px. Notes B: 1.5.
   double max_drift_px = 1.5;
+  // kPca: fraction of the templates' variance the kept components reach. Paper: 0.95.
+  double pca_energy = 0.95;
 
   Status Validate() const;
 };
@@ -91,6 +94,10 @@ struct TrackerOptions {
   MeshAlignOptions align = {
       .num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 2};
   MeshAlignOptions global_align = {.num_levels = 4, .finest_level = 1, .max_iterations = 10};
+  // The drift-correcting pass against the first frame's templates (eqs. 21-22): it gives the
+  // result, so it works at full resolution on every sample.
+  MeshAlignOptions drift_align = {
+      .num_levels = 1, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 1};
   SpringOptions springs;
   VisibilityOptions visibility;
   BeliefPropagationOptions bp;
@@ -118,6 +125,7 @@ struct TrackFrameStats {
   int lost = 0;  // Visible textons that moved unlike their neighbours, treated as occluded.
   double rms_residual = 0.0;
   int bp_iterations = 0;
+  int template_bases = 0;  // TemplateMode::kPca: principal components in use.
   // The global motion estimate replaced the constant-velocity prediction.
   bool global_correction = false;
   // Its correlation peak and the best alias a texton away (-1: not estimated).

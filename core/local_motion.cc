@@ -8,6 +8,12 @@ namespace nrt {
 
 Status LocalMotionOptions::Validate() const {
   if (!(sigma_cells > 0)) return InvalidArgument("LocalMotionOptions.sigma_cells must be > 0");
+  if (!(lattice_sigma_cells > 0)) {
+    return InvalidArgument("LocalMotionOptions.lattice_sigma_cells must be > 0");
+  }
+  if (!(max_reentry_deviation_fraction > 0)) {
+    return InvalidArgument("LocalMotionOptions.max_reentry_deviation_fraction must be > 0");
+  }
   if (!(max_deviation_fraction > 0)) {
     return InvalidArgument("LocalMotionOptions.max_deviation_fraction must be > 0");
   }
@@ -62,6 +68,52 @@ std::vector<cv::Matx23d> FitLocalMotions(const std::vector<cv::Point>& cells,
                             a10, 1 + a11, b1 - a10 * p.x - a11 * p.y);
   }
   return motion;
+}
+
+std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
+                                  const std::vector<Quad>& quads,
+                                  const std::vector<bool>& reliable,
+                                  const LocalMotionOptions& options) {
+  constexpr int kDi[4] = {0, 1, 0, 1};
+  constexpr int kDj[4] = {0, 0, 1, 1};
+  using Features = Eigen::Matrix<double, 6, 1>;
+  auto features = [](double u, double v) {
+    Features f;
+    f << 1.0, u, v, u * u, u * v, v * v;
+    return f;
+  };
+  const size_t n = cells.size();
+  std::vector<Quad> out = quads;
+  const double inv_two_sigma_sq =
+      1.0 / (2.0 * options.lattice_sigma_cells * options.lattice_sigma_cells);
+  for (size_t k = 0; k < n; ++k) {
+    // x = Q(u - u_k) over lattice points u, Q quadratic.
+    Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 2> rhs = Eigen::Matrix<double, 6, 2>::Zero();
+    double total = 0.0;
+    for (size_t m = 0; m < n; ++m) {
+      if (m == k || !reliable[m]) continue;
+      const double di = cells[m].x - cells[k].x, dj = cells[m].y - cells[k].y;
+      const double w = std::exp(-(di * di + dj * dj) * inv_two_sigma_sq);
+      if (w < 1e-12) continue;
+      for (int c = 0; c < 4; ++c) {
+        const Features f = features(di + kDi[c], dj + kDj[c]);
+        normal += w * f * f.transpose();
+        rhs += w * f * Eigen::RowVector2d(quads[m][c].x, quads[m][c].y);
+      }
+      total += w;
+    }
+    if (total == 0.0) continue;
+    // A ridge on the curvature terms: with neighbours on one side only (a single texton, an
+    // edge row) they are not determined, and the fit falls back towards an affine one.
+    for (int r = 3; r < 6; ++r) normal(r, r) += 1e-2 * total;
+    const Eigen::Matrix<double, 6, 2> coefficients = normal.ldlt().solve(rhs);
+    for (int c = 0; c < 4; ++c) {
+      const Eigen::RowVector2d p = features(kDi[c], kDj[c]).transpose() * coefficients;
+      out[k][c] = {p[0], p[1]};
+    }
+  }
+  return out;
 }
 
 }  // namespace nrt

@@ -11,6 +11,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "core/lattice.h"
 #include "core/status.h"
 
 namespace nrt {
@@ -23,6 +24,12 @@ struct LocalMotionOptions {
   // this fraction of a texton side is treated as lost (dragged by an occluder): one frame's
   // relative motion of neighbouring textons on a surface stays far below it.
   double max_deviation_fraction = 0.2;
+  // Spread of the weights of the lattice fit (FitLocalLattice), lattice cells: on waving cloth
+  // a quadratic through 1.5 cells leaves 1-4 px, a texton's slip 30.
+  double lattice_sigma_cells = 1.5;
+  // A texton coming back from occlusion is accepted only within this fraction of a side of the
+  // place the lattice fit gives it; otherwise it came back onto a neighbouring texton.
+  double max_reentry_deviation_fraction = 0.25;
 
   Status Validate() const;
 };
@@ -37,6 +44,17 @@ std::vector<cv::Matx23d> FitLocalMotions(const std::vector<cv::Point>& cells,
                                          const std::vector<cv::Point2d>& to,
                                          const std::vector<bool>& reliable,
                                          const LocalMotionOptions& options);
+
+// For every texton k, its four corners as the lattice around it places them now: a weighted
+// least-squares quadratic map from lattice coordinates (i, j) to the image (it follows a curved
+// surface), fitted to the corners of the textons m != k with `reliable[m]` (Gaussian weights of
+// `lattice_sigma_cells`) and evaluated at k's corners. It has
+// no memory of where k was, so a long occlusion does not accumulate drift. With no reliable
+// texton at all, the quads are returned unchanged.
+std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
+                                  const std::vector<Quad>& quads,
+                                  const std::vector<bool>& reliable,
+                                  const LocalMotionOptions& options);
 
 inline cv::Point2d ApplyMotion(const cv::Matx23d& m, const cv::Point2d& p) {
   return {m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2), m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2)};

@@ -170,6 +170,9 @@ Status ApplyTrackerOptions(const Json& object,
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_align", [&](const Json& j, const std::string& p) {
     return ApplyMeshAlignOptions(j, source, p, &o->global_align);
   }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "drift_align", [&](const Json& j, const std::string& p) {
+    return ApplyMeshAlignOptions(j, source, p, &o->drift_align);
+  }));
   NRT_RETURN_IF_ERROR(ReadNested(f, "springs", [&](const Json& j, const std::string& p) {
     JsonFields g(j, source, p);
     NRT_RETURN_IF_ERROR(g.Read("weight", &o->springs.weight));
@@ -210,9 +213,11 @@ Status ApplyTrackerOptions(const Json& object,
     NRT_RETURN_IF_ERROR(g.Read("mode", &mode));
     if (mode == "per-texton") o->update.mode = TemplateMode::kPerTexton;
     else if (mode == "single") o->update.mode = TemplateMode::kSingle;
-    else if (!mode.empty()) return InvalidValue(g, "mode", "per-texton or single");
+    else if (mode == "pca") o->update.mode = TemplateMode::kPca;
+    else if (!mode.empty()) return InvalidValue(g, "mode", "per-texton, single or pca");
     NRT_RETURN_IF_ERROR(g.Read("enabled", &o->update.enabled));
     NRT_RETURN_IF_ERROR(g.Read("max_drift_px", &o->update.max_drift_px));
+    NRT_RETURN_IF_ERROR(g.Read("pca_energy", &o->update.pca_energy));
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(ReadNested(f, "occlusion", [&](const Json& j, const std::string& p) {
@@ -226,6 +231,9 @@ Status ApplyTrackerOptions(const Json& object,
     JsonFields g(j, source, p);
     NRT_RETURN_IF_ERROR(g.Read("sigma_cells", &o->local_motion.sigma_cells));
     NRT_RETURN_IF_ERROR(g.Read("max_deviation_fraction", &o->local_motion.max_deviation_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("lattice_sigma_cells", &o->local_motion.lattice_sigma_cells));
+    NRT_RETURN_IF_ERROR(g.Read("max_reentry_deviation_fraction",
+                               &o->local_motion.max_reentry_deviation_fraction));
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));

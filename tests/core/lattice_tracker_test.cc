@@ -52,6 +52,28 @@ TEST(LatticeTracker, FollowsASlidingLatticeWithoutSlipping) {
   }
 }
 
+TEST(LatticeTracker, EveryTemplateModeFollowsTheSlidingLattice) {
+  const std::vector<Scene> shot = SlidingShot(5);
+  const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};
+  for (TemplateMode mode : {TemplateMode::kSingle, TemplateMode::kPca}) {
+    TrackerOptions options;
+    options.update.mode = mode;
+    auto tracker = LatticeTracker::Create(shot[0].gray, marked, options);
+    ASSERT_TRUE(tracker.ok()) << tracker.status().message();
+    for (size_t t = 1; t < shot.size(); ++t) {
+      TrackFrameStats stats;
+      auto lattice = (*tracker)->Track(shot[t].gray, &stats);
+      ASSERT_TRUE(lattice.ok());
+      EXPECT_LT(Rmse(shot[t], *lattice), 0.3) << "mode " << int(mode) << " frame " << t;
+      if (mode == TemplateMode::kPca) {
+        // A handful of components for ~60 near-identical checker textons.
+        EXPECT_GE(stats.template_bases, 1);
+        EXPECT_LT(stats.template_bases, static_cast<int>(lattice->textons.size()) / 2);
+      }
+    }
+  }
+}
+
 TEST(LatticeTracker, SameInputAndSeedGiveTheSameLattices) {
   const std::vector<Scene> shot = SlidingShot(3);
   const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};

@@ -66,5 +66,58 @@ TEST(LocalMotion, FallsBackToTheMeanTranslationAndThenToRest) {
   EXPECT_EQ(ApplyMotion(motion[3], g.from[3]), g.from[3]);
 }
 
+// Corner (u, v) of a lattice bent by a quadratic map (a curved cloth seen from the front).
+cv::Point2d Bent(double u, double v) {
+  return {100 + 20 * u + 0.4 * u * u - 0.2 * u * v, 60 + 20 * v + 2 * u + 0.3 * v * v};
+}
+
+TEST(LocalLattice, PlacesAnOccludedTextonOnACurvedLattice) {
+  std::vector<cv::Point> cells;
+  std::vector<Quad> quads;
+  for (int j = 0; j < 6; ++j) {
+    for (int i = 0; i < 7; ++i) {
+      cells.push_back({i, j});
+      quads.push_back({Bent(i, j), Bent(i + 1, j), Bent(i, j + 1), Bent(i + 1, j + 1)});
+    }
+  }
+  std::vector<bool> reliable(cells.size(), true);
+  const int hidden = 2 * 7 + 3;
+  reliable[hidden] = false;
+  std::vector<Quad> guess = quads;
+  guess[hidden] = {cv::Point2d(0, 0), cv::Point2d(5, 0), cv::Point2d(0, 5), cv::Point2d(5, 5)};
+  const std::vector<Quad> placed = FitLocalLattice(cells, guess, reliable, LocalMotionOptions());
+  // A quadratic map is fitted exactly but for the ridge on its curvature terms: a small bias.
+  for (size_t k = 0; k < cells.size(); ++k) {
+    for (int c = 0; c < 4; ++c) EXPECT_LT(cv::norm(placed[k][c] - quads[k][c]), 0.5) << k;
+  }
+  // Nothing reliable: the quads come back as they were.
+  reliable.assign(cells.size(), false);
+  const std::vector<Quad> none = FitLocalLattice(cells, guess, reliable, LocalMotionOptions());
+  EXPECT_EQ(none[hidden][1], guess[hidden][1]);
+}
+
+TEST(LocalLattice, TellsATextonOnTheNeighbouringPlace) {
+  // A texton that came back one texton to the right sits 20 px from the lattice's place for it,
+  // far beyond the re-entry tolerance; one on its own place is well within.
+  std::vector<cv::Point> cells;
+  std::vector<Quad> quads;
+  for (int j = 0; j < 5; ++j) {
+    for (int i = 0; i < 5; ++i) {
+      cells.push_back({i, j});
+      quads.push_back({Bent(i, j), Bent(i + 1, j), Bent(i, j + 1), Bent(i + 1, j + 1)});
+    }
+  }
+  const int k = 12;
+  std::vector<Quad> slipped = quads;
+  slipped[k] = quads[k + 1];
+  const std::vector<bool> reliable(cells.size(), true);
+  const LocalMotionOptions options;
+  const double tolerance = options.max_reentry_deviation_fraction * 20.0;
+  const std::vector<Quad> placed = FitLocalLattice(cells, slipped, reliable, options);
+  EXPECT_GT(cv::norm(slipped[k][0] - placed[k][0]), 3 * tolerance);
+  const std::vector<Quad> right = FitLocalLattice(cells, quads, reliable, options);
+  EXPECT_LT(cv::norm(quads[k][0] - right[k][0]), 0.2 * tolerance);
+}
+
 }  // namespace
 }  // namespace nrt
