@@ -123,6 +123,7 @@ class Grower {
   int Grow(int max_rings, bool refine) {
     int rings = 0;
     while (rings < max_rings && static_cast<int>(known_.size()) < options_.max_textons) {
+      if (refine) UpdateRelativeNccFloor();
       std::vector<Candidate> candidates = Frontier();
       if (candidates.empty()) break;
       cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())),
@@ -186,7 +187,7 @@ class Grower {
   // `trusted` marks the points that define the lattice's phase (see KeepMarkedPhase).
   void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
-    RefineAll();
+    RefineAll(options_.seed_align);
     const int rings = Grow(options_.max_rings, /*refine=*/true);
     // The marked texton is one sample of the pattern, with its own deformation and noise:
     // replace it by the median of all aligned textons and realign, a few times (the lattice
@@ -344,8 +345,27 @@ class Grower {
     cv::meanStdDev(template_, mean_t, std_t);
     cv::meanStdDev(texton, mean_c, std_c, valid);
     const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
-    c->valid = c->ncc >= options_.min_ncc && contrast >= options_.min_contrast_ratio &&
+    c->valid = c->ncc >= std::max(options_.min_ncc, relative_ncc_floor_) &&
+               contrast >= options_.min_contrast_ratio &&
                contrast <= 1.0 / options_.min_contrast_ratio;
+  }
+
+  // The NCC a candidate needs relative to the known textons' (see DetectOptions). The known
+  // textons' median rather than the template's self-match, which is 1 for the marked texton.
+  void UpdateRelativeNccFloor() {
+    relative_ncc_floor_ = -1.0;
+    if (static_cast<int>(known_.size()) < options_.min_textons_for_relative_ncc) return;
+    std::vector<double> dissimilarity;
+    dissimilarity.reserve(known_.size());
+    for (const auto& [cell, quad] : known_) {
+      cv::Mat valid;
+      const cv::Mat texton = ExtractAlignedTexton(gray_, quad, template_size_, &valid);
+      dissimilarity.push_back(1.0 - ZeroMeanNcc(texton, template_, valid));
+    }
+    auto mid = dissimilarity.begin() + dissimilarity.size() / 2;
+    std::nth_element(dissimilarity.begin(), mid, dissimilarity.end());
+    relative_ncc_floor_ = 1.0 - std::max(options_.max_relative_dissimilarity * *mid,
+                                         options_.min_relative_ncc_slack);
   }
 
   // The translation (on a coarse level, within a quarter of a side) that best matches the
@@ -436,14 +456,16 @@ class Grower {
     return lattice;
   }
 
-  void RefineAll() {
+  void RefineAll() { RefineAll(options_.align); }
+
+  void RefineAll(const MeshAlignOptions& align_options) {
     Lattice lattice = CurrentLattice();
     TextonMesh mesh = TextonMesh::FromLattice(lattice, options_.coupling);
     const TemplateBank bank = TemplateBank::Build(
-        std::vector<cv::Mat>(lattice.textons.size(), template_), options_.align.num_levels);
+        std::vector<cv::Mat>(lattice.textons.size(), template_), align_options.num_levels);
     // Loose textons have no shared corners to hold them: give them the candidates' stronger
     // anchor, or a blurred or varied texton (under water, a crowd) drifts out of shape.
-    MeshAlignOptions align = options_.align;
+    MeshAlignOptions align = align_options;
     if (options_.coupling == Coupling::kLoose) {
       align.anchor_weight = std::max(align.anchor_weight, options_.candidate_align.anchor_weight);
     }
@@ -477,6 +499,7 @@ class Grower {
   cv::Mat template_;
   TemplateBank bank_;
   double orientation_ = 1.0;
+  double relative_ncc_floor_ = -1.0;  // Off until UpdateRelativeNccFloor sets it.
   std::map<CellKey, Quad> known_;
   std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
   std::map<CellKey, int> rejected_;  // Cell -> known neighbours when it was rejected.
@@ -513,6 +536,7 @@ double ZeroMeanNcc(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
 
 Status DetectOptions::Validate() const {
   NRT_RETURN_IF_ERROR(align.Validate());
+  NRT_RETURN_IF_ERROR(seed_align.Validate());
   NRT_RETURN_IF_ERROR(candidate_align.Validate());
   if (!(min_ncc >= -1.0 && min_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_ncc must be in [-1, 1]");
@@ -534,6 +558,15 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.template_refinements must be >= 0");
   }
   if (max_rings < 0) return InvalidArgument("DetectOptions.max_rings must be >= 0");
+  if (!(max_relative_dissimilarity > 0)) {
+    return InvalidArgument("DetectOptions.max_relative_dissimilarity must be > 0");
+  }
+  if (!(min_relative_ncc_slack >= 0 && min_relative_ncc_slack <= 2)) {
+    return InvalidArgument("DetectOptions.min_relative_ncc_slack must be in [0, 2]");
+  }
+  if (min_textons_for_relative_ncc < 1) {
+    return InvalidArgument("DetectOptions.min_textons_for_relative_ncc must be >= 1");
+  }
   return Status::Ok();
 }
 
@@ -602,7 +635,10 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;
   const GrayPyramid pyramid = BuildGrayPyramid(
-      gray, std::max(options.align.num_levels, options.candidate_align.num_levels));
+      gray,
+      std::max({options.align.num_levels,
+                options.seed_align.num_levels,
+                options.candidate_align.num_levels}));
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});

@@ -27,8 +27,15 @@ namespace nrt {
 struct DetectOptions {
   // Tight: textons share corners (cloth, wallpaper); loose: each texton on its own.
   Coupling coupling = Coupling::kTight;
-  // Global refinement of all vertices after each ring (eqs. 6-7).
-  MeshAlignOptions align;
+  // Global refinement of all vertices after each ring (eqs. 6-7). Full resolution only: the
+  // candidates are already aligned to within a pixel, and coarser levels blur the background
+  // into the edge textons' free corners and pull them out of shape (the perspective scene's
+  // nearest row, the fast scene's edge columns). Two levels do that less but lose textons
+  // from clicks a few pixels off.
+  MeshAlignOptions align = {.num_levels = 1};
+  // Refinement of the marked texton alone before growth: three levels, so that clicks a few
+  // pixels off still converge.
+  MeshAlignOptions seed_align = {.num_levels = 3};
   // Alignment of each candidate on its own, from its prediction.
   // A stronger anchor than the global one keeps the shape of weakly textured candidates.
   MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20, .anchor_weight = 1e-2};
@@ -36,6 +43,14 @@ struct DetectOptions {
   // [-1, 1]. The paper gives no threshold; 0.6 keeps shaded and foreshortened textons and
   // rejects background.
   double min_ncc = 0.6;
+  // Relative appearance validation (DetectLattice only, once `min_textons_for_relative_ncc`
+  // textons are known): a candidate's dissimilarity 1 - NCC may be at most this multiple of
+  // the known textons' median dissimilarity, or `min_relative_ncc_slack`, whichever is larger.
+  // On a clean pattern textons reach NCC 0.98-1.0; a candidate at 0.85 has locked onto a
+  // squashed or half-hidden cell (the fold's pleat) and would mis-index what grows from it.
+  double max_relative_dissimilarity = 8.0;
+  double min_relative_ncc_slack = 0.05;
+  int min_textons_for_relative_ncc = 8;
   // Contrast validation: a candidate's intensity standard deviation over the template's must be
   // in [r, 1/r]. Lighting changes of 3x either way pass; faint background does not.
   double min_contrast_ratio = 0.33;

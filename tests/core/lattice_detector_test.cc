@@ -109,5 +109,21 @@ TEST(LatticeDetector, RejectsBadPoints) {
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
 }
 
+TEST(DetectOptions, ValidatesRelativeAppearanceAndSeedAlignment) {
+  EXPECT_TRUE(DetectOptions().Validate().ok());
+  DetectOptions o;
+  o.max_relative_dissimilarity = 0.0;
+  EXPECT_FALSE(o.Validate().ok());
+  o = DetectOptions();
+  o.min_relative_ncc_slack = -0.1;
+  EXPECT_FALSE(o.Validate().ok());
+  o = DetectOptions();
+  o.min_textons_for_relative_ncc = 0;
+  EXPECT_FALSE(o.Validate().ok());
+  o = DetectOptions();
+  o.seed_align.num_levels = 0;
+  EXPECT_FALSE(o.Validate().ok());
+}
+
 }  // namespace
 }  // namespace nrt
