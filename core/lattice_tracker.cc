@@ -495,11 +495,11 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
   });
   // Occluded textons move with the surface around them: the local affine motion of the visible
-  // textons (the image at their own place shows the occluder). A visible texton that moved
-  // unlike its neighbours has been dragged off by an occluder's texture; one coming back from
-  // occlusion away from the place the lattice around it gives it has come back onto a
-  // neighbouring texton. Either is lost this frame: the first placed like an occluded texton,
-  // the second at the lattice's place, from which it is re-acquired.
+  // textons (the image at their own place shows the occluder). On a tightly coupled lattice, a
+  // visible texton that moved unlike its neighbours has been dragged off by an occluder's
+  // texture; one coming back from occlusion away from the place the lattice around it gives it
+  // has come back onto a neighbouring texton. Either is lost this frame: the first placed like
+  // an occluded texton, the second at the lattice's place, from which it is re-acquired.
   {
     std::vector<cv::Point> cells(n);
     std::vector<cv::Point2d> from(n), to(n);
@@ -520,7 +520,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       return d;
     };
     bool lost_any = false;
-    for (int k = 0; k < n; ++k) {
+    // Loosely coupled textons (a crowd, a pattern under water) move on their own: their
+    // neighbours' motion is no test of them.
+    for (int k = 0; k < n && o.coupling == Coupling::kTight; ++k) {
       if (!reliable[k]) continue;
       const double side = QuadMeanSide(s.textons[k].quad);
       const bool was_visible = s.textons[k].visibility >= kVisibleThreshold;
