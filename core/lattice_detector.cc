@@ -144,7 +144,7 @@ class Grower {
       }
       ++rings;
       if (accepted == 0) break;
-      if (refine) {
+      if (refine && !corner_mode_) {
         RefineAll();
         // The joint refinement can pull a texton with little support (at the pattern's or the
         // frame's edge) out of shape: validate again and let the rest settle without it.
@@ -188,6 +188,14 @@ class Grower {
   void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll(options_.seed_align);
+    if (options_.coupling == Coupling::kLoose && options_.loose_corner_matching) {
+      corner_mode_ = PrepareCornerMatching(marked);
+    }
+    if (corner_mode_) {
+      const int rings = Grow(options_.max_rings, /*refine=*/true);
+      Finish(rings, result);
+      return;
+    }
     const int rings = Grow(options_.max_rings, /*refine=*/true);
     // The marked texton is one sample of the pattern, with its own deformation and noise:
     // replace it by the median of all aligned textons and realign, a few times (the lattice
@@ -255,7 +263,10 @@ class Grower {
     }
     std::vector<Candidate> out;
     for (const CellKey& cell : cells) {
-      auto predicted = PredictQuad(known_, cell.first, cell.second);
+      // Corner matching: translates only; extrapolating refracted neighbours amplifies their
+      // distortion beyond the corner search.
+      auto predicted = corner_mode_ ? PredictQuadByTranslation(cell)
+                                    : PredictQuad(known_, cell.first, cell.second);
       if (!predicted) continue;
       Candidate c;
       c.cell = cell;
@@ -263,6 +274,24 @@ class Grower {
       out.push_back(c);
     }
     return out;
+  }
+
+  // The mean of the known 4-neighbours, each translated by its own lattice vector.
+  std::optional<Quad> PredictQuadByTranslation(const CellKey& cell) const {
+    Quad sum{};
+    int n = 0;
+    for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+      auto it = known_.find({cell.first + d.first, cell.second + d.second});
+      if (it == known_.end()) continue;
+      const Quad& q = it->second;
+      const cv::Point2d step = d.first != 0 ? (q[1] - q[0] + q[3] - q[2]) * (-0.5 * d.first)
+                                            : (q[2] - q[0] + q[3] - q[1]) * (-0.5 * d.second);
+      for (int k = 0; k < 4; ++k) sum[k] += q[k] + step;
+      ++n;
+    }
+    if (n == 0) return std::nullopt;
+    for (cv::Point2d& p : sum) p *= 1.0 / n;
+    return sum;
   }
 
   int KnownNeighbours(const CellKey& cell) const {
@@ -315,7 +344,120 @@ class Grower {
     return std::abs(QuadArea(quad) - expected_area) <= options_.max_area_change * expected_area;
   }
 
+  // Corner matching applies when the marked c1's neighbourhood is found again at c2 and c3
+  // (lattice points alike). Also places the marked texton's c4, which eq. 15 only guesses.
+  bool PrepareCornerMatching(const TextonPoints& marked) {
+    const double side = QuadMeanSide(known_.at({0, 0}));
+    const int half = std::max(3, static_cast<int>(std::lround(options_.corner_patch_fraction * side)));
+    corner_search_px_ = std::max(2.0, options_.corner_search_fraction * side);
+    const cv::Size patch_size(2 * half + 1, 2 * half + 1);
+    if (!cv::Rect(0, 0, gray_.cols, gray_.rows).contains(cv::Point(marked[0]))) return false;
+    cv::getRectSubPix(gray_, patch_size, cv::Point2f(marked[0]), corner_patch_);
+    for (int k = 1; k < 3; ++k) {
+      double score = -1.0;
+      const cv::Point2d p = MatchCorner(marked[k], 0.25 * corner_search_px_, &score);
+      if (score < options_.min_corner_ncc || cv::norm(p - marked[k]) > 0.25 * corner_search_px_) {
+        return false;
+      }
+    }
+    Quad& q0 = known_.at({0, 0});
+    double score = -1.0;
+    const cv::Point2d c4 = MatchCorner(q0[3], corner_search_px_, &score);
+    if (score >= options_.min_corner_ncc) q0[3] = c4;
+    return true;
+  }
+
+  // Best zero-mean NCC position of the lattice-point neighbourhood within `radius_px` of
+  // `start`, with a parabolic sub-pixel peak.
+  cv::Point2d MatchCorner(const cv::Point2d& start, double radius_px, double* score) const {
+    const int radius = std::max(1, static_cast<int>(std::ceil(radius_px)));
+    const cv::Size region_size(corner_patch_.cols + 2 * radius, corner_patch_.rows + 2 * radius);
+    cv::Mat region;
+    cv::getRectSubPix(gray_, region_size, cv::Point2f(start), region);
+    cv::Mat response;
+    cv::matchTemplate(region, corner_patch_, response, cv::TM_CCOEFF_NORMED);
+    cv::Point best;
+    cv::minMaxLoc(response, nullptr, score, nullptr, &best);
+    // A maximum on the window's border is no peak: the corner lies beyond the search.
+    if (best.x == 0 || best.y == 0 || best.x == response.cols - 1 ||
+        best.y == response.rows - 1) {
+      *score = -1.0;
+    }
+    auto peak = [](float l, float c, float r) {
+      const float d = l - 2 * c + r;
+      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
+    };
+    double dx = 0, dy = 0;
+    if (best.x > 0 && best.x < response.cols - 1) {
+      dx = peak(response.at<float>(best.y, best.x - 1),
+                response.at<float>(best.y, best.x),
+                response.at<float>(best.y, best.x + 1));
+    }
+    if (best.y > 0 && best.y < response.rows - 1) {
+      dy = peak(response.at<float>(best.y - 1, best.x),
+                response.at<float>(best.y, best.x),
+                response.at<float>(best.y + 1, best.x));
+    }
+    return start + cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+  }
+
+  void EvaluateByCorners(Candidate* c) const {
+    // Lattice points already placed by known textons start from there, with a small search:
+    // the pattern's lattice points are alike, so their textons meet there.
+    constexpr int kDi[4] = {0, 1, 0, 1};
+    constexpr int kDj[4] = {0, 0, 1, 1};
+    std::array<double, 4> radius;
+    std::array<bool, 4> shared{};
+    cv::Point2d correction(0, 0);
+    int num_shared = 0;
+    for (int k = 0; k < 4; ++k) {
+      cv::Point2d sum(0, 0);
+      int n = 0;
+      for (int m = 0; m < 4; ++m) {
+        auto it = known_.find({c->cell.first + kDi[k] - kDi[m], c->cell.second + kDj[k] - kDj[m]});
+        if (it == known_.end()) continue;
+        sum += it->second[m];
+        ++n;
+      }
+      shared[k] = n > 0;
+      radius[k] = shared[k] ? 0.25 * corner_search_px_ : corner_search_px_;
+      if (!shared[k]) continue;
+      correction += sum * (1.0 / n) - c->quad[k];
+      c->quad[k] = sum * (1.0 / n);
+      ++num_shared;
+    }
+    // Unshared corners move with the mean correction of the shared ones.
+    for (int k = 0; k < 4 && num_shared > 0; ++k) {
+      if (!shared[k]) c->quad[k] += correction * (1.0 / num_shared);
+    }
+    for (int k = 0; k < 4; ++k) {
+      double score = -1.0;
+      c->quad[k] = MatchCorner(c->quad[k], radius[k], &score);
+      if (score < options_.min_corner_ncc) return;
+    }
+    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+      return;
+    }
+    cv::Mat valid;
+    const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
+    if (cv::countNonZero(valid) < options_.min_inside_fraction * valid.total()) return;
+    c->ncc = ZeroMeanNcc(texton, template_, valid);
+    cv::Scalar mean_t, std_t, mean_c, std_c;
+    cv::meanStdDev(template_, mean_t, std_t);
+    cv::meanStdDev(texton, mean_c, std_c, valid);
+    const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
+    c->valid = c->ncc >= options_.min_corner_mode_ncc &&
+               contrast >= options_.min_contrast_ratio &&
+               contrast <= 1.0 / options_.min_contrast_ratio;
+  }
+
   void Evaluate(Candidate* c) const {
+    // Corner matching checks the shape after matching: a refracted texton's prediction, the
+    // translate of its neighbours, need not have its shape.
+    if (corner_mode_) {
+      if (InsideFrame(c->quad, gray_.size())) EvaluateByCorners(c);
+      return;
+    }
     if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
@@ -456,7 +598,9 @@ class Grower {
     return lattice;
   }
 
-  void RefineAll() { RefineAll(options_.align); }
+  void RefineAll() {
+    RefineAll(options_.coupling == Coupling::kLoose ? options_.loose_align : options_.align);
+  }
 
   void RefineAll(const MeshAlignOptions& align_options) {
     Lattice lattice = CurrentLattice();
@@ -500,6 +644,9 @@ class Grower {
   TemplateBank bank_;
   double orientation_ = 1.0;
   double relative_ncc_floor_ = -1.0;  // Off until UpdateRelativeNccFloor sets it.
+  bool corner_mode_ = false;           // Loose corner matching (PrepareCornerMatching).
+  cv::Mat corner_patch_;               // The marked c1's neighbourhood.
+  double corner_search_px_ = 0.0;
   std::map<CellKey, Quad> known_;
   std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
   std::map<CellKey, int> rejected_;  // Cell -> known neighbours when it was rejected.
@@ -537,6 +684,7 @@ double ZeroMeanNcc(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
 Status DetectOptions::Validate() const {
   NRT_RETURN_IF_ERROR(align.Validate());
   NRT_RETURN_IF_ERROR(seed_align.Validate());
+  NRT_RETURN_IF_ERROR(loose_align.Validate());
   NRT_RETURN_IF_ERROR(candidate_align.Validate());
   if (!(min_ncc >= -1.0 && min_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_ncc must be in [-1, 1]");
@@ -563,6 +711,18 @@ Status DetectOptions::Validate() const {
   }
   if (!(min_relative_ncc_slack >= 0 && min_relative_ncc_slack <= 2)) {
     return InvalidArgument("DetectOptions.min_relative_ncc_slack must be in [0, 2]");
+  }
+  if (!(corner_patch_fraction > 0 && corner_patch_fraction <= 1)) {
+    return InvalidArgument("DetectOptions.corner_patch_fraction must be in (0, 1]");
+  }
+  if (!(corner_search_fraction > 0 && corner_search_fraction <= 1)) {
+    return InvalidArgument("DetectOptions.corner_search_fraction must be in (0, 1]");
+  }
+  if (!(min_corner_ncc >= -1.0 && min_corner_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_corner_ncc must be in [-1, 1]");
+  }
+  if (!(min_corner_mode_ncc >= -1.0 && min_corner_mode_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_corner_mode_ncc must be in [-1, 1]");
   }
   if (min_textons_for_relative_ncc < 1) {
     return InvalidArgument("DetectOptions.min_textons_for_relative_ncc must be >= 1");
@@ -637,6 +797,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const GrayPyramid pyramid = BuildGrayPyramid(
       gray,
       std::max({options.align.num_levels,
+                options.loose_align.num_levels,
                 options.seed_align.num_levels,
                 options.candidate_align.num_levels}));
   const Texton seed = ParallelogramTexton(start);

@@ -8,6 +8,9 @@
 // the frame, and by appearance (normalised cross-correlation with the template, which is what
 // stops growth at the pattern's edge). After each ring every vertex is refined together by the
 // tightly (eq. 7) or loosely (eq. 6) coupled alignment. Growth ends when a ring adds nothing.
+// Loosely coupled detection of a pattern whose lattice points all look alike (a checkerboard
+// under water) instead locates each candidate corner on its own by matching the marked c1's
+// neighbourhood, since refraction warps a texton's inside beyond the two-triangle model.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -33,6 +36,9 @@ struct DetectOptions {
   // nearest row, the fast scene's edge columns). Two levels do that less but lose textons
   // from clicks a few pixels off.
   MeshAlignOptions align = {.num_levels = 1};
+  // The same for loose coupling, where each texton is refined on its own and the coarse
+  // levels widen its capture range (a crowd's jittered sprites).
+  MeshAlignOptions loose_align = {.num_levels = 3};
   // Refinement of the marked texton alone before growth: three levels, so that clicks a few
   // pixels off still converge.
   MeshAlignOptions seed_align = {.num_levels = 3};
@@ -67,6 +73,22 @@ struct DetectOptions {
   // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
   // is clearly there; corrects clicks that are a few pixels off.
   bool snap_points_to_corners = true;
+  // Loose coupling, DetectLattice only: when every lattice point's neighbourhood looks like
+  // the marked c1's (a checkerboard; not sprites, whose corners are their own), each candidate
+  // corner is located on its own by matching that neighbourhood (zero-mean NCC) near its
+  // prediction, instead of aligning the whole quad to the template. Refraction warps a
+  // texton's inside beyond the two-triangle model, while its corners stay matchable.
+  bool loose_corner_matching = true;
+  // Half-size of the matched neighbourhood and radius of the search, as fractions of the
+  // marked texton's mean side.
+  double corner_patch_fraction = 0.25;
+  double corner_search_fraction = 0.3;
+  // Minimum NCC of each matched corner, in [-1, 1]. Caustics and blur keep true corners of
+  // the underwater scene at 0.5-0.9; background matches lower.
+  double min_corner_ncc = 0.5;
+  // Minimum NCC of the whole texton with the template in corner matching (the warp inside a
+  // refracted texton lowers it; the corners carry the validation).
+  double min_corner_mode_ncc = 0.3;
   // Rounds of replacing the template by the median aligned texton and realigning, after growth.
   int template_refinements = 2;
   // Fraction of template samples that must fall inside the frame.

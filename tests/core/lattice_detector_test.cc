@@ -101,6 +101,23 @@ TEST(LatticeDetector, StartingNearThePatternEdgeGivesTheSameLattice) {
   EXPECT_NEAR(a.rmse, b.rmse, 0.1);
 }
 
+TEST(LatticeDetector, LooseCouplingLocatesEachCornerOnACheckerboard) {
+  // Every lattice point of a checkerboard looks like the marked c1, so loose detection
+  // matches corners one by one; it must still cover the lattice, stop at its edge and land on
+  // the true corners. The matched neighbourhood is not warped, so under this strong
+  // perspective the corners carry the tolerance for degraded scenes (0.6 px), and a
+  // foreshortened corner row may fall below the match threshold (0.95 of the lattice).
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  auto result = DetectLattice(s.gray, MarkedPoints(s, 0, 0), options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  const Score score = ScoreDetection(s, result->lattice);
+  EXPECT_EQ(score.outside_pattern, 0);
+  EXPECT_GE(score.found, score.expected * 0.95) << result->BriefReport();
+  EXPECT_LT(score.rmse, 0.6);
+}
+
 TEST(LatticeDetector, RejectsBadPoints) {
   const cv::Mat gray(100, 120, CV_32FC1, cv::Scalar(0.5));
   auto r = DetectLattice(gray, {cv::Point2d(10, 10), {200, 10}, {10, 40}}, DetectOptions());
@@ -122,6 +139,9 @@ TEST(DetectOptions, ValidatesRelativeAppearanceAndSeedAlignment) {
   EXPECT_FALSE(o.Validate().ok());
   o = DetectOptions();
   o.seed_align.num_levels = 0;
+  EXPECT_FALSE(o.Validate().ok());
+  o = DetectOptions();
+  o.corner_search_fraction = 0.0;
   EXPECT_FALSE(o.Validate().ok());
 }
 
