@@ -1,12 +1,12 @@
 // The editing stage alone at 1920x1080, as nrt-replace runs it per frame
 // (cli/editing_session.cc): geometry smoothing and the editor's set-up amortised over the shot,
-// then per frame PatchEditor::Observe, CompositeLayers::Start and PatchEditor::Render
+// then per frame PatchEditor::Observe, CompositeLayers::Restart and PatchEditor::Render
 // (deformation field, temporally smoothed lighting, compositing with the occluder test). No
 // decode, colour conversion or encode. One iteration is one pass over the shot.
 //
 // Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
 // 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
-// (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Start; smoothing_ms,
+// (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms,
 // the amortised geometry smoothing and set-up; cpu_ms_per_frame, the process's CPU time per
 // frame over all threads (steadier than wall time on a shared machine).
 //
@@ -102,9 +102,10 @@ void BM_EditFrame1080p(benchmark::State& state) {
     auto editor = PatchEditor::Create(*smoothed, *texture, options);
     if (!editor.ok()) state.SkipWithError("create");
     smoothing_ms += ms(start, Clock::now());
+    CompositeLayers layers;  // Reused across frames, as nrt-replace does.
     auto render = [&](int f) {
       const auto t0 = Clock::now();
-      CompositeLayers layers = CompositeLayers::Start(shot.frames[f]);
+      layers.Restart(shot.frames[f]);
       layers_ms += ms(t0, Clock::now());
       if (!(*editor)->Render(f, shot.frames[f], kFrames - 1, &layers).ok()) state.SkipWithError("render");
       benchmark::DoNotOptimize(layers.rgb.data);
@@ -137,8 +138,8 @@ void BM_EditFrame1080p(benchmark::State& state) {
 }
 BENCHMARK(BM_EditFrame1080p)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(5);
 
-// The per-frame layer set-up nrt-replace does before compositing (a copy of the frame and four
-// neutral layers).
+// Fresh layers (a copy of the frame and four neutral layers), and the same reused in place
+// after a composite touched most of the frame, as nrt-replace does per frame.
 void BM_CompositeLayersStart1080p(benchmark::State& state) {
   const cv::Mat frame(kHeight, kWidth, CV_32FC3, cv::Scalar(0.2, 0.3, 0.4));
   for (auto _ : state) {
@@ -147,6 +148,17 @@ void BM_CompositeLayersStart1080p(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_CompositeLayersStart1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_CompositeLayersRestart1080p(benchmark::State& state) {
+  const cv::Mat frame(kHeight, kWidth, CV_32FC3, cv::Scalar(0.2, 0.3, 0.4));
+  CompositeLayers layers = CompositeLayers::Start(frame);
+  for (auto _ : state) {
+    layers.touched = cv::Rect(160, 100, 1600, 880);  // The benchmark shot's pattern.
+    layers.Restart(frame);
+    benchmark::DoNotOptimize(layers.rgb.data);
+  }
+}
+BENCHMARK(BM_CompositeLayersRestart1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_GeometrySmoothing(benchmark::State& state) {
   static const Shot shot = MakeShot();

@@ -239,9 +239,10 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   std::deque<Pending> window;
   ProgressReporter progress(tool, quiet);
   int rendered = 0;
+  CompositeLayers layers;  // One set of frame-sized layers for the whole shot.
   auto render_front = [&](int last_index) -> Status {
     Pending& p = window.front();
-    CompositeLayers layers = CompositeLayers::Start(p.linear);
+    layers.Restart(p.linear);
     for (size_t k = 0; k < editors.size(); ++k) {
       Status s = editors[k]->Render(p.frame.index, p.linear, last_index, &layers);
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());

@@ -141,6 +141,24 @@ CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
   return l;
 }
 
+void CompositeLayers::Restart(const cv::Mat& frame_linear) {
+  const cv::Size size = frame_linear.size();
+  if (rgb.size() != size || rgb.type() != frame_linear.type() || matte.size() != size ||
+      shading.size() != size || st.size() != size || unlit.size() != size) {
+    *this = Start(frame_linear);
+    return;
+  }
+  frame_linear.copyTo(rgb);
+  const cv::Rect r = touched & cv::Rect(0, 0, size.width, size.height);
+  if (!r.empty()) {
+    matte(r).setTo(cv::Scalar::all(0));
+    shading(r).setTo(cv::Scalar::all(1));
+    st(r).setTo(cv::Scalar::all(0));
+    unlit(r).setTo(cv::Scalar::all(0));
+  }
+  touched = cv::Rect();
+}
+
 Status Composite(const cv::Mat& frame_linear,
                  const DeformationField& field,
                  const LightingField& lighting,
@@ -158,6 +176,7 @@ Status Composite(const cv::Mat& frame_linear,
   }
   const cv::Rect roi = field.bounds & cv::Rect(0, 0, size.width, size.height);
   if (roi.empty()) return Status::Ok();
+  layers->touched |= roi;
   const float eps = static_cast<float>(options.epsilon);
   const cv::Scalar mean_m = cv::mean(median_texton);
   const cv::Vec3f median_mean{float(mean_m[0]), float(mean_m[1]), float(mean_m[2])};

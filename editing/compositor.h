@@ -50,9 +50,15 @@ struct CompositeLayers {
   cv::Mat shading;  // CV_32FC3 the lighting gain applied (1 outside the pattern).
   cv::Mat st;       // CV_32FC2 Nuke ST coordinates into the insert (0 outside the pattern).
   cv::Mat unlit;    // CV_32FC3 the insert alone, unlit, premultiplied by its matte.
+  // Where Composite may have changed matte, shading, st and unlit since they were neutral.
+  cv::Rect touched;
 
   // Starts from `frame_linear`: rgb a copy, other layers neutral.
   static CompositeLayers Start(const cv::Mat& frame_linear);
+  // The same as Start, in place: the buffers are kept when the size and type match (the
+  // per-frame path; frame-sized layers cost page faults to allocate), and only `touched` is
+  // made neutral again. Layers changed by anything other than Composite must use Start.
+  void Restart(const cv::Mat& frame_linear);
 };
 
 // Composites `insert` over one patch. `frame_linear` is the observed frame (the occluder test

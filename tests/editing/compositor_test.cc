@@ -96,6 +96,40 @@ TEST(Composite, WithoutOccluderTestReplacesEveryCoveredPixel) {
   EXPECT_NEAR(layers.st.at<cv::Vec2f>(40, 70)[0], (70 - 15.5) / 16 - std::floor((70 - 15.5) / 16), 1e-4);
 }
 
+// Layers reused for the next frame hold exactly what fresh ones would: the previous frame's
+// composite leaves nothing behind, also where the next frame's pattern does not reach.
+TEST(CompositeLayers, RestartEqualsStart) {
+  const Scene s = Make();
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  CompositeLayers reused = CompositeLayers::Start(s.frame);
+  ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, CompositorOptions(), &reused).ok());
+  EXPECT_FALSE(reused.touched.empty());
+  // The next frame: brighter, with the pattern only in its left half.
+  const cv::Mat next = s.frame * 1.1;
+  DeformationField left = s.field;
+  left.coverage = s.field.coverage.clone();
+  left.coverage(cv::Rect(80, 0, 80, 96)).setTo(0);
+  left.bounds &= cv::Rect(0, 0, 80, 96);
+  const uchar* rgb_data = reused.rgb.data;
+  reused.Restart(next);
+  EXPECT_EQ(reused.rgb.data, rgb_data);  // Kept, not reallocated.
+  CompositeLayers fresh = CompositeLayers::Start(next);
+  for (CompositeLayers* l : {&reused, &fresh}) {
+    ASSERT_TRUE(Composite(next, left, s.lighting, s.median, *insert, CompositorOptions(), l).ok());
+  }
+  const std::pair<const cv::Mat*, const cv::Mat*> pairs[] = {{&reused.rgb, &fresh.rgb},
+                                                              {&reused.matte, &fresh.matte},
+                                                              {&reused.shading, &fresh.shading},
+                                                              {&reused.st, &fresh.st},
+                                                              {&reused.unlit, &fresh.unlit}};
+  for (const auto& [a, b] : pairs) EXPECT_EQ(cv::norm(*a, *b, cv::NORM_INF), 0.0);
+  // A frame of another size starts over.
+  reused.Restart(cv::Mat(10, 12, CV_32FC3, cv::Scalar::all(0.5)));
+  EXPECT_EQ(reused.matte.size(), cv::Size(12, 10));
+  EXPECT_EQ(cv::norm(reused.shading, cv::Mat(10, 12, CV_32FC3, cv::Scalar::all(1)), cv::NORM_INF), 0.0);
+}
+
 TEST(Composite, RejectsMismatchedSizes) {
   const Scene s = Make();
   auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar::all(0.5)), TexturePlacement());
