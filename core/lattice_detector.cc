@@ -369,13 +369,23 @@ class Grower {
 
   // Best zero-mean NCC position of the lattice-point neighbourhood within `radius_px` of
   // `start`, with a parabolic sub-pixel peak.
-  cv::Point2d MatchCorner(const cv::Point2d& start, double radius_px, double* score) const {
+  // `part` restricts the neighbourhood to a sub-rectangle of the patch (the quadrant inside
+  // the texton, for a corner on the pattern's edge); the result is still the patch centre.
+  cv::Point2d MatchCorner(const cv::Point2d& start,
+                          double radius_px,
+                          double* score,
+                          const cv::Rect& part = cv::Rect()) const {
     const int radius = std::max(1, static_cast<int>(std::ceil(radius_px)));
-    const cv::Size region_size(corner_patch_.cols + 2 * radius, corner_patch_.rows + 2 * radius);
+    const cv::Rect rect = part.area() > 0 ? part : cv::Rect(0, 0, corner_patch_.cols, corner_patch_.rows);
+    const cv::Mat patch = corner_patch_(rect);
+    // Offset of the part's centre from the patch centre.
+    const cv::Point2d offset(rect.x + (rect.width - 1) * 0.5 - (corner_patch_.cols - 1) * 0.5,
+                             rect.y + (rect.height - 1) * 0.5 - (corner_patch_.rows - 1) * 0.5);
+    const cv::Size region_size(patch.cols + 2 * radius, patch.rows + 2 * radius);
     cv::Mat region;
-    cv::getRectSubPix(gray_, region_size, cv::Point2f(start), region);
+    cv::getRectSubPix(gray_, region_size, cv::Point2f(start + offset), region);
     cv::Mat response;
-    cv::matchTemplate(region, corner_patch_, response, cv::TM_CCOEFF_NORMED);
+    cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
     cv::Point best;
     cv::minMaxLoc(response, nullptr, score, nullptr, &best);
     // A maximum on the window's border is no peak: the corner lies beyond the search.
@@ -430,9 +440,21 @@ class Grower {
     for (int k = 0; k < 4 && num_shared > 0; ++k) {
       if (!shared[k]) c->quad[k] += correction * (1.0 / num_shared);
     }
+    const cv::Point2d centre = QuadCentre(c->quad);
+    const int half = corner_patch_.cols / 2;
     for (int k = 0; k < 4; ++k) {
       double score = -1.0;
-      c->quad[k] = MatchCorner(c->quad[k], radius[k], &score);
+      const cv::Point2d start = c->quad[k];
+      c->quad[k] = MatchCorner(start, radius[k], &score);
+      if (score < options_.min_corner_ncc && !shared[k]) {
+        // A corner on the pattern's edge has background in its neighbourhood: match the
+        // quadrant that lies inside the texton instead.
+        const cv::Point2d inward = centre - start;
+        const cv::Rect quadrant(inward.x > 0 ? half : 0, inward.y > 0 ? half : 0, half + 1, half + 1);
+        c->quad[k] = MatchCorner(start, radius[k], &score, quadrant);
+        // A quarter of the neighbourhood matches by chance more easily: ask for more.
+        if (score < options_.min_edge_corner_ncc) score = -1.0;
+      }
       if (score < options_.min_corner_ncc) return;
     }
     if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
@@ -720,6 +742,9 @@ Status DetectOptions::Validate() const {
   }
   if (!(min_corner_ncc >= -1.0 && min_corner_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_corner_ncc must be in [-1, 1]");
+  }
+  if (!(min_edge_corner_ncc >= -1.0 && min_edge_corner_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_edge_corner_ncc must be in [-1, 1]");
   }
   if (!(min_corner_mode_ncc >= -1.0 && min_corner_mode_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_corner_mode_ncc must be in [-1, 1]");

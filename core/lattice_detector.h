@@ -86,6 +86,9 @@ struct DetectOptions {
   // Minimum NCC of each matched corner, in [-1, 1]. Caustics and blur keep true corners of
   // the underwater scene at 0.5-0.9; background matches lower.
   double min_corner_ncc = 0.5;
+  // The same for a corner matched by the quadrant of the neighbourhood inside its texton,
+  // tried when the whole neighbourhood fails (a corner on the pattern's edge).
+  double min_edge_corner_ncc = 0.8;
   // Minimum NCC of the whole texton with the template in corner matching (the warp inside a
   // refracted texton lowers it; the corners carry the validation).
   double min_corner_mode_ncc = 0.3;
