@@ -27,16 +27,25 @@ LatticeMotionPrior StillPrior(const testing::Scene& scene) {
   return prior;
 }
 
+// Estimates the motion from `previous` to `current` and checks it is trusted and within half a
+// pixel of `motion` (a parabola through integer correlations is well under that).
+GlobalMotion ExpectMotion(const testing::Scene& previous,
+                          const testing::Scene& current,
+                          const LatticeMotionPrior& prior,
+                          const cv::Point2d& motion) {
+  const GlobalMotion g =
+      EstimateGlobalMotion(previous.gray, current.gray, 1.0, prior, GlobalMotionOptions());
+  EXPECT_TRUE(g.found) << "peak " << g.peak << " alias " << g.alias_peak;
+  EXPECT_NEAR(g.shift.x, motion.x, 0.5);
+  EXPECT_NEAR(g.shift.y, motion.y, 0.5);
+  return g;
+}
+
 TEST(GlobalMotion, FindsAShiftOfMoreThanATextonFromTheEdge) {
   const cv::Point2d motion(1.3 * kTexton + 0.4, -0.6 * kTexton);
   const testing::Scene previous = Board({80, 60});
   const testing::Scene current = Board(cv::Point2d(80, 60) + motion);
-  const GlobalMotion g = EstimateGlobalMotion(previous.gray, current.gray, 1.0,
-                                              StillPrior(previous), GlobalMotionOptions());
-  ASSERT_TRUE(g.found) << "peak " << g.peak << " alias " << g.alias_peak;
-  // Sub-pixel by a parabola through integer correlations: well under half a pixel.
-  EXPECT_NEAR(g.shift.x, motion.x, 0.5);
-  EXPECT_NEAR(g.shift.y, motion.y, 0.5);
+  const GlobalMotion g = ExpectMotion(previous, current, StillPrior(previous), motion);
   EXPECT_GT(g.peak - g.alias_peak, 0.05);
 }
 
@@ -45,11 +54,7 @@ TEST(GlobalMotion, KeepsWorkingWhileThePatternLeavesTheFrame) {
   const cv::Point2d motion(1.4 * kTexton, 0.3);
   const testing::Scene previous = Board({150, 50});
   const testing::Scene current = Board(cv::Point2d(150, 50) + motion);
-  const GlobalMotion g = EstimateGlobalMotion(previous.gray, current.gray, 1.0,
-                                              StillPrior(previous), GlobalMotionOptions());
-  ASSERT_TRUE(g.found) << "peak " << g.peak << " alias " << g.alias_peak;
-  EXPECT_NEAR(g.shift.x, motion.x, 0.5);
-  EXPECT_NEAR(g.shift.y, motion.y, 0.5);
+  ExpectMotion(previous, current, StillPrior(previous), motion);
 }
 
 TEST(GlobalMotion, FollowsThePredictedRotation) {
@@ -67,11 +72,7 @@ TEST(GlobalMotion, FollowsThePredictedRotation) {
   const testing::Scene current = testing::RenderCheckerScene(h, 0, 10, 0, 6, kFrame);
   LatticeMotionPrior prior = StillPrior(previous);
   prior.linear = rotation;
-  const GlobalMotion g =
-      EstimateGlobalMotion(previous.gray, current.gray, 1.0, prior, GlobalMotionOptions());
-  ASSERT_TRUE(g.found) << "peak " << g.peak << " alias " << g.alias_peak;
-  EXPECT_NEAR(g.shift.x, motion.x, 0.5);
-  EXPECT_NEAR(g.shift.y, motion.y, 0.5);
+  ExpectMotion(previous, current, prior, motion);
 }
 
 TEST(GlobalMotion, ReportsNothingWhenNoEdgeIsInView) {

@@ -71,15 +71,20 @@ cv::Point2d Bent(double u, double v) {
   return {100 + 20 * u + 0.4 * u * u - 0.2 * u * v, 60 + 20 * v + 2 * u + 0.3 * v * v};
 }
 
+// A cols x rows lattice of cells and their quads on the bent surface.
+void BentLattice(int cols, int rows, std::vector<cv::Point>* cells, std::vector<Quad>* quads) {
+  for (int j = 0; j < rows; ++j) {
+    for (int i = 0; i < cols; ++i) {
+      cells->push_back({i, j});
+      quads->push_back({Bent(i, j), Bent(i + 1, j), Bent(i, j + 1), Bent(i + 1, j + 1)});
+    }
+  }
+}
+
 TEST(LocalLattice, PlacesAnOccludedTextonOnACurvedLattice) {
   std::vector<cv::Point> cells;
   std::vector<Quad> quads;
-  for (int j = 0; j < 6; ++j) {
-    for (int i = 0; i < 7; ++i) {
-      cells.push_back({i, j});
-      quads.push_back({Bent(i, j), Bent(i + 1, j), Bent(i, j + 1), Bent(i + 1, j + 1)});
-    }
-  }
+  BentLattice(7, 6, &cells, &quads);
   std::vector<bool> reliable(cells.size(), true);
   const int hidden = 2 * 7 + 3;
   reliable[hidden] = false;
@@ -101,12 +106,7 @@ TEST(LocalLattice, TellsATextonOnTheNeighbouringPlace) {
   // far beyond the re-entry tolerance; one on its own place is well within.
   std::vector<cv::Point> cells;
   std::vector<Quad> quads;
-  for (int j = 0; j < 5; ++j) {
-    for (int i = 0; i < 5; ++i) {
-      cells.push_back({i, j});
-      quads.push_back({Bent(i, j), Bent(i + 1, j), Bent(i, j + 1), Bent(i + 1, j + 1)});
-    }
-  }
+  BentLattice(5, 5, &cells, &quads);
   const int k = 12;
   std::vector<Quad> slipped = quads;
   slipped[k] = quads[k + 1];
