@@ -111,12 +111,22 @@ Status ApplyDetectOptions(const Json& object,
   }
   NRT_ASSIGN_OR_RETURN(const Json* align, f.Object("align"));
   if (align) NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*align, source, f.PathOf("align"), &o->align));
-  NRT_ASSIGN_OR_RETURN(const Json* candidate, f.Object("candidate_align"));
-  if (candidate) {
-    NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*candidate, source, f.PathOf("candidate_align"),
-                                              &o->candidate_align));
+  for (auto [key, target] : {std::pair{"candidate_align", &o->candidate_align},
+                              std::pair{"loose_align", &o->loose_align},
+                              std::pair{"seed_align", &o->seed_align}}) {
+    NRT_ASSIGN_OR_RETURN(const Json* nested, f.Object(key));
+    if (nested) NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*nested, source, f.PathOf(key), target));
   }
   NRT_RETURN_IF_ERROR(f.Read("min_ncc", &o->min_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("max_relative_dissimilarity", &o->max_relative_dissimilarity));
+  NRT_RETURN_IF_ERROR(f.Read("min_relative_ncc_slack", &o->min_relative_ncc_slack));
+  NRT_RETURN_IF_ERROR(f.Read("min_textons_for_relative_ncc", &o->min_textons_for_relative_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("loose_corner_matching", &o->loose_corner_matching));
+  NRT_RETURN_IF_ERROR(f.Read("corner_patch_fraction", &o->corner_patch_fraction));
+  NRT_RETURN_IF_ERROR(f.Read("corner_search_fraction", &o->corner_search_fraction));
+  NRT_RETURN_IF_ERROR(f.Read("min_corner_ncc", &o->min_corner_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("min_edge_corner_ncc", &o->min_edge_corner_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("min_corner_mode_ncc", &o->min_corner_mode_ncc));
   NRT_RETURN_IF_ERROR(f.Read("min_contrast_ratio", &o->min_contrast_ratio));
   NRT_RETURN_IF_ERROR(f.Read("max_area_change", &o->max_area_change));
   NRT_RETURN_IF_ERROR(f.Read("max_side_change", &o->max_side_change));
