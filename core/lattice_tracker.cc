@@ -260,7 +260,9 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
                                    options));
   }
   if (options.global_motion.enabled) {
-    s.previous_levels = BuildGrayPyramid(gray, s.pyramid_levels).image;
+    for (const cv::Mat& level : BuildGrayPyramid(gray, s.pyramid_levels).image) {
+      s.previous_levels.push_back(level.clone());
+    }
   }
   tracker->detection_ = std::move(detection);
   tracker->first_ = s.CurrentLattice();
@@ -324,7 +326,11 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       frame_stats.global_correction = true;
     }
   }
-  if (o.global_motion.enabled) s.previous_levels = pyramid.image;
+  if (o.global_motion.enabled) {
+    // Deep copies: level 0 may share the caller's frame buffer, which it may reuse.
+    s.previous_levels.clear();
+    for (const cv::Mat& level_image : pyramid.image) s.previous_levels.push_back(level_image.clone());
+  }
   std::vector<cv::Mat> current_templates(n);
   std::vector<cv::Mat> first_templates(n);
   for (int k = 0; k < n; ++k) {
