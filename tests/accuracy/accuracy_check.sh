@@ -28,8 +28,10 @@ check() {  # check LABEL VALUE OP LIMIT; a limit of "-" means no floor for that 
   fi
 }
 
-# floors.txt: scene frames | detect: min recall, max rmse | track: max rmse, max slip, min recall
-while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall; do
+# floors.txt: scene frames | detect: min recall, max rmse | track: max rmse, max slip, min recall,
+# and optionally the minimum fraction of textons re-acquired within 3 frames of coming back from
+# occlusion ("-" or absent: none)
+while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall t_reacq; do
   dir="$work/$scene"
   "$tools/nrt-synth" --scene "$scene" --frames "$frames" -o "$dir" --quiet
   coupling=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['coupling'])" "$dir/gt.json")
@@ -50,6 +52,15 @@ while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall; do
   check "$scene track rmse" "$(metric "$dir/nrt_eval.json" rmse)" le "$t_rmse"
   check "$scene track slip" "$(metric "$dir/nrt_eval.json" slip)" le "$t_slip"
   check "$scene track recall" "$(metric "$dir/nrt_eval.json" recall)" ge "$t_recall"
+  if [ -n "${t_reacq:-}" ] && [ "$t_reacq" != "-" ]; then
+    reacq=$(metric "$dir/nrt_eval.json" reacquired_3)
+    if [ "$reacq" = "None" ]; then
+      printf '  FAIL  %-34s (no re-appearance events to score)\n' "$scene track reacquired_3"
+      failures=$((failures + 1))
+    else
+      check "$scene track reacquired_3" "$reacq" ge "$t_reacq"
+    fi
+  fi
 done < "$(dirname "$0")/floors.txt"
 
 if [ "$failures" -gt 0 ]; then
