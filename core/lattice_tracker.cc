@@ -518,8 +518,15 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       quads[k] = refined.textons[k].quad;
       reliable[k] = visibility[k] >= kVisibleThreshold;
     }
+    const bool tight = o.coupling == Coupling::kTight;
+    // The lattice fit is only needed for textons coming back from occlusion.
+    bool any_returning = false;
+    for (int k = 0; k < n; ++k) {
+      any_returning |= tight && reliable[k] && s.textons[k].visibility < kVisibleThreshold;
+    }
     std::vector<cv::Matx23d> motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
-    std::vector<Quad> placed = FitLocalLattice(cells, quads, reliable, o.local_motion);
+    std::vector<Quad> placed =
+        any_returning ? FitLocalLattice(cells, quads, reliable, o.local_motion) : quads;
     auto max_corner_distance = [](const Quad& a, const Quad& b) {
       double d = 0.0;
       for (int c = 0; c < 4; ++c) d = std::max(d, cv::norm(a[c] - b[c]));
@@ -528,7 +535,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     bool lost_any = false;
     // Loosely coupled textons (a crowd, a pattern under water) move on their own: their
     // neighbours' motion is no test of them.
-    for (int k = 0; k < n && o.coupling == Coupling::kTight; ++k) {
+    for (int k = 0; k < n && tight; ++k) {
       if (!reliable[k]) continue;
       const double side = QuadMeanSide(s.textons[k].quad);
       const bool was_visible = s.textons[k].visibility >= kVisibleThreshold;
@@ -553,7 +560,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
     if (lost_any) {
       motion = FitLocalMotions(cells, from, to, reliable, o.local_motion);
-      placed = FitLocalLattice(cells, quads, reliable, o.local_motion);
+      if (std::find(reentering.begin(), reentering.end(), true) != reentering.end()) {
+        placed = FitLocalLattice(cells, quads, reliable, o.local_motion);
+      }
     }
     const bool any_reliable = std::find(reliable.begin(), reliable.end(), true) != reliable.end();
     for (int k = 0; k < n; ++k) {

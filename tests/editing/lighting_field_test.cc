@@ -33,9 +33,9 @@ Scene MakeScene() {
   return s;
 }
 
-TEST(LightingField, RecoversShadingUpToOneGain) {
-  const Scene s = MakeScene();
-  LightingFieldOptions options;
+// The lighting field of the scene's single frame, with default options.
+void SolveOneFrame(const Scene& s, LightingField* field) {
+  const LightingFieldOptions options;
   auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
   ASSERT_TRUE(surface.ok());
   LatticeSequence seq;
@@ -45,7 +45,13 @@ TEST(LightingField, RecoversShadingUpToOneGain) {
   auto median = MedianTexton(aligned);
   ASSERT_TRUE(median.ok());
   const LightingObservation obs = ObserveLighting(aligned, *median, options);
-  const LightingField field = SolveLighting({&obs}, {1.0}, options);
+  *field = SolveLighting({&obs}, {1.0}, options);
+}
+
+TEST(LightingField, RecoversShadingUpToOneGain) {
+  const Scene s = MakeScene();
+  LightingField field;
+  ASSERT_NO_FATAL_FAILURE(SolveOneFrame(s, &field));
   // The median texton is the albedo times one light level, so gain / shading is one constant
   // everywhere. A linear ramp survives the Gaussian low-pass; 2 % covers the canvas sampling.
   const double ref = field.Sample(1.5f, 2.5f)[0] / Scene::Shading(15.5 + 16 * 1.5);
@@ -63,17 +69,8 @@ TEST(LightingField, FillsAnOccludedTextonFromItsNeighbours) {
     if (t.i == 4 && t.j == 2) t.visibility = 0.0;
   }
   s.frame(cv::Rect(15 + 64, 7 + 32, 18, 18)).setTo(cv::Scalar(0.5, 0.1, 0.9));
-  LightingFieldOptions options;
-  auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
-  ASSERT_TRUE(surface.ok());
-  LatticeSequence seq;
-  seq.frames = {s.lattice};
-  const LatticeCanvas canvas = CanvasFor(seq, options.samples_per_texton);
-  const AlignedTextons aligned = SampleAlignedTextons(s.frame, *surface, canvas);
-  auto median = MedianTexton(aligned);
-  ASSERT_TRUE(median.ok());
-  const LightingObservation obs = ObserveLighting(aligned, *median, options);
-  const LightingField field = SolveLighting({&obs}, {1.0}, options);
+  LightingField field;
+  ASSERT_NO_FATAL_FAILURE(SolveOneFrame(s, &field));
   const cv::Vec3f inside = field.Sample(4.5f, 2.5f);
   const cv::Vec3f left = field.Sample(3.5f, 2.5f), right = field.Sample(5.5f, 2.5f);
   for (int c = 0; c < 3; ++c) {
