@@ -9,6 +9,7 @@ add_library(nrt_core
   texton_geometry.cc
   texton_mesh.cc
   color.cc
+  curved_warp.cc
   frame_source.cc
   global_motion.cc
   lattice.cc

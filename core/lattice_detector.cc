@@ -7,6 +7,7 @@
 #include <set>
 
 #include "core/check.h"
+#include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
 #include "core/texton_mesh.h"
@@ -145,10 +146,15 @@ class Grower {
       ++rings;
       if (accepted == 0) break;
       if (refine && !corner_mode_) {
-        RefineAll();
+        // While the lattice grows its frontier is ragged and its newest textons are not yet
+        // validated: refine with the two-triangle warp, which keeps a doubtful texton's pull on
+        // its own cells; the curved warp refines the finished lattice (Run).
+        MeshAlignOptions growing = ActiveAlign();
+        growing.curved_warp = false;
+        RefineAll(growing);
         // The joint refinement can pull a texton with little support (at the pattern's or the
         // frame's edge) out of shape: validate again and let the rest settle without it.
-        if (DropInvalid(/*strict=*/true) > 0) RefineAll();
+        if (DropInvalid(/*strict=*/true) > 0) RefineAll(growing);
       }
     }
     return rings;
@@ -586,9 +592,11 @@ class Grower {
     cv::Scalar ref_mean, ref_std;
     cv::meanStdDev(template_, ref_mean, ref_std);
     std::vector<cv::Mat> aligned;
-    for (const CellKey& cell : order_) {
-      cv::Mat valid;
-      cv::Mat t = ExtractAlignedTexton(gray_, known_.at(cell), template_size_, &valid);
+    std::vector<cv::Mat> masks;
+    const std::vector<cv::Mat> textons = ExtractCurrentTextons(&masks);
+    for (size_t k = 0; k < textons.size(); ++k) {
+      const cv::Mat& valid = masks[k];
+      const cv::Mat& t = textons[k];
       if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
       cv::Scalar m, sd;
       cv::meanStdDev(t, m, sd);
@@ -608,6 +616,12 @@ class Grower {
     return median;
   }
 
+  // Every known texton aligned to the template frame, with the warp the aligner uses.
+  std::vector<cv::Mat> ExtractCurrentTextons(std::vector<cv::Mat>* valid) const {
+    return ExtractAlignedTextons(gray_, TextonMesh::FromLattice(CurrentLattice(), options_.coupling),
+                                 template_size_, ActiveAlign().curved_warp, valid);
+  }
+
   Lattice CurrentLattice() const {
     Lattice lattice;
     for (const CellKey& cell : order_) {
@@ -620,9 +634,11 @@ class Grower {
     return lattice;
   }
 
-  void RefineAll() {
-    RefineAll(options_.coupling == Coupling::kLoose ? options_.loose_align : options_.align);
+  const MeshAlignOptions& ActiveAlign() const {
+    return options_.coupling == Coupling::kLoose ? options_.loose_align : options_.align;
   }
+
+  void RefineAll() { RefineAll(ActiveAlign()); }
 
   void RefineAll(const MeshAlignOptions& align_options) {
     Lattice lattice = CurrentLattice();
@@ -647,12 +663,12 @@ class Grower {
     result->template_size = template_size_;
     result->template_image = template_;
     result->rms_residual = last_alignment_.rms_residual;
-    for (Texton& t : result->lattice.textons) {
-      cv::Mat valid;
-      cv::Mat aligned = ExtractAlignedTexton(gray_, t.quad, template_size_, &valid);
-      result->ncc.push_back(ZeroMeanNcc(aligned, template_, valid));
-      result->aligned.push_back(aligned);
-      t.visibility = 1.0;
+    std::vector<cv::Mat> masks;
+    const std::vector<cv::Mat> textons = ExtractCurrentTextons(&masks);
+    for (size_t k = 0; k < textons.size(); ++k) {
+      result->ncc.push_back(ZeroMeanNcc(textons[k], template_, masks[k]));
+      result->aligned.push_back(textons[k]);
+      result->lattice.textons[k].visibility = 1.0;
     }
     const Quad& q0 = known_.at({0, 0});
     result->refined_points = {q0[0], q0[1], q0[2]};

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "core/check.h"
+#include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/local_motion.h"
 #include "core/template_pca.h"
@@ -600,6 +601,13 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   }
   std::vector<cv::Point2d> centres(n);
   std::vector<bool> visible(n);
+  // Updated templates are extracted with the aligner's warp, so that the next frame's
+  // alignment compares like with like.
+  std::vector<cv::Mat> refined_textons;
+  if (o.update.enabled && o.update.mode != TemplateMode::kSingle && n > 0) {
+    refined_textons = ExtractAlignedTextons(gray, TextonMesh::FromLattice(refined, o.coupling),
+                                            s.template_size, o.align.curved_warp);
+  }
   for (int k = 0; k < n; ++k) {
     TextonTrack& t = s.textons[k];
     const Quad& q = refined.textons[k].quad;
@@ -607,7 +615,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     visible[k] = visibility[k] >= kVisibleThreshold;
     if (o.update.enabled && o.update.mode != TemplateMode::kSingle && visible[k] &&
         visibility[k] >= 0.9 && drift[k] <= o.update.max_drift_px) {
-      t.current_template = ExtractAlignedTexton(gray, q, s.template_size);
+      t.current_template = refined_textons[k];
     }
     t.particles->Collapse(ToVector(centres[k]), ToVector(QuadCentre(t.quad)));
     t.previous = t.quad;
@@ -646,7 +654,17 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
     const std::vector<Texton> added = GrowLattice(gray, pyramid, visible_lattice, s.median_template,
                                                   excluded, o.detect, /*max_rings=*/2);
-    for (const Texton& a : added) {
+    // Templates of the entering textons, warped with their tracked neighbours around them.
+    std::vector<cv::Mat> added_textons;
+    if (!added.empty() && o.update.mode != TemplateMode::kSingle) {
+      Lattice with_added = visible_lattice;
+      with_added.textons.insert(with_added.textons.end(), added.begin(), added.end());
+      added_textons = ExtractAlignedTextons(gray, TextonMesh::FromLattice(with_added, o.coupling),
+                                            s.template_size, o.align.curved_warp);
+      added_textons.erase(added_textons.begin(), added_textons.end() - added.size());
+    }
+    for (size_t a_index = 0; a_index < added.size(); ++a_index) {
+      const Texton& a = added[a_index];
       // Entering textons start with the velocity of the lattice around them.
       cv::Point2d velocity(0, 0);
       int count = 0;
@@ -660,7 +678,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       s.textons.push_back(StartTrack(a, previous,
                                      o.update.mode == TemplateMode::kSingle
                                          ? s.median_template
-                                         : ExtractAlignedTexton(gray, a.quad, s.template_size),
+                                         : added_textons[a_index],
                                      o));
       ++frame_stats.added;
     }

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
+#include "core/curved_warp.h"
 #include "core/texton_geometry.h"
 
 namespace nrt {
@@ -69,6 +70,7 @@ void AccumulateCell(const LevelState& level,
                     const std::vector<TemplateSample>& samples,
                     const cv::Mat& templ,
                     const std::array<cv::Point2d, 4>& quad,
+                    const cv::Point2d* offset,
                     double gain,
                     double bias,
                     double weight,
@@ -91,7 +93,8 @@ void AccumulateCell(const LevelState& level,
     const int chunk_end = std::min(n, chunk + kFloatChunk);
     for (int i = chunk; i < chunk_end; ++i) {
       const TemplateSample& s = samples[i];
-      const cv::Point2d at = WarpSample(s, quad);
+      cv::Point2d at = WarpSample(s, quad);
+      if (offset) at += offset[i];
       // Truncation is floor for the non-negative positions that pass the first test.
       if (!(at.x >= 0.0 && at.y >= 0.0)) {
         ++outside;
@@ -160,15 +163,24 @@ void FitGainBias(const LevelState& level,
                  const std::vector<TemplateSample>& samples,
                  const cv::Mat& templ,
                  const std::array<cv::Point2d, 4>& quad,
+                 const cv::Point2d* offset,
                  double* gain,
                  double* bias) {
   double st = 0, si = 0, stt = 0, sti = 0;
-  const int n = VisitWarpedSamples(*level.image, templ, samples, quad, [&](double t, double v) {
+  int n = 0;
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const TemplateSample& s = samples[k];
+    cv::Point2d at = WarpSample(s, quad);
+    if (offset) at += offset[k];
+    float value = 0.0f;
+    if (!SampleBilinear(*level.image, at.x, at.y, &value)) continue;
+    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
     st += t;
-    si += v;
+    si += value;
     stt += t * t;
-    sti += t * v;
-  });
+    sti += t * value;
+    ++n;
+  }
   if (n < 3) return;
   const double var_t = stt / n - (st / n) * (st / n);
   if (var_t < 1e-8) return;
@@ -339,10 +351,30 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       }
       samples = std::move(kept);
     }
+    const bool curved = options.curved_warp && !mesh->neighbourhood.empty();
     std::vector<cv::Point2d> x(num_vertices);
     for (int v = 0; v < num_vertices; ++v) x[v] = mesh->vertices[v] * scale;
     std::vector<double> gain = result.cell_gain;
     std::vector<double> bias = result.cell_bias;
+    // The curved warp's correction of every sample (empty for cells without it), from the
+    // vertices at the start of the level and held fixed through its iterations: the model and
+    // its two-triangle Jacobian then agree, with no feedback within a level. The correction
+    // depends only on the lattice's second differences, which the start already has to well
+    // under a pixel.
+    std::vector<std::vector<cv::Point2d>> offsets(num_cells);
+    if (curved) {
+      const std::vector<CorrectionWeights> gamma = CurvedWarpCorrection(samples, tsize);
+      cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
+        for (int c = range.start; c < range.end; ++c) {
+          if (!HasCurvedWarp(*mesh, c)) continue;
+          const ControlPoints control = CellControlPoints(*mesh, c, x);
+          offsets[c].resize(samples.size());
+          for (size_t k = 0; k < samples.size(); ++k) {
+            offsets[c][k] = CorrectionOffset(gamma[k], control);
+          }
+        }
+      });
+    }
 
     auto quad_of = [&](const std::vector<cv::Point2d>& pts, int c) {
       const auto& k = mesh->cells[c].corner;
@@ -360,8 +392,9 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level, samples, templates[c], quad_of(pts, c), g[c], b[c], w,
-                               options.huber_threshold, &(*out)[c]);
+          AccumulateCell(level, samples, templates[c], quad_of(pts, c),
+                         offsets[c].empty() ? nullptr : offsets[c].data(), g[c], b[c], w,
+                         options.huber_threshold, &(*out)[c]);
         }
       });
       double cost = 0.0;
@@ -372,7 +405,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     if (options.estimate_gain_bias) {
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         for (int c = range.start; c < range.end; ++c) {
-          FitGainBias(level, samples, templates[c], quad_of(x, c), &gain[c], &bias[c]);
+          FitGainBias(level, samples, templates[c], quad_of(x, c),
+                      offsets[c].empty() ? nullptr : offsets[c].data(), &gain[c], &bias[c]);
         }
       });
     }

@@ -46,6 +46,11 @@ struct MeshAlignOptions {
   // a side (1 = all). 2 quarters the cost; the 8 + 2 unknowns of a texton stay well
   // determined by the remaining hundreds of samples.
   int sample_stride = 1;
+  // Warp the inside of each texton with the curved warp (curved_warp.h: the Catmull-Rom patch
+  // through the lattice points around it) instead of the plain two triangles. The vertices
+  // are the same unknowns; on curved or stretching surfaces their fit is unbiased to second
+  // order. Templates should be extracted with the same warp (ExtractAlignedTextons).
+  bool curved_warp = true;
 
   Status Validate() const;
 };

@@ -5,6 +5,12 @@
 #include "core/check.h"
 
 namespace nrt {
+namespace {
+
+// Visibility from which a texton's corners count as measured.
+constexpr double kMeasuredWeight = 0.95;
+
+}  // namespace
 
 TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
   TextonMesh mesh;
@@ -39,6 +45,25 @@ TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
     mesh.cells.push_back(cell);
   }
   for (size_t v = 0; v < mesh.vertices.size(); ++v) mesh.vertices[v] *= 1.0 / uses[v];
+  if (coupling == Coupling::kTight) {
+    // A lattice point only seen through occluded textons has a predicted, not a measured,
+    // position: it does not shape its neighbours' warps.
+    std::vector<bool> measured(mesh.vertices.size(), false);
+    for (const Cell& cell : mesh.cells) {
+      if (cell.weight < kMeasuredWeight) continue;
+      for (int k = 0; k < 4; ++k) measured[cell.corner[k]] = true;
+    }
+    mesh.neighbourhood.resize(mesh.cells.size());
+    for (size_t c = 0; c < mesh.cells.size(); ++c) {
+      for (int dj = -1; dj <= 2; ++dj) {
+        for (int di = -1; di <= 2; ++di) {
+          const auto it = vertex_of_point.find({mesh.cells[c].i + di, mesh.cells[c].j + dj});
+          mesh.neighbourhood[c][4 * (dj + 1) + (di + 1)] =
+              it == vertex_of_point.end() || !measured[it->second] ? -1 : it->second;
+        }
+      }
+    }
+  }
   return mesh;
 }
 

@@ -22,6 +22,11 @@ struct TextonMesh {
   };
   std::vector<cv::Point2d> vertices;
   std::vector<Cell> cells;
+  // Per cell, the vertex of each lattice point (i-1 .. i+2) x (j-1 .. j+2) around it, row-major
+  // (index 4 (dj + 1) + (di + 1)), -1 where the mesh has none: the control points of the curved
+  // warp (curved_warp.h), also -1 for points whose textons are all occluded (visibility
+  // < 0.95). Tight meshes only; empty for loose ones, whose textons stand alone.
+  std::vector<std::array<int, 16>> neighbourhood;
 
   // Cells in the order of lattice.textons, weights = visibilities. Tight: a lattice point's
   // vertex is the mean of the corners the textons give it.

@@ -5,7 +5,9 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "core/image_pyramid.h"
 #include "core/texton_geometry.h"
+#include "core/texton_mesh.h"
 
 namespace nrt {
 namespace {
@@ -175,8 +177,11 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   const double start_error = MaxVertexError(mesh, truth_by_vertex);
   ASSERT_GT(start_error, 1.0);
 
+  // The frame is exactly piecewise affine: the plain two-triangle model (eq. 7).
+  MeshAlignOptions options;
+  options.curved_warp = false;
   const MeshAlignResult result = AlignMesh(
-      BuildGrayPyramid(frame, 3), TemplateBank::Build(templates, 3), MeshAlignOptions(), &mesh);
+      BuildGrayPyramid(frame, 3), TemplateBank::Build(templates, 3), options, &mesh);
   EXPECT_TRUE(result.Converged());
   // The frame is itself a bilinear resampling of the texture (smoothing that depends on the
   // sub-pixel phase), so the least-squares optimum sits a few hundredths of a pixel from the
@@ -189,6 +194,102 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
     sum_sq += e * e;
   }
   EXPECT_LT(std::sqrt(sum_sq / truth_by_vertex.size()), kAffineTolPx);
+}
+
+TEST(MeshAlign, CurvedWarpRemovesTheTwoTriangleBiasOnASmoothlyBentSurface) {
+  // A texture seen through a smooth, strongly bent map (not piecewise affine): the frame is
+  // rendered exactly, each pixel sampling the flat texture at the inverse of the map.
+  constexpr int kNx = 6;
+  constexpr int kNy = 4;
+  constexpr double kSide = 24.0;
+  const cv::Point2d flat_origin(30, 30);
+  const cv::Mat flat = RandomTexture(cv::Size(220, 170), 5);
+  auto deformed = [](double u, double v) {  // Flat texture coordinates (from the origin) -> frame.
+    return cv::Point2d(40 + 1.05 * u + 0.1 * v + 12.0 * std::sin(v / 50.0),
+                       35 + 0.95 * v + 12.0 * std::sin(u / 55.0));
+  };
+  const cv::Size frame_size(260, 210);
+  cv::Mat frame(frame_size, CV_32FC1);
+  for (int y = 0; y < frame.rows; ++y) {
+    for (int x = 0; x < frame.cols; ++x) {
+      // Newton on deformed(u, v) = (x, y); the map is a gentle bend, a few steps suffice.
+      cv::Point2d uv(x - 40.0, y - 35.0);
+      for (int it = 0; it < 20; ++it) {
+        const cv::Point2d r = deformed(uv.x, uv.y) - cv::Point2d(x, y);
+        const double a = 1.05, b = 0.1 + 12.0 / 50.0 * std::cos(uv.y / 50.0);
+        const double c = 12.0 / 55.0 * std::cos(uv.x / 55.0), d = 0.95;
+        const double det = a * d - b * c;
+        uv -= cv::Point2d((d * r.x - b * r.y) / det, (-c * r.x + a * r.y) / det);
+      }
+      float value = 0.0f;
+      SampleBilinear(flat, flat_origin.x + uv.x, flat_origin.y + uv.y, &value);
+      frame.at<float>(y, x) = value;
+    }
+  }
+  Lattice lattice;
+  std::vector<cv::Mat> templates;
+  const cv::Size tsize(static_cast<int>(kSide), static_cast<int>(kSide));
+  for (int j = 0; j < kNy; ++j) {
+    for (int i = 0; i < kNx; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {deformed(i * kSide, j * kSide), deformed((i + 1) * kSide, j * kSide),
+                deformed(i * kSide, (j + 1) * kSide), deformed((i + 1) * kSide, (j + 1) * kSide)};
+      lattice.textons.push_back(t);
+      const cv::Point2d o = flat_origin + cv::Point2d(i * kSide, j * kSide);
+      templates.push_back(ExtractAlignedTexton(
+          flat,
+          {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
+          tsize));
+    }
+  }
+  const TextonMesh truth = TextonMesh::FromLattice(lattice, Coupling::kTight);
+  // Vertices strictly inside the lattice: their four textons all have measured neighbours
+  // on every side. On the lattice's edge the curvature is extrapolated (curved_warp.h).
+  std::vector<bool> interior(truth.vertices.size(), true);
+  for (const TextonMesh::Cell& cell : truth.cells) {
+    const int di[4] = {0, 1, 0, 1};
+    const int dj[4] = {0, 0, 1, 1};
+    for (int k = 0; k < 4; ++k) {
+      const int i = cell.i + di[k];
+      const int j = cell.j + dj[k];
+      if (i == 0 || j == 0 || i == kNx || j == kNy) interior[cell.corner[k]] = false;
+    }
+  }
+  struct Errors {
+    double all_rms = 0.0;
+    double interior_rms = 0.0;
+  };
+  auto errors_after = [&](bool curved) {
+    TextonMesh mesh = truth;  // Start at the truth: what remains is the model's bias.
+    MeshAlignOptions options;
+    options.curved_warp = curved;
+    AlignMesh(BuildGrayPyramid(frame, 3), TemplateBank::Build(templates, 3), options, &mesh);
+    double sum_all = 0.0;
+    double sum_interior = 0.0;
+    int count_interior = 0;
+    for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+      const double e2 = std::pow(cv::norm(mesh.vertices[v] - truth.vertices[v]), 2);
+      sum_all += e2;
+      if (interior[v]) {
+        sum_interior += e2;
+        ++count_interior;
+      }
+    }
+    return Errors{std::sqrt(sum_all / mesh.vertices.size()),
+                  std::sqrt(sum_interior / count_interior)};
+  };
+  const Errors flat_errors = errors_after(false);
+  const Errors curved_errors = errors_after(true);
+  // The bend departs from affine by ~0.35 px inside a texton: two triangles pull the vertices
+  // off by a good part of that. The curved warp models it: inside the lattice what is left is
+  // the quadratic model's error on a sine (~0.03 px) and the rendering's resampling; on the
+  // edge the extrapolated curvature is off by the cubic term, so the gain there is smaller.
+  EXPECT_GT(flat_errors.interior_rms, 0.15);
+  EXPECT_LT(curved_errors.interior_rms, 0.06);
+  EXPECT_LT(curved_errors.interior_rms, 0.3 * flat_errors.interior_rms);
+  EXPECT_LT(curved_errors.all_rms, 0.7 * flat_errors.all_rms);
 }
 
 TEST(MeshAlign, ZeroWeightCellsStayPut) {

@@ -1,0 +1,155 @@
+#include "core/curved_warp.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/check.h"
+
+namespace nrt {
+namespace {
+
+constexpr int Index(int di, int dj) { return 4 * (dj + 1) + (di + 1); }
+
+}  // namespace
+
+ControlPoints CellControlPoints(const TextonMesh& mesh,
+                                int cell,
+                                const std::vector<cv::Point2d>& vertices) {
+  const TextonMesh::Cell& c = mesh.cells[cell];
+  const std::array<int, 16>* around =
+      mesh.neighbourhood.empty() ? nullptr : &mesh.neighbourhood[cell];
+  ControlPoints g;
+  std::array<bool, 16> known{};
+  for (int k = 0; k < 16; ++k) {
+    const int v = around ? (*around)[k] : -1;
+    if (v >= 0) {
+      g[k] = vertices[v];
+      known[k] = true;
+    }
+  }
+  // The cell's own corners always come from the cell (loose textons own theirs).
+  const int inner[4] = {Index(0, 0), Index(1, 0), Index(0, 1), Index(1, 1)};
+  for (int k = 0; k < 4; ++k) {
+    g[inner[k]] = vertices[c.corner[k]];
+    known[inner[k]] = true;
+  }
+  // Missing rows above and below the cell, in its two columns, then missing columns left and
+  // right: quadratic extrapolation where the point on the far side is known (the second
+  // difference carries over), linear otherwise.
+  auto extrapolate = [&](int missing, int near, int far, int opposite) {
+    if (known[opposite]) {
+      g[missing] = 3.0 * g[near] - 3.0 * g[far] + g[opposite];
+    } else {
+      g[missing] = 2.0 * g[near] - g[far];
+    }
+  };
+  const std::array<bool, 16> original = known;
+  for (int di = 0; di <= 1; ++di) {
+    if (!known[Index(di, -1)]) extrapolate(Index(di, -1), Index(di, 0), Index(di, 1), Index(di, 2));
+    if (!known[Index(di, 2)]) extrapolate(Index(di, 2), Index(di, 1), Index(di, 0), Index(di, -1));
+  }
+  for (int k = 0; k < 16; ++k) known[k] = true;  // Rows -1 and 2 now exist in columns 0, 1.
+  for (int dj = -1; dj <= 2; ++dj) {
+    const bool left = original[Index(-1, dj)];
+    const bool right = original[Index(2, dj)];
+    if (!left) {
+      known[Index(2, dj)] = right;
+      extrapolate(Index(-1, dj), Index(0, dj), Index(1, dj), Index(2, dj));
+    }
+    if (!right) {
+      known[Index(-1, dj)] = left;
+      extrapolate(Index(2, dj), Index(1, dj), Index(0, dj), Index(-1, dj));
+    }
+  }
+  return g;
+}
+
+bool HasCurvedWarp(const TextonMesh& mesh, int cell) {
+  if (mesh.neighbourhood.empty()) return false;
+  const std::array<int, 16>& around = mesh.neighbourhood[cell];
+  for (int k = 0; k < 16; ++k) {
+    const bool corner = k == Index(0, 0) || k == Index(1, 0) || k == Index(0, 1) || k == Index(1, 1);
+    if (!corner && around[k] >= 0) return true;
+  }
+  return false;
+}
+
+std::vector<CorrectionWeights> CurvedWarpCorrection(const std::vector<TemplateSample>& samples,
+                                                    cv::Size size) {
+  // The three second derivatives of the lattice-to-image map at the cell, each a fixed linear
+  // combination of the control points.
+  std::array<double, 16> f_aa{};  // Across the cell along i: (G-1 - G0 - G1 + G2) / 2, rows 0, 1.
+  std::array<double, 16> f_bb{};  // The same along j, columns 0, 1.
+  std::array<double, 16> f_ab{};  // Twist of the 3 x 3 cells around, weights [1 2 1]^2 / 16.
+  constexpr double kAcross[4] = {0.5, -0.5, -0.5, 0.5};
+  for (int row = 0; row <= 1; ++row) {
+    for (int m = -1; m <= 2; ++m) {
+      f_aa[Index(m, row)] += 0.5 * kAcross[m + 1];
+      f_bb[Index(row, m)] += 0.5 * kAcross[m + 1];
+    }
+  }
+  constexpr double kBinomial[3] = {0.25, 0.5, 0.25};
+  for (int n = -1; n <= 1; ++n) {
+    for (int m = -1; m <= 1; ++m) {
+      const double w = kBinomial[m + 1] * kBinomial[n + 1];
+      f_ab[Index(m, n)] += w;
+      f_ab[Index(m + 1, n)] -= w;
+      f_ab[Index(m, n + 1)] -= w;
+      f_ab[Index(m + 1, n + 1)] += w;
+    }
+  }
+  std::vector<CorrectionWeights> out(samples.size());
+  for (size_t n = 0; n < samples.size(); ++n) {
+    const TemplateSample& sample = samples[n];
+    const double s = (sample.u + 0.5) / size.width;
+    const double t = (sample.v + 0.5) / size.height;
+    // The quadratic map minus its two-triangle interpolation: -f_aa s (1 - s) / 2 along i,
+    // the same along j, and the twist f_ab times s t (triangle 0) or (1 - s)(1 - t) (1).
+    const double along_a = -0.5 * s * (1.0 - s);
+    const double along_b = -0.5 * t * (1.0 - t);
+    const double twist = sample.triangle == 0 ? s * t : (1.0 - s) * (1.0 - t);
+    for (int k = 0; k < 16; ++k) {
+      out[n][k] = static_cast<float>(along_a * f_aa[k] + along_b * f_bb[k] + twist * f_ab[k]);
+    }
+  }
+  return out;
+}
+
+std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
+                                           const TextonMesh& mesh,
+                                           cv::Size size,
+                                           bool curved,
+                                           std::vector<cv::Mat>* valid) {
+  NRT_CHECK(image.type() == CV_32FC1);
+  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  const std::vector<CorrectionWeights> gamma =
+      curved ? CurvedWarpCorrection(samples, size) : std::vector<CorrectionWeights>();
+  const int num_cells = static_cast<int>(mesh.cells.size());
+  std::vector<cv::Mat> out(num_cells);
+  if (valid) valid->assign(num_cells, cv::Mat());
+  cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
+    cv::Mat map_x(size, CV_32FC1);
+    cv::Mat map_y(size, CV_32FC1);
+    for (int c = range.start; c < range.end; ++c) {
+      const std::array<cv::Point2d, 4> quad = mesh.Quad(c);
+      const bool here = curved && HasCurvedWarp(mesh, c);
+      ControlPoints g;
+      if (here) g = CellControlPoints(mesh, c, mesh.vertices);
+      for (size_t n = 0; n < samples.size(); ++n) {
+        const TemplateSample& s = samples[n];
+        cv::Point2d at = WarpSample(s, quad);
+        if (here) at += CorrectionOffset(gamma[n], g);
+        map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.x);
+        map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.y);
+      }
+      cv::remap(image, out[c], map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      if (valid) {
+        cv::Mat inside_x = (map_x >= -0.5f) & (map_x <= image.cols - 0.5f);
+        cv::Mat inside_y = (map_y >= -0.5f) & (map_y <= image.rows - 0.5f);
+        (*valid)[c] = inside_x & inside_y;
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace nrt
