@@ -18,47 +18,46 @@ ControlPoints CellControlPoints(const TextonMesh& mesh,
   const std::array<int, 16>* around =
       mesh.neighbourhood.empty() ? nullptr : &mesh.neighbourhood[cell];
   ControlPoints g;
-  std::array<bool, 16> known{};
+  std::array<bool, 16> measured{};
   for (int k = 0; k < 16; ++k) {
     const int v = around ? (*around)[k] : -1;
     if (v >= 0) {
       g[k] = vertices[v];
-      known[k] = true;
+      measured[k] = true;
     }
   }
   // The cell's own corners always come from the cell (loose textons own theirs).
-  const int inner[4] = {Index(0, 0), Index(1, 0), Index(0, 1), Index(1, 1)};
+  constexpr int kDi[4] = {0, 1, 0, 1};
+  constexpr int kDj[4] = {0, 0, 1, 1};
   for (int k = 0; k < 4; ++k) {
-    g[inner[k]] = vertices[c.corner[k]];
-    known[inner[k]] = true;
+    g[Index(kDi[k], kDj[k])] = vertices[c.corner[k]];
+    measured[Index(kDi[k], kDj[k])] = true;
   }
-  // Missing rows above and below the cell, in its two columns, then missing columns left and
-  // right: quadratic extrapolation where the point on the far side is known (the second
-  // difference carries over), linear otherwise.
-  auto extrapolate = [&](int missing, int near, int far, int opposite) {
-    if (known[opposite]) {
-      g[missing] = 3.0 * g[near] - 3.0 * g[far] + g[opposite];
+  // A missing control point is extrapolated along a line of the lattice from the two points
+  // beside it and, where it is measured, the one beyond: quadratically (the second difference
+  // carries over), else linearly. (A cubic extrapolation from one more ring is exact for more,
+  // but it weighs the lattice's edge vertices, the least certain ones, four times and follows
+  // their errors: worse in tracking.)
+  std::array<bool, 16> filled = measured;
+  auto extrapolate = [&](int target, int near, int far, int opposite) {
+    if (filled[target]) return;
+    if (measured[opposite]) {
+      g[target] = 3.0 * g[near] - 3.0 * g[far] + g[opposite];
     } else {
-      g[missing] = 2.0 * g[near] - g[far];
+      g[target] = 2.0 * g[near] - g[far];
     }
+    filled[target] = true;
   };
-  const std::array<bool, 16> original = known;
-  for (int di = 0; di <= 1; ++di) {
-    if (!known[Index(di, -1)]) extrapolate(Index(di, -1), Index(di, 0), Index(di, 1), Index(di, 2));
-    if (!known[Index(di, 2)]) extrapolate(Index(di, 2), Index(di, 1), Index(di, 0), Index(di, -1));
+  // Along the columns first, in every column whose two points beside the cell are measured,
+  // then along the rows for what is left.
+  for (int di = -1; di <= 2; ++di) {
+    if (!measured[Index(di, 0)] || !measured[Index(di, 1)]) continue;
+    extrapolate(Index(di, -1), Index(di, 0), Index(di, 1), Index(di, 2));
+    extrapolate(Index(di, 2), Index(di, 1), Index(di, 0), Index(di, -1));
   }
-  for (int k = 0; k < 16; ++k) known[k] = true;  // Rows -1 and 2 now exist in columns 0, 1.
   for (int dj = -1; dj <= 2; ++dj) {
-    const bool left = original[Index(-1, dj)];
-    const bool right = original[Index(2, dj)];
-    if (!left) {
-      known[Index(2, dj)] = right;
-      extrapolate(Index(-1, dj), Index(0, dj), Index(1, dj), Index(2, dj));
-    }
-    if (!right) {
-      known[Index(-1, dj)] = left;
-      extrapolate(Index(2, dj), Index(1, dj), Index(0, dj), Index(-1, dj));
-    }
+    extrapolate(Index(-1, dj), Index(0, dj), Index(1, dj), Index(2, dj));
+    extrapolate(Index(2, dj), Index(1, dj), Index(0, dj), Index(-1, dj));
   }
   return g;
 }
@@ -66,9 +65,11 @@ ControlPoints CellControlPoints(const TextonMesh& mesh,
 bool HasCurvedWarp(const TextonMesh& mesh, int cell) {
   if (mesh.neighbourhood.empty()) return false;
   const std::array<int, 16>& around = mesh.neighbourhood[cell];
-  for (int k = 0; k < 16; ++k) {
-    const bool corner = k == Index(0, 0) || k == Index(1, 0) || k == Index(0, 1) || k == Index(1, 1);
-    if (!corner && around[k] >= 0) return true;
+  for (int dj = -1; dj <= 2; ++dj) {
+    for (int di = -1; di <= 2; ++di) {
+      const bool corner = (di == 0 || di == 1) && (dj == 0 || dj == 1);
+      if (!corner && around[Index(di, dj)] >= 0) return true;
+    }
   }
   return false;
 }

@@ -17,8 +17,8 @@
 // around, binomially weighted. The correction therefore never hides that mode from the image
 // term (a bilinear or Catmull-Rom interior would, at a texton's centre, and a pattern whose
 // texture sits there, like dots, then lets the vertices zigzag). Lattice points the mesh lacks
-// (the lattice's edge, occluded textons) are extrapolated from the known ones, quadratically
-// where possible. A texton with no measured neighbour keeps the two-triangle warp, and so do
+// (the lattice's edge, occluded textons) are extrapolated along the lattice's columns and rows
+// from the points beside them, quadratically where three are measured, else linearly. A texton with no measured neighbour keeps the two-triangle warp, and so do
 // loose textons: alone, a texton has no curvature to estimate, and its own twist is one of its
 // eight unknowns.
 //

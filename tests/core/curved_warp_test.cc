@@ -76,6 +76,21 @@ TEST(CurvedWarp, ReproducesAQuadraticMapInsideTheLatticeAndAtItsEdges) {
   EXPECT_GT(flat, 0.2);
 }
 
+TEST(CurvedWarp, ExtrapolatesMissingControlPointsExactlyForAQuadraticLattice) {
+  // On the lattice's edge the missing control points, the corner ones of the missing row
+  // included, come from the points beside them: exactly, for a quadratic map.
+  const TextonMesh mesh = MeshOn(Quadratic, 5, 5);
+  for (const auto& [i, j] : {std::pair{0, 2}, std::pair{4, 3}, std::pair{2, 0}, std::pair{3, 4}}) {
+    const ControlPoints g = CellControlPoints(mesh, CellAt(mesh, i, j), mesh.vertices);
+    for (int dj = -1; dj <= 2; ++dj) {
+      for (int di = -1; di <= 2; ++di) {
+        EXPECT_LT(cv::norm(g[4 * (dj + 1) + (di + 1)] - Quadratic(i + di, j + dj)), 1e-9)
+            << "cell (" << i << ", " << j << ") point (" << di << ", " << dj << ")";
+      }
+    }
+  }
+}
+
 TEST(CurvedWarp, AffineLatticeGetsNoCorrection) {
   const LatticeMap affine = [](double a, double b) {
     return cv::Point2d(7 + 31 * a - 5 * b, 9 + 4 * a + 27 * b);
