@@ -95,9 +95,13 @@ struct TrackerOptions {
       .num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 2};
   MeshAlignOptions global_align = {.num_levels = 4, .finest_level = 1, .max_iterations = 10};
   // The drift-correcting pass against the first frame's templates (eqs. 21-22): it gives the
-  // result, so it works at full resolution on every sample.
-  MeshAlignOptions drift_align = {
-      .num_levels = 1, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 1};
+  // result, so it works at full resolution on every sample, and refreshes the curved warp's
+  // correction once from where it converged (waving cloth: 0.091 -> 0.085 px).
+  MeshAlignOptions drift_align = {.num_levels = 1,
+                                  .max_iterations = 15,
+                                  .huber_threshold = 0.08,
+                                  .sample_stride = 1,
+                                  .curved_refreshes = 1};
   SpringOptions springs;
   VisibilityOptions visibility;
   BeliefPropagationOptions bp;

@@ -201,6 +201,9 @@ Status MeshAlignOptions::Validate() const {
   }
   if (!(anchor_weight >= 0)) return InvalidArgument("MeshAlignOptions.anchor_weight must be >= 0");
   if (sample_stride < 1) return InvalidArgument("MeshAlignOptions.sample_stride must be >= 1");
+  if (curved_refreshes < 0) {
+    return InvalidArgument("MeshAlignOptions.curved_refreshes must be >= 0");
+  }
   if (!(huber_threshold >= 0)) {
     return InvalidArgument("MeshAlignOptions.huber_threshold must be >= 0");
   }
@@ -328,6 +331,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   Eigen::VectorXd diag(num_unknowns);
 
   const int finest = std::min(options.finest_level, levels - 1);
+  int refreshes_left =
+      options.curved_warp && !mesh->neighbourhood.empty() ? options.curved_refreshes : 0;
   for (int l = levels - 1; l >= finest; --l) {
     const double scale = 1.0 / (1 << l);
     cv::Mat packed_here;
@@ -530,6 +535,12 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       if (result.termination != AlignTermination::kNoValidPixels || weight_sum > 0) {
         result.termination =
             converged_finest ? AlignTermination::kConverged : AlignTermination::kMaxIterations;
+      }
+      // Run the finest level again with the curved warp's correction taken from where it
+      // ended (one more step of the deferred correction).
+      if (refreshes_left > 0) {
+        --refreshes_left;
+        ++l;
       }
     }
   }

@@ -51,6 +51,9 @@ struct MeshAlignOptions {
   // are the same unknowns; on curved or stretching surfaces their fit is unbiased to second
   // order. Templates should be extracted with the same warp (ExtractAlignedTextons).
   bool curved_warp = true;
+  // Times the finest level is run again with the curved warp's correction recomputed from the
+  // vertices it converged to (the correction is held fixed within a run; see mesh_align.cc).
+  int curved_refreshes = 0;
 
   Status Validate() const;
 };

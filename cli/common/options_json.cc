@@ -92,6 +92,7 @@ Status ApplyMeshAlignOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("huber_threshold", &o->huber_threshold));
   NRT_RETURN_IF_ERROR(f.Read("sample_stride", &o->sample_stride));
   NRT_RETURN_IF_ERROR(f.Read("curved_warp", &o->curved_warp));
+  NRT_RETURN_IF_ERROR(f.Read("curved_refreshes", &o->curved_refreshes));
   NRT_RETURN_IF_ERROR(f.Finish());
   const Status valid = o->Validate();
   if (!valid.ok()) return InvalidArgument(source + ": " + path + ": " + valid.message());
