@@ -733,6 +733,12 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.min_contrast_ratio must be in (0, 1]");
   }
   if (!(max_corner_offset > 0)) return InvalidArgument("DetectOptions.max_corner_offset must be > 0");
+  if (!(repeat_search_fraction >= 0 && repeat_search_fraction <= 0.5)) {
+    return InvalidArgument("DetectOptions.repeat_search_fraction must be in [0, 0.5]");
+  }
+  if (!(min_repeat_ncc >= -1.0 && min_repeat_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_repeat_ncc must be in [-1, 1]");
+  }
   if (!(max_shared_corner_offset > 0)) {
     return InvalidArgument("DetectOptions.max_shared_corner_offset must be > 0");
   }
@@ -815,6 +821,50 @@ std::string DetectResult::BriefReport() const {
   return buf;
 }
 
+// Moves c2 and c3 to where the neighbourhood of c1 repeats, within
+// `fraction` of a side: the best zero-mean NCC with a parabolic sub-pixel peak, taken only when
+// it reaches `min_ncc` and lies inside the search window.
+TextonPoints MatchRepeats(const cv::Mat& gray,
+                          const TextonPoints& points,
+                          const std::array<bool, 3>& snapped,
+                          double fraction,
+                          double min_ncc) {
+  const double side = std::min(cv::norm(points[1] - points[0]), cv::norm(points[2] - points[0]));
+  const int radius = std::max(2, static_cast<int>(std::ceil(fraction * side)));
+  const int half = std::max(3, static_cast<int>(std::lround(0.5 * side)));
+  const cv::Size patch_size(2 * half + 1, 2 * half + 1);
+  cv::Mat patch;
+  cv::getRectSubPix(gray, patch_size, cv::Point2f(points[0]), patch);
+  TextonPoints out = points;
+  for (int k = 1; k < 3; ++k) {
+    // A point snapped to a corner stays when c1 was snapped too (both on the pattern's
+    // corners); snapped alone, it sits on some corner other than c1's repeat.
+    if (snapped[k] && snapped[0]) continue;
+    cv::Mat region;
+    cv::getRectSubPix(gray, cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
+                      cv::Point2f(points[k]), region);
+    cv::Mat response;
+    cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
+    double score = -1.0;
+    cv::Point best;
+    cv::minMaxLoc(response, nullptr, &score, nullptr, &best);
+    if (score < min_ncc || best.x == 0 || best.y == 0 || best.x == response.cols - 1 ||
+        best.y == response.rows - 1) {
+      continue;
+    }
+    auto peak = [](float l, float c, float r) {
+      const float d = l - 2 * c + r;
+      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
+    };
+    const double dx = peak(response.at<float>(best.y, best.x - 1), response.at<float>(best.y, best.x),
+                           response.at<float>(best.y, best.x + 1));
+    const double dy = peak(response.at<float>(best.y - 1, best.x), response.at<float>(best.y, best.x),
+                           response.at<float>(best.y + 1, best.x));
+    out[k] = points[k] + cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+  }
+  return out;
+}
+
 StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
                                      const TextonPoints& points,
                                      const DetectOptions& options) {
@@ -830,8 +880,12 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   }
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(points, gray.cols, gray.rows));
   std::array<bool, 3> snapped{false, false, false};
-  const TextonPoints start =
+  TextonPoints start =
       options.snap_points_to_corners ? SnapToCorners(gray, points, &snapped) : points;
+  if (options.repeat_search_fraction > 0) {
+    start = MatchRepeats(gray, start, snapped, options.repeat_search_fraction,
+                         options.min_repeat_ncc);
+  }
   // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;

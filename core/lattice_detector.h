@@ -73,6 +73,13 @@ struct DetectOptions {
   // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
   // is clearly there; corrects clicks that are a few pixels off.
   bool snap_points_to_corners = true;
+  // Correct the clicked c2 and c3 (unless they and c1 snapped to corners) to where the pattern
+  // around c1 repeats: zero-mean NCC of c1's texton-sized neighbourhood, searched within
+  // this fraction of a side (0 = off). The lattice vectors then come from the pattern, not the
+  // clicks; c1 (the lattice's phase) stays where it was marked.
+  double repeat_search_fraction = 0.25;
+  // The match must reach this NCC to move a point.
+  double min_repeat_ncc = 0.8;
   // Loose coupling, DetectLattice only: when every lattice point's neighbourhood looks like
   // the marked c1's (a checkerboard; not sprites, whose corners are their own), each candidate
   // corner is located on its own by matching that neighbourhood (zero-mean NCC) near its

@@ -89,6 +89,30 @@ TEST(LatticeDetector, ToleratesClicksAFewPixelsOff) {
   EXPECT_NEAR(a.rmse, b.rmse, 0.1);
 }
 
+TEST(LatticeDetector, RepeatMatchingCorrectsClickedLatticeVectorsWithoutCorners) {
+  // No corner snapping (as on a plaid or dots, which have no corner at their lattice points):
+  // c1 is marked exactly, c2 and c3 3 px off. Where c1's neighbourhood repeats fixes the
+  // lattice vectors; without that the template spans the wrong period.
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  TextonPoints off = MarkedPoints(s, 0, 0);
+  off[1] += cv::Point2d(-3.0, 2.0);
+  off[2] += cv::Point2d(2.5, -3.0);
+  DetectOptions options;
+  options.snap_points_to_corners = false;
+  auto matched = DetectLattice(s.gray, off, options);
+  options.repeat_search_fraction = 0.0;
+  auto clicked = DetectLattice(s.gray, off, options);
+  ASSERT_TRUE(matched.ok() && clicked.ok());
+  const Score a = ScoreDetection(s, matched->lattice);
+  const Score b = ScoreDetection(s, clicked->lattice);
+  EXPECT_GE(a.found, a.expected * 0.98) << matched->BriefReport();
+  EXPECT_EQ(a.outside_pattern, 0);
+  EXPECT_LT(a.rmse, 0.3);
+  // The clicked vectors alone do worse: fewer textons or a worse fit.
+  EXPECT_TRUE(b.found < a.found || b.rmse > 2 * a.rmse)
+      << "clicked: " << b.found << " textons, rmse " << b.rmse;
+}
+
 TEST(LatticeDetector, StartingNearThePatternEdgeGivesTheSameLattice) {
   const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
   auto centre = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
