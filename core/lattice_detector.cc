@@ -821,9 +821,11 @@ std::string DetectResult::BriefReport() const {
   return buf;
 }
 
-// Moves c2 and c3 to where the neighbourhood of c1 repeats, within
-// `fraction` of a side: the best zero-mean NCC with a parabolic sub-pixel peak, taken only when
-// it reaches `min_ncc` and lies inside the search window.
+namespace {
+
+// Moves c2 and c3 to where the neighbourhood of c1 repeats, within `fraction` of a side: the
+// best zero-mean NCC with a parabolic sub-pixel peak, taken only when it reaches `min_ncc` and
+// lies inside the search window.
 TextonPoints MatchRepeats(const cv::Mat& gray,
                           const TextonPoints& points,
                           const std::array<bool, 3>& snapped,
@@ -864,6 +866,8 @@ TextonPoints MatchRepeats(const cv::Mat& gray,
   }
   return out;
 }
+
+}  // namespace
 
 StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
                                      const TextonPoints& points,
