@@ -1,7 +1,5 @@
 #include "core/curved_warp.h"
 
-#include <opencv2/imgproc.hpp>
-
 #include "core/check.h"
 
 namespace nrt {
@@ -128,26 +126,15 @@ std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
   std::vector<cv::Mat> out(num_cells);
   if (valid) valid->assign(num_cells, cv::Mat());
   cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
-    cv::Mat map_x(size, CV_32FC1);
-    cv::Mat map_y(size, CV_32FC1);
+    std::vector<cv::Point2d> offsets(samples.size());
     for (int c = range.start; c < range.end; ++c) {
-      const std::array<cv::Point2d, 4> quad = mesh.Quad(c);
       const bool here = curved && HasCurvedWarp(mesh, c);
-      ControlPoints g;
-      if (here) g = CellControlPoints(mesh, c, mesh.vertices);
-      for (size_t n = 0; n < samples.size(); ++n) {
-        const TemplateSample& s = samples[n];
-        cv::Point2d at = WarpSample(s, quad);
-        if (here) at += CorrectionOffset(gamma[n], g);
-        map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.x);
-        map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.y);
+      if (here) {
+        const ControlPoints g = CellControlPoints(mesh, c, mesh.vertices);
+        for (size_t n = 0; n < samples.size(); ++n) offsets[n] = CorrectionOffset(gamma[n], g);
       }
-      cv::remap(image, out[c], map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
-      if (valid) {
-        cv::Mat inside_x = (map_x >= -0.5f) & (map_x <= image.cols - 0.5f);
-        cv::Mat inside_y = (map_y >= -0.5f) & (map_y <= image.rows - 0.5f);
-        (*valid)[c] = inside_x & inside_y;
-      }
+      out[c] = ExtractAlignedTexton(image, mesh.Quad(c), size, valid ? &(*valid)[c] : nullptr,
+                                    here ? offsets.data() : nullptr);
     }
   });
   return out;

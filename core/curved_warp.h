@@ -18,9 +18,10 @@
 // term (a bilinear or Catmull-Rom interior would, at a texton's centre, and a pattern whose
 // texture sits there, like dots, then lets the vertices zigzag). Lattice points the mesh lacks
 // (the lattice's edge, occluded textons) are extrapolated along the lattice's columns and rows
-// from the points beside them, quadratically where three are measured, else linearly. A texton with no measured neighbour keeps the two-triangle warp, and so do
-// loose textons: alone, a texton has no curvature to estimate, and its own twist is one of its
-// eight unknowns.
+// from the points beside them, quadratically where three are measured, else linearly. A
+// texton with no measured neighbour keeps the two-triangle warp, and so do loose textons:
+// alone, a texton has no curvature to estimate, and its own twist is one of its eight
+// unknowns.
 //
 // W_curved(p) = W(p) + sum_k gamma_k(p) G_k, with G the 16 control points.
 #pragma once
@@ -66,8 +67,8 @@ inline cv::Point2d CorrectionOffset(const CorrectionWeights& gamma, const Contro
 
 // The aligned texton of every cell of `mesh` (w x h CV_32FC1, bilinear, 0 outside `image`,
 // CV_32FC1 input), with the curved warp where the cell has it (HasCurvedWarp) or, with
-// `curved` false, the two-triangle warp; `valid`
-// (optional) gets each cell's CV_8U mask of samples inside the image.
+// `curved` false, the two-triangle warp; `valid` (optional) gets each cell's CV_8U mask of
+// samples inside the image.
 std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
                                            const TextonMesh& mesh,
                                            cv::Size template_size,

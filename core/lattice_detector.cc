@@ -15,6 +15,40 @@
 namespace nrt {
 namespace {
 
+// Where `patch` best matches `gray` (zero-mean NCC) with its centre within `radius` px of
+// `centre`, with a parabolic sub-pixel peak: the offset from `centre`. `score` gets the NCC, or
+// -1 when the maximum lies on the window's border (no peak: the match is beyond the search).
+cv::Point2d MatchPatchNear(const cv::Mat& gray,
+                           const cv::Mat& patch,
+                           const cv::Point2d& centre,
+                           int radius,
+                           double* score) {
+  cv::Mat region;
+  cv::getRectSubPix(gray, cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
+                    cv::Point2f(centre), region);
+  cv::Mat response;
+  cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
+  cv::Point best;
+  cv::minMaxLoc(response, nullptr, score, nullptr, &best);
+  if (best.x == 0 || best.y == 0 || best.x == response.cols - 1 || best.y == response.rows - 1) {
+    *score = -1.0;
+  }
+  auto peak = [](float l, float c, float r) {
+    const float d = l - 2 * c + r;
+    return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
+  };
+  double dx = 0, dy = 0;
+  if (best.x > 0 && best.x < response.cols - 1) {
+    dx = peak(response.at<float>(best.y, best.x - 1), response.at<float>(best.y, best.x),
+              response.at<float>(best.y, best.x + 1));
+  }
+  if (best.y > 0 && best.y < response.rows - 1) {
+    dy = peak(response.at<float>(best.y - 1, best.x), response.at<float>(best.y, best.x),
+              response.at<float>(best.y + 1, best.x));
+  }
+  return cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+}
+
 double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
 
 // Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
@@ -387,34 +421,7 @@ class Grower {
     // Offset of the part's centre from the patch centre.
     const cv::Point2d offset(rect.x + (rect.width - 1) * 0.5 - (corner_patch_.cols - 1) * 0.5,
                              rect.y + (rect.height - 1) * 0.5 - (corner_patch_.rows - 1) * 0.5);
-    const cv::Size region_size(patch.cols + 2 * radius, patch.rows + 2 * radius);
-    cv::Mat region;
-    cv::getRectSubPix(gray_, region_size, cv::Point2f(start + offset), region);
-    cv::Mat response;
-    cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
-    cv::Point best;
-    cv::minMaxLoc(response, nullptr, score, nullptr, &best);
-    // A maximum on the window's border is no peak: the corner lies beyond the search.
-    if (best.x == 0 || best.y == 0 || best.x == response.cols - 1 ||
-        best.y == response.rows - 1) {
-      *score = -1.0;
-    }
-    auto peak = [](float l, float c, float r) {
-      const float d = l - 2 * c + r;
-      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
-    };
-    double dx = 0, dy = 0;
-    if (best.x > 0 && best.x < response.cols - 1) {
-      dx = peak(response.at<float>(best.y, best.x - 1),
-                response.at<float>(best.y, best.x),
-                response.at<float>(best.y, best.x + 1));
-    }
-    if (best.y > 0 && best.y < response.rows - 1) {
-      dy = peak(response.at<float>(best.y - 1, best.x),
-                response.at<float>(best.y, best.x),
-                response.at<float>(best.y + 1, best.x));
-    }
-    return start + cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+    return start + MatchPatchNear(gray_, patch, start + offset, radius, score);
   }
 
   void EvaluateByCorners(Candidate* c) const {
@@ -842,27 +849,9 @@ TextonPoints MatchRepeats(const cv::Mat& gray,
     // A point snapped to a corner stays when c1 was snapped too (both on the pattern's
     // corners); snapped alone, it sits on some corner other than c1's repeat.
     if (snapped[k] && snapped[0]) continue;
-    cv::Mat region;
-    cv::getRectSubPix(gray, cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
-                      cv::Point2f(points[k]), region);
-    cv::Mat response;
-    cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
     double score = -1.0;
-    cv::Point best;
-    cv::minMaxLoc(response, nullptr, &score, nullptr, &best);
-    if (score < min_ncc || best.x == 0 || best.y == 0 || best.x == response.cols - 1 ||
-        best.y == response.rows - 1) {
-      continue;
-    }
-    auto peak = [](float l, float c, float r) {
-      const float d = l - 2 * c + r;
-      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
-    };
-    const double dx = peak(response.at<float>(best.y, best.x - 1), response.at<float>(best.y, best.x),
-                           response.at<float>(best.y, best.x + 1));
-    const double dy = peak(response.at<float>(best.y - 1, best.x), response.at<float>(best.y, best.x),
-                           response.at<float>(best.y + 1, best.x));
-    out[k] = points[k] + cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+    const cv::Point2d shift = MatchPatchNear(gray, patch, points[k], radius, &score);
+    if (score > -1.0 && score >= min_ncc) out[k] = points[k] + shift;  // -1: no peak.
   }
   return out;
 }

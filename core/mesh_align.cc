@@ -167,20 +167,15 @@ void FitGainBias(const LevelState& level,
                  double* gain,
                  double* bias) {
   double st = 0, si = 0, stt = 0, sti = 0;
-  int n = 0;
-  for (size_t k = 0; k < samples.size(); ++k) {
-    const TemplateSample& s = samples[k];
-    cv::Point2d at = WarpSample(s, quad);
-    if (offset) at += offset[k];
-    float value = 0.0f;
-    if (!SampleBilinear(*level.image, at.x, at.y, &value)) continue;
-    const double t = templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u));
-    st += t;
-    si += value;
-    stt += t * t;
-    sti += t * value;
-    ++n;
-  }
+  const int n = VisitWarpedSamples(
+      *level.image, templ, samples, quad,
+      [&](double t, double v) {
+        st += t;
+        si += v;
+        stt += t * t;
+        sti += t * v;
+      },
+      offset);
   if (n < 3) return;
   const double var_t = stt / n - (st / n) * (st / n);
   if (var_t < 1e-8) return;

@@ -140,12 +140,16 @@ double SampledNcc(const cv::Mat& image,
 cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              const std::array<cv::Point2d, 4>& quad,
                              cv::Size size,
-                             cv::Mat* valid) {
+                             cv::Mat* valid,
+                             const cv::Point2d* offset) {
   CV_Assert(image.type() == CV_32FC1);
   cv::Mat map_x(size, CV_32FC1);
   cv::Mat map_y(size, CV_32FC1);
-  for (const TemplateSample& s : TemplateSamples(size)) {
-    const cv::Point2d at = WarpSample(s, quad);
+  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const TemplateSample& s = samples[k];
+    cv::Point2d at = WarpSample(s, quad);
+    if (offset) at += offset[k];
     const double x = at.x;
     const double y = at.y;
     map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(x);

@@ -56,16 +56,20 @@ inline cv::Point2d WarpSample(const TemplateSample& s, const std::array<cv::Poin
 
 // Calls visit(template_value, image_value) for every sample whose warped position (bilinear
 // neighbourhood) lies inside `image`, in sample order; returns how many did. `templ` and
-// `image` are CV_32FC1; `quad` is in `image`'s coordinates.
+// `image` are CV_32FC1; `quad` is in `image`'s coordinates. `offset`, when given, is added to
+// each sample's warped position (one per sample: the curved warp's correction, curved_warp.h).
 template <typename Visit>
 int VisitWarpedSamples(const cv::Mat& image,
                        const cv::Mat& templ,
                        const std::vector<TemplateSample>& samples,
                        const std::array<cv::Point2d, 4>& quad,
-                       Visit&& visit) {
+                       Visit&& visit,
+                       const cv::Point2d* offset = nullptr) {
   int inside = 0;
-  for (const TemplateSample& s : samples) {
-    const cv::Point2d at = WarpSample(s, quad);
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const TemplateSample& s = samples[k];
+    cv::Point2d at = WarpSample(s, quad);
+    if (offset) at += offset[k];
     float value = 0.0f;
     if (!SampleBilinear(image, at.x, at.y, &value)) continue;
     visit(static_cast<double>(templ.at<float>(static_cast<int>(s.v), static_cast<int>(s.u))),
@@ -81,10 +85,12 @@ std::vector<TemplateSample> TemplateSamples(cv::Size template_size);
 
 // Samples `image` (CV_32FC1) at the warped template positions: the aligned texton, w x h
 // CV_32FC1, bilinear; samples outside the image are 0 and get 0 in `valid` (CV_8U, optional).
+// `offset`, when given, moves each sample of TemplateSamples(template_size), in its order.
 cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              const std::array<cv::Point2d, 4>& quad,
                              cv::Size template_size,
-                             cv::Mat* valid = nullptr);
+                             cv::Mat* valid = nullptr,
+                             const cv::Point2d* offset = nullptr);
 
 // Zero-mean NCC between `templ` (CV_32FC1, the samples' template size) and `image` (CV_32FC1)
 // sampled bilinearly at the warped `samples` of `quad`. -1 when fewer than half the samples

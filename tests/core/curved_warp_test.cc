@@ -5,6 +5,7 @@
 #include <functional>
 
 #include "core/lattice.h"
+#include "tests/core/lattice_maps.h"
 
 namespace nrt {
 namespace {
@@ -13,17 +14,7 @@ using LatticeMap = std::function<cv::Point2d(double, double)>;
 
 // A tight mesh of nx x ny textons whose lattice points sit on `map`.
 TextonMesh MeshOn(const LatticeMap& map, int nx, int ny) {
-  Lattice lattice;
-  for (int j = 0; j < ny; ++j) {
-    for (int i = 0; i < nx; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      t.quad = {map(i, j), map(i + 1, j), map(i, j + 1), map(i + 1, j + 1)};
-      lattice.textons.push_back(t);
-    }
-  }
-  return TextonMesh::FromLattice(lattice, Coupling::kTight);
+  return TextonMesh::FromLattice(testing::LatticeFromMap(nx, ny, map), Coupling::kTight);
 }
 
 int CellAt(const TextonMesh& mesh, int i, int j) {

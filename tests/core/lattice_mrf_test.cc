@@ -4,22 +4,13 @@
 
 #include <cmath>
 
+#include "tests/core/lattice_maps.h"
+
 namespace nrt {
 namespace {
 
 Lattice GridLattice(int nx, int ny, double side) {
-  Lattice lattice;
-  for (int j = 0; j < ny; ++j) {
-    for (int i = 0; i < nx; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      const cv::Point2d o(i * side, j * side);
-      t.quad = {o, o + cv::Point2d(side, 0), o + cv::Point2d(0, side), o + cv::Point2d(side, side)};
-      lattice.textons.push_back(t);
-    }
-  }
-  return lattice;
+  return testing::LatticeFromMap(nx, ny, testing::AffineMap({0, 0}, {side, 0}, {0, side}));
 }
 
 TEST(LatticeMrf, NeighbourhoodsHave8And12And16Members) {

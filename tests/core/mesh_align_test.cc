@@ -8,6 +8,7 @@
 #include "core/image_pyramid.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
+#include "tests/core/lattice_maps.h"
 
 namespace nrt {
 namespace {
@@ -22,6 +23,22 @@ cv::Mat RandomTexture(cv::Size size, uint64_t seed, double blur_sigma = 2.0) {
   cv::GaussianBlur(noise, smooth, cv::Size(0, 0), blur_sigma);
   cv::normalize(smooth, smooth, 0.0, 1.0, cv::NORM_MINMAX);
   return smooth;
+}
+
+// The flat texture's nx x ny square textons of `side` px from `origin`, in lattice order (row
+// by row): the exact templates of a lattice cut from it.
+std::vector<cv::Mat> FlatTemplates(const cv::Mat& flat, cv::Point2d origin, int nx, int ny, double side) {
+  std::vector<cv::Mat> templates;
+  const cv::Size size(static_cast<int>(side), static_cast<int>(side));
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const cv::Point2d o = origin + cv::Point2d(i * side, j * side);
+      templates.push_back(ExtractAlignedTexton(
+          flat, {o, o + cv::Point2d(side, 0), o + cv::Point2d(0, side), o + cv::Point2d(side, side)},
+          size));
+    }
+  }
+  return templates;
 }
 
 double MaxVertexError(const TextonMesh& mesh, const std::vector<cv::Point2d>& truth) {
@@ -138,30 +155,14 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   const cv::Mat frame = RenderPiecewiseAffine(
       flat, rendered, kNx + 2, kNy + 2, kSide, flat_origin - cv::Point2d(kSide, kSide), frame_size);
 
-  Lattice lattice;
-  std::vector<cv::Mat> templates;
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> jitter(-1.5, 1.5);
   std::vector<cv::Point2d> start = truth;
   for (cv::Point2d& p : start) p += cv::Point2d(jitter(rng), jitter(rng));
-  const cv::Size tsize(static_cast<int>(kSide), static_cast<int>(kSide));
-  for (int j = 0; j < kNy; ++j) {
-    for (int i = 0; i < kNx; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      t.quad = {start[j * (kNx + 1) + i],
-                start[j * (kNx + 1) + i + 1],
-                start[(j + 1) * (kNx + 1) + i],
-                start[(j + 1) * (kNx + 1) + i + 1]};
-      lattice.textons.push_back(t);
-      const cv::Point2d o = flat_origin + cv::Point2d(i * kSide, j * kSide);
-      templates.push_back(ExtractAlignedTexton(
-          flat,
-          {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
-          tsize));
-    }
-  }
+  const Lattice lattice = testing::LatticeFromMap(kNx, kNy, [&](double i, double j) {
+    return start[static_cast<int>(j) * (kNx + 1) + static_cast<int>(i)];
+  });
+  const std::vector<cv::Mat> templates = FlatTemplates(flat, flat_origin, kNx, kNy, kSide);
   TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kTight);
   ASSERT_EQ(mesh.vertices.size(), truth.size());  // Shared corners: one vertex per point.
   // FromLattice numbers vertices in first-seen order; map them back to grid order.
@@ -226,24 +227,9 @@ TEST(MeshAlign, CurvedWarpRemovesTheTwoTriangleBiasOnASmoothlyBentSurface) {
       frame.at<float>(y, x) = value;
     }
   }
-  Lattice lattice;
-  std::vector<cv::Mat> templates;
-  const cv::Size tsize(static_cast<int>(kSide), static_cast<int>(kSide));
-  for (int j = 0; j < kNy; ++j) {
-    for (int i = 0; i < kNx; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      t.quad = {deformed(i * kSide, j * kSide), deformed((i + 1) * kSide, j * kSide),
-                deformed(i * kSide, (j + 1) * kSide), deformed((i + 1) * kSide, (j + 1) * kSide)};
-      lattice.textons.push_back(t);
-      const cv::Point2d o = flat_origin + cv::Point2d(i * kSide, j * kSide);
-      templates.push_back(ExtractAlignedTexton(
-          flat,
-          {o, o + cv::Point2d(kSide, 0), o + cv::Point2d(0, kSide), o + cv::Point2d(kSide, kSide)},
-          tsize));
-    }
-  }
+  const Lattice lattice = testing::LatticeFromMap(
+      kNx, kNy, [&](double i, double j) { return deformed(i * kSide, j * kSide); });
+  const std::vector<cv::Mat> templates = FlatTemplates(flat, flat_origin, kNx, kNy, kSide);
   const TextonMesh truth = TextonMesh::FromLattice(lattice, Coupling::kTight);
   // Vertices strictly inside the lattice: their four textons all have measured neighbours
   // on every side. On the lattice's edge the curvature is extrapolated (curved_warp.h).

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "tests/editing/editing_test_util.h"
+#include "tests/core/lattice_maps.h"
 
 namespace nrt {
 namespace {

@@ -1,4 +1,5 @@
-// Small lattices and frames with known geometry for the editing-stage unit tests.
+// Small lattices with known geometry, from a map of lattice coordinates to the image, for the
+// core and editing unit tests.
 #pragma once
 
 #include <functional>
