@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <opencv2/imgproc.hpp>
 #include <string>
 
@@ -18,6 +19,10 @@ std::string Num(double v) {
   std::snprintf(buf, sizeof(buf), "%g", v);
   return buf;
 }
+
+// Coverage from which a pixel counts as wholly inside the pattern (the blurred occluder
+// comparison uses only those).
+constexpr float kFullCoverage = 0.999f;
 
 // floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
 inline int FloorToInt(float x) {
@@ -118,6 +123,9 @@ Status CompositorOptions::Validate() const {
     return InvalidArgument("CompositorOptions.mismatch_blur_px = " + Num(mismatch_blur_px) +
                            ", must be in [0, 8]");
   }
+  if (!(clip_level > 0)) {
+    return InvalidArgument("CompositorOptions.clip_level = " + Num(clip_level) + ", must be > 0");
+  }
   if (!(epsilon >= 0 && epsilon <= 1)) {
     return InvalidArgument("CompositorOptions.epsilon = " + Num(epsilon) + ", must be in [0, 1]");
   }
@@ -195,65 +203,121 @@ Status Composite(const cv::Mat& frame_linear,
     strictness[f] = v >= kVisibleThreshold ? 1.0f : q * q;
   }
 
-  // One pass over the rows of the field's bounds. The occluder test needs the expected colour
-  // of the rows above and below, kept in a ring of three row buffers (rows outside the bounds
-  // have none: 0, as pixels outside the pattern); a stripe recomputes its two halo rows.
-  const int w = roi.width;
-  auto body = [&](const cv::Range& range) {
-    std::vector<cv::Vec3f> gain_rows(3 * static_cast<size_t>(w));
-    std::vector<cv::Vec3f> expected_rows(3 * static_cast<size_t>(w + 2));
-    // Row y's gain and expected colour into slot k; false when the row is outside the bounds.
-    auto fill_row = [&](int y, int k) {
-      cv::Vec3f* g = gain_rows.data() + static_cast<size_t>(k) * w;
-      cv::Vec3f* e = expected_rows.data() + static_cast<size_t>(k) * (w + 2) + 1;
-      if (y < roi.y || y >= roi.y + roi.height) {
-        std::fill(e - 1, e + w + 1, cv::Vec3f(0, 0, 0));
-        return;
-      }
-      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + roi.x;
-      const float* cov = field.coverage.ptr<float>(y) + roi.x;
-      for (int x = 0; x < w; ++x) {
+  // The occluder test reads the expected colour of a pixel's neighbours and, when blurred, a
+  // window of radius `blur_radius` around it: the expected colour, the gain and the comparison
+  // images cover the bounds plus that halo (within the frame).
+  const double blur_sigma = options.keep_occluders ? options.mismatch_blur_px : 0.0;
+  const int blur_radius = blur_sigma > 0 ? static_cast<int>(std::ceil(3 * blur_sigma)) : 0;
+  const int halo = blur_radius + 1;
+  const cv::Rect ext = cv::Rect(roi.x - halo, roi.y - halo, roi.width + 2 * halo, roi.height + 2 * halo) &
+                       cv::Rect(0, 0, size.width, size.height);
+  CompositeLayers::Scratch& scratch = layers->scratch;
+  scratch.gain.create(ext.size(), CV_32FC3);
+  scratch.expected.create(ext.size(), CV_32FC3);
+  scratch.weight.create(ext.size(), CV_32FC1);
+  const float clip = static_cast<float>(options.clip_level);
+  const int grain = std::max(1, ext.height / 32);
+  auto run_rows = [&](int begin, int end, const std::function<void(const cv::Range&)>& f) {
+    if (options.num_threads == 1) {
+      f(cv::Range(begin, end));
+    } else {
+      cv::parallel_for_(cv::Range(begin, end), f, std::max(1.0, (end - begin) / double(grain)));
+    }
+  };
+  // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight of
+  // each pixel in the blurred comparison: 1 where the pattern covers the whole pixel, so the
+  // background of partly covered edge pixels does not leak into the pattern's comparison.
+  run_rows(0, ext.height, [&](const cv::Range& range) {
+    for (int yy = range.start; yy < range.end; ++yy) {
+      const int y = ext.y + yy;
+      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
+      const float* cov = field.coverage.ptr<float>(y) + ext.x;
+      cv::Vec3f* g = scratch.gain.ptr<cv::Vec3f>(yy);
+      cv::Vec3f* e = scratch.expected.ptr<cv::Vec3f>(yy);
+      float* wt = scratch.weight.ptr<float>(yy);
+      for (int x = 0; x < ext.width; ++x) {
         if (!(cov[x] > 0)) {
+          g[x] = cv::Vec3f(1, 1, 1);
           e[x] = cv::Vec3f(0, 0, 0);
+          wt[x] = 0;
           continue;
         }
         const cv::Vec3f L = lighting.Sample(ab[x][0], ab[x][1]);
         g[x] = L;
-        e[x] = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
+        // The camera clips where the light times the albedo exceeds its white: so does the
+        // expected colour, or a clipped highlight would look like an occluder.
+        const cv::Vec3f m = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
+        for (int c = 0; c < 3; ++c) e[x][c] = std::min(m[c], clip);
+        wt[x] = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
       }
-      // Neighbours beyond the bounds are outside the pattern; at the frame's edge the pixel
-      // is its own neighbour.
-      e[-1] = roi.x > 0 ? cv::Vec3f(0, 0, 0) : e[0];
-      e[w] = roi.x + w < size.width ? cv::Vec3f(0, 0, 0) : e[w - 1];
-    };
-    auto row_of = [&](int y) { return std::clamp(y, 0, size.height - 1); };
-    int slot_prev = 0, slot_cur = 1, slot_next = 2;
-    fill_row(row_of(range.start - 1), slot_prev);
-    fill_row(range.start, slot_cur);
+    }
+  });
+  // The images the occluder test compares. Blurred: both the frame and the expected colour,
+  // normalised by the blurred weight over the fully covered pixels. The expected colour is
+  // resampled twice (frame to median texton to frame), which softens the pattern's thin lines;
+  // blurring both sides alike keeps a 1 px line of a plaid from reading as an occluder.
+  cv::Mat observed_cmp = frame_linear(ext), expected_cmp = scratch.expected;
+  if (blur_radius > 0) {
+    const cv::Size k(2 * blur_radius + 1, 2 * blur_radius + 1);
+    cv::Mat weight3;
+    cv::merge(std::vector<cv::Mat>{scratch.weight, scratch.weight, scratch.weight}, weight3);
+    cv::multiply(scratch.expected, weight3, scratch.expected_blur);
+    cv::multiply(frame_linear(ext), weight3, scratch.observed_blur);
+    cv::GaussianBlur(scratch.expected_blur, scratch.expected_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(scratch.observed_blur, scratch.observed_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(scratch.weight, scratch.weight_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
+    run_rows(0, ext.height, [&](const cv::Range& range) {
+      for (int yy = range.start; yy < range.end; ++yy) {
+        const float* wb = scratch.weight_blur.ptr<float>(yy);
+        cv::Vec3f* eb = scratch.expected_blur.ptr<cv::Vec3f>(yy);
+        cv::Vec3f* ob = scratch.observed_blur.ptr<cv::Vec3f>(yy);
+        const cv::Vec3f* e = scratch.expected.ptr<cv::Vec3f>(yy);
+        const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(ext.y + yy) + ext.x;
+        for (int x = 0; x < ext.width; ++x) {
+          if (wb[x] > 1e-3f) {
+            const float inv = 1.0f / wb[x];
+            eb[x] *= inv;
+            ob[x] *= inv;
+          } else {  // No fully covered pixel near: compare the pixel itself.
+            eb[x] = e[x];
+            ob[x] = o[x];
+          }
+        }
+      }
+    });
+    observed_cmp = scratch.observed_blur;
+    expected_cmp = scratch.expected_blur;
+  }
+  const int ox = roi.x - ext.x;  // roi's first column in ext.
+  // Pass 2: the occluder test and the composite, over the bounds.
+  run_rows(roi.y, roi.y + roi.height, [&](const cv::Range& range) {
     for (int y = range.start; y < range.end; ++y) {
-      fill_row(row_of(y + 1), slot_next);
-      const cv::Vec3f* g = gain_rows.data() + static_cast<size_t>(slot_cur) * w;
-      const cv::Vec3f* row[3] = {expected_rows.data() + static_cast<size_t>(slot_prev) * (w + 2) + 1,
-                                 expected_rows.data() + static_cast<size_t>(slot_cur) * (w + 2) + 1,
-                                 expected_rows.data() + static_cast<size_t>(slot_next) * (w + 2) + 1};
+      const int yy = y - ext.y;
+      const cv::Vec3f* g = scratch.gain.ptr<cv::Vec3f>(yy) + ox;
+      // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
+      const cv::Vec3f* row[3] = {expected_cmp.ptr<cv::Vec3f>(std::max(yy - 1, 0)) + ox,
+                                 expected_cmp.ptr<cv::Vec3f>(yy) + ox,
+                                 expected_cmp.ptr<cv::Vec3f>(std::min(yy + 1, ext.height - 1)) + ox};
+      const cv::Vec3f* obs = observed_cmp.ptr<cv::Vec3f>(yy) + ox;
       const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + roi.x;
       const float* cov = field.coverage.ptr<float>(y) + roi.x;
       const int* fc = field.facet.ptr<int>(y) + roi.x;
-      const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + roi.x;
       cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y) + roi.x;
       float* matte = layers->matte.ptr<float>(y) + roi.x;
       cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y) + roi.x;
       cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y) + roi.x;
       cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y) + roi.x;
-      for (int x = 0; x < w; ++x) {
+      const int left_edge = -ox, right_edge = ext.width - ox - 1;  // Columns of ext's edges.
+      for (int x = 0; x < roi.width; ++x) {
         if (!(cov[x] > 0)) continue;
         float match = 1.0f;
         if (options.keep_occluders) {
           // The residual is the smallest over the expected colours of the pixel and its four
-          // neighbours, so sub-pixel misfits and blur at the pattern's own edges do not count,
-          // and it is relative to the local light level (L times the texton's mean colour), so
-          // dark pattern parts are not over-weighted.
-          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][x - 1], &row[1][x + 1]};
+          // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it is
+          // relative to the local light level (L times the texton's mean colour), so dark
+          // pattern parts are not over-weighted.
+          const int xl = std::max(x - 1, left_edge), xr = std::min(x + 1, right_edge);
+          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][xl], &row[1][xr]};
           float best = 1e30f;
           for (const cv::Vec3f* e : cand) {
             const float d = std::abs(obs[x][0] - (*e)[0]) + std::abs(obs[x][1] - (*e)[1]) +
@@ -283,18 +347,8 @@ Status Composite(const cv::Mat& frame_linear,
           st[x] = st_x;
         }
       }
-      const int recycled = slot_prev;
-      slot_prev = slot_cur;
-      slot_cur = slot_next;
-      slot_next = recycled;
     }
-  };
-  const cv::Range rows(roi.y, roi.y + roi.height);
-  if (options.num_threads == 1) {
-    body(rows);
-  } else {
-    cv::parallel_for_(rows, body, std::max(1.0, roi.height / 32.0));
-  }
+  });
   return Status::Ok();
 }
 

@@ -4,7 +4,8 @@
 // For each pixel x with lattice coordinates u(x) (editing/deformation_field.h), gain L(u)
 // (editing/lighting_field.h) and insert colour N(u) with alpha n(u) (premultiplied):
 //   expected pattern  E = L(u) * M(u)        (M: the median texton, periodic)
-//   residual          r = sum_c |I - E| / sum_c (E + epsilon), blurred over a pixel or two
+//   residual          r = sum_c |G*I - G*E| / sum_c (L * mean(M) + epsilon), with I and E
+//                     blurred alike (G) over the pixels the pattern covers wholly
 //   match             m = 1 - smoothstep(mismatch_low, mismatch_high, r)
 //   matte             alpha = coverage(x) * m
 //   output            O = (1 - alpha n) O_prev + alpha L N
@@ -32,9 +33,16 @@ struct CompositorOptions {
   // Relative residual where the matte starts to fall and where it reaches 0. 0 <= low < high.
   double mismatch_low = 0.3;
   double mismatch_high = 0.6;
-  // Gaussian sigma (px) over which the residual is averaged before the test; it spares thin
-  // edge misfits and keeps solid occluders. Range [0, 8].
+  // Gaussian sigma (px) of the blur applied alike to the frame and to the expected pattern
+  // before they are compared. The expected pattern is resampled twice (frame to median texton
+  // to frame), which softens thin lines; the blur makes both sides equally soft, so a 1 px line
+  // of a plaid is not taken for an occluder, while solid occluders stay. 0 = compare pixels
+  // as they are. Range [0, 8].
   double mismatch_blur_px = 1.0;
+  // Linear value at which the camera clipped (decoded display-encoded video tops out at 1): the
+  // expected pattern is clipped there too, so clipped highlights still match. Raise it for
+  // scene-linear input that was not clipped. Range (0, inf).
+  double clip_level = 1.0;
   // Linear-light floor of the residual's denominator, for dark patterns. Range [0, 1].
   double epsilon = 0.01;
   // Threads: 0 = OpenCV's pool, 1 = serial.
@@ -52,6 +60,10 @@ struct CompositeLayers {
   cv::Mat unlit;    // CV_32FC3 the insert alone, unlit, premultiplied by its matte.
   // Where Composite may have changed matte, shading, st and unlit since they were neutral.
   cv::Rect touched;
+  // Composite's working images (the bounds plus a halo), kept so that frames reuse them.
+  struct Scratch {
+    cv::Mat gain, expected, weight, expected_blur, observed_blur, weight_blur;
+  } scratch;
 
   // Starts from `frame_linear`: rgb a copy, other layers neutral.
   static CompositeLayers Start(const cv::Mat& frame_linear);

@@ -15,6 +15,10 @@ namespace {
 // (almost) nothing.
 constexpr double kTotalWeight = 1e-6;
 
+// A clipped sample is restored from its window only where at least this share of the window's
+// seen samples is unclipped.
+constexpr double kMinUnclippedShare = 0.1;
+
 std::string Num(double v) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%g", v);
@@ -41,6 +45,49 @@ cv::Mat TileMedian(const cv::Mat& median, const LatticeCanvas& canvas) {
   cv::Mat tiled;
   cv::repeat(median, canvas.nj, canvas.ni, tiled);
   return tiled;
+}
+
+// The camera clips where the light times the albedo exceeds its white, so a clipped sample
+// (any channel at or above options.saturation) says only that the light is at least that
+// bright. Left as it is, it would pull the gain down wherever the bright
+// parts of the pattern clip, and the insert would come out too dark there. Its value is
+// restored from the unclipped samples around it (the dark parts of the pattern): the local
+// least-squares gain over them times the median texton, where that is brighter than what the
+// camera recorded and enough of the window is unclipped. Returns aligned.rgb itself when
+// nothing clipped.
+cv::Mat RestoreClipped(const AlignedTextons& aligned, const cv::Mat& m, double sigma,
+                       const LightingFieldOptions& options) {
+  std::vector<cv::Mat> ch;
+  cv::split(aligned.rgb, ch);
+  const cv::Mat peak = cv::max(cv::max(ch[0], ch[1]), ch[2]);
+  cv::Mat clipped = (peak >= options.saturation) & (aligned.weight > 0);
+  if (cv::countNonZero(clipped) == 0) return aligned.rgb;
+  cv::Mat unclipped_w = aligned.weight.clone();
+  unclipped_w.setTo(0, clipped);
+  cv::Mat w3;
+  cv::merge(std::vector<cv::Mat>{unclipped_w, unclipped_w, unclipped_w}, w3);
+  const cv::Mat wm = w3.mul(m);
+  const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
+  cv::Mat num, den, seen, all;
+  BlurAll({{&wzm, sigma, &num}, {&wmm, sigma, &den}, {&unclipped_w, sigma, &seen}, {&aligned.weight, sigma, &all}});
+  cv::Mat restored = aligned.rgb.clone();
+  const float min_share = static_cast<float>(kMinUnclippedShare);
+  for (int y = 0; y < restored.rows; ++y) {
+    const uchar* c = clipped.ptr<uchar>(y);
+    const float* sn = seen.ptr<float>(y);
+    const float* sa = all.ptr<float>(y);
+    const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* mm = m.ptr<cv::Vec3f>(y);
+    cv::Vec3f* out = restored.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < restored.cols; ++x) {
+      if (!c[x] || !(sn[x] >= min_share * sa[x]) || !(sa[x] > 0)) continue;
+      for (int k = 0; k < 3; ++k) {
+        if (d[x][k] > 1e-20f) out[x][k] = std::max(out[x][k], n[x][k] / d[x][k] * mm[x][k]);
+      }
+    }
+  }
+  return restored;
 }
 
 }  // namespace
@@ -172,12 +219,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   const double sigma = options.sigma_textons * aligned.canvas.s;
   const cv::Mat m = TileMedian(median, aligned.canvas);
   cv::Mat weight = aligned.weight.clone();
-  {
-    std::vector<cv::Mat> ch;
-    cv::split(aligned.rgb, ch);
-    cv::Mat peak = cv::max(cv::max(ch[0], ch[1]), ch[2]);
-    weight.setTo(0, peak >= options.saturation);
-  }
+  const cv::Mat z = RestoreClipped(aligned, m, sigma, options);
   cv::Mat w3;
   cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
   cv::Mat wm = w3.mul(m);
@@ -186,7 +228,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   // first fit's light (an occluder over part of a texton, a fold's other layer).
   const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
   cv::Mat num, den;
-  const cv::Mat wzm0 = wm.mul(aligned.rgb), wmm0 = wm.mul(m);
+  const cv::Mat wzm0 = wm.mul(z), wmm0 = wm.mul(m);
   BlurAll({{&wzm0, fill_sigma, &num}, {&wmm0, fill_sigma, &den}});
 
   const float eps = static_cast<float>(options.epsilon);
@@ -194,7 +236,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   cv::Rect removed;  // Bounding box of the samples the first fit leaves out.
   for (int y = 0; y < weight.rows; ++y) {
     float* w = weight.ptr<float>(y);
-    const cv::Vec3f* z = aligned.rgb.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* zr = z.ptr<cv::Vec3f>(y);
     const cv::Vec3f* mm = m.ptr<cv::Vec3f>(y);
     const cv::Vec3f* n = num.ptr<cv::Vec3f>(y);
     const cv::Vec3f* d = den.ptr<cv::Vec3f>(y);
@@ -204,7 +246,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
       for (int ch = 0; ch < 3; ++ch) {
         const float g = d[x][ch] > 1e-12f ? n[x][ch] / d[x][ch] : 1.0f;
         const float expected = g * mm[x][ch];
-        r += std::abs(z[x][ch] - expected);
+        r += std::abs(zr[x][ch] - expected);
         e += expected + eps;
       }
       if (r > limit * e) {
@@ -217,7 +259,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   if (!removed.empty()) {
     cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
     wm = w3.mul(m);
-    wzm = wm.mul(aligned.rgb);
+    wzm = wm.mul(z);
     wmm = wm.mul(m);
   }
   // The wide blurs of the second fit differ from the first's only by the blur of the samples

@@ -9,11 +9,11 @@
 // least-squares ratio of z to M over a Gaussian window on the canvas,
 //   L = G * (w z M) / G * (w M M),
 // which low-passes the shading on the regular canvas (no seams between textons) and weights
-// dark texture samples by how much they can tell. w is 0 for occluded textons (visibility
-// below 0.5), for clipped samples, and for samples that do not match the pattern under a first
-// fit over the wider fill window (an occluder over part of a texton), so those are filled from
-// their neighbours; larger windows fill bigger
-// holes. The observation (the numerator and denominator canvases) is kept separate from the
+// dark texture samples by how much they can tell. Clipped samples are first restored from the
+// unclipped ones around them (the camera's white says only "at least this bright"). w is 0 for
+// occluded textons (visibility below 0.5) and for samples that do not match the pattern under a
+// first fit over the wider fill window (an occluder over part of a texton), so those are filled
+// from their neighbours; larger windows fill bigger holes. The observation (the numerator and denominator canvases) is kept separate from the
 // solve so that observations of several frames can be averaged along each texton's trajectory
 // before the ratio (field_smoothing.h).
 //
@@ -43,9 +43,12 @@ struct LightingFieldOptions {
   // A canvas sample whose relative residual |z - L M| / (L M + epsilon) (mean over channels)
   // exceeds this after the first fit is left out of the second. Range (0, 10].
   double outlier_residual = 0.35;
-  // Samples with a channel at or above this linear value are clipped by the camera and say
-  // nothing about the light: left out. Range (0, inf); a large value keeps them.
-  double saturation = 1e30;
+  // Samples with a channel at or above this linear value were clipped by the camera (decoded
+  // display-encoded video tops out at 1): they say only that the light is at least that bright,
+  // and their value is restored from the unclipped samples around them (the pattern's darker
+  // parts) before the fit. Range (0, inf); a large value takes clipped samples at face value,
+  // which darkens the insert wherever the pattern's highlights clip.
+  double saturation = 0.95;
   // Linear-light floor of the relative residual's denominator. Range [0, 1].
   double epsilon = 0.008;
   // The gain is clamped to [min_gain, max_gain]. 0 < min_gain < max_gain.

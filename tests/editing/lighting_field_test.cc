@@ -33,9 +33,9 @@ Scene MakeScene() {
   return s;
 }
 
-// The lighting field of the scene's single frame, with default options.
-void SolveOneFrame(const Scene& s, LightingField* field) {
-  const LightingFieldOptions options;
+// The lighting field of the scene's single frame.
+void SolveOneFrame(const Scene& s, LightingField* field,
+                   const LightingFieldOptions& options = LightingFieldOptions()) {
   auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
   ASSERT_TRUE(surface.ok());
   LatticeSequence seq;
@@ -76,6 +76,32 @@ TEST(LightingField, FillsAnOccludedTextonFromItsNeighbours) {
   for (int c = 0; c < 3; ++c) {
     EXPECT_NEAR(inside[c], 0.5f * (left[c] + right[c]), 0.05f);
   }
+}
+
+TEST(LightingField, RestoresWhatTheCameraClipped) {
+  // A lamp three times as bright over the last two texton columns; the camera clips at 1, which
+  // flattens the light squares there (0.8 x 3 x shading) and leaves the dark ones. The median
+  // texton comes from the 30 unclipped textons.
+  Scene s = MakeScene();
+  const int lamp_x = 15 + 16 * 6;
+  cv::Mat lit = s.frame.colRange(lamp_x, s.frame.cols);
+  lit *= 3.0;
+  cv::min(s.frame, 1.0, s.frame);
+  auto gain_error = [&](const LightingFieldOptions& options) {
+    LightingField field;
+    SolveOneFrame(s, &field, options);
+    const double ref = field.Sample(2.5f, 2.5f)[1] / Scene::Shading(15.5 + 16 * 2.5);
+    const double x = 15.5 + 16 * 7.5;
+    return field.Sample(7.5f, 2.5f)[1] / (3.0 * Scene::Shading(x)) / ref - 1.0;
+  };
+  // The dark squares under the lamp carry the light: restored, the gain is the lamp's to a few
+  // percent (the low-pass still mixes in a little of the step at the lamp's edge).
+  EXPECT_NEAR(gain_error(LightingFieldOptions()), 0.0, 0.05);
+  // Taken at face value, the flattened light squares outweigh the dark ones and the gain comes
+  // out far too low.
+  LightingFieldOptions face_value;
+  face_value.saturation = 1e30;
+  EXPECT_LT(gain_error(face_value), -0.3);
 }
 
 TEST(LightingFieldOptions, RejectsOutOfRange) {
