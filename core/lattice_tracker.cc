@@ -43,6 +43,13 @@ Status OcclusionOptions::Validate() const {
   if (!(drop_inside_fraction >= 0 && drop_inside_fraction <= 1)) {
     return InvalidArgument("OcclusionOptions.drop_inside_fraction must be in [0, 1]");
   }
+  if (!(min_correlation >= -1 && min_correlation < 1)) {
+    return InvalidArgument("OcclusionOptions.min_correlation must be in [-1, 1)");
+  }
+  if (!(max_gain_change == 0 || max_gain_change > 1)) {
+    return InvalidArgument("OcclusionOptions.max_gain_change must be 0 or > 1");
+  }
+  if (gain_adapt_frames < 1) return InvalidArgument("OcclusionOptions.gain_adapt_frames must be >= 1");
   return Status::Ok();
 }
 
@@ -67,6 +74,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Inlier fraction from which a texton counts as well seen (its residual scale and gain become
+// the references of later frames).
+constexpr double kWellSeenFraction = 0.9;
+// Correlation of template and image from which the template's structure is clearly seen.
+constexpr double kClearCorrelation = 0.9;
+
 struct TextonTrack {
   int i = 0;
   int j = 0;
@@ -76,6 +89,8 @@ struct TextonTrack {
   cv::Mat first_template;    // T_1, level 0, CV_32FC1.
   cv::Mat current_template;  // T_t.
   double typical_scale = 0.0;  // Robust residual scale when well visible.
+  double reference_gain = 1.0;  // Gain of the last frame it was well visible in (vs. T_1).
+  int gain_jump_frames = 0;     // Consecutive frames its gain has been off the reference.
   std::unique_ptr<ParticleSet> particles;
 };
 
@@ -109,6 +124,8 @@ struct Appearance {
   double inlier_fraction = 0.0;
   double inside_fraction = 0.0;
   double scale = 0.0;  // Robust residual scale.
+  double gain = 0.0;   // Of the fit: image = gain * template + bias.
+  double correlation = 0.0;  // Of template and image over the better half of the samples.
 };
 
 Appearance MeasureAppearance(const cv::Mat& image,
@@ -155,12 +172,35 @@ Appearance MeasureAppearance(const cv::Mat& image,
     for (size_t k = 0; k < n; ++k) use[k] = abs_r[k] <= median ? 1 : 0;
     a.scale = 1.4826 * median;
   }
+  // A smooth occluder "explains" any template with a near-zero gain and its mean: the residual
+  // test alone would call it seen. The template's structure must be there: the correlation of
+  // template and image over the better half of the samples (the seen part of a partly occluded
+  // texton) must reach min_correlation.
+  {
+    double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+    int m = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (!use[k]) continue;
+      st += t_values[k];
+      si += i_values[k];
+      stt += double(t_values[k]) * t_values[k];
+      sii += double(i_values[k]) * i_values[k];
+      sti += double(t_values[k]) * i_values[k];
+      ++m;
+    }
+    const double vt = stt / std::max(m, 1) - std::pow(st / std::max(m, 1), 2);
+    const double vi = sii / std::max(m, 1) - std::pow(si / std::max(m, 1), 2);
+    const double cov = sti / std::max(m, 1) - (st / std::max(m, 1)) * (si / std::max(m, 1));
+    a.correlation = vt > 1e-12 && vi > 1e-12 ? cov / std::sqrt(vt * vi) : 0.0;
+    if (a.correlation < options.min_correlation) return a;  // Nothing of the texton is seen.
+  }
   const double scale = std::clamp(a.scale, options.min_residual_scale,
                                   std::max(options.min_residual_scale, scale_cap));
   const double threshold = options.inlier_sigmas * scale;
   int inliers = 0;
   for (size_t k = 0; k < n; ++k) inliers += abs_r[k] <= threshold ? 1 : 0;
   a.inlier_fraction = double(inliers) / samples.size();
+  a.gain = gain;
   return a;
 }
 
@@ -485,22 +525,71 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   // 5. Visibility, occluded textons, templates, springs.
   std::vector<double> visibility(n, 0.0);
   std::vector<double> inside(n, 0.0);
+  std::vector<Appearance> appearance(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
-      TextonTrack& t = s.textons[k];
-      const Appearance a =
-          MeasureAppearance(gray, t.first_template, s.samples_at_level[0], refined.textons[k].quad,
-                            2.0 * t.typical_scale, o.occlusion);
-      inside[k] = a.inside_fraction;
-      double v = std::min(a.inlier_fraction, a.inside_fraction);
-      const double v_geom = GeometricVisibility(refined.textons[k].quad, t.quad, o.visibility);
-      if (v_geom < kVisibleThreshold) v = std::min(v, v_geom);
-      visibility[k] = v;
-      if (a.inlier_fraction > 0.9) {
-        t.typical_scale = 0.9 * t.typical_scale + 0.1 * std::max(a.scale, o.occlusion.min_residual_scale);
-      }
+      const TextonTrack& t = s.textons[k];
+      appearance[k] = MeasureAppearance(gray, t.first_template, s.samples_at_level[0],
+                                        refined.textons[k].quad, 2.0 * t.typical_scale, o.occlusion);
     }
   });
+  // The free gain/bias fit lets an occluder "explain" a texton with a small gain where its
+  // texture happens to correlate with the template. Light changes slowly in time: a texton's
+  // gain, relative to the last one it had while well seen and after the whole lattice's median
+  // change (a global light swing), may change by max_gain_change per frame; beyond that the
+  // fit is of something else.
+  if (o.occlusion.max_gain_change > 0 && n > 0) {
+    std::vector<double> ratios;
+    for (int k = 0; k < n; ++k) {
+      if (appearance[k].inlier_fraction >= kWellSeenFraction) {
+        ratios.push_back(appearance[k].gain / s.textons[k].reference_gain);
+      }
+    }
+    if (!ratios.empty()) {
+      std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+      const double global = ratios[ratios.size() / 2];
+      const double limit = o.occlusion.max_gain_change;
+      cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+          TextonTrack& t = s.textons[k];
+          if (appearance[k].inlier_fraction <= 0) continue;
+          const double expected = global * t.reference_gain;
+          const double change = appearance[k].gain / expected;
+          if (change * limit >= 1.0 && change <= limit) {
+            t.gain_jump_frames = 0;
+            continue;
+          }
+          // A change that lasts, with the template's structure clearly there, is the light (a
+          // shadow falling on the surface), not an occluder passing by: it is accepted.
+          const Appearance& a = appearance[k];
+          if (a.inlier_fraction >= kWellSeenFraction && a.correlation >= kClearCorrelation &&
+              ++t.gain_jump_frames >= o.occlusion.gain_adapt_frames) {
+            t.gain_jump_frames = 0;
+            continue;
+          }
+          if (a.inlier_fraction < kWellSeenFraction || a.correlation < kClearCorrelation) {
+            t.gain_jump_frames = 0;
+          }
+          // The better half of the samples, which the fit follows, is of something else: more
+          // than half the texton is hidden.
+          appearance[k].inlier_fraction = 0.0;
+        }
+      });
+    }
+  }
+  for (int k = 0; k < n; ++k) {
+    TextonTrack& t = s.textons[k];
+    const Appearance& a = appearance[k];
+    inside[k] = a.inside_fraction;
+    double v = std::min(a.inlier_fraction, a.inside_fraction);
+    const double v_geom = GeometricVisibility(refined.textons[k].quad, t.quad, o.visibility);
+    if (v_geom < kVisibleThreshold) v = std::min(v, v_geom);
+    visibility[k] = v;
+    if (a.inlier_fraction > kWellSeenFraction) {
+      t.typical_scale = 0.9 * t.typical_scale + 0.1 * std::max(a.scale, o.occlusion.min_residual_scale);
+      t.reference_gain = a.gain;
+    }
+  }
   // Occluded textons move with the surface around them: the local affine motion of the visible
   // textons (the image at their own place shows the occluder). On a tightly coupled lattice, a
   // visible texton that moved unlike its neighbours has been dragged off by an occluder's

@@ -82,6 +82,19 @@ struct OcclusionOptions {
   double min_residual_scale = 0.05;
   // A texton whose inside-the-frame fraction falls below this is dropped.
   double drop_inside_fraction = 0.05;
+  // Below this correlation of template and image (over the better half of the samples, the
+  // seen part of a partly occluded texton) nothing of the texton is seen: a smooth occluder
+  // otherwise passes the residual test with a near-zero gain. -1 = off. Range [-1, 1).
+  double min_correlation = 0.5;
+  // Largest change of a texton's gain (template to image) from the last frame it was well seen
+  // in, beyond the whole lattice's median change: the light changes slowly, and an occluder that
+  // correlates with the template matches it only at a much lower gain. Beyond it the texton
+  // counts as hidden. 0 = off. Range 0 or > 1.
+  double max_gain_change = 2.0;
+  // A gain change beyond max_gain_change that lasts this many consecutive frames while the
+  // template's structure is clearly seen (correlation >= 0.9) is a change of the light, a
+  // shadow on the surface, and is accepted. Range >= 1.
+  int gain_adapt_frames = 3;
 
   Status Validate() const;
 };

@@ -24,6 +24,10 @@ std::string Num(double v) {
 // comparison uses only those).
 constexpr float kFullCoverage = 0.999f;
 
+// The occluder test's thresholds on textons the lattice calls occluded shrink to this fraction
+// at most.
+constexpr float kMinStrictness = 0.5f;
+
 // floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
 inline int FloorToInt(float x) {
   const int i = static_cast<int>(x);
@@ -192,7 +196,9 @@ Status Composite(const cv::Mat& frame_linear,
   const float span = static_cast<float>(options.mismatch_high - options.mismatch_low);
   // Per facet: the mip level (its footprint is constant) and the occluder test's threshold
   // scale. Textons the lattice calls occluded need stronger evidence to be replaced: the
-  // thresholds shrink with their visibility below kVisibleThreshold.
+  // thresholds shrink with their visibility below kVisibleThreshold, to half at most, since a
+  // tracker calls a texton occluded once more than half of it is hidden and the part still seen
+  // must take the insert (the occluder itself misses the pattern by far more).
   const size_t num_facets = field.facets.size();
   std::vector<float> lod(num_facets), strictness(num_facets);
   for (size_t f = 0; f < num_facets; ++f) {
@@ -200,7 +206,7 @@ Status Composite(const cv::Mat& frame_linear,
     lod[f] = insert.Lod(facet.footprint[0], facet.footprint[1]);
     const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
     const float q = v / float(kVisibleThreshold);
-    strictness[f] = v >= kVisibleThreshold ? 1.0f : q * q;
+    strictness[f] = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
   }
 
   // The occluder test reads the expected colour of a pixel's neighbours and, when blurred, a

@@ -239,6 +239,9 @@ Status ApplyTrackerOptions(const Json& object,
     NRT_RETURN_IF_ERROR(g.Read("inlier_sigmas", &o->occlusion.inlier_sigmas));
     NRT_RETURN_IF_ERROR(g.Read("min_residual_scale", &o->occlusion.min_residual_scale));
     NRT_RETURN_IF_ERROR(g.Read("drop_inside_fraction", &o->occlusion.drop_inside_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("min_correlation", &o->occlusion.min_correlation));
+    NRT_RETURN_IF_ERROR(g.Read("max_gain_change", &o->occlusion.max_gain_change));
+    NRT_RETURN_IF_ERROR(g.Read("gain_adapt_frames", &o->occlusion.gain_adapt_frames));
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(ReadNested(f, "local_motion", [&](const Json& j, const std::string& p) {

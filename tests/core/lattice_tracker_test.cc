@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include "tests/core/checker_scene.h"
 
 namespace nrt {
@@ -90,6 +92,73 @@ TEST(LatticeTracker, SameInputAndSeedGiveTheSameLattices) {
         EXPECT_EQ(runs[0][f].textons[k].quad[c], runs[1][f].textons[k].quad[c]);
       }
     }
+  }
+}
+
+// The 2 x 2 textons (1..2, 0..1) of a frame of the sliding shot, painted over by `paint`
+// (called with each pixel's value, returns the new one), and the indices of those textons.
+void PaintBlock(Scene* s, const std::function<float(float, cv::Point)>& paint) {
+  const cv::Point corners[4] = {s->Point(1, 0), s->Point(3, 0), s->Point(3, 2), s->Point(1, 2)};
+  cv::Mat mask = cv::Mat::zeros(s->gray.size(), CV_8U);
+  cv::fillConvexPoly(mask, corners, 4, 255);
+  for (int y = 0; y < mask.rows; ++y) {
+    for (int x = 0; x < mask.cols; ++x) {
+      if (mask.at<uchar>(y, x)) s->gray.at<float>(y, x) = paint(s->gray.at<float>(y, x), {x, y});
+    }
+  }
+}
+bool InBlock(const Texton& t) { return (t.i == 1 || t.i == 2) && (t.j == 0 || t.j == 1); }
+
+// Visibility of the block's textons in each frame of the sliding shot, painted from frame
+// `first` to `last` (inclusive).
+std::vector<std::vector<double>> BlockVisibility(int frames, int first, int last,
+                                                 const std::function<float(float, cv::Point)>& paint) {
+  std::vector<Scene> shot = SlidingShot(frames);
+  for (int t = first; t <= last; ++t) PaintBlock(&shot[t], paint);
+  const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};
+  auto tracker = LatticeTracker::Create(shot[0].gray, marked, TrackerOptions());
+  EXPECT_TRUE(tracker.ok());
+  std::vector<std::vector<double>> out(frames);
+  for (int t = 1; t < frames && tracker.ok(); ++t) {
+    auto lattice = (*tracker)->Track(shot[t].gray);
+    EXPECT_TRUE(lattice.ok());
+    if (!lattice.ok()) break;
+    for (const Texton& x : lattice->textons) {
+      if (InBlock(x)) out[t].push_back(x.visibility);
+    }
+  }
+  return out;
+}
+
+TEST(LatticeTracker, ASmoothOccluderDoesNotPassForTheTextonsItHides) {
+  // A smooth grey ramp: a gain/bias fit explains it with a near-zero gain and small residuals.
+  const auto vis = BlockVisibility(5, 2, 4, [](float, cv::Point p) { return 0.4f + 0.002f * p.x; });
+  for (int t = 2; t < 5; ++t) {
+    ASSERT_EQ(vis[t].size(), 4u) << t;
+    for (double v : vis[t]) EXPECT_LT(v, kVisibleThreshold) << "frame " << t;
+  }
+}
+
+TEST(LatticeTracker, AFaintCopyOfThePatternDoesNotPassForTheTextonsItHides) {
+  // An occluder whose texture correlates with the template, at a fifth of its contrast: the
+  // free fit matches it with a gain of 0.2, a jump the light does not make from one frame to
+  // the next.
+  const auto vis = BlockVisibility(5, 2, 3, [](float v, cv::Point) { return 0.5f + 0.2f * (v - 0.5f); });
+  for (int t = 2; t <= 3; ++t) {
+    ASSERT_EQ(vis[t].size(), 4u) << t;
+    for (double v : vis[t]) EXPECT_LT(v, kVisibleThreshold) << "frame " << t;
+  }
+  for (double v : vis[4]) EXPECT_GE(v, 0.9) << "uncovered again";
+}
+
+TEST(LatticeTracker, ALastingShadowIsTakenForLight) {
+  // The same gain change, lasting: after gain_adapt_frames the textons are seen again.
+  const int adapt = TrackerOptions().occlusion.gain_adapt_frames;
+  const int frames = 3 + adapt + 1;
+  const auto vis = BlockVisibility(frames, 2, frames - 1, [](float v, cv::Point) { return 0.3f * v; });
+  for (int t = 2 + adapt - 1; t < frames; ++t) {
+    ASSERT_EQ(vis[t].size(), 4u) << t;
+    for (double v : vis[t]) EXPECT_GE(v, 0.9) << "frame " << t;
   }
 }
 
