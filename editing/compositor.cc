@@ -217,17 +217,31 @@ Status Composite(const cv::Mat& frame_linear,
   const int halo = blur_radius + 1;
   const cv::Rect ext = cv::Rect(roi.x - halo, roi.y - halo, roi.width + 2 * halo, roi.height + 2 * halo) &
                        cv::Rect(0, 0, size.width, size.height);
+  const bool blur = blur_radius > 0;
+  // Working images: frame-sized buffers kept between frames (the bounds move every frame), used
+  // through views on ext.
   CompositeLayers::Scratch& scratch = layers->scratch;
-  scratch.gain.create(ext.size(), CV_32FC3);
-  scratch.expected.create(ext.size(), CV_32FC3);
-  scratch.weight.create(ext.size(), CV_32FC1);
+  auto view = [&](cv::Mat* m, int type) {
+    if (m->size() != size || m->type() != type) *m = ZeroLayer(size, type);
+    return (*m)(ext);
+  };
+  const cv::Mat gain = view(&scratch.gain, CV_32FC3);
+  const cv::Mat expected = view(&scratch.expected, CV_32FC3);
+  const cv::Mat weight = view(&scratch.weight, CV_32FC1);
+  cv::Mat expected_w, observed_w, expected_blur, observed_blur, weight_blur;
+  if (blur) {
+    expected_w = view(&scratch.expected_w, CV_32FC3);
+    observed_w = view(&scratch.observed_w, CV_32FC3);
+    expected_blur = view(&scratch.expected_blur, CV_32FC3);
+    observed_blur = view(&scratch.observed_blur, CV_32FC3);
+    weight_blur = view(&scratch.weight_blur, CV_32FC1);
+  }
   const float clip = static_cast<float>(options.clip_level);
-  const int grain = std::max(1, ext.height / 32);
   auto run_rows = [&](int begin, int end, const std::function<void(const cv::Range&)>& f) {
     if (options.num_threads == 1) {
       f(cv::Range(begin, end));
     } else {
-      cv::parallel_for_(cv::Range(begin, end), f, std::max(1.0, (end - begin) / double(grain)));
+      cv::parallel_for_(cv::Range(begin, end), f, std::max(1.0, (end - begin) / 32.0));
     }
   };
   // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight of
@@ -238,14 +252,18 @@ Status Composite(const cv::Mat& frame_linear,
       const int y = ext.y + yy;
       const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
       const float* cov = field.coverage.ptr<float>(y) + ext.x;
-      cv::Vec3f* g = scratch.gain.ptr<cv::Vec3f>(yy);
-      cv::Vec3f* e = scratch.expected.ptr<cv::Vec3f>(yy);
-      float* wt = scratch.weight.ptr<float>(yy);
+      const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
+      cv::Vec3f* g = const_cast<cv::Vec3f*>(gain.ptr<cv::Vec3f>(yy));
+      cv::Vec3f* e = const_cast<cv::Vec3f*>(expected.ptr<cv::Vec3f>(yy));
+      float* wt = const_cast<float*>(weight.ptr<float>(yy));
+      cv::Vec3f* ew = blur ? expected_w.ptr<cv::Vec3f>(yy) : nullptr;
+      cv::Vec3f* ow = blur ? observed_w.ptr<cv::Vec3f>(yy) : nullptr;
       for (int x = 0; x < ext.width; ++x) {
         if (!(cov[x] > 0)) {
           g[x] = cv::Vec3f(1, 1, 1);
           e[x] = cv::Vec3f(0, 0, 0);
           wt[x] = 0;
+          if (blur) ew[x] = ow[x] = cv::Vec3f(0, 0, 0);
           continue;
         }
         const cv::Vec3f L = lighting.Sample(ab[x][0], ab[x][1]);
@@ -255,6 +273,10 @@ Status Composite(const cv::Mat& frame_linear,
         const cv::Vec3f m = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
         for (int c = 0; c < 3; ++c) e[x][c] = std::min(m[c], clip);
         wt[x] = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
+        if (blur) {
+          ew[x] = e[x] * wt[x];
+          ow[x] = obs[x] * wt[x];
+        }
       }
     }
   });
@@ -262,44 +284,55 @@ Status Composite(const cv::Mat& frame_linear,
   // normalised by the blurred weight over the fully covered pixels. The expected colour is
   // resampled twice (frame to median texton to frame), which softens the pattern's thin lines;
   // blurring both sides alike keeps a 1 px line of a plaid from reading as an occluder.
-  cv::Mat observed_cmp = frame_linear(ext), expected_cmp = scratch.expected;
-  if (blur_radius > 0) {
+  cv::Mat observed_cmp = frame_linear(ext), expected_cmp = expected;
+  if (blur) {
     const cv::Size k(2 * blur_radius + 1, 2 * blur_radius + 1);
-    cv::Mat weight3;
-    cv::merge(std::vector<cv::Mat>{scratch.weight, scratch.weight, scratch.weight}, weight3);
-    cv::multiply(scratch.expected, weight3, scratch.expected_blur);
-    cv::multiply(frame_linear(ext), weight3, scratch.observed_blur);
-    cv::GaussianBlur(scratch.expected_blur, scratch.expected_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
-    cv::GaussianBlur(scratch.observed_blur, scratch.observed_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
-    cv::GaussianBlur(scratch.weight, scratch.weight_blur, k, blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
-    run_rows(0, ext.height, [&](const cv::Range& range) {
-      for (int yy = range.start; yy < range.end; ++yy) {
-        const float* wb = scratch.weight_blur.ptr<float>(yy);
-        cv::Vec3f* eb = scratch.expected_blur.ptr<cv::Vec3f>(yy);
-        cv::Vec3f* ob = scratch.observed_blur.ptr<cv::Vec3f>(yy);
-        const cv::Vec3f* e = scratch.expected.ptr<cv::Vec3f>(yy);
-        const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(ext.y + yy) + ext.x;
-        for (int x = 0; x < ext.width; ++x) {
-          if (wb[x] > 1e-3f) {
-            const float inv = 1.0f / wb[x];
-            eb[x] *= inv;
-            ob[x] *= inv;
-          } else {  // No fully covered pixel near: compare the pixel itself.
-            eb[x] = e[x];
-            ob[x] = o[x];
+    // In stripes side by side: a stripe's view reads its neighbours' rows for the kernel's
+    // reach (views see their parent's pixels), and rows beyond ext are only reached by halo
+    // pixels the test does not read.
+    const int stripes = std::max(1, std::min(ext.height / 16, 4 * cv::getNumThreads()));
+    auto blur_stripes = [&](const cv::Range& r) {
+      for (int k_stripe = r.start; k_stripe < r.end; ++k_stripe) {
+        const cv::Range rows(ext.height * k_stripe / stripes, ext.height * (k_stripe + 1) / stripes);
+        cv::GaussianBlur(expected_w.rowRange(rows), expected_blur.rowRange(rows), k, blur_sigma, blur_sigma,
+                         cv::BORDER_REPLICATE);
+        cv::GaussianBlur(observed_w.rowRange(rows), observed_blur.rowRange(rows), k, blur_sigma, blur_sigma,
+                         cv::BORDER_REPLICATE);
+        cv::GaussianBlur(weight.rowRange(rows), weight_blur.rowRange(rows), k, blur_sigma, blur_sigma,
+                         cv::BORDER_REPLICATE);
+        for (int yy = rows.start; yy < rows.end; ++yy) {
+          const float* wb = weight_blur.ptr<float>(yy);
+          cv::Vec3f* eb = expected_blur.ptr<cv::Vec3f>(yy);
+          cv::Vec3f* ob = observed_blur.ptr<cv::Vec3f>(yy);
+          const cv::Vec3f* e = expected.ptr<cv::Vec3f>(yy);
+          const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(ext.y + yy) + ext.x;
+          for (int x = 0; x < ext.width; ++x) {
+            if (wb[x] > 1e-3f) {
+              const float inv = 1.0f / wb[x];
+              eb[x] *= inv;
+              ob[x] *= inv;
+            } else {  // No fully covered pixel near: compare the pixel itself.
+              eb[x] = e[x];
+              ob[x] = o[x];
+            }
           }
         }
       }
-    });
-    observed_cmp = scratch.observed_blur;
-    expected_cmp = scratch.expected_blur;
+    };
+    if (options.num_threads == 1) {
+      blur_stripes(cv::Range(0, stripes));
+    } else {
+      cv::parallel_for_(cv::Range(0, stripes), blur_stripes);
+    }
+    observed_cmp = observed_blur;
+    expected_cmp = expected_blur;
   }
   const int ox = roi.x - ext.x;  // roi's first column in ext.
   // Pass 2: the occluder test and the composite, over the bounds.
   run_rows(roi.y, roi.y + roi.height, [&](const cv::Range& range) {
     for (int y = range.start; y < range.end; ++y) {
       const int yy = y - ext.y;
-      const cv::Vec3f* g = scratch.gain.ptr<cv::Vec3f>(yy) + ox;
+      const cv::Vec3f* g = gain.ptr<cv::Vec3f>(yy) + ox;
       // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
       const cv::Vec3f* row[3] = {expected_cmp.ptr<cv::Vec3f>(std::max(yy - 1, 0)) + ox,
                                  expected_cmp.ptr<cv::Vec3f>(yy) + ox,
