@@ -225,7 +225,9 @@ class Grower {
   const std::map<CellKey, Quad>& known() const { return known_; }
 
   // `trusted` marks the points that define the lattice's phase (see KeepMarkedPhase).
-  void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, DetectResult* result) {
+  // `c1_on_corner`: the marked c1 was snapped to a corner feature.
+  void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, bool c1_on_corner,
+           DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll(options_.seed_align);
     if (options_.coupling == Coupling::kLoose && options_.loose_corner_matching) {
@@ -233,6 +235,7 @@ class Grower {
     }
     if (corner_mode_) {
       const int rings = Grow(options_.max_rings, /*refine=*/true);
+      if (c1_on_corner) CentreOnMeanCorner();
       Finish(rings, result);
       return;
     }
@@ -250,6 +253,10 @@ class Grower {
       RefineAll();
     }
     if (DropInvalid(/*strict=*/true) > 0) RefineAll();
+    // The last refinements fit the same template, so they leave the phase free again, and the
+    // lattice's edge, where textons have fewer neighbours, can pull it by a fraction of a pixel
+    // (more so when the marked texton is itself at the edge): hold it once more.
+    if (options_.template_refinements > 0 && known_.size() > 2u) KeepMarkedPhase(marked, trusted);
     Finish(rings, result);
   }
 
@@ -258,8 +265,8 @@ class Grower {
   // template, whose fourth corner is a guess (eq. 15 makes it a parallelogram), pulls the whole
   // lattice off by a fraction of a pixel. Undo that shift so that texton (0, 0)'s c1, c2, c3
   // stay on the user's points, moving every texton by the same offset in its own lattice
-  // directions (so it also holds under perspective). Points snapped to a corner feature are
-  // exact and define the phase alone; unsnapped clicks only when none snapped.
+  // directions (so it also holds under perspective). Only the `trusted` points count (see
+  // DetectLattice: corners snapped to, else the clicks that are not copies of c1's phase).
   void KeepMarkedPhase(const TextonPoints& marked, const std::array<bool, 3>& trusted) {
     const Quad& q0 = known_.at({0, 0});
     const bool any = trusted[0] || trusted[1] || trusted[2];
@@ -405,6 +412,39 @@ class Grower {
     const cv::Point2d c4 = MatchCorner(q0[3], corner_search_px_, &score);
     if (score >= options_.min_corner_ncc) q0[3] = c4;
     return true;
+  }
+
+  // Every lattice point was matched to the marked c1's neighbourhood, so all inherit where that
+  // one neighbourhood puts its corner: on a refracted or blurred pattern its own distortion
+  // shifts the whole lattice by a fraction of a pixel. The mean of the neighbourhoods at all
+  // matched points carries that shift with little of any one point's distortion: the corner
+  // (saddle) found in it is the shift, taken off every point. Only when c1 sits on a corner
+  // feature (it was snapped), so that the mean neighbourhood has one.
+  void CentreOnMeanCorner() {
+    // cornerSubPix's window of the neighbourhood's half size needs a margin around it.
+    const int window = corner_patch_.cols / 2;
+    const cv::Size size(2 * window + 7, 2 * window + 7);
+    cv::Mat sum = cv::Mat::zeros(size, CV_32FC1);
+    int n = 0;
+    cv::Mat patch;
+    for (const auto& [cell, quad] : known_) {
+      for (const cv::Point2d& p : quad) {
+        cv::getRectSubPix(gray_, size, cv::Point2f(p), patch);
+        sum += patch;
+        ++n;
+      }
+    }
+    if (n < 8) return;
+    const cv::Mat mean = sum / n;
+    const cv::Point2f centre((mean.cols - 1) * 0.5f, (mean.rows - 1) * 0.5f);
+    std::vector<cv::Point2f> corner = {centre};
+    cv::cornerSubPix(mean, corner, cv::Size(window, window), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-4));
+    const cv::Point2d shift(corner[0].x - centre.x, corner[0].y - centre.y);
+    if (!(cv::norm(shift) <= 0.25 * corner_search_px_)) return;  // No clear corner: keep.
+    for (auto& [cell, quad] : known_) {
+      for (cv::Point2d& p : quad) p += shift;
+    }
   }
 
   // Best zero-mean NCC position of the lattice-point neighbourhood within `radius_px` of
@@ -837,7 +877,8 @@ TextonPoints MatchRepeats(const cv::Mat& gray,
                           const TextonPoints& points,
                           const std::array<bool, 3>& snapped,
                           double fraction,
-                          double min_ncc) {
+                          double min_ncc,
+                          std::array<bool, 3>* moved) {
   const double side = std::min(cv::norm(points[1] - points[0]), cv::norm(points[2] - points[0]));
   const int radius = std::max(2, static_cast<int>(std::ceil(fraction * side)));
   const int half = std::max(3, static_cast<int>(std::lround(0.5 * side)));
@@ -851,7 +892,10 @@ TextonPoints MatchRepeats(const cv::Mat& gray,
     if (snapped[k] && snapped[0]) continue;
     double score = -1.0;
     const cv::Point2d shift = MatchPatchNear(gray, patch, points[k], radius, &score);
-    if (score > -1.0 && score >= min_ncc) out[k] = points[k] + shift;  // -1: no peak.
+    if (score > -1.0 && score >= min_ncc) {  // -1: no peak.
+      out[k] = points[k] + shift;
+      (*moved)[k] = true;
+    }
   }
   return out;
 }
@@ -875,10 +919,16 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   std::array<bool, 3> snapped{false, false, false};
   TextonPoints start =
       options.snap_points_to_corners ? SnapToCorners(gray, points, &snapped) : points;
+  std::array<bool, 3> repeated{false, false, false};
   if (options.repeat_search_fraction > 0) {
     start = MatchRepeats(gray, start, snapped, options.repeat_search_fraction,
-                         options.min_repeat_ncc);
+                         options.min_repeat_ncc, &repeated);
   }
+  // The points that fix the lattice's phase: those snapped to a corner when any did; otherwise
+  // the clicks, less c2 and c3 where they were moved onto c1's repeats (copies of c1's phase,
+  // with the surface's deformation between them as their error).
+  std::array<bool, 3> phase = snapped;
+  if (!snapped[0] && !snapped[1] && !snapped[2]) phase = {true, !repeated[1], !repeated[2]};
   // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;
@@ -891,7 +941,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
-  grower.Run(start, snapped, &result);
+  grower.Run(start, phase, snapped[0], &result);
   return result;
 }
 

@@ -142,6 +142,49 @@ TEST(LatticeDetector, LooseCouplingLocatesEachCornerOnACheckerboard) {
   EXPECT_LT(score.rmse, 0.6);
 }
 
+TEST(LatticeDetector, LooseCornerMatchingDoesNotInheritTheMarkedCornersDistortion) {
+  // Loose detection matches every lattice point to the marked c1's neighbourhood. Here that
+  // neighbourhood alone is pushed 0.6 px right by a local bump (a ripple on the water): taken
+  // as the reference, it would shift the whole lattice with it. The mean neighbourhood over all
+  // matched points is (almost) undistorted, and its corner puts the lattice back.
+  const cv::Matx33d affine(22, 3, 150, -1.5, 20, 110, 0, 0, 1);
+  Scene s = RenderCheckerScene(affine, -4, 5, -3, 4, cv::Size(320, 240));
+  const cv::Point2d c1 = s.Point(0, 0);
+  cv::Mat map_x(s.gray.size(), CV_32FC1), map_y(s.gray.size(), CV_32FC1);
+  for (int y = 0; y < s.gray.rows; ++y) {
+    for (int x = 0; x < s.gray.cols; ++x) {
+      const double r2 = (x - c1.x) * (x - c1.x) + (y - c1.y) * (y - c1.y);
+      map_x.at<float>(y, x) = static_cast<float>(x - 0.6 * std::exp(-r2 / (2 * 5.0 * 5.0)));
+      map_y.at<float>(y, x) = static_cast<float>(y);
+    }
+  }
+  cv::Mat warped;
+  cv::remap(s.gray, warped, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  s.gray = warped;
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  auto result = DetectLattice(s.gray, MarkedPoints(s, 0, 0), options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  const Score score = ScoreDetection(s, result->lattice);
+  EXPECT_GE(score.found, score.expected * 0.95) << result->BriefReport();
+  // The mean offset over all corners away from the bump: the shift the reference would carry.
+  cv::Point2d offset(0, 0);
+  int n = 0;
+  const int ci[4] = {0, 1, 0, 1};
+  const int cj[4] = {0, 0, 1, 1};
+  for (const Texton& t : result->lattice.textons) {
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2d truth = s.Point(t.i + ci[k], t.j + cj[k]);
+      if (cv::norm(truth - c1) < 15) continue;
+      offset += t.quad[k] - truth;
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 100);
+  offset *= 1.0 / n;
+  EXPECT_LT(cv::norm(offset), 0.1) << offset;
+}
+
 TEST(LatticeDetector, RejectsBadPoints) {
   const cv::Mat gray(100, 120, CV_32FC1, cv::Scalar(0.5));
   auto r = DetectLattice(gray, {cv::Point2d(10, 10), {200, 10}, {10, 40}}, DetectOptions());
