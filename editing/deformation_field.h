@@ -14,7 +14,9 @@
 // with a bilinear map. The inverse map is rasterised: each cell is cut into subdiv x subdiv
 // sub-quads of the forward map, two triangles each, and every pixel centre inside a triangle gets
 // the barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher
-// visibility is kept.
+// visibility is kept. Known limit: a texton that a fold line crosses (part of it seen, part
+// folded under) is still one smooth patch through its four corners, right for neither part, so
+// along a fold the insert is misplaced for about a texton's width.
 #pragma once
 
 #include <array>

@@ -137,12 +137,12 @@ TEST_P(EditAccuracy, ReplaceWithGroundTruthLattice) {
 
 INSTANTIATE_TEST_SUITE_P(Scenes,
                          EditAccuracy,
-                         ::testing::Values(SceneCase{"cloth", 30.0, 28.0},
-                                           SceneCase{"lighting", 30.0, 25.0},
-                                           SceneCase{"occluder", 27.0, 25.0},
-                                           // Known gap: the fold's hidden layer (see the
-                                           // compositor's notes); floor well below target.
-                                           SceneCase{"fold", 27.0, 15.5}),
+                         ::testing::Values(SceneCase{"cloth", 30.0, 29.0},
+                                           SceneCase{"lighting", 30.0, 28.4},
+                                           SceneCase{"occluder", 27.0, 28.3},
+                                           // Known gap: textons folded within themselves (see
+                                           // the deformation field's notes); below target.
+                                           SceneCase{"fold", 27.0, 19.9}),
                          [](const auto& info) { return std::string(info.param.scene); });
 
 }  // namespace
