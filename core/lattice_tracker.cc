@@ -128,6 +128,34 @@ struct Appearance {
   double correlation = 0.0;  // Of template and image over the better half of the samples.
 };
 
+// Means, variances and covariance of template values t and image values i over the samples
+// `use` marks.
+struct Moments {
+  int count = 0;
+  double mean_t = 0, mean_i = 0, var_t = 0, var_i = 0, cov = 0;
+};
+Moments MomentsOver(const std::vector<float>& t, const std::vector<float>& i, const std::vector<char>& use) {
+  double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+  Moments m;
+  for (size_t k = 0; k < t.size(); ++k) {
+    if (!use[k]) continue;
+    st += t[k];
+    si += i[k];
+    stt += double(t[k]) * t[k];
+    sii += double(i[k]) * i[k];
+    sti += double(t[k]) * i[k];
+    ++m.count;
+  }
+  if (m.count == 0) return m;
+  const double n = m.count;
+  m.mean_t = st / n;
+  m.mean_i = si / n;
+  m.var_t = stt / n - m.mean_t * m.mean_t;
+  m.var_i = sii / n - m.mean_i * m.mean_i;
+  m.cov = sti / n - m.mean_t * m.mean_i;
+  return m;
+}
+
 Appearance MeasureAppearance(const cv::Mat& image,
                              const cv::Mat& templ,
                              const std::vector<TemplateSample>& samples,
@@ -150,20 +178,10 @@ Appearance MeasureAppearance(const cv::Mat& image,
   std::vector<float> abs_r(n);
   double gain = 1.0, bias = 0.0;
   for (int round = 0; round < 3; ++round) {
-    double st = 0, si = 0, stt = 0, sti = 0;
-    int m = 0;
-    for (size_t k = 0; k < n; ++k) {
-      if (!use[k]) continue;
-      st += t_values[k];
-      si += i_values[k];
-      stt += double(t_values[k]) * t_values[k];
-      sti += double(t_values[k]) * i_values[k];
-      ++m;
-    }
-    if (m < 4) break;
-    const double var = stt / m - (st / m) * (st / m);
-    gain = var > 1e-9 ? std::clamp((sti / m - (st / m) * (si / m)) / var, 0.05, 20.0) : 1.0;
-    bias = si / m - gain * st / m;
+    const Moments mo = MomentsOver(t_values, i_values, use);
+    if (mo.count < 4) break;
+    gain = mo.var_t > 1e-9 ? std::clamp(mo.cov / mo.var_t, 0.05, 20.0) : 1.0;
+    bias = mo.mean_i - gain * mo.mean_t;
     for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
     // Keep the better half for the next fit: robust to up to half the texton occluded.
     std::vector<float> sorted = abs_r;
@@ -177,21 +195,8 @@ Appearance MeasureAppearance(const cv::Mat& image,
   // template and image over the better half of the samples (the seen part of a partly occluded
   // texton) must reach min_correlation.
   {
-    double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
-    int m = 0;
-    for (size_t k = 0; k < n; ++k) {
-      if (!use[k]) continue;
-      st += t_values[k];
-      si += i_values[k];
-      stt += double(t_values[k]) * t_values[k];
-      sii += double(i_values[k]) * i_values[k];
-      sti += double(t_values[k]) * i_values[k];
-      ++m;
-    }
-    const double vt = stt / std::max(m, 1) - std::pow(st / std::max(m, 1), 2);
-    const double vi = sii / std::max(m, 1) - std::pow(si / std::max(m, 1), 2);
-    const double cov = sti / std::max(m, 1) - (st / std::max(m, 1)) * (si / std::max(m, 1));
-    a.correlation = vt > 1e-12 && vi > 1e-12 ? cov / std::sqrt(vt * vi) : 0.0;
+    const Moments mo = MomentsOver(t_values, i_values, use);
+    a.correlation = mo.var_t > 1e-12 && mo.var_i > 1e-12 ? mo.cov / std::sqrt(mo.var_t * mo.var_i) : 0.0;
     if (a.correlation < options.min_correlation) return a;  // Nothing of the texton is seen.
   }
   const double scale = std::clamp(a.scale, options.min_residual_scale,
