@@ -67,6 +67,7 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(global_motion.Validate());
   NRT_RETURN_IF_ERROR(local_motion.Validate());
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
+  if (!(loose_shape_weight >= 0)) return InvalidArgument("TrackerOptions.loose_shape_weight must be >= 0");
   return Status::Ok();
 }
 
@@ -349,7 +350,16 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   Lattice predicted = s.CurrentLattice();
   for (int k = 0; k < n; ++k) {
     const TextonTrack& t = s.textons[k];
-    for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
+    if (o.coupling == Coupling::kLoose) {
+      // A loose texton's shape is its own, held by no neighbour: extrapolating its change from
+      // one frame to the next turns the alignment's small errors in shape into a steady drift
+      // (a lattice under water shrank by half a pixel a frame). It moves with the velocity of
+      // its centre and keeps its shape.
+      const cv::Point2d velocity = QuadCentre(t.quad) - QuadCentre(t.previous);
+      predicted.textons[k].quad = Translate(t.quad, velocity);
+    } else {
+      for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
+    }
     predicted.textons[k].visibility = t.visibility >= kVisibleThreshold ? 1.0 : 0.0;
   }
   // Global motion: the pattern's translation, whose edge against the background tells the
@@ -402,6 +412,15 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const TemplateBank bank = TemplateBank::Build(current_templates, global.num_levels);
     AlignMesh(pyramid, bank, global, &mesh);
     mesh.WriteQuads(&coarse);
+    if (o.coupling == Coupling::kLoose) {
+      // This pass is for the motion. A loose texton alone at a coarse level is a few pixels
+      // across, too little to fix its shape (under water the pass shrank textons by half a
+      // pixel a frame): it takes only the translation.
+      for (int k = 0; k < n; ++k) {
+        const cv::Point2d shift = QuadCentre(coarse.textons[k].quad) - QuadCentre(predicted.textons[k].quad);
+        coarse.textons[k].quad = Translate(predicted.textons[k].quad, shift);
+      }
+    }
   }
 
   frame_stats.global_ms = lap();
@@ -511,11 +530,15 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     });
     TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
-    AlignMesh(pyramid, TemplateBank::Build(current_templates, o.align.num_levels), o.align, &mesh);
+    // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
+    // it starts from (MeshAlignOptions::shape_weight).
+    MeshAlignOptions align = o.align, drift_align = o.drift_align;
+    if (o.coupling == Coupling::kLoose) align.shape_weight = drift_align.shape_weight = o.loose_shape_weight;
+    AlignMesh(pyramid, TemplateBank::Build(current_templates, align.num_levels), align, &mesh);
     Lattice tracked = refined;
     mesh.WriteQuads(&tracked);
     final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),
-                                o.drift_align, &mesh);
+                                drift_align, &mesh);
     mesh.WriteQuads(&refined);
     for (int k = 0; k < n; ++k) {
       for (int c = 0; c < 4; ++c) {

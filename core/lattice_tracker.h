@@ -128,6 +128,12 @@ struct TrackerOptions {
   LocalMotionOptions local_motion;
   // Look for textons entering the frame every this many frames (0 = never).
   int grow_every_frames = 3;
+  // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
+  // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
+  // a partial match with its identical neighbours (loose waving cloth: textons shrank 1.5 px
+  // in 15 frames, rmse 1.64 -> 0.60 px with it). Tight lattices hold their shape through
+  // shared corners. 0 = off.
+  double loose_shape_weight = 0.1;
   // Seed of the particle noise; the same input and seed give the same output.
   uint64_t seed = 1;
 

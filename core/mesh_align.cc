@@ -195,6 +195,7 @@ Status MeshAlignOptions::Validate() const {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
   if (!(anchor_weight >= 0)) return InvalidArgument("MeshAlignOptions.anchor_weight must be >= 0");
+  if (!(shape_weight >= 0)) return InvalidArgument("MeshAlignOptions.shape_weight must be >= 0");
   if (sample_stride < 1) return InvalidArgument("MeshAlignOptions.sample_stride must be >= 1");
   if (curved_refreshes < 0) {
     return InvalidArgument("MeshAlignOptions.curved_refreshes must be >= 0");
@@ -449,6 +450,31 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       if (diag_count == 0) {
         result.termination = AlignTermination::kNoValidPixels;
         break;
+      }
+      // Shape: E = w/2 |P d|^2 per cell and axis, d the corners' offsets from their start and
+      // P = I - 11^T/4 (the offsets less their mean), so the gradient is w P d and the
+      // Hessian w P: 3w/4 on the diagonal, -w/4 between two corners of the cell.
+      if (options.shape_weight > 0) {
+        const double w = options.shape_weight * mean_diag;
+        for (int c = 0; c < num_cells; ++c) {
+          const auto& corner = mesh->cells[c].corner;
+          const int* slot = &pattern.cell_slot[static_cast<size_t>(c) * 100];
+          for (int d = 0; d < 2; ++d) {
+            double offset[4], mean = 0;
+            for (int k = 0; k < 4; ++k) {
+              const cv::Point2d& p = x[corner[k]];
+              const cv::Point2d& p0 = start[corner[k]];
+              offset[k] = d == 0 ? p.x - p0.x * scale : p.y - p0.y * scale;
+              mean += 0.25 * offset[k];
+            }
+            for (int k = 0; k < 4; ++k) {
+              gradient[2 * corner[k] + d] += w * (offset[k] - mean);
+              for (int m = 0; m <= k; ++m) {
+                hessian[slot[10 * (2 * k + d) + (2 * m + d)]] += w * ((k == m ? 1.0 : 0.0) - 0.25);
+              }
+            }
+          }
+        }
       }
       // Anchor: a weak spring from each vertex to its start (level coordinates).
       const double anchor = options.anchor_weight * mean_diag;

@@ -39,6 +39,12 @@ struct MeshAlignOptions {
   // Weak pull of each vertex towards its starting position (per px^2, relative to the mean
   // Hessian diagonal); keeps textons with little texture or weight from wandering. 0 = off.
   double anchor_weight = 1e-4;
+  // Pull of each texton's shape (its corners relative to their mean) towards its shape at the
+  // start, leaving its translation free (relative to the mean Hessian diagonal, like the
+  // anchor). A texton aligned on its own from a start a few pixels off can trade its shape for
+  // a partial match with its identical neighbours (on a loose lattice it shrank by about a
+  // pixel per pass); this holds the shape while it moves. 0 = off.
+  double shape_weight = 0.0;
   // Huber threshold on the residual (intensity units, images in [0, 1]); residuals beyond it
   // count linearly, so occluder pixels inside a texton pull less. 0 = plain least squares.
   double huber_threshold = 0.0;

@@ -89,6 +89,7 @@ Status ApplyMeshAlignOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("initial_damping", &o->initial_damping));
   NRT_RETURN_IF_ERROR(f.Read("estimate_gain_bias", &o->estimate_gain_bias));
   NRT_RETURN_IF_ERROR(f.Read("anchor_weight", &o->anchor_weight));
+  NRT_RETURN_IF_ERROR(f.Read("shape_weight", &o->shape_weight));
   NRT_RETURN_IF_ERROR(f.Read("huber_threshold", &o->huber_threshold));
   NRT_RETURN_IF_ERROR(f.Read("sample_stride", &o->sample_stride));
   NRT_RETURN_IF_ERROR(f.Read("curved_warp", &o->curved_warp));
@@ -254,6 +255,7 @@ Status ApplyTrackerOptions(const Json& object,
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
+  NRT_RETURN_IF_ERROR(f.Read("loose_shape_weight", &o->loose_shape_weight));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {
     JsonFields g(j, source, p);
     NRT_RETURN_IF_ERROR(g.Read("enabled", &o->global_motion.enabled));

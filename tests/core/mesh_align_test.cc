@@ -82,6 +82,45 @@ TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
   EXPECT_NEAR(result.cell_bias[0], 0.15, 0.01);
 }
 
+// The shape pull (shape_weight) resists changes of a texton's shape, not its motion.
+TEST(MeshAlign, ShapeWeightLeavesTranslationFreeAndHoldsTheShape) {
+  const cv::Mat image = RandomTexture(cv::Size(160, 120), 11);
+  const std::array<cv::Point2d, 4> truth_quad = {
+      cv::Point2d(50.3, 40.7), cv::Point2d(88.9, 45.2), cv::Point2d(46.1, 79.4), cv::Point2d(84.7, 83.9)};
+  const cv::Size size(35, 33);
+  const cv::Mat templ = ExtractAlignedTexton(image, truth_quad, size);
+  const GrayPyramid pyramid = BuildGrayPyramid(image, 3);
+  const TemplateBank bank = TemplateBank::Build({templ}, 3);
+  auto align = [&](const std::array<cv::Point2d, 4>& start, double shape_weight) {
+    Lattice lattice;
+    Texton t;
+    t.quad = start;
+    lattice.textons.push_back(t);
+    TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    MeshAlignOptions options;
+    options.shape_weight = shape_weight;
+    AlignMesh(pyramid, bank, options, &mesh);
+    return mesh;
+  };
+  const std::vector<cv::Point2d> truth(truth_quad.begin(), truth_quad.end());
+  // Displaced with the right shape: found as well with a strong pull as without.
+  std::array<cv::Point2d, 4> moved = truth_quad;
+  for (cv::Point2d& p : moved) p += cv::Point2d(2.5, -1.8);
+  EXPECT_LT(MaxVertexError(align(moved, 10.0), truth), kAffineTolPx);
+  // Started 8 % too small about its centre: without the pull the fit finds the true shape;
+  // with a strong one the texton keeps most of its starting shape.
+  const cv::Point2d centre = 0.25 * (truth_quad[0] + truth_quad[1] + truth_quad[2] + truth_quad[3]);
+  std::array<cv::Point2d, 4> small = truth_quad;
+  for (cv::Point2d& p : small) p = centre + 0.92 * (p - centre);
+  EXPECT_LT(MaxVertexError(align(small, 0.0), truth), kAffineTolPx);
+  const TextonMesh held = align(small, 100.0);
+  double shrink_kept = 0.0;
+  for (int k = 0; k < 4; ++k) {
+    shrink_kept = std::max(shrink_kept, cv::norm(held.vertices[k] - truth[k]) / cv::norm(small[k] - truth_quad[k]));
+  }
+  EXPECT_GT(shrink_kept, 0.5);
+}
+
 // Renders `flat` through the exact piecewise-affine warp whose image vertices are `grid` (a
 // (nx+1) x (ny+1) lattice of points) and whose flat vertices are a regular grid of `side` px at
 // `origin`. Pixels outside the mesh get 0.5.
