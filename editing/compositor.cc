@@ -225,9 +225,9 @@ Status Composite(const cv::Mat& frame_linear,
     if (m->size() != size || m->type() != type) *m = ZeroLayer(size, type);
     return (*m)(ext);
   };
-  const cv::Mat gain = view(&scratch.gain, CV_32FC3);
-  const cv::Mat expected = view(&scratch.expected, CV_32FC3);
-  const cv::Mat weight = view(&scratch.weight, CV_32FC1);
+  cv::Mat gain = view(&scratch.gain, CV_32FC3);
+  cv::Mat expected = view(&scratch.expected, CV_32FC3);
+  cv::Mat weight = view(&scratch.weight, CV_32FC1);
   cv::Mat expected_w, observed_w, expected_blur, observed_blur, weight_blur;
   if (blur) {
     expected_w = view(&scratch.expected_w, CV_32FC3);
@@ -253,9 +253,9 @@ Status Composite(const cv::Mat& frame_linear,
       const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
       const float* cov = field.coverage.ptr<float>(y) + ext.x;
       const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
-      cv::Vec3f* g = const_cast<cv::Vec3f*>(gain.ptr<cv::Vec3f>(yy));
-      cv::Vec3f* e = const_cast<cv::Vec3f*>(expected.ptr<cv::Vec3f>(yy));
-      float* wt = const_cast<float*>(weight.ptr<float>(yy));
+      cv::Vec3f* g = gain.ptr<cv::Vec3f>(yy);
+      cv::Vec3f* e = expected.ptr<cv::Vec3f>(yy);
+      float* wt = weight.ptr<float>(yy);
       cv::Vec3f* ew = blur ? expected_w.ptr<cv::Vec3f>(yy) : nullptr;
       cv::Vec3f* ow = blur ? observed_w.ptr<cv::Vec3f>(yy) : nullptr;
       for (int x = 0; x < ext.width; ++x) {
