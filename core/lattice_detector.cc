@@ -269,14 +269,14 @@ class Grower {
   // DetectLattice: corners snapped to, else the clicks that are not copies of c1's phase).
   void KeepMarkedPhase(const TextonPoints& marked, const std::array<bool, 3>& trusted) {
     const Quad& q0 = known_.at({0, 0});
-    const bool any = trusted[0] || trusted[1] || trusted[2];
     cv::Point2d offset(0, 0);
     int count = 0;
     for (int k = 0; k < 3; ++k) {
-      if (any && !trusted[k]) continue;
+      if (!trusted[k]) continue;
       offset += q0[k] - marked[k];
       ++count;
     }
+    if (count == 0) return;  // DetectLattice always trusts at least c1 or a snapped corner.
     offset *= 1.0 / count;
     auto basis = [](const Quad& q) {
       return std::make_pair((q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5);

@@ -590,13 +590,11 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           // A change that lasts, with the template's structure clearly there, is the light (a
           // shadow falling on the surface), not an occluder passing by: it is accepted.
           const Appearance& a = appearance[k];
-          if (a.inlier_fraction >= kWellSeenFraction && a.correlation >= kClearCorrelation &&
-              ++t.gain_jump_frames >= o.occlusion.gain_adapt_frames) {
-            t.gain_jump_frames = 0;
-            continue;
-          }
           if (a.inlier_fraction < kWellSeenFraction || a.correlation < kClearCorrelation) {
             t.gain_jump_frames = 0;
+          } else if (++t.gain_jump_frames >= o.occlusion.gain_adapt_frames) {
+            t.gain_jump_frames = 0;
+            continue;
           }
           // The better half of the samples, which the fit follows, is of something else: more
           // than half the texton is hidden.

@@ -237,12 +237,16 @@ Status Composite(const cv::Mat& frame_linear,
     weight_blur = view(&scratch.weight_blur, CV_32FC1);
   }
   const float clip = static_cast<float>(options.clip_level);
-  auto run_rows = [&](int begin, int end, const std::function<void(const cv::Range&)>& f) {
+  // Runs f over [begin, end) in `parts` pieces side by side, or serially.
+  auto run = [&](int begin, int end, double parts, const std::function<void(const cv::Range&)>& f) {
     if (options.num_threads == 1) {
       f(cv::Range(begin, end));
     } else {
-      cv::parallel_for_(cv::Range(begin, end), f, std::max(1.0, (end - begin) / 32.0));
+      cv::parallel_for_(cv::Range(begin, end), f, parts);
     }
+  };
+  auto run_rows = [&](int begin, int end, const std::function<void(const cv::Range&)>& f) {
+    run(begin, end, std::max(1.0, (end - begin) / 32.0), f);
   };
   // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight of
   // each pixel in the blurred comparison: 1 where the pattern covers the whole pixel, so the
@@ -319,11 +323,7 @@ Status Composite(const cv::Mat& frame_linear,
         }
       }
     };
-    if (options.num_threads == 1) {
-      blur_stripes(cv::Range(0, stripes));
-    } else {
-      cv::parallel_for_(cv::Range(0, stripes), blur_stripes);
-    }
+    run(0, stripes, stripes, blur_stripes);
     observed_cmp = observed_blur;
     expected_cmp = expected_blur;
   }

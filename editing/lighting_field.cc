@@ -47,6 +47,16 @@ cv::Mat TileMedian(const cv::Mat& median, const LatticeCanvas& canvas) {
   return tiled;
 }
 
+// The weighted products of the least-squares fit, w z M and w M M (w per sample; z and M per
+// channel).
+void WeightedProducts(const cv::Mat& weight, const cv::Mat& z, const cv::Mat& m, cv::Mat* wzm, cv::Mat* wmm) {
+  cv::Mat w3;
+  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
+  const cv::Mat wm = w3.mul(m);
+  *wzm = wm.mul(z);
+  *wmm = wm.mul(m);
+}
+
 // The camera clips where the light times the albedo exceeds its white, so a clipped sample
 // (any channel at or above options.saturation) says only that the light is at least that
 // bright. Left as it is, it would pull the gain down wherever the bright
@@ -64,10 +74,8 @@ cv::Mat RestoreClipped(const AlignedTextons& aligned, const cv::Mat& m, double s
   if (cv::countNonZero(clipped) == 0) return aligned.rgb;
   cv::Mat unclipped_w = aligned.weight.clone();
   unclipped_w.setTo(0, clipped);
-  cv::Mat w3;
-  cv::merge(std::vector<cv::Mat>{unclipped_w, unclipped_w, unclipped_w}, w3);
-  const cv::Mat wm = w3.mul(m);
-  const cv::Mat wzm = wm.mul(aligned.rgb), wmm = wm.mul(m);
+  cv::Mat wzm, wmm;
+  WeightedProducts(unclipped_w, aligned.rgb, m, &wzm, &wmm);
   cv::Mat num, den, seen, all;
   BlurAll({{&wzm, sigma, &num}, {&wmm, sigma, &den}, {&unclipped_w, sigma, &seen}, {&aligned.weight, sigma, &all}});
   cv::Mat restored = aligned.rgb.clone();
@@ -220,15 +228,12 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   const cv::Mat m = TileMedian(median, aligned.canvas);
   cv::Mat weight = aligned.weight.clone();
   const cv::Mat z = RestoreClipped(aligned, m, sigma, options);
-  cv::Mat w3;
-  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
-  cv::Mat wm = w3.mul(m);
   // The first fit is over the wide window, where a few samples of an occluder are outvoted;
   // the second, local fit leaves out the samples that do not look like the pattern under the
   // first fit's light (an occluder over part of a texton, a fold's other layer).
   const double fill_sigma = options.fill_sigma_textons * aligned.canvas.s;
-  cv::Mat num, den;
-  const cv::Mat wzm0 = wm.mul(z), wmm0 = wm.mul(m);
+  cv::Mat num, den, wzm0, wmm0;
+  WeightedProducts(weight, z, m, &wzm0, &wmm0);
   BlurAll({{&wzm0, fill_sigma, &num}, {&wmm0, fill_sigma, &den}});
 
   const float eps = static_cast<float>(options.epsilon);
@@ -256,12 +261,7 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
     }
   }
   cv::Mat wzm = wzm0, wmm = wmm0;
-  if (!removed.empty()) {
-    cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
-    wm = w3.mul(m);
-    wzm = wm.mul(z);
-    wmm = wm.mul(m);
-  }
+  if (!removed.empty()) WeightedProducts(weight, z, m, &wzm, &wmm);
   // The wide blurs of the second fit differ from the first's only by the blur of the samples
   // left out (the blur is linear), which is zero beyond a kernel radius of their bounding box:
   // where that region is small, only it is blurred again and subtracted.

@@ -13,9 +13,9 @@
 // unclipped ones around them (the camera's white says only "at least this bright"). w is 0 for
 // occluded textons (visibility below 0.5) and for samples that do not match the pattern under a
 // first fit over the wider fill window (an occluder over part of a texton), so those are filled
-// from their neighbours; larger windows fill bigger holes. The observation (the numerator and denominator canvases) is kept separate from the
-// solve so that observations of several frames can be averaged along each texton's trajectory
-// before the ratio (field_smoothing.h).
+// from their neighbours; larger windows fill bigger holes. The observation (the numerator and
+// denominator canvases) is kept separate from the solve so that observations of several frames
+// can be averaged along each texton's trajectory before the ratio (field_smoothing.h).
 //
 // All images are CV_32F, RGB channel order, linear light.
 #pragma once
