@@ -6,6 +6,7 @@ add_library(nrt_core
   image_pyramid.cc
   mesh_align.cc
   particle_filter.cc
+  patch_match.cc
   texton_geometry.cc
   texton_mesh.cc
   color.cc
@@ -16,6 +17,7 @@ add_library(nrt_core
   lattice_detector.cc
   lattice_io.cc
   lattice_mrf.cc
+  lattice_point_tracking.cc
   lattice_overlay.cc
   lattice_prediction.cc
   local_motion.cc

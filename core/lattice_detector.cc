@@ -10,44 +10,11 @@
 #include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
+#include "core/patch_match.h"
 #include "core/texton_mesh.h"
 
 namespace nrt {
 namespace {
-
-// Where `patch` best matches `gray` (zero-mean NCC) with its centre within `radius` px of
-// `centre`, with a parabolic sub-pixel peak: the offset from `centre`. `score` gets the NCC, or
-// -1 when the maximum lies on the window's border (no peak: the match is beyond the search).
-cv::Point2d MatchPatchNear(const cv::Mat& gray,
-                           const cv::Mat& patch,
-                           const cv::Point2d& centre,
-                           int radius,
-                           double* score) {
-  cv::Mat region;
-  cv::getRectSubPix(gray, cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
-                    cv::Point2f(centre), region);
-  cv::Mat response;
-  cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
-  cv::Point best;
-  cv::minMaxLoc(response, nullptr, score, nullptr, &best);
-  if (best.x == 0 || best.y == 0 || best.x == response.cols - 1 || best.y == response.rows - 1) {
-    *score = -1.0;
-  }
-  auto peak = [](float l, float c, float r) {
-    const float d = l - 2 * c + r;
-    return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
-  };
-  double dx = 0, dy = 0;
-  if (best.x > 0 && best.x < response.cols - 1) {
-    dx = peak(response.at<float>(best.y, best.x - 1), response.at<float>(best.y, best.x),
-              response.at<float>(best.y, best.x + 1));
-  }
-  if (best.y > 0 && best.y < response.rows - 1) {
-    dy = peak(response.at<float>(best.y - 1, best.x), response.at<float>(best.y, best.x),
-              response.at<float>(best.y + 1, best.x));
-  }
-  return cv::Point2d(best.x + dx - radius, best.y + dy - radius);
-}
 
 double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
 
@@ -455,13 +422,7 @@ class Grower {
                           double radius_px,
                           double* score,
                           const cv::Rect& part = cv::Rect()) const {
-    const int radius = std::max(1, static_cast<int>(std::ceil(radius_px)));
-    const cv::Rect rect = part.area() > 0 ? part : cv::Rect(0, 0, corner_patch_.cols, corner_patch_.rows);
-    const cv::Mat patch = corner_patch_(rect);
-    // Offset of the part's centre from the patch centre.
-    const cv::Point2d offset(rect.x + (rect.width - 1) * 0.5 - (corner_patch_.cols - 1) * 0.5,
-                             rect.y + (rect.height - 1) * 0.5 - (corner_patch_.rows - 1) * 0.5);
-    return start + MatchPatchNear(gray_, patch, start + offset, radius, score);
+    return MatchPatchPartNear(gray_, corner_patch_, part, start, radius_px, score);
   }
 
   void EvaluateByCorners(Candidate* c) const {
@@ -710,6 +671,7 @@ class Grower {
     result->template_size = template_size_;
     result->template_image = template_;
     result->rms_residual = last_alignment_.rms_residual;
+    result->matched_lattice_points = corner_mode_;
     std::vector<cv::Mat> masks;
     const std::vector<cv::Mat> textons = ExtractCurrentTextons(&masks);
     for (size_t k = 0; k < textons.size(); ++k) {

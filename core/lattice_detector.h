@@ -117,6 +117,9 @@ struct DetectResult {
   cv::Mat template_image;        // The marked texton aligned, CV_32FC1.
   std::vector<cv::Mat> aligned;  // Each texton aligned to the template frame, as lattice.
   std::vector<double> ncc;       // Each texton's NCC with the template.
+  // Loose corner matching (DetectOptions::loose_corner_matching) placed the lattice points;
+  // false when the textons were aligned as quads.
+  bool matched_lattice_points = false;
   int rings = 0;
   int rejected = 0;           // Candidates that failed validation.
   double rms_residual = 0.0;  // Of the final global alignment.

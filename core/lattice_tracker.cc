@@ -66,6 +66,7 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(occlusion.Validate());
   NRT_RETURN_IF_ERROR(global_motion.Validate());
   NRT_RETURN_IF_ERROR(local_motion.Validate());
+  NRT_RETURN_IF_ERROR(lattice_points.Validate());
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
   if (!(loose_shape_weight >= 0)) return InvalidArgument("TrackerOptions.loose_shape_weight must be >= 0");
   return Status::Ok();
@@ -248,6 +249,9 @@ struct LatticeTracker::State {
   std::vector<TextonTrack> textons;
   cv::Size template_size;
   cv::Mat median_template;  // For entering textons and the single-template mode.
+  // Loose lattices followed by their lattice points: the neighbourhoods they are matched with,
+  // cut around the marked texton's detected c1; empty when the textons are aligned as quads.
+  cv::Mat point_patch;
   std::map<std::pair<CellKey, CellKey>, double> rest_length;
   std::mt19937_64 rng;
   int frame_index = 0;
@@ -290,6 +294,14 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   s.template_size = detection.template_size;
   // Detection's final template is already the median texton of the first frame.
   s.median_template = detection.template_image;
+  if (options.coupling == Coupling::kLoose && options.lattice_points.enabled &&
+      detection.matched_lattice_points) {
+    const Texton& marked = *detection.lattice.Find(0, 0);
+    cv::Mat gray_float = gray;
+    if (gray.depth() == CV_8U) gray.convertTo(gray_float, CV_32F, 1.0 / 255.0);
+    s.point_patch = ExtractLatticePointPatch(gray_float, marked.quad[0], QuadMeanSide(marked.quad),
+                                             options.lattice_points);
+  }
   s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
                                options.particles.score_level + 1, options.global_motion.max_level + 1,
                                options.detect.candidate_align.num_levels});
@@ -529,23 +541,31 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
             std::max(std::min(t.visibility, a.inlier_fraction), 0.05);
       }
     });
-    TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
-    // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
-    // it starts from (MeshAlignOptions::shape_weight).
-    MeshAlignOptions align = o.align, drift_align = o.drift_align;
-    if (o.coupling == Coupling::kLoose) align.shape_weight = drift_align.shape_weight = o.loose_shape_weight;
-    AlignMesh(pyramid, TemplateBank::Build(current_templates, align.num_levels), align, &mesh);
-    Lattice tracked = refined;
-    mesh.WriteQuads(&tracked);
-    final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),
-                                drift_align, &mesh);
-    mesh.WriteQuads(&refined);
-    for (int k = 0; k < n; ++k) {
-      for (int c = 0; c < 4; ++c) {
-        drift[k] = std::max(drift[k], cv::norm(refined.textons[k].quad[c] - tracked.textons[k].quad[c]));
+    if (!s.point_patch.empty()) {
+      // From the prediction: the particles move whole textons, and under water their scores
+      // are ambiguous enough to move one by a lattice point's look-alike half a diagonal away.
+      Lattice start = coarse;
+      for (int k = 0; k < n; ++k) start.textons[k].visibility = refined.textons[k].visibility;
+      refined = MatchLatticePoints(gray, s.point_patch, start, o.lattice_points).lattice;
+    } else {
+      TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
+      // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
+      // it starts from (MeshAlignOptions::shape_weight).
+      MeshAlignOptions align = o.align, drift_align = o.drift_align;
+      if (o.coupling == Coupling::kLoose) align.shape_weight = drift_align.shape_weight = o.loose_shape_weight;
+      AlignMesh(pyramid, TemplateBank::Build(current_templates, align.num_levels), align, &mesh);
+      Lattice tracked = refined;
+      mesh.WriteQuads(&tracked);
+      final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),
+                                  drift_align, &mesh);
+      mesh.WriteQuads(&refined);
+      for (int k = 0; k < n; ++k) {
+        for (int c = 0; c < 4; ++c) {
+          drift[k] = std::max(drift[k], cv::norm(refined.textons[k].quad[c] - tracked.textons[k].quad[c]));
+        }
       }
+      frame_stats.rms_residual = final_alignment.rms_residual;
     }
-    frame_stats.rms_residual = final_alignment.rms_residual;
   }
 
   frame_stats.refine_ms = lap();
@@ -561,6 +581,17 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
                                         refined.textons[k].quad, 2.0 * t.typical_scale, o.occlusion);
     }
   });
+  if (!s.point_patch.empty() && n > 0) {
+    // No alignment gave a residual: the robust residual scale of the seen textons stands in.
+    double sum_sq = 0.0;
+    int seen = 0;
+    for (const Appearance& a : appearance) {
+      if (a.inlier_fraction < kVisibleThreshold) continue;
+      sum_sq += a.scale * a.scale;
+      ++seen;
+    }
+    frame_stats.rms_residual = seen > 0 ? std::sqrt(sum_sq / seen) : 0.0;
+  }
   // The free gain/bias fit lets an occluder "explain" a texton with a small gain where its
   // texture happens to correlate with the template. Light changes slowly in time: a texton's
   // gain, relative to the last one it had while well seen and after the whole lattice's median

@@ -31,6 +31,7 @@
 #include "core/lattice.h"
 #include "core/lattice_detector.h"
 #include "core/lattice_mrf.h"
+#include "core/lattice_point_tracking.h"
 #include "core/local_motion.h"
 #include "core/mesh_align.h"
 #include "core/particle_filter.h"
@@ -134,6 +135,9 @@ struct TrackerOptions {
   // in 15 frames, rmse 1.64 -> 0.60 px with it). Tight lattices hold their shape through
   // shared corners. 0 = off.
   double loose_shape_weight = 0.1;
+  // A loose lattice that detection matched by its lattice points (a checkerboard under water)
+  // is followed by them in place of the quad alignments (lattice_point_tracking.h).
+  LatticePointOptions lattice_points;
   // Seed of the particle noise; the same input and seed give the same output.
   uint64_t seed = 1;
 

@@ -254,6 +254,15 @@ Status ApplyTrackerOptions(const Json& object,
                                &o->local_motion.max_reentry_deviation_fraction));
     return g.Finish();
   }));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "lattice_points", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("enabled", &o->lattice_points.enabled));
+    NRT_RETURN_IF_ERROR(g.Read("patch_fraction", &o->lattice_points.patch_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("search_fraction", &o->lattice_points.search_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("min_ncc", &o->lattice_points.min_ncc));
+    NRT_RETURN_IF_ERROR(g.Read("max_correction_deviation", &o->lattice_points.max_correction_deviation));
+    return g.Finish();
+  }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
   NRT_RETURN_IF_ERROR(f.Read("loose_shape_weight", &o->loose_shape_weight));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {

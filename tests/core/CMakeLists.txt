@@ -8,6 +8,7 @@ nrt_add_test(core_tests
     lattice_detector_test.cc
     lattice_io_test.cc
     lattice_mrf_test.cc
+    lattice_point_tracking_test.cc
     lattice_prediction_test.cc
     lattice_test.cc
     lattice_tracker_test.cc

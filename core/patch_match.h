@@ -1,0 +1,31 @@
+// Template matching of a small patch near a point: zero-mean NCC over a search window, with a
+// parabolic sub-pixel peak. The detector's loose corner matching and the tracker's lattice-point
+// tracking both locate a lattice point this way.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace nrt {
+
+// Where `patch` (CV_32FC1, odd size) best matches `gray` (CV_32FC1) with its centre within
+// `radius` px (per axis) of `centre`: the offset from `centre`. `score` gets the NCC, or -1 when
+// the maximum lies on the window's border (no peak: the match is beyond the search).
+cv::Point2d MatchPatchNear(const cv::Mat& gray,
+                           const cv::Mat& patch,
+                           const cv::Point2d& centre,
+                           int radius,
+                           double* score);
+
+// The same for the sub-rectangle `part` of `patch` (the whole patch when empty), keeping `start`
+// as the position of the whole patch's centre: `part`'s centre is searched near its place
+// relative to `start`, and the returned point is where the whole patch's centre would then be.
+// A lattice point on the pattern's edge is matched by the quadrant of its neighbourhood that
+// lies on the pattern.
+cv::Point2d MatchPatchPartNear(const cv::Mat& gray,
+                               const cv::Mat& patch,
+                               const cv::Rect& part,
+                               const cv::Point2d& start,
+                               double radius_px,
+                               double* score);
+
+}  // namespace nrt
