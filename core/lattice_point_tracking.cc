@@ -57,7 +57,8 @@ cv::Mat ExtractLatticePointPatch(const cv::Mat& gray,
 LatticePointResult MatchLatticePoints(const cv::Mat& gray,
                                       const cv::Mat& patch,
                                       const Lattice& lattice,
-                                      const LatticePointOptions& options) {
+                                      const LatticePointOptions& options,
+                                      const std::map<std::pair<int, int>, cv::Mat>* own_patches) {
   LatticePointResult result;
   result.lattice = lattice;
   if (patch.empty() || lattice.textons.empty()) return result;
@@ -72,14 +73,23 @@ LatticePointResult MatchLatticePoints(const cv::Mat& gray,
     }
   }
   std::vector<LatticePoint*> order;
-  for (auto& [key, point] : points) order.push_back(&point);
+  std::vector<const cv::Mat*> order_patch;
+  for (auto& [key, point] : points) {
+    order.push_back(&point);
+    const cv::Mat* own = nullptr;
+    if (own_patches) {
+      auto it = own_patches->find(key);
+      if (it != own_patches->end()) own = &it->second;
+    }
+    order_patch.push_back(own && point.count < 4 ? own : &patch);
+  }
   cv::parallel_for_(cv::Range(0, static_cast<int>(order.size())), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
       LatticePoint& p = *order[k];
       const double inv = 1.0 / p.count;
       p.start = p.corner_sum * inv;
       double score = -1.0;
-      p.found = p.start + MatchPatchNear(gray, patch, p.start,
+      p.found = p.start + MatchPatchNear(gray, *order_patch[k], p.start,
                                          static_cast<int>(std::ceil(options.search_fraction * p.side_sum * inv)),
                                          &score);
       p.matched = score >= options.min_ncc;

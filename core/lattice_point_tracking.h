@@ -9,6 +9,8 @@
 // the textons that share it predict it, as detection found it in the first frame.
 #pragma once
 
+#include <map>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -58,15 +60,16 @@ struct LatticePointResult {
 
 // Moves every corner of `lattice` onto its lattice point matched in `gray` (CV_32FC1) with
 // `patch`. Textons that share a lattice point get the same point; the search starts from the
-// mean of their corners there. On the pattern's edge the neighbourhood holds background and
-// matches less well, but it matches: the parts of it on the pattern are too small to place the
-// point (on a checkerboard a quadrant is one flat square), and the neighbours' motion is no
-// guide to it (refraction changes within a texton). A point not found, or found unlike its
+// mean of their corners there. A point that fewer than four textons hold lies on the pattern's
+// edge, where its neighbourhood holds background: it is matched with its own patch from
+// `own_patches` where that has one (parts of `patch` on the pattern are too small to place it:
+// on a checkerboard a quadrant is one flat square). A point not found, or found unlike its
 // neighbours, moves with the median correction of the found points around it (within two
 // points); with none, it keeps its place.
 LatticePointResult MatchLatticePoints(const cv::Mat& gray,
                                       const cv::Mat& patch,
                                       const Lattice& lattice,
-                                      const LatticePointOptions& options);
+                                      const LatticePointOptions& options,
+                                      const std::map<std::pair<int, int>, cv::Mat>* own_patches = nullptr);
 
 }  // namespace nrt

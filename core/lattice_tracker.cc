@@ -76,6 +76,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Lattice-point offsets of a texton's corners c1..c4 from its cell (i, j).
+constexpr int kCornerDi[4] = {0, 1, 0, 1};
+constexpr int kCornerDj[4] = {0, 0, 1, 1};
+
 // Inlier fraction from which a texton counts as well seen (its residual scale and gain become
 // the references of later frames).
 constexpr double kWellSeenFraction = 0.9;
@@ -252,6 +256,7 @@ struct LatticeTracker::State {
   // Loose lattices followed by their lattice points: the neighbourhoods they are matched with,
   // cut around the marked texton's detected c1; empty when the textons are aligned as quads.
   cv::Mat point_patch;
+  std::map<CellKey, cv::Mat> edge_point_patches;  // Their own, for points on the pattern's edge.
   std::map<std::pair<CellKey, CellKey>, double> rest_length;
   std::mt19937_64 rng;
   int frame_index = 0;
@@ -301,6 +306,21 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
     if (gray.depth() == CV_8U) gray.convertTo(gray_float, CV_32F, 1.0 / 255.0);
     s.point_patch = ExtractLatticePointPatch(gray_float, marked.quad[0], QuadMeanSide(marked.quad),
                                              options.lattice_points);
+    // A point on the pattern's edge has background in its neighbourhood, which the marked
+    // c1's lacks: such points are matched with their own neighbourhood of the first frame.
+    std::map<CellKey, std::pair<int, cv::Point2d>> points;
+    for (const Texton& t : detection.lattice.textons) {
+      for (int c = 0; c < 4; ++c) {
+        auto& [count, at] = points[{t.i + kCornerDi[c], t.j + kCornerDj[c]}];
+        ++count;
+        at = t.quad[c];
+      }
+    }
+    for (const auto& [key, point] : points) {
+      if (point.first == 4) continue;
+      s.edge_point_patches[key] = ExtractLatticePointPatch(gray_float, point.second,
+                                                           QuadMeanSide(marked.quad), options.lattice_points);
+    }
   }
   s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
                                options.particles.score_level + 1, options.global_motion.max_level + 1,
@@ -542,11 +562,13 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     });
     if (!s.point_patch.empty()) {
-      // From the prediction: the particles move whole textons, and under water their scores
-      // are ambiguous enough to move one by a lattice point's look-alike half a diagonal away.
-      Lattice start = coarse;
+      // From the prediction (the last points moved with their textons' velocity and the global
+      // motion). The coarse pass and the particles move whole textons by what best fits their
+      // warped insides, up to a look-alike lattice point half a diagonal away (under water:
+      // 1.01 px rmse from the prediction, 1.18 from the coarse pass, 2.15 from the particles').
+      Lattice start = predicted;
       for (int k = 0; k < n; ++k) start.textons[k].visibility = refined.textons[k].visibility;
-      refined = MatchLatticePoints(gray, s.point_patch, start, o.lattice_points).lattice;
+      refined = MatchLatticePoints(gray, s.point_patch, start, o.lattice_points, &s.edge_point_patches).lattice;
     } else {
       TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
       // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
@@ -729,18 +751,16 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   if (o.coupling == Coupling::kTight && n > 0) {
     // Shared corners: a visible texton's corner wins over an occluded neighbour's guess.
     std::map<CellKey, cv::Point2d> point;
-    constexpr int kDi[4] = {0, 1, 0, 1};
-    constexpr int kDj[4] = {0, 0, 1, 1};
     for (int k = 0; k < n; ++k) {
       if (visibility[k] < kVisibleThreshold) continue;
       for (int c = 0; c < 4; ++c) {
-        point[{s.textons[k].i + kDi[c], s.textons[k].j + kDj[c]}] = refined.textons[k].quad[c];
+        point[{s.textons[k].i + kCornerDi[c], s.textons[k].j + kCornerDj[c]}] = refined.textons[k].quad[c];
       }
     }
     for (int k = 0; k < n; ++k) {
       if (visibility[k] >= kVisibleThreshold) continue;
       for (int c = 0; c < 4; ++c) {
-        auto it = point.find({s.textons[k].i + kDi[c], s.textons[k].j + kDj[c]});
+        auto it = point.find({s.textons[k].i + kCornerDi[c], s.textons[k].j + kCornerDj[c]});
         if (it != point.end()) refined.textons[k].quad[c] = it->second;
       }
     }

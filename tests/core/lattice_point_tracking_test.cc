@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <utility>
 #include <opencv2/imgproc.hpp>
 
 #include "tests/core/checker_scene.h"
@@ -154,6 +156,53 @@ TEST(LatticePointTracking, AHiddenPointMovesWithItsNeighboursAndLowersItsTextons
     }
   }
   EXPECT_LT(cv::norm(result.lattice.Find(-1, 1)->quad[0] - hidden), 2.5);
+}
+
+TEST(LatticePointTracking, EdgePointsFollowTheirOwnNeighbourhood) {
+  // The next frame: the rippled pattern moved by (1.5, -1) px. Points on the pattern's edge have
+  // background in their neighbourhood, unlike the marked c1's; their own first-frame
+  // neighbourhoods find them again, where c1's is pulled off by the background.
+  const RippledChecker r = MakeRippledChecker();
+  const LatticePointOptions options;
+  const cv::Point2d motion(1.5, -1.0);
+  cv::Mat next;
+  cv::warpAffine(r.gray, next, cv::Matx23d(1, 0, motion.x, 0, 1, motion.y), r.gray.size(),
+                 cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  std::map<std::pair<int, int>, cv::Mat> own;
+  for (int j = r.flat.j0; j <= r.flat.j1; ++j) {
+    for (int i = r.flat.i0; i <= r.flat.i1; ++i) {
+      if (i > r.flat.i0 && i < r.flat.i1 && j > r.flat.j0 && j < r.flat.j1) continue;
+      own[{i, j}] = ExtractLatticePointPatch(r.gray, r.Point(i, j), 32.0, options);
+    }
+  }
+  Lattice start;
+  for (int j = r.flat.j0; j < r.flat.j1; ++j) {
+    for (int i = r.flat.i0; i < r.flat.i1; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      for (int c = 0; c < 4; ++c) t.quad[c] = r.Point(i + kDi[c], j + kDj[c]);
+      start.textons.push_back(t);
+    }
+  }
+  auto edge_error = [&](const LatticePointResult& result) {
+    double sum_sq = 0.0;
+    int n = 0;
+    for (const Texton& t : result.lattice.textons) {
+      for (int c = 0; c < 4; ++c) {
+        if (!own.count({t.i + kDi[c], t.j + kDj[c]})) continue;
+        const double e = cv::norm(t.quad[c] - (r.Point(t.i + kDi[c], t.j + kDj[c]) + motion));
+        sum_sq += e * e;
+        ++n;
+      }
+    }
+    return std::sqrt(sum_sq / n);
+  };
+  const cv::Mat patch = Patch(r, options);
+  const double with_own = edge_error(MatchLatticePoints(next, patch, start, options, &own));
+  const double with_c1 = edge_error(MatchLatticePoints(next, patch, start, options));
+  EXPECT_LT(with_own, 0.2) << "c1 patch: " << with_c1;  // 0.09 and 1.3 px when written.
+  EXPECT_GT(with_c1, 5 * with_own);
 }
 
 TEST(LatticePointTracking, RejectsBadOptions) {
