@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 
 #include "core/check.h"
@@ -87,6 +88,54 @@ TextonPoints SnapToCorners(const cv::Mat& gray,
     }
   }
   return snapped;
+}
+
+// Zero-mean NCC of the neighbourhood of `centre` (half size `half`) with its rotation by 180
+// degrees about `centre`: 1 at a centre of point symmetry.
+double PointSymmetry(const cv::Mat& gray, const cv::Point2d& centre, int half) {
+  cv::Mat patch, rotated;
+  cv::getRectSubPix(gray, cv::Size(2 * half + 1, 2 * half + 1), cv::Point2f(centre), patch);
+  cv::flip(patch, rotated, -1);
+  cv::Mat response;
+  cv::matchTemplate(patch, rotated, response, cv::TM_CCOEFF_NORMED);
+  return response.at<float>(0, 0);
+}
+
+// The centre of point symmetry nearest to `point` within `radius` px, found on a 1 px grid and
+// refined by parabolas on grids of 1/2 and 1/4 px; nullopt when the best symmetry is below
+// `min_ncc` or on the search's border (no peak inside).
+std::optional<cv::Point2d> FindSymmetryCentre(const cv::Mat& gray,
+                                              const cv::Point2d& point,
+                                              int half,
+                                              int radius,
+                                              double min_ncc) {
+  double best = -2.0;
+  cv::Point best_at(0, 0);
+  for (int dy = -radius; dy <= radius; ++dy) {
+    for (int dx = -radius; dx <= radius; ++dx) {
+      const double s = PointSymmetry(gray, point + cv::Point2d(dx, dy), half);
+      if (s > best) {
+        best = s;
+        best_at = {dx, dy};
+      }
+    }
+  }
+  if (best < min_ncc || std::abs(best_at.x) == radius || std::abs(best_at.y) == radius) {
+    return std::nullopt;
+  }
+  cv::Point2d centre = point + cv::Point2d(best_at);
+  for (double step : {1.0, 0.5, 0.25}) {
+    auto at = [&](double dx, double dy) { return PointSymmetry(gray, centre + cv::Point2d(dx, dy), half); };
+    const double c = at(0, 0);
+    auto peak = [&](double l, double r) {
+      const double d = l - 2 * c + r;
+      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
+    };
+    const double dx = peak(at(-step, 0), at(step, 0));
+    const double dy = peak(at(0, -step), at(0, step));
+    centre += cv::Point2d(dx, dy) * step;
+  }
+  return centre;
 }
 
 struct Candidate {
@@ -193,7 +242,9 @@ class Grower {
 
   // `trusted` marks the points that define the lattice's phase (see KeepMarkedPhase).
   // `c1_on_corner`: the marked c1 was snapped to a corner feature.
+  // `c1_symmetric`: the marked c1 was moved to a centre of point symmetry.
   void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, bool c1_on_corner,
+           bool c1_symmetric,
            DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll(options_.seed_align);
@@ -224,7 +275,35 @@ class Grower {
     // lattice's edge, where textons have fewer neighbours, can pull it by a fraction of a pixel
     // (more so when the marked texton is itself at the edge): hold it once more.
     if (options_.template_refinements > 0 && known_.size() > 2u) KeepMarkedPhase(marked, trusted);
+    if (c1_symmetric) CentreOnMeanSymmetry();
     Finish(rings, result);
+  }
+
+  // The marked c1's own neighbourhood is bent by the surface, which moves its centre of
+  // symmetry by a fraction of a pixel (0.15 px on the waving dots). The mean of the
+  // neighbourhoods at all lattice points is bent far less: its centre of symmetry is the
+  // lattice's phase error, taken off every texton in its own lattice directions.
+  void CentreOnMeanSymmetry() {
+    const Quad& q0 = known_.at({0, 0});
+    const int half = std::max(3, static_cast<int>(std::lround(0.5 * QuadMeanSide(q0))));
+    constexpr int kRadius = 2;
+    const int size = 2 * (half + kRadius + 2) + 1;
+    cv::Mat sum = cv::Mat::zeros(size, size, CV_32FC1), patch;
+    int n = 0;
+    for (const auto& [cell, quad] : known_) {
+      for (const cv::Point2d& p : quad) {
+        cv::getRectSubPix(gray_, cv::Size(size, size), cv::Point2f(p), patch);
+        sum += patch;
+        ++n;
+      }
+    }
+    if (n < 8) return;
+    const cv::Mat mean = sum / n;
+    const cv::Point2d centre((size - 1) * 0.5, (size - 1) * 0.5);
+    const auto found = FindSymmetryCentre(mean, centre, half, kRadius, options_.min_symmetry_ncc);
+    if (!found) return;
+    TextonPoints target{q0[0] + (*found - centre), q0[1], q0[2]};
+    KeepMarkedPhase(target, {true, false, false});
   }
 
   // The lattice's phase is free: shifting every texton by the same lattice-coordinate offset,
@@ -745,6 +824,9 @@ Status DetectOptions::Validate() const {
   if (!(repeat_search_fraction >= 0 && repeat_search_fraction <= 0.5)) {
     return InvalidArgument("DetectOptions.repeat_search_fraction must be in [0, 0.5]");
   }
+  if (!(min_symmetry_ncc >= -1.0 && min_symmetry_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_symmetry_ncc must be in [-1, 1]");
+  }
   if (!(min_repeat_ncc >= -1.0 && min_repeat_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_repeat_ncc must be in [-1, 1]");
   }
@@ -881,6 +963,18 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   std::array<bool, 3> snapped{false, false, false};
   TextonPoints start =
       options.snap_points_to_corners ? SnapToCorners(gray, points, &snapped) : points;
+  bool symmetric = false;
+  // A click off a corner feature: the nearest centre of symmetry, when the pattern has one, is
+  // the lattice point (c2 and c3 follow it to its repeats below).
+  if (options.snap_to_symmetry_centre && !snapped[0]) {
+    const double side = std::min(cv::norm(start[1] - start[0]), cv::norm(start[2] - start[0]));
+    const int half = std::max(3, static_cast<int>(std::lround(0.5 * side)));
+    const int radius = std::clamp(static_cast<int>(std::ceil(0.15 * side)), 2, 6);
+    if (auto centre = FindSymmetryCentre(gray, start[0], half, radius, options.min_symmetry_ncc)) {
+      start[0] = *centre;
+      symmetric = true;
+    }
+  }
   std::array<bool, 3> repeated{false, false, false};
   if (options.repeat_search_fraction > 0) {
     start = MatchRepeats(gray, start, snapped, options.repeat_search_fraction,
@@ -890,7 +984,11 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   // the clicks, less c2 and c3 where they were moved onto c1's repeats (copies of c1's phase,
   // with the surface's deformation between them as their error).
   std::array<bool, 3> phase = snapped;
-  if (!snapped[0] && !snapped[1] && !snapped[2]) phase = {true, !repeated[1], !repeated[2]};
+  if (symmetric) {
+    phase = {true, false, false};
+  } else if (!snapped[0] && !snapped[1] && !snapped[2]) {
+    phase = {true, !repeated[1], !repeated[2]};
+  }
   // Snapping can only make a valid texton degenerate if the image is pathological; recheck.
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(start, gray.cols, gray.rows));
   DetectResult result;
@@ -903,7 +1001,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
-  grower.Run(start, phase, snapped[0], &result);
+  grower.Run(start, phase, snapped[0], symmetric, &result);
   return result;
 }
 

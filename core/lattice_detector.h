@@ -40,8 +40,10 @@ struct DetectOptions {
   // levels widen its capture range (a crowd's jittered sprites).
   MeshAlignOptions loose_align = {.num_levels = 3};
   // Refinement of the marked texton alone before growth: three levels, so that clicks a few
-  // pixels off still converge.
-  MeshAlignOptions seed_align = {.num_levels = 3};
+  // pixels off still converge. The candidates' anchor: a texton of a round dot is nearly
+  // rotation-free, and at the coarse level (a 30 px texton is 7 px there) the marked one of a
+  // slightly rotated dot lattice turned by 20 degrees away from its own template.
+  MeshAlignOptions seed_align = {.num_levels = 3, .anchor_weight = 1e-2};
   // Alignment of each candidate on its own, from its prediction.
   // A stronger anchor than the global one keeps the shape of weakly textured candidates.
   MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20, .anchor_weight = 1e-2};
@@ -73,6 +75,16 @@ struct DetectOptions {
   // Refine the user's three points to the nearest corner feature (cv::cornerSubPix) when one
   // is clearly there; corrects clicks that are a few pixels off.
   bool snap_points_to_corners = true;
+  // Where c1 is not on a corner feature (dots, a pattern of blobs), move it to the nearest
+  // centre of point symmetry of the pattern when one is clearly there: the lattice point of a
+  // centrosymmetric texton is one (the gap between four dots), and taking it makes the
+  // lattice's phase independent of where exactly the user clicked. A motif with no symmetry
+  // keeps the click.
+  bool snap_to_symmetry_centre = true;
+  // The symmetry must reach this NCC between c1's texton-sized neighbourhood and its 180-degree
+  // rotation. Waving dots reach 0.99; a plaid whose lattice points are not its centres of
+  // symmetry has one 1.1 px off at 0.90, and a random motif reaches 0.43.
+  double min_symmetry_ncc = 0.95;
   // Correct the clicked c2 and c3 (unless they and c1 snapped to corners) to where the pattern
   // around c1 repeats: zero-mean NCC of c1's texton-sized neighbourhood, searched within
   // this fraction of a side (0 = off). The lattice vectors then come from the pattern, not the

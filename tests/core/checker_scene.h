@@ -8,9 +8,9 @@
 
 namespace nrt::testing {
 
-// A checkerboard texton (2x2 squares per lattice cell) seen through homography `h` on lattice
-// coordinates, over cells [i0, i1) x [j0, j1), on a noisy non-periodic background. Rendered
-// with 4x4 supersampling so edges are area-filtered like a camera's.
+// A lattice pattern seen through homography `h` on lattice coordinates, over cells [i0, i1) x
+// [j0, j1), on a noisy non-periodic background. Rendered with 4x4 supersampling so edges are
+// area-filtered like a camera's. The checkerboard has 2x2 squares per lattice cell.
 struct Scene {
   cv::Matx33d h;
   int i0, i1, j0, j1;
@@ -22,7 +22,10 @@ struct Scene {
   }
 };
 
-inline Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+// `texel(u, v)`: the pattern's intensity at (u, v) in [0, 1)^2 within a cell.
+template <typename Texel>
+Scene RenderLatticeScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size,
+                         Texel texel) {
   Scene s{h, i0, i1, j0, j1, cv::Mat(size, CV_32FC1)};
   const cv::Matx33d inv = h.inv();
   cv::Mat background(size, CV_32FC1);
@@ -43,9 +46,7 @@ inline Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, in
           if (a < i0 || a >= i1 || b < j0 || b >= j1) {
             sum += background.at<float>(y, x);
           } else {
-            const int parity =
-                (static_cast<int>(std::floor(2 * a)) + static_cast<int>(std::floor(2 * b))) & 1;
-            sum += parity ? 0.85 : 0.15;
+            sum += texel(a - std::floor(a), b - std::floor(b));
           }
         }
       }
@@ -53,6 +54,20 @@ inline Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, in
     }
   }
   return s;
+}
+
+inline Scene RenderCheckerScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+  return RenderLatticeScene(h, i0, i1, j0, j1, size, [](double u, double v) {
+    return ((u < 0.5) != (v < 0.5)) ? 0.85 : 0.15;
+  });
+}
+
+// A dot of radius 0.3 texton in the middle of each cell: no corner at the lattice points, which
+// are centres of point symmetry (between four dots).
+inline Scene RenderDotsScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+  return RenderLatticeScene(h, i0, i1, j0, j1, size, [](double u, double v) {
+    return (u - 0.5) * (u - 0.5) + (v - 0.5) * (v - 0.5) < 0.09 ? 0.2 : 0.8;
+  });
 }
 
 }  // namespace nrt::testing

@@ -12,6 +12,7 @@ namespace nrt {
 namespace {
 
 using testing::RenderCheckerScene;
+using testing::RenderDotsScene;
 using testing::Scene;
 
 struct Score {
@@ -140,6 +141,37 @@ TEST(LatticeDetector, LooseCouplingLocatesEachCornerOnACheckerboard) {
   EXPECT_EQ(score.outside_pattern, 0);
   EXPECT_GE(score.found, score.expected * 0.95) << result->BriefReport();
   EXPECT_LT(score.rmse, 0.6);
+}
+
+TEST(LatticeDetector, ClicksOffADotPatternsLatticePointGiveTheSameLattice) {
+  // Dots have no corner to snap to; their lattice points are centres of point symmetry. Clicks
+  // up to 3 px off must give the lattice of exact clicks (the 0.1 px), which without the
+  // symmetry snap moves with the clicks.
+  const cv::Matx33d affine(30, 8, 150, -3, 28, 110, 0, 0, 1);
+  const Scene s = RenderDotsScene(affine, -4, 5, -3, 4, cv::Size(320, 240));
+  const TextonPoints exact = MarkedPoints(s, 0, 0);
+  auto detect = [&](const TextonPoints& points, const DetectOptions& options) {
+    auto result = DetectLattice(s.gray, points, options);
+    EXPECT_TRUE(result.ok()) << result.status().message();
+    return result.ok() ? ScoreDetection(s, result->lattice) : Score();
+  };
+  const Score base = detect(exact, DetectOptions());
+  EXPECT_EQ(base.found, base.expected);
+  EXPECT_LT(base.rmse, 0.1);
+  const std::vector<std::array<cv::Point2d, 3>> moves = {
+      {{{3, 0}, {0, 3}, {-3, 0}}}, {{{-2, 2}, {2, -2}, {0, 3}}}, {{{2.1, 2.1}, {-2.1, 2.1}, {2.1, -2.1}}}};
+  for (const auto& move : moves) {
+    TextonPoints clicked = exact;
+    for (int k = 0; k < 3; ++k) clicked[k] += move[k];
+    const Score moved = detect(clicked, DetectOptions());
+    EXPECT_EQ(moved.found, base.found);
+    EXPECT_LT(std::abs(moved.rmse - base.rmse), 0.1) << move[0];
+  }
+  DetectOptions no_snap;
+  no_snap.snap_to_symmetry_centre = false;
+  TextonPoints clicked = exact;
+  for (int k = 0; k < 3; ++k) clicked[k] += moves[0][k];
+  EXPECT_GT(detect(clicked, no_snap).rmse, 1.5);
 }
 
 TEST(LatticeDetector, LooseCornerMatchingDoesNotInheritTheMarkedCornersDistortion) {
