@@ -144,10 +144,11 @@ void AccumulateCell(const LevelState& level,
         const float rr = robust * static_cast<float>(r);
         float(*h)[kSampleParams] = acc.hessian[tri];
         float* g = acc.gradient[tri];
+        // The lower triangle only: FlushNormals reads no more.
         for (int a = 0; a < kSampleParams; ++a) {
           const float ja = robust * j[a];
           g[a] += rr * j[a];
-          for (int b = 0; b < kSampleParams; ++b) h[a][b] += ja * j[b];
+          for (int b = 0; b <= a; ++b) h[a][b] += ja * j[b];
         }
       }
     }
