@@ -253,6 +253,7 @@ class Grower {
     }
     if (corner_mode_) {
       const int rings = Grow(options_.max_rings, /*refine=*/true);
+      RealignStrayEdgePoints();
       if (c1_on_corner) CentreOnMeanCorner();
       Finish(rings, result);
       return;
@@ -458,6 +459,62 @@ class Grower {
     const cv::Point2d c4 = MatchCorner(q0[3], corner_search_px_, &score);
     if (score >= options_.min_corner_ncc) q0[3] = c4;
     return true;
+  }
+
+  // A lattice point on the pattern's edge is matched with a neighbourhood half of background,
+  // which can find the pattern's edge pattern a fraction of a texton out into the background
+  // (under water one edge point sat 14 px above its row). Such a point is checked against the
+  // midpoint of its two neighbours along the edge: beyond DetectOptions::max_edge_point_offset
+  // of a side from it, it is matched again from there with a short search, or put there.
+  void RealignStrayEdgePoints() {
+    const double stray_fraction = options_.max_edge_point_offset;
+    if (stray_fraction <= 0) return;
+    constexpr int kDi[4] = {0, 1, 0, 1};
+    constexpr int kDj[4] = {0, 0, 1, 1};
+    std::map<CellKey, int> count;
+    std::map<CellKey, cv::Point2d> at;
+    for (const auto& [cell, quad] : known_) {
+      for (int c = 0; c < 4; ++c) {
+        const CellKey key{cell.first + kDi[c], cell.second + kDj[c]};
+        ++count[key];
+        at[key] = quad[c];
+      }
+    }
+    auto edge = [&](const CellKey& key) {
+      auto it = count.find(key);
+      return it != count.end() && it->second < 4;
+    };
+    const double side = QuadMeanSide(known_.at({0, 0}));
+    // The worst first, one at a time: a stray point also pulls its neighbours' midpoints.
+    std::map<CellKey, cv::Point2d> moved;
+    for (size_t round = 0; round < count.size(); ++round) {
+      double worst = stray_fraction * side;
+      CellKey worst_key;
+      cv::Point2d worst_mid;
+      for (const auto& [key, n] : count) {
+        if (n >= 4 || moved.count(key)) continue;
+        for (const auto& [di, dj] : {std::pair{1, 0}, std::pair{0, 1}}) {
+          const CellKey before{key.first - di, key.second - dj}, after{key.first + di, key.second + dj};
+          if (!edge(before) || !edge(after)) continue;
+          const cv::Point2d mid = 0.5 * (at[before] + at[after]);
+          if (cv::norm(at[key] - mid) > worst) {
+            worst = cv::norm(at[key] - mid);
+            worst_key = key;
+            worst_mid = mid;
+          }
+        }
+      }
+      if (worst <= stray_fraction * side) break;
+      double score = -1.0;
+      const cv::Point2d p = MatchCorner(worst_mid, 0.25 * corner_search_px_, &score);
+      at[worst_key] = moved[worst_key] = score >= options_.min_corner_ncc ? p : worst_mid;
+    }
+    for (auto& [cell, quad] : known_) {
+      for (int c = 0; c < 4; ++c) {
+        auto it = moved.find({cell.first + kDi[c], cell.second + kDj[c]});
+        if (it != moved.end()) quad[c] = it->second;
+      }
+    }
   }
 
   // Every lattice point was matched to the marked c1's neighbourhood, so all inherit where that
@@ -823,6 +880,9 @@ Status DetectOptions::Validate() const {
   if (!(max_corner_offset > 0)) return InvalidArgument("DetectOptions.max_corner_offset must be > 0");
   if (!(repeat_search_fraction >= 0 && repeat_search_fraction <= 0.5)) {
     return InvalidArgument("DetectOptions.repeat_search_fraction must be in [0, 0.5]");
+  }
+  if (!(max_edge_point_offset >= 0)) {
+    return InvalidArgument("DetectOptions.max_edge_point_offset must be >= 0");
   }
   if (!(min_symmetry_ncc >= -1.0 && min_symmetry_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_symmetry_ncc must be in [-1, 1]");

@@ -108,6 +108,11 @@ struct DetectOptions {
   // The same for a corner matched by the quadrant of the neighbourhood inside its texton,
   // tried when the whole neighbourhood fails (a corner on the pattern's edge).
   double min_edge_corner_ncc = 0.8;
+  // Corner matching: a lattice point on the pattern's edge farther than this fraction of a side
+  // from the midpoint of its two neighbours along the edge has matched the edge's background
+  // (under water one sat 14 px above its row); it is matched again from that midpoint. The
+  // true edge points of the underwater scene sit within 0.22 of it (median 0.125). 0 = off.
+  double max_edge_point_offset = 0.3;
   // Minimum NCC of the whole texton with the template in corner matching (the warp inside a
   // refracted texton lowers it; the corners carry the validation).
   double min_corner_mode_ncc = 0.3;

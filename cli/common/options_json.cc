@@ -138,6 +138,7 @@ Status ApplyDetectOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("snap_points_to_corners", &o->snap_points_to_corners));
   NRT_RETURN_IF_ERROR(f.Read("snap_to_symmetry_centre", &o->snap_to_symmetry_centre));
   NRT_RETURN_IF_ERROR(f.Read("min_symmetry_ncc", &o->min_symmetry_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("max_edge_point_offset", &o->max_edge_point_offset));
   NRT_RETURN_IF_ERROR(f.Read("repeat_search_fraction", &o->repeat_search_fraction));
   NRT_RETURN_IF_ERROR(f.Read("min_repeat_ncc", &o->min_repeat_ncc));
   NRT_RETURN_IF_ERROR(f.Read("template_refinements", &o->template_refinements));

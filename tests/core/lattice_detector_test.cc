@@ -217,6 +217,34 @@ TEST(LatticeDetector, LooseCornerMatchingDoesNotInheritTheMarkedCornersDistortio
   EXPECT_LT(cv::norm(offset), 0.1) << offset;
 }
 
+TEST(LatticeDetector, AnEdgePointMatchedOutInTheBackgroundIsPutBackOnTheEdge) {
+  // Loose corner matching: a lattice point on the pattern's top edge is matched with a
+  // neighbourhood half of background. A look-alike lattice point pasted into the background
+  // 9.4 px up and left of it (within the 9.6 px search) matches better; the point then strays
+  // from the midpoint of its neighbours along the edge by more than the check's 0.25 of a side
+  // (8 px) and is matched again from there (to 2.1 px: the background half of its
+  // neighbourhood still pulls; 9.4 px without the check).
+  const cv::Matx33d affine(32, 0, 150, 0, 32, 120, 0, 0, 1);
+  Scene s = RenderCheckerScene(affine, -4, 4, -3, 3, cv::Size(320, 240));
+  const cv::Point2d edge_point = s.Point(1, -3);
+  const cv::Point2d fake = edge_point + cv::Point2d(-5, -8);
+  cv::Mat look_alike;
+  cv::getRectSubPix(s.gray, cv::Size(13, 13), cv::Point2f(s.Point(0, 0)), look_alike);
+  look_alike.copyTo(s.gray(cv::Rect(cvRound(fake.x) - 6, cvRound(fake.y) - 6, 13, 13)));
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  options.max_edge_point_offset = 0.25;
+  auto point_error = [&](const DetectOptions& o) {
+    auto result = DetectLattice(s.gray, MarkedPoints(s, 0, 0), o);
+    EXPECT_TRUE(result.ok());
+    const Texton* t = result.ok() ? result->lattice.Find(1, -3) : nullptr;
+    return t ? cv::norm(t->quad[0] - edge_point) : 1e9;
+  };
+  EXPECT_LT(point_error(options), 3.0);
+  options.max_edge_point_offset = 0.0;
+  EXPECT_GT(point_error(options), 6.0);  // The test fails without the check.
+}
+
 TEST(LatticeDetector, RejectsBadPoints) {
   const cv::Mat gray(100, 120, CV_32FC1, cv::Scalar(0.5));
   auto r = DetectLattice(gray, {cv::Point2d(10, 10), {200, 10}, {10, 40}}, DetectOptions());
