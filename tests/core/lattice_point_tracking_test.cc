@@ -54,20 +54,26 @@ RippledChecker MakeRippledChecker() {
   return r;
 }
 
-// The flat (unrippled) lattice over the inner cells, shifted by `offset`: a prediction that
-// misses the ripple and is off as a whole.
-Lattice FlatLattice(const RippledChecker& r, const cv::Point2d& offset) {
+// Every cell of the pattern, with lattice point (i, j) at point(i, j).
+template <typename PointOf>
+Lattice MakeLattice(const RippledChecker& r, PointOf point) {
   Lattice lattice;
   for (int j = r.flat.j0; j < r.flat.j1; ++j) {
     for (int i = r.flat.i0; i < r.flat.i1; ++i) {
       Texton t;
       t.i = i;
       t.j = j;
-      for (int c = 0; c < 4; ++c) t.quad[c] = r.flat.Point(i + kDi[c], j + kDj[c]) + offset;
+      for (int c = 0; c < 4; ++c) t.quad[c] = point(i + kDi[c], j + kDj[c]);
       lattice.textons.push_back(t);
     }
   }
   return lattice;
+}
+
+// The flat (unrippled) lattice, shifted by `offset`: a prediction that misses the ripple and is
+// off as a whole.
+Lattice FlatLattice(const RippledChecker& r, const cv::Point2d& offset) {
+  return MakeLattice(r, [&](int i, int j) { return r.flat.Point(i, j) + offset; });
 }
 
 // RMS distance of the lattice points that four textons share (inside the pattern) from the
@@ -175,16 +181,7 @@ TEST(LatticePointTracking, EdgePointsFollowTheirOwnNeighbourhood) {
       own[{i, j}] = ExtractLatticePointPatch(r.gray, r.Point(i, j), 32.0, options);
     }
   }
-  Lattice start;
-  for (int j = r.flat.j0; j < r.flat.j1; ++j) {
-    for (int i = r.flat.i0; i < r.flat.i1; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      for (int c = 0; c < 4; ++c) t.quad[c] = r.Point(i + kDi[c], j + kDj[c]);
-      start.textons.push_back(t);
-    }
-  }
+  const Lattice start = MakeLattice(r, [&](int i, int j) { return r.Point(i, j); });
   auto edge_error = [&](const LatticePointResult& result) {
     double sum_sq = 0.0;
     int n = 0;
