@@ -4,9 +4,9 @@
 // Refraction warps the inside of each texton far beyond the two-triangle model. Aligning such
 // a texton as a quad trades its corners for a better fit of its warped inside: on an unmoved
 // frame of the underwater scene the quad alignment moved the corners by 4.6 px rms. The
-// lattice points themselves stay recognisable. Each is found again by matching the
-// lattice-point neighbourhood that detection matched (DetectResult::corner_patch) near where
-// the textons that share it predict it, as detection found it in the first frame.
+// lattice points themselves stay recognisable. Each is found again by matching a lattice
+// point's first-frame neighbourhood near where the textons that share it predict it, as
+// detection found it in the first frame (DetectResult::matched_lattice_points).
 #pragma once
 
 #include <map>
