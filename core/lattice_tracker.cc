@@ -430,8 +430,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     current_templates = std::move(pca.templates);
     frame_stats.template_bases = pca.num_bases;
   }
+  // A lattice followed by its lattice points (lattice_point_tracking.h) is matched from the
+  // prediction: the coarse pass, the particles and belief propagation move whole textons, and
+  // their results would not be used.
+  const bool by_points = !s.point_patch.empty();
   Lattice coarse = predicted;
-  if (n > 0 && predicted.NumVisible() > 0) {
+  if (n > 0 && predicted.NumVisible() > 0 && !by_points) {
     TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
     // No coarser than textons of about 8 px: below that a vertex that only one texton holds
     // (the lattice's outer corners) has too little image to stay put.
@@ -457,50 +461,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
 
   frame_stats.global_ms = lap();
 
-  // 2. Particles: second-order dynamics around each texton's track, shifted by the global
-  //    correction, scored by the image likelihood at a coarse level.
-  const int level = std::min(o.particles.score_level, pyramid.num_levels() - 1);
-  const double level_scale = 1.0 / (1 << level);
-  const TemplateBank score_bank = TemplateBank::Build(current_templates, level + 1);
-  const std::vector<TemplateSample> score_samples =
-      TemplateSamples(score_bank.level[level][0].size());
-  PairwiseMrf mrf;
-  mrf.num_states.assign(n, o.particles.num_particles);
-  mrf.log_unary.resize(n);
-  std::vector<std::vector<cv::Point2d>> particle_centre(n);
-  for (int k = 0; k < n; ++k) {
-    TextonTrack& t = s.textons[k];
-    const double sigma = o.particles.sigma_fraction * QuadMeanSide(t.quad);
-    t.particles->Predict(ConstantVelocityDynamics{Eigen::Vector2d(sigma, sigma)}, s.rng);
-    // The particles' own prediction is the constant-velocity one, 2 c_{t-1} - c_{t-2}: move
-    // them by everything the global motion and the coarse alignment added to it.
-    const cv::Point2d constant_velocity = 2.0 * QuadCentre(t.quad) - QuadCentre(t.previous);
-    t.particles->Shift(ToVector(QuadCentre(coarse.textons[k].quad) - constant_velocity));
-  }
-  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      const TextonTrack& t = s.textons[k];
-      const Quad& base = coarse.textons[k].quad;
-      const cv::Point2d base_centre = QuadCentre(base);
-      const double v = std::max(t.visibility, 0.1);
-      auto& unary = mrf.log_unary[k];
-      unary.resize(o.particles.num_particles);
-      particle_centre[k].resize(o.particles.num_particles);
-      for (int p = 0; p < o.particles.num_particles; ++p) {
-        const cv::Point2d centre = ToPoint(t.particles->particle(p));
-        particle_centre[k][p] = centre;
-        Quad q = Translate(base, centre - base_centre);
-        for (cv::Point2d& corner : q) corner *= level_scale;
-        const double ncc =
-            SampledNcc(pyramid.image[level], score_bank.level[level][k], score_samples, q);
-        unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc) / v;
-      }
-    }
-  });
-
-  frame_stats.particles_ms = lap();
-
-  // 3. Belief propagation over the particles with springs between texton centres.
+  // The springs between texton centres, with the rest lengths they have come to (eq. 14).
   SpringNetwork springs(predicted, o.springs);
   for (size_t e = 0; e < springs.springs().size(); ++e) {
     const SpringNetwork::Spring& sp = springs.springs()[e];
@@ -509,35 +470,81 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     auto it = s.rest_length.find(key);
     if (it != s.rest_length.end()) springs.SetRestLength(e, it->second);
   }
-  mrf.edges.resize(springs.springs().size());
-  cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
-    for (int e = r.start; e < r.end; ++e) {
-      const SpringNetwork::Spring& sp = springs.springs()[e];
-      PairwiseMrf::Edge& edge = mrf.edges[e];
-      edge.a = sp.a;
-      edge.b = sp.b;
-      const int np = o.particles.num_particles;
-      edge.log_potential.resize(size_t(np) * np);
-      const double va = s.textons[sp.a].visibility;
-      const double vb = s.textons[sp.b].visibility;
-      for (int x = 0; x < np; ++x) {
-        for (int y = 0; y < np; ++y) {
-          edge.log_potential[size_t(x) * np + y] = springs.LogPotential(
-              sp, particle_centre[sp.a][x], particle_centre[sp.b][y], va, vb);
-        }
-      }
-    }
-  });
   Lattice inferred = coarse;
-  if (n > 0) {
-    const BeliefPropagationResult bp = RunBeliefPropagation(mrf, o.bp);
-    frame_stats.bp_iterations = bp.iterations;
+  if (!by_points) {
+    // 2. Particles: second-order dynamics around each texton's track, shifted by the global
+    //    correction, scored by the image likelihood at a coarse level.
+    const int level = std::min(o.particles.score_level, pyramid.num_levels() - 1);
+    const double level_scale = 1.0 / (1 << level);
+    const TemplateBank score_bank = TemplateBank::Build(current_templates, level + 1);
+    const std::vector<TemplateSample> score_samples =
+        TemplateSamples(score_bank.level[level][0].size());
+    PairwiseMrf mrf;
+    mrf.num_states.assign(n, o.particles.num_particles);
+    mrf.log_unary.resize(n);
+    std::vector<std::vector<cv::Point2d>> particle_centre(n);
     for (int k = 0; k < n; ++k) {
       TextonTrack& t = s.textons[k];
-      const cv::Point2d mean = ToPoint(t.particles->Mean(bp.belief[k]));
-      const cv::Point2d shift = mean - QuadCentre(coarse.textons[k].quad);
-      inferred.textons[k].quad = Translate(coarse.textons[k].quad, shift);
-      t.particles->Resample(bp.belief[k], s.rng);
+      const double sigma = o.particles.sigma_fraction * QuadMeanSide(t.quad);
+      t.particles->Predict(ConstantVelocityDynamics{Eigen::Vector2d(sigma, sigma)}, s.rng);
+      // The particles' own prediction is the constant-velocity one, 2 c_{t-1} - c_{t-2}: move
+      // them by everything the global motion and the coarse alignment added to it.
+      const cv::Point2d constant_velocity = 2.0 * QuadCentre(t.quad) - QuadCentre(t.previous);
+      t.particles->Shift(ToVector(QuadCentre(coarse.textons[k].quad) - constant_velocity));
+    }
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const TextonTrack& t = s.textons[k];
+        const Quad& base = coarse.textons[k].quad;
+        const cv::Point2d base_centre = QuadCentre(base);
+        const double v = std::max(t.visibility, 0.1);
+        auto& unary = mrf.log_unary[k];
+        unary.resize(o.particles.num_particles);
+        particle_centre[k].resize(o.particles.num_particles);
+        for (int p = 0; p < o.particles.num_particles; ++p) {
+          const cv::Point2d centre = ToPoint(t.particles->particle(p));
+          particle_centre[k][p] = centre;
+          Quad q = Translate(base, centre - base_centre);
+          for (cv::Point2d& corner : q) corner *= level_scale;
+          const double ncc =
+              SampledNcc(pyramid.image[level], score_bank.level[level][k], score_samples, q);
+          unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc) / v;
+        }
+      }
+    });
+
+    frame_stats.particles_ms = lap();
+
+    // 3. Belief propagation over the particles with the springs.
+    mrf.edges.resize(springs.springs().size());
+    cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
+      for (int e = r.start; e < r.end; ++e) {
+        const SpringNetwork::Spring& sp = springs.springs()[e];
+        PairwiseMrf::Edge& edge = mrf.edges[e];
+        edge.a = sp.a;
+        edge.b = sp.b;
+        const int np = o.particles.num_particles;
+        edge.log_potential.resize(size_t(np) * np);
+        const double va = s.textons[sp.a].visibility;
+        const double vb = s.textons[sp.b].visibility;
+        for (int x = 0; x < np; ++x) {
+          for (int y = 0; y < np; ++y) {
+            edge.log_potential[size_t(x) * np + y] = springs.LogPotential(
+                sp, particle_centre[sp.a][x], particle_centre[sp.b][y], va, vb);
+          }
+        }
+      }
+    });
+    if (n > 0) {
+      const BeliefPropagationResult bp = RunBeliefPropagation(mrf, o.bp);
+      frame_stats.bp_iterations = bp.iterations;
+      for (int k = 0; k < n; ++k) {
+        TextonTrack& t = s.textons[k];
+        const cv::Point2d mean = ToPoint(t.particles->Mean(bp.belief[k]));
+        const cv::Point2d shift = mean - QuadCentre(coarse.textons[k].quad);
+        inferred.textons[k].quad = Translate(coarse.textons[k].quad, shift);
+        t.particles->Resample(bp.belief[k], s.rng);
+      }
     }
   }
 
@@ -549,27 +556,26 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   std::vector<double> drift(n, 0.0);
   MeshAlignResult final_alignment;
   if (n > 0) {
-    // Weights: the previous visibility, lowered at once where the inferred position already
-    // shows something else (an occluder arriving), so that it does not drag its neighbours.
-    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
-      for (int k = range.start; k < range.end; ++k) {
-        const TextonTrack& t = s.textons[k];
-        const Appearance a = MeasureAppearance(gray, t.current_template, s.samples_at_level[0],
-                                               inferred.textons[k].quad, 2.0 * t.typical_scale,
-                                               o.occlusion);
-        refined.textons[k].visibility =
-            std::max(std::min(t.visibility, a.inlier_fraction), 0.05);
-      }
-    });
-    if (!s.point_patch.empty()) {
+    if (by_points) {
       // From the prediction (the last points moved with their textons' velocity and the global
       // motion). The coarse pass and the particles move whole textons by what best fits their
       // warped insides, up to a look-alike lattice point half a diagonal away (under water:
       // 1.01 px rmse from the prediction, 1.18 from the coarse pass, 2.15 from the particles').
-      Lattice start = predicted;
-      for (int k = 0; k < n; ++k) start.textons[k].visibility = refined.textons[k].visibility;
-      refined = MatchLatticePoints(gray, s.point_patch, start, o.lattice_points, &s.edge_point_patches).lattice;
+      refined = MatchLatticePoints(gray, s.point_patch, predicted, o.lattice_points,
+                                   &s.edge_point_patches).lattice;
     } else {
+      // Weights: the previous visibility, lowered at once where the inferred position already
+      // shows something else (an occluder arriving), so that it does not drag its neighbours.
+      cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+          const TextonTrack& t = s.textons[k];
+          const Appearance a = MeasureAppearance(gray, t.current_template, s.samples_at_level[0],
+                                                 inferred.textons[k].quad, 2.0 * t.typical_scale,
+                                                 o.occlusion);
+          refined.textons[k].visibility =
+              std::max(std::min(t.visibility, a.inlier_fraction), 0.05);
+        }
+      });
       TextonMesh mesh = TextonMesh::FromLattice(refined, o.coupling);
       // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
       // it starts from (MeshAlignOptions::shape_weight).
@@ -603,7 +609,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
                                         refined.textons[k].quad, 2.0 * t.typical_scale, o.occlusion);
     }
   });
-  if (!s.point_patch.empty() && n > 0) {
+  if (by_points && n > 0) {
     // No alignment gave a residual: the robust residual scale of the seen textons stands in.
     double sum_sq = 0.0;
     int seen = 0;
