@@ -136,7 +136,8 @@ struct TrackerOptions {
   // shared corners. 0 = off.
   double loose_shape_weight = 0.1;
   // A loose lattice that detection matched by its lattice points (a checkerboard under water)
-  // is followed by them in place of the quad alignments (lattice_point_tracking.h).
+  // is followed by them from the prediction, in place of the coarse pass, the particles, belief
+  // propagation and the quad alignments (lattice_point_tracking.h).
   LatticePointOptions lattice_points;
   // Seed of the particle noise; the same input and seed give the same output.
   uint64_t seed = 1;
