@@ -25,11 +25,9 @@ ControlPoints CellControlPoints(const TextonMesh& mesh,
     }
   }
   // The cell's own corners always come from the cell (loose textons own theirs).
-  constexpr int kDi[4] = {0, 1, 0, 1};
-  constexpr int kDj[4] = {0, 0, 1, 1};
   for (int k = 0; k < 4; ++k) {
-    g[Index(kDi[k], kDj[k])] = vertices[c.corner[k]];
-    measured[Index(kDi[k], kDj[k])] = true;
+    g[Index(kCornerDi[k], kCornerDj[k])] = vertices[c.corner[k]];
+    measured[Index(kCornerDi[k], kCornerDj[k])] = true;
   }
   // A missing control point is extrapolated along a line of the lattice from the two points
   // beside it and, where it is measured, the one beyond: quadratically (the second difference

@@ -6,15 +6,17 @@
 
 namespace nrt {
 
+cv::Mat GrayToFloat(const cv::Mat& gray) {
+  if (gray.depth() != CV_8U) return gray;
+  cv::Mat out;
+  gray.convertTo(out, CV_32F, 1.0 / 255.0);
+  return out;
+}
+
 GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels) {
   NRT_CHECK(gray.channels() == 1 && num_levels >= 1);
-  cv::Mat base;
-  if (gray.depth() == CV_8U) {
-    gray.convertTo(base, CV_32F, 1.0 / 255.0);
-  } else {
-    NRT_CHECK(gray.depth() == CV_32F);
-    base = gray;
-  }
+  const cv::Mat base = GrayToFloat(gray);
+  NRT_CHECK(base.depth() == CV_32F);
   GrayPyramid pyr;
   pyr.image.push_back(base);
   for (int l = 1; l < num_levels; ++l) {

@@ -22,6 +22,10 @@ struct GrayPyramid {
   int num_levels() const { return static_cast<int>(image.size()); }
 };
 
+// A grey frame as CV_32F: CV_8U is scaled to [0, 1], anything else is returned as it is (the
+// caller checks the type).
+cv::Mat GrayToFloat(const cv::Mat& gray);
+
 // `gray` is CV_32FC1 (or CV_8UC1, scaled to [0, 1]). Stops early when a level would be smaller
 // than 16 px on a side. Fills every member.
 GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);

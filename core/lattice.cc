@@ -63,4 +63,16 @@ const Lattice* LatticeSequence::FindFrame(int index) const {
   return nullptr;
 }
 
+std::map<std::pair<int, int>, LatticePointUse> LatticePointUses(const Lattice& lattice) {
+  std::map<std::pair<int, int>, LatticePointUse> uses;
+  for (const Texton& t : lattice.textons) {
+    for (int c = 0; c < 4; ++c) {
+      LatticePointUse& use = uses[{t.i + kCornerDi[c], t.j + kCornerDj[c]}];
+      ++use.textons;
+      use.at = t.quad[c];
+    }
+  }
+  return uses;
+}
+
 }  // namespace nrt

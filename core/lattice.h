@@ -35,6 +35,10 @@ std::optional<Coupling> ParseCoupling(const std::string& name);
 // (i+1,j+1)), px.
 using Quad = std::array<cv::Point2d, 4>;
 
+// Corner k of the texton at cell (i, j) is lattice point (i + kCornerDi[k], j + kCornerDj[k]).
+inline constexpr int kCornerDi[4] = {0, 1, 0, 1};
+inline constexpr int kCornerDj[4] = {0, 0, 1, 1};
+
 // Mean of the four corners (the paper's c_m, eq. 4).
 cv::Point2d QuadCentre(const Quad& quad);
 // Area of the quad c1 c2 c4 c3 (shoelace), px^2, positive for either orientation.
@@ -67,6 +71,14 @@ struct Lattice {
   std::map<std::pair<int, int>, int> IndexByCell() const;
   int NumVisible() const;
 };
+
+// A lattice point as the textons see it: how many hold it as a corner (4 inside the pattern,
+// fewer on its edge) and where the last of them, in lattice order, puts it.
+struct LatticePointUse {
+  int textons = 0;
+  cv::Point2d at{0, 0};
+};
+std::map<std::pair<int, int>, LatticePointUse> LatticePointUses(const Lattice& lattice);
 
 // A whole shot: what an nrt-lattice v1 file holds.
 struct LatticeSequence {

@@ -289,17 +289,8 @@ class Grower {
     const int half = std::max(3, static_cast<int>(std::lround(0.5 * QuadMeanSide(q0))));
     constexpr int kRadius = 2;
     const int size = 2 * (half + kRadius + 2) + 1;
-    cv::Mat sum = cv::Mat::zeros(size, size, CV_32FC1), patch;
-    int n = 0;
-    for (const auto& [cell, quad] : known_) {
-      for (const cv::Point2d& p : quad) {
-        cv::getRectSubPix(gray_, cv::Size(size, size), cv::Point2f(p), patch);
-        sum += patch;
-        ++n;
-      }
-    }
-    if (n < 8) return;
-    const cv::Mat mean = sum / n;
+    const cv::Mat mean = MeanCornerNeighbourhood(cv::Size(size, size));
+    if (mean.empty()) return;
     const cv::Point2d centre((size - 1) * 0.5, (size - 1) * 0.5);
     const auto found = FindSymmetryCentre(mean, centre, half, kRadius, options_.min_symmetry_ncc);
     if (!found) return;
@@ -469,36 +460,34 @@ class Grower {
   void RealignStrayEdgePoints() {
     const double stray_fraction = options_.max_edge_point_offset;
     if (stray_fraction <= 0) return;
-    constexpr int kDi[4] = {0, 1, 0, 1};
-    constexpr int kDj[4] = {0, 0, 1, 1};
-    std::map<CellKey, int> count;
-    std::map<CellKey, cv::Point2d> at;
+    Lattice lattice;  // In cell order, as the points were read before.
     for (const auto& [cell, quad] : known_) {
-      for (int c = 0; c < 4; ++c) {
-        const CellKey key{cell.first + kDi[c], cell.second + kDj[c]};
-        ++count[key];
-        at[key] = quad[c];
-      }
+      Texton t;
+      t.i = cell.first;
+      t.j = cell.second;
+      t.quad = quad;
+      lattice.textons.push_back(t);
     }
+    auto uses = LatticePointUses(lattice);
     auto edge = [&](const CellKey& key) {
-      auto it = count.find(key);
-      return it != count.end() && it->second < 4;
+      auto it = uses.find(key);
+      return it != uses.end() && it->second.textons < 4;
     };
     const double side = QuadMeanSide(known_.at({0, 0}));
     // The worst first, one at a time: a stray point also pulls its neighbours' midpoints.
     std::map<CellKey, cv::Point2d> moved;
-    for (size_t round = 0; round < count.size(); ++round) {
+    for (size_t round = 0; round < uses.size(); ++round) {
       double worst = stray_fraction * side;
       CellKey worst_key;
       cv::Point2d worst_mid;
-      for (const auto& [key, n] : count) {
-        if (n >= 4 || moved.count(key)) continue;
+      for (const auto& [key, use] : uses) {
+        if (use.textons >= 4 || moved.count(key)) continue;
         for (const auto& [di, dj] : {std::pair{1, 0}, std::pair{0, 1}}) {
           const CellKey before{key.first - di, key.second - dj}, after{key.first + di, key.second + dj};
           if (!edge(before) || !edge(after)) continue;
-          const cv::Point2d mid = 0.5 * (at[before] + at[after]);
-          if (cv::norm(at[key] - mid) > worst) {
-            worst = cv::norm(at[key] - mid);
+          const cv::Point2d mid = 0.5 * (uses[before].at + uses[after].at);
+          if (cv::norm(use.at - mid) > worst) {
+            worst = cv::norm(use.at - mid);
             worst_key = key;
             worst_mid = mid;
           }
@@ -507,14 +496,29 @@ class Grower {
       if (worst <= stray_fraction * side) break;
       double score = -1.0;
       const cv::Point2d p = MatchCorner(worst_mid, 0.25 * corner_search_px_, &score);
-      at[worst_key] = moved[worst_key] = score >= options_.min_corner_ncc ? p : worst_mid;
+      uses[worst_key].at = moved[worst_key] = score >= options_.min_corner_ncc ? p : worst_mid;
     }
     for (auto& [cell, quad] : known_) {
       for (int c = 0; c < 4; ++c) {
-        auto it = moved.find({cell.first + kDi[c], cell.second + kDj[c]});
+        auto it = moved.find({cell.first + kCornerDi[c], cell.second + kCornerDj[c]});
         if (it != moved.end()) quad[c] = it->second;
       }
     }
+  }
+
+  // The mean of the `size` neighbourhoods at every texton's corners (a shared point counts once
+  // per texton), or empty with fewer than 8 corners.
+  cv::Mat MeanCornerNeighbourhood(cv::Size size) const {
+    cv::Mat sum = cv::Mat::zeros(size, CV_32FC1), patch;
+    int n = 0;
+    for (const auto& [cell, quad] : known_) {
+      for (const cv::Point2d& p : quad) {
+        cv::getRectSubPix(gray_, size, cv::Point2f(p), patch);
+        sum += patch;
+        ++n;
+      }
+    }
+    return n < 8 ? cv::Mat() : cv::Mat(sum / n);
   }
 
   // Every lattice point was matched to the marked c1's neighbourhood, so all inherit where that
@@ -526,19 +530,8 @@ class Grower {
   void CentreOnMeanCorner() {
     // cornerSubPix's window of the neighbourhood's half size needs a margin around it.
     const int window = corner_patch_.cols / 2;
-    const cv::Size size(2 * window + 7, 2 * window + 7);
-    cv::Mat sum = cv::Mat::zeros(size, CV_32FC1);
-    int n = 0;
-    cv::Mat patch;
-    for (const auto& [cell, quad] : known_) {
-      for (const cv::Point2d& p : quad) {
-        cv::getRectSubPix(gray_, size, cv::Point2f(p), patch);
-        sum += patch;
-        ++n;
-      }
-    }
-    if (n < 8) return;
-    const cv::Mat mean = sum / n;
+    const cv::Mat mean = MeanCornerNeighbourhood(cv::Size(2 * window + 7, 2 * window + 7));
+    if (mean.empty()) return;
     const cv::Point2f centre((mean.cols - 1) * 0.5f, (mean.rows - 1) * 0.5f);
     std::vector<cv::Point2f> corner = {centre};
     cv::cornerSubPix(mean, corner, cv::Size(window, window), cv::Size(-1, -1),
@@ -564,8 +557,6 @@ class Grower {
   void EvaluateByCorners(Candidate* c) const {
     // Lattice points already placed by known textons start from there, with a small search:
     // the pattern's lattice points are alike, so their textons meet there.
-    constexpr int kDi[4] = {0, 1, 0, 1};
-    constexpr int kDj[4] = {0, 0, 1, 1};
     std::array<double, 4> radius;
     std::array<bool, 4> shared{};
     cv::Point2d correction(0, 0);
@@ -574,7 +565,7 @@ class Grower {
       cv::Point2d sum(0, 0);
       int n = 0;
       for (int m = 0; m < 4; ++m) {
-        auto it = known_.find({c->cell.first + kDi[k] - kDi[m], c->cell.second + kDj[k] - kDj[m]});
+        auto it = known_.find({c->cell.first + kCornerDi[k] - kCornerDi[m], c->cell.second + kCornerDj[k] - kCornerDj[m]});
         if (it == known_.end()) continue;
         sum += it->second[m];
         ++n;
@@ -714,15 +705,13 @@ class Grower {
   // textons, or it belongs to another lattice row (a topology violation).
   bool SharesCornersConsistently(const Candidate& c) const {
     if (options_.coupling != Coupling::kTight) return true;
-    constexpr int kDi[4] = {0, 1, 0, 1};
-    constexpr int kDj[4] = {0, 0, 1, 1};
     const double tolerance = options_.max_shared_corner_offset * QuadMeanSide(c.quad);
     for (int k = 0; k < 4; ++k) {
-      const int pi = c.cell.first + kDi[k];
-      const int pj = c.cell.second + kDj[k];
+      const int pi = c.cell.first + kCornerDi[k];
+      const int pj = c.cell.second + kCornerDj[k];
       // Every known texton that has lattice point (pi, pj) as a corner.
       for (int m = 0; m < 4; ++m) {
-        auto it = known_.find({pi - kDi[m], pj - kDj[m]});
+        auto it = known_.find({pi - kCornerDi[m], pj - kCornerDj[m]});
         if (it == known_.end()) continue;
         if (cv::norm(it->second[m] - c.quad[k]) > tolerance) return false;
       }
@@ -1013,12 +1002,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   if (gray_in.empty() || gray_in.channels() != 1) {
     return InvalidArgument("DetectLattice needs a single-channel frame");
   }
-  cv::Mat gray;
-  if (gray_in.depth() == CV_8U) {
-    gray_in.convertTo(gray, CV_32F, 1.0 / 255.0);
-  } else {
-    gray = gray_in;
-  }
+  const cv::Mat gray = GrayToFloat(gray_in);
   NRT_RETURN_IF_ERROR(ValidateTextonPoints(points, gray.cols, gray.rows));
   std::array<bool, 3> snapped{false, false, false};
   TextonPoints start =

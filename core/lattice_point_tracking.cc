@@ -14,13 +14,12 @@
 namespace nrt {
 namespace {
 
-constexpr int kDi[4] = {0, 1, 0, 1};
-constexpr int kDj[4] = {0, 0, 1, 1};
 
 struct LatticePoint {
   cv::Point2d corner_sum{0, 0};
   double side_sum = 0.0;
   int count = 0;
+  const cv::Mat* patch = nullptr;  // The neighbourhood it is matched with.
   cv::Point2d start{0, 0};
   cv::Point2d found{0, 0};
   bool matched = false;
@@ -66,22 +65,20 @@ LatticePointResult MatchLatticePoints(const cv::Mat& gray,
   for (const Texton& t : lattice.textons) {
     const double side = QuadMeanSide(t.quad);
     for (int c = 0; c < 4; ++c) {
-      LatticePoint& p = points[{t.i + kDi[c], t.j + kDj[c]}];
+      LatticePoint& p = points[{t.i + kCornerDi[c], t.j + kCornerDj[c]}];
       p.corner_sum += t.quad[c];
       p.side_sum += side;
       ++p.count;
     }
   }
   std::vector<LatticePoint*> order;
-  std::vector<const cv::Mat*> order_patch;
   for (auto& [key, point] : points) {
     order.push_back(&point);
-    const cv::Mat* own = nullptr;
-    if (own_patches) {
+    point.patch = &patch;
+    if (own_patches && point.count < 4) {
       auto it = own_patches->find(key);
-      if (it != own_patches->end()) own = &it->second;
+      if (it != own_patches->end()) point.patch = &it->second;
     }
-    order_patch.push_back(own && point.count < 4 ? own : &patch);
   }
   cv::parallel_for_(cv::Range(0, static_cast<int>(order.size())), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
@@ -89,7 +86,7 @@ LatticePointResult MatchLatticePoints(const cv::Mat& gray,
       const double inv = 1.0 / p.count;
       p.start = p.corner_sum * inv;
       double score = -1.0;
-      p.found = p.start + MatchPatchNear(gray, *order_patch[k], p.start,
+      p.found = p.start + MatchPatchNear(gray, *p.patch, p.start,
                                          static_cast<int>(std::ceil(options.search_fraction * p.side_sum * inv)),
                                          &score);
       p.matched = score >= options.min_ncc;
@@ -145,7 +142,7 @@ LatticePointResult MatchLatticePoints(const cv::Mat& gray,
     Texton& t = result.lattice.textons[k];
     int found = 0;
     for (int c = 0; c < 4; ++c) {
-      const std::pair<int, int> key{t.i + kDi[c], t.j + kDj[c]};
+      const std::pair<int, int> key{t.i + kCornerDi[c], t.j + kCornerDj[c]};
       found += points.at(key).matched ? 1 : 0;
       auto it = placed.find(key);
       if (it != placed.end()) t.quad[c] = it->second;

@@ -76,9 +76,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Lattice-point offsets of a texton's corners c1..c4 from its cell (i, j).
-constexpr int kCornerDi[4] = {0, 1, 0, 1};
-constexpr int kCornerDj[4] = {0, 0, 1, 1};
 
 // Inlier fraction from which a texton counts as well seen (its residual scale and gain become
 // the references of later frames).
@@ -302,24 +299,14 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   if (options.coupling == Coupling::kLoose && options.lattice_points.enabled &&
       detection.matched_lattice_points) {
     const Texton& marked = *detection.lattice.Find(0, 0);
-    cv::Mat gray_float = gray;
-    if (gray.depth() == CV_8U) gray.convertTo(gray_float, CV_32F, 1.0 / 255.0);
-    s.point_patch = ExtractLatticePointPatch(gray_float, marked.quad[0], QuadMeanSide(marked.quad),
-                                             options.lattice_points);
+    const cv::Mat gray_float = GrayToFloat(gray);
+    const double side = QuadMeanSide(marked.quad);
+    s.point_patch = ExtractLatticePointPatch(gray_float, marked.quad[0], side, options.lattice_points);
     // A point on the pattern's edge has background in its neighbourhood, which the marked
     // c1's lacks: such points are matched with their own neighbourhood of the first frame.
-    std::map<CellKey, std::pair<int, cv::Point2d>> points;
-    for (const Texton& t : detection.lattice.textons) {
-      for (int c = 0; c < 4; ++c) {
-        auto& [count, at] = points[{t.i + kCornerDi[c], t.j + kCornerDj[c]}];
-        ++count;
-        at = t.quad[c];
-      }
-    }
-    for (const auto& [key, point] : points) {
-      if (point.first == 4) continue;
-      s.edge_point_patches[key] = ExtractLatticePointPatch(gray_float, point.second,
-                                                           QuadMeanSide(marked.quad), options.lattice_points);
+    for (const auto& [key, use] : LatticePointUses(detection.lattice)) {
+      if (use.textons == 4) continue;
+      s.edge_point_patches[key] = ExtractLatticePointPatch(gray_float, use.at, side, options.lattice_points);
     }
   }
   s.pyramid_levels = std::max({options.align.num_levels, options.global_align.num_levels,
@@ -359,12 +346,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   };
   State& s = *state_;
   const TrackerOptions& o = options_;
-  cv::Mat gray;
-  if (gray_in.depth() == CV_8U) {
-    gray_in.convertTo(gray, CV_32F, 1.0 / 255.0);
-  } else {
-    gray = gray_in;
-  }
+  const cv::Mat gray = GrayToFloat(gray_in);
   if (gray.type() != CV_32FC1) return InvalidArgument("LatticeTracker::Track needs a grey frame");
   ++s.frame_index;
   const GrayPyramid pyramid = BuildGrayPyramid(gray, s.pyramid_levels);

@@ -74,8 +74,6 @@ std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
                                   const std::vector<Quad>& quads,
                                   const std::vector<bool>& reliable,
                                   const LocalMotionOptions& options) {
-  constexpr int kDi[4] = {0, 1, 0, 1};
-  constexpr int kDj[4] = {0, 0, 1, 1};
   using Features = Eigen::Matrix<double, 6, 1>;
   auto features = [](double u, double v) {
     Features f;
@@ -97,7 +95,7 @@ std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
       const double w = std::exp(-(di * di + dj * dj) * inv_two_sigma_sq);
       if (w < 1e-12) continue;
       for (int c = 0; c < 4; ++c) {
-        const Features f = features(di + kDi[c], dj + kDj[c]);
+        const Features f = features(di + kCornerDi[c], dj + kCornerDj[c]);
         normal += w * f * f.transpose();
         rhs += w * f * Eigen::RowVector2d(quads[m][c].x, quads[m][c].y);
       }
@@ -109,7 +107,7 @@ std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
     for (int r = 3; r < 6; ++r) normal(r, r) += 1e-2 * total;
     const Eigen::Matrix<double, 6, 2> coefficients = normal.ldlt().solve(rhs);
     for (int c = 0; c < 4; ++c) {
-      const Eigen::RowVector2d p = features(kDi[c], kDj[c]).transpose() * coefficients;
+      const Eigen::RowVector2d p = features(kCornerDi[c], kCornerDj[c]).transpose() * coefficients;
       out[k][c] = {p[0], p[1]};
     }
   }

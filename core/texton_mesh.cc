@@ -16,9 +16,6 @@ TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
   TextonMesh mesh;
   std::map<std::pair<int, int>, int> vertex_of_point;  // Lattice point -> vertex (tight only).
   std::vector<int> uses;  // Textons that contributed to each vertex, for averaging.
-  // Corner k of texton (i, j) is lattice point (i + di[k], j + dj[k]).
-  constexpr int kDi[4] = {0, 1, 0, 1};
-  constexpr int kDj[4] = {0, 0, 1, 1};
   for (const Texton& t : lattice.textons) {
     Cell cell;
     cell.i = t.i;
@@ -26,7 +23,7 @@ TextonMesh TextonMesh::FromLattice(const Lattice& lattice, Coupling coupling) {
     cell.weight = t.visibility;
     for (int k = 0; k < 4; ++k) {
       if (coupling == Coupling::kTight) {
-        const auto key = std::make_pair(t.i + kDi[k], t.j + kDj[k]);
+        const auto key = std::make_pair(t.i + kCornerDi[k], t.j + kCornerDj[k]);
         auto it = vertex_of_point.find(key);
         if (it == vertex_of_point.end()) {
           it = vertex_of_point.emplace(key, static_cast<int>(mesh.vertices.size())).first;

@@ -15,8 +15,6 @@ namespace {
 using testing::RenderCheckerScene;
 using testing::Scene;
 
-constexpr int kDi[4] = {0, 1, 0, 1};
-constexpr int kDj[4] = {0, 0, 1, 1};
 
 // A checkerboard of 32 px textons seen through a ripple: every point moves by up to 2 px
 // along a wave of 64 px, so a texton's inside bends beyond its two triangles.
@@ -63,7 +61,7 @@ Lattice MakeLattice(const RippledChecker& r, PointOf point) {
       Texton t;
       t.i = i;
       t.j = j;
-      for (int c = 0; c < 4; ++c) t.quad[c] = point(i + kDi[c], j + kDj[c]);
+      for (int c = 0; c < 4; ++c) t.quad[c] = point(i + kCornerDi[c], j + kCornerDj[c]);
       lattice.textons.push_back(t);
     }
   }
@@ -83,7 +81,7 @@ std::pair<double, double> InnerPointError(const RippledChecker& r, const Lattice
   int n = 0;
   for (const Texton& t : lattice.textons) {
     for (int c = 0; c < 4; ++c) {
-      const int i = t.i + kDi[c], j = t.j + kDj[c];
+      const int i = t.i + kCornerDi[c], j = t.j + kCornerDj[c];
       if (i <= r.flat.i0 || i >= r.flat.i1 || j <= r.flat.j0 || j >= r.flat.j1) continue;
       const double e = cv::norm(t.quad[c] - r.Point(i, j));
       sum_sq += e * e;
@@ -127,7 +125,7 @@ TEST(LatticePointTracking, ALookAlikeMatchIsNotTaken) {
   Lattice start = FlatLattice(r, {1.0, 0.5});
   for (Texton& t : start.textons) {
     for (int c = 0; c < 4; ++c) {
-      if (t.i + kDi[c] == 1 && t.j + kDj[c] == 1) t.quad[c] += cv::Point2d(10.0, 10.0);
+      if (t.i + kCornerDi[c] == 1 && t.j + kCornerDj[c] == 1) t.quad[c] += cv::Point2d(10.0, 10.0);
     }
   }
   const cv::Point2d look_alike = r.Warped(r.flat.Point(1.5, 1.5));
@@ -187,8 +185,8 @@ TEST(LatticePointTracking, EdgePointsFollowTheirOwnNeighbourhood) {
     int n = 0;
     for (const Texton& t : result.lattice.textons) {
       for (int c = 0; c < 4; ++c) {
-        if (!own.count({t.i + kDi[c], t.j + kDj[c]})) continue;
-        const double e = cv::norm(t.quad[c] - (r.Point(t.i + kDi[c], t.j + kDj[c]) + motion));
+        if (!own.count({t.i + kCornerDi[c], t.j + kCornerDj[c]})) continue;
+        const double e = cv::norm(t.quad[c] - (r.Point(t.i + kCornerDi[c], t.j + kCornerDj[c]) + motion));
         sum_sq += e * e;
         ++n;
       }
