@@ -10,8 +10,10 @@
 
 #include "core/check.h"
 #include "core/color.h"
+#include "core/curved_warp.h"
 #include "core/lattice_detector.h"
 #include "core/lattice_tracker.h"
+#include "core/mesh_align.h"
 #include "synth/renderer.h"
 
 namespace nrt {
@@ -68,6 +70,39 @@ BENCHMARK(BM_Detect)
     ->ArgNames({"texton_px", "threads"})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Detect)->Args({32, 0})->ArgNames({"texton_px", "threads"})->Unit(benchmark::kMillisecond);
+
+// One tightly coupled alignment of the whole cloth lattice (~150 textons, full resolution, every
+// sample) with the tracker's drift-correcting options, from frame 0's detected lattice onto
+// frame 1 with frame 0's textons as templates: the kernel that dominates a tracked frame.
+// ms_per_evaluation (one pass over every sample of every cell) measures the kernel alone.
+void BM_AlignMesh(benchmark::State& state) {
+  SetThreads(1);
+  const Shot& shot = ClothShot(32, 2);
+  auto detected = DetectLattice(shot.gray[0], shot.init, DetectOptions());
+  NRT_CHECK(detected.ok());
+  const TextonMesh start = TextonMesh::FromLattice(detected->lattice, Coupling::kTight);
+  const std::vector<cv::Mat> templates = ExtractAlignedTextons(
+      shot.gray[0], start, detected->template_size, /*curved_warp=*/true);
+  const GrayPyramid pyramid = BuildGrayPyramid(shot.gray[1], 1);
+  const TemplateBank bank = TemplateBank::Build(templates, 1);
+  const MeshAlignOptions options = TrackerOptions().drift_align;
+  MeshAlignResult result;
+  double ms = 0.0;
+  int evaluations = 0;
+  for (auto _ : state) {
+    TextonMesh mesh = start;
+    const auto begin = std::chrono::steady_clock::now();
+    result = AlignMesh(pyramid, bank, options, &mesh);
+    ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count();
+    evaluations += result.evaluations;
+  }
+  state.counters["iterations"] = result.iterations;
+  state.counters["evaluations"] = result.evaluations;
+  state.counters["ms_per_evaluation"] = ms / std::max(evaluations, 1);
+  state.counters["cells"] = static_cast<double>(start.cells.size());
+  cv::setNumThreads(-1);
+}
+BENCHMARK(BM_AlignMesh)->Unit(benchmark::kMillisecond);
 
 constexpr int kTrackFrames = 16;
 

@@ -17,6 +17,10 @@ constexpr int kCellParams = 10;  // c1..c4 (x, y), gain, bias.
 // Cost of a template sample that falls outside the image (intensity units squared), so that
 // moving a texton off the image is not a way to lower the cost.
 constexpr double kOutsidePenalty = 0.05;
+// Levenberg-Marquardt after a rejected step: the least damping tried, and the step size
+// (in units of min_step_px) below which a rejected step ends the level.
+constexpr double kMinRejectedDamping = 1e-2;
+constexpr double kRejectedStepFactor = 3.0;
 
 using Matrix10 = Eigen::Matrix<double, kCellParams, kCellParams>;
 using Vector10 = Eigen::Matrix<double, kCellParams, 1>;
@@ -41,34 +45,59 @@ struct LevelState {
 constexpr int kSampleParams = 8;
 constexpr int kTriangleIndex[2][kSampleParams] = {{0, 1, 2, 3, 4, 5, 8, 9},
                                                  {2, 3, 4, 5, 6, 7, 8, 9}};
-// Samples accumulated in float before they are added to the double cell system: bounds the
-// float rounding to sums of a few dozen terms.
+// Samples gathered, and their normal equations summed in float, before they are added to the
+// double cell system: bounds the float rounding to sums of a few dozen terms.
 constexpr int kFloatChunk = 64;
+// Independent partial sums of a dot product: the compiler maps them onto SIMD lanes.
+constexpr int kLanes = 8;
 
-struct FloatNormals {
-  float hessian[2][kSampleParams][kSampleParams];  // Per triangle; lower triangle is used.
-  float gradient[2][kSampleParams];
+// The chunk's Jacobian rows and residuals, per triangle, one column per sample (structure of
+// arrays, so that each normal-equation entry is one dot product over the chunk). Rows and
+// residuals carry the square root of the sample's robust weight.
+struct ChunkJacobian {
+  alignas(32) float j[2][kSampleParams][kFloatChunk];
+  alignas(32) float r[2][kFloatChunk];
+  int count[2] = {0, 0};
 };
 
-// Adds `acc` (weighted by `weight`) into `out` and clears it.
-void FlushNormals(double weight, FloatNormals* acc, CellSystem* out) {
-  for (int r = 0; r < 2; ++r) {
-    const int* index = kTriangleIndex[r];
+float Dot(const float* a, const float* b, int n) {
+  float lane[kLanes] = {};
+  for (int m = 0; m < n; m += kLanes) {
+    for (int l = 0; l < kLanes; ++l) lane[l] += a[m + l] * b[m + l];
+  }
+  float sum = 0.0f;
+  for (int l = 0; l < kLanes; ++l) sum += lane[l];
+  return sum;
+}
+
+// Adds the chunk's normal equations (weighted by `weight`) into `out`; lower triangle only.
+void FlushChunk(double weight, ChunkJacobian* chunk, CellSystem* out) {
+  for (int tri = 0; tri < 2; ++tri) {
+    const int n = chunk->count[tri];
+    if (n == 0) continue;
+    // Zero padding to whole lanes adds nothing to the sums.
+    const int padded = (n + kLanes - 1) / kLanes * kLanes;
+    for (int m = n; m < padded; ++m) {
+      chunk->r[tri][m] = 0.0f;
+      for (int a = 0; a < kSampleParams; ++a) chunk->j[tri][a][m] = 0.0f;
+    }
+    const int* index = kTriangleIndex[tri];
     for (int a = 0; a < kSampleParams; ++a) {
-      out->gradient[index[a]] += weight * acc->gradient[r][a];
+      out->gradient[index[a]] += weight * Dot(chunk->j[tri][a], chunk->r[tri], padded);
       for (int b = 0; b <= a; ++b) {
-        out->hessian(index[a], index[b]) += weight * acc->hessian[r][a][b];
+        out->hessian(index[a], index[b]) +=
+            weight * Dot(chunk->j[tri][a], chunk->j[tri][b], padded);
       }
     }
+    chunk->count[tri] = 0;
   }
-  *acc = FloatNormals{};
 }
 
 // Accumulates one cell's normal equations and cost at vertex positions `quad` (level
 // coordinates). Only the lower triangle of the cell Hessian is filled.
 void AccumulateCell(const LevelState& level,
                     const std::vector<TemplateSample>& samples,
-                    const cv::Mat& templ,
+                    const float* template_values,
                     const std::array<cv::Point2d, 4>& quad,
                     const cv::Point2d* offset,
                     double gain,
@@ -88,10 +117,10 @@ void AccumulateCell(const LevelState& level,
   double sum_sq = 0.0;
   int valid = 0;
   int outside = 0;
-  FloatNormals acc{};
-  for (int chunk = 0; chunk < n; chunk += kFloatChunk) {
-    const int chunk_end = std::min(n, chunk + kFloatChunk);
-    for (int i = chunk; i < chunk_end; ++i) {
+  ChunkJacobian chunk;
+  for (int first = 0; first < n; first += kFloatChunk) {
+    const int chunk_end = std::min(n, first + kFloatChunk);
+    for (int i = first; i < chunk_end; ++i) {
       const TemplateSample& s = samples[i];
       cv::Point2d at = WarpSample(s, quad);
       if (offset) at += offset[i];
@@ -120,39 +149,37 @@ void AccumulateCell(const LevelState& level,
         texel[k] = w00 * p00[k] + w01 * p00[4 + k] + w10 * p10[k] + w11 * p10[4 + k];
       }
       const float value = texel[0];
-      const float t = templ.ptr<float>(static_cast<int>(s.v))[static_cast<int>(s.u)];
+      const float t = template_values[i];
       const double r = gain * t + bias - value;
       ++valid;
       sum_sq += r * r;
       // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
-      float robust = 1.0f;
+      float root_robust = 1.0f;
       const double abs_r = std::abs(r);
       if (huber > 0.0 && abs_r > huber) {
-        robust = static_cast<float>(huber / abs_r);
+        root_robust = static_cast<float>(std::sqrt(huber / abs_r));
         cost += 2.0 * huber * abs_r - huber * huber;
       } else {
         cost += r * r;
       }
-      {
-        const float gx = texel[1];
-        const float gy = texel[2];
-        // Only the three corners of the sample's triangle have non-zero weight.
-        const int tri = s.triangle;
-        const float* w = s.weight.data() + tri;
-        const float j[kSampleParams] = {
-            -w[0] * gx, -w[0] * gy, -w[1] * gx, -w[1] * gy, -w[2] * gx, -w[2] * gy, t, 1.0f};
-        const float rr = robust * static_cast<float>(r);
-        float(*h)[kSampleParams] = acc.hessian[tri];
-        float* g = acc.gradient[tri];
-        // The lower triangle only: FlushNormals reads no more.
-        for (int a = 0; a < kSampleParams; ++a) {
-          const float ja = robust * j[a];
-          g[a] += rr * j[a];
-          for (int b = 0; b <= a; ++b) h[a][b] += ja * j[b];
-        }
-      }
+      // Only the three corners of the sample's triangle have non-zero weight.
+      const int tri = s.triangle;
+      const float* w = s.weight.data() + tri;
+      const float gx = root_robust * texel[1];
+      const float gy = root_robust * texel[2];
+      const int m = chunk.count[tri]++;
+      float(*j)[kFloatChunk] = chunk.j[tri];
+      j[0][m] = -w[0] * gx;
+      j[1][m] = -w[0] * gy;
+      j[2][m] = -w[1] * gx;
+      j[3][m] = -w[1] * gy;
+      j[4][m] = -w[2] * gx;
+      j[5][m] = -w[2] * gy;
+      j[6][m] = root_robust * t;
+      j[7][m] = root_robust;
+      chunk.r[tri][m] = root_robust * static_cast<float>(r);
     }
-    FlushNormals(weight, &acc, out);
+    FlushChunk(weight, &chunk, out);
   }
   out->valid = valid;
   out->sum_sq = sum_sq;
@@ -194,6 +221,12 @@ Status MeshAlignOptions::Validate() const {
   if (!(min_step_px > 0)) return InvalidArgument("MeshAlignOptions.min_step_px must be > 0");
   if (!(initial_damping >= 0)) {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
+  }
+  if (!(min_relative_decrease >= 0)) {
+    return InvalidArgument("MeshAlignOptions.min_relative_decrease must be >= 0");
+  }
+  if (!(convergence_min_weight >= 0)) {
+    return InvalidArgument("MeshAlignOptions.convergence_min_weight must be >= 0");
   }
   if (!(anchor_weight >= 0)) return InvalidArgument("MeshAlignOptions.anchor_weight must be >= 0");
   if (!(shape_weight >= 0)) return InvalidArgument("MeshAlignOptions.shape_weight must be >= 0");
@@ -327,6 +360,14 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   Eigen::VectorXd gradient(num_unknowns);
   Eigen::VectorXd diag(num_unknowns);
 
+  // Vertices whose steps decide convergence (MeshAlignOptions::convergence_min_weight); all of
+  // them when no cell is seen well enough.
+  std::vector<char> judged(num_vertices, 0);
+  for (const TextonMesh::Cell& cell : mesh->cells) {
+    if (cell.weight < options.convergence_min_weight) continue;
+    for (int k : cell.corner) judged[k] = 1;
+  }
+  if (std::find(judged.begin(), judged.end(), 1) == judged.end()) judged.assign(num_vertices, 1);
   const int finest = std::min(options.finest_level, levels - 1);
   int refreshes_left =
       options.curved_warp && !mesh->neighbourhood.empty() ? options.curved_refreshes : 0;
@@ -352,6 +393,15 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         }
       }
       samples = std::move(kept);
+    }
+    // Each cell's template in sample order, read once per level rather than per evaluation.
+    std::vector<std::vector<float>> template_values(num_cells);
+    for (int c = 0; c < num_cells; ++c) {
+      template_values[c].resize(samples.size());
+      for (size_t k = 0; k < samples.size(); ++k) {
+        template_values[c][k] =
+            templates[c].ptr<float>(static_cast<int>(samples[k].v))[static_cast<int>(samples[k].u)];
+      }
     }
     const bool curved = options.curved_warp && !mesh->neighbourhood.empty();
     std::vector<cv::Point2d> x(num_vertices);
@@ -394,11 +444,12 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level, samples, templates[c], quad_of(pts, c),
+          AccumulateCell(level, samples, template_values[c].data(), quad_of(pts, c),
                          offsets[c].empty() ? nullptr : offsets[c].data(), g[c], b[c], w,
                          options.huber_threshold, &(*out)[c]);
         }
       });
+      ++result.evaluations;
       double cost = 0.0;
       for (const CellSystem& s : *out) cost += s.cost;
       return cost;
@@ -506,6 +557,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         for (int v = 0; v < num_vertices; ++v) {
           x_new[v].x = x[v].x + delta[2 * v];
           x_new[v].y = x[v].y + delta[2 * v + 1];
+          if (!judged[v]) continue;
           max_step = std::max({max_step, std::abs(delta[2 * v]), std::abs(delta[2 * v + 1])});
         }
         for (int c = 0; c < num_cells; ++c) {
@@ -524,13 +576,22 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           gain.swap(gain_new);
           bias.swap(bias_new);
           systems.swap(trial);
+          const double old_cost = cost;
           cost = new_cost;
-          if (max_step / scale < options.min_step_px) level_converged = true;
+          // Converged when the judged vertices stop moving, or when a step gains next to nothing
+          // (a vertex sliding slowly along a weakly determined direction).
+          if (max_step / scale < options.min_step_px ||
+              old_cost - new_cost < options.min_relative_decrease * old_cost) {
+            level_converged = true;
+          }
         } else {
-          damping = std::max(damping * 10.0, 1e-6);
+          // Damping relative to the Hessian diagonal changes the step only from about 1e-2 on:
+          // start there rather than spend evaluations on damping that changes nothing.
+          damping = std::max(damping * 10.0, kMinRejectedDamping);
           // No descent direction left at any damping, or the step that fails to descend is
-          // already below the tolerance: at a minimum to within min_step_px.
-          if (damping > 1e8 || max_step / scale < options.min_step_px) {
+          // within a few times the tolerance: the cost's bilinear-interpolation noise floor,
+          // where a step of 0.02 px no longer lowers it.
+          if (damping > 1e8 || max_step / scale < kRejectedStepFactor * options.min_step_px) {
             level_converged = true;
             break;
           }

@@ -32,6 +32,14 @@ struct MeshAlignOptions {
   int max_iterations = 30;
   // Stop a level when no vertex moves more than this (px of level 0). Notes C: 0.01 px.
   double min_step_px = 0.01;
+  // A level also ends when an accepted step lowers the cost by less than this fraction of it:
+  // a vertex that slides along a weakly determined direction (the edge of an occluder) by a
+  // tenth of a pixel an iteration would otherwise hold the whole mesh to max_iterations.
+  double min_relative_decrease = 1e-5;
+  // Only vertices of a cell with at least this weight decide convergence (min_step_px). A
+  // vertex held only by occluded cells has little more than the anchor to fix it and slides on
+  // the occluder's texture; the tracker places such textons from their neighbours.
+  double convergence_min_weight = 0.3;
   // Initial Levenberg-Marquardt damping, relative to the Hessian diagonal. Notes C: 1e-3.
   double initial_damping = 1e-3;
   // Estimate per-texton gain and bias (robust to lighting change); false fixes g = 1, b = 0.
@@ -69,6 +77,7 @@ enum class AlignTermination { kConverged, kMaxIterations, kNoValidPixels };
 struct MeshAlignResult {
   AlignTermination termination = AlignTermination::kNoValidPixels;
   int iterations = 0;           // Over all levels.
+  int evaluations = 0;          // Cost and normal-equation evaluations, rejected steps included.
   double rms_residual = 0.0;    // Final weighted RMS of g T + b - I(W) (image units).
   std::vector<double> cell_rms;  // Per cell, unweighted, over its valid pixels.
   std::vector<double> cell_gain;
