@@ -8,12 +8,12 @@
 
 #include "core/check.h"
 #include "core/curved_warp.h"
+#include "core/normal_equations.h"
 #include "core/texton_geometry.h"
 
 namespace nrt {
 namespace {
 
-constexpr int kCellParams = 10;  // c1..c4 (x, y), gain, bias.
 // Cost of a template sample that falls outside the image (intensity units squared), so that
 // moving a texton off the image is not a way to lower the cost.
 constexpr double kOutsidePenalty = 0.05;
@@ -22,169 +22,11 @@ constexpr double kOutsidePenalty = 0.05;
 constexpr double kMinRejectedDamping = 1e-2;
 constexpr double kRejectedStepFactor = 3.0;
 
-using Matrix10 = Eigen::Matrix<double, kCellParams, kCellParams>;
-using Vector10 = Eigen::Matrix<double, kCellParams, 1>;
-
-struct CellSystem {
-  Matrix10 hessian = Matrix10::Zero();
-  Vector10 gradient = Vector10::Zero();  // J^T r
-  double cost = 0.0;                     // Weighted.
-  double sum_sq = 0.0;                   // Unweighted, valid samples only.
-  int valid = 0;
-  int total = 0;
-};
-
 struct LevelState {
   const cv::Mat* image;
   const cv::Mat* packed;  // CV_32FC4 (image, grad_x, grad_y, 0).
   double scale;           // Level coordinates = level-0 coordinates * scale.
 };
-
-// Jacobian entries of a sample, in float: its triangle's three corners (x, y), gain and bias.
-// Rows of the 10-parameter cell system they land in, per triangle.
-constexpr int kSampleParams = 8;
-constexpr int kTriangleIndex[2][kSampleParams] = {{0, 1, 2, 3, 4, 5, 8, 9},
-                                                 {2, 3, 4, 5, 6, 7, 8, 9}};
-// Samples gathered, and their normal equations summed in float, before they are added to the
-// double cell system: bounds the float rounding to sums of a few dozen terms.
-constexpr int kFloatChunk = 64;
-// Independent partial sums of a dot product: the compiler maps them onto SIMD lanes.
-constexpr int kLanes = 8;
-
-// The chunk's Jacobian rows and residuals, per triangle, one column per sample (structure of
-// arrays, so that each normal-equation entry is one dot product over the chunk). Rows and
-// residuals carry the square root of the sample's robust weight.
-struct ChunkJacobian {
-  alignas(32) float j[2][kSampleParams][kFloatChunk];
-  alignas(32) float r[2][kFloatChunk];
-  int count[2] = {0, 0};
-};
-
-float Dot(const float* a, const float* b, int n) {
-  float lane[kLanes] = {};
-  for (int m = 0; m < n; m += kLanes) {
-    for (int l = 0; l < kLanes; ++l) lane[l] += a[m + l] * b[m + l];
-  }
-  float sum = 0.0f;
-  for (int l = 0; l < kLanes; ++l) sum += lane[l];
-  return sum;
-}
-
-// Adds the chunk's normal equations (weighted by `weight`) into `out`; lower triangle only.
-void FlushChunk(double weight, ChunkJacobian* chunk, CellSystem* out) {
-  for (int tri = 0; tri < 2; ++tri) {
-    const int n = chunk->count[tri];
-    if (n == 0) continue;
-    // Zero padding to whole lanes adds nothing to the sums.
-    const int padded = (n + kLanes - 1) / kLanes * kLanes;
-    for (int m = n; m < padded; ++m) {
-      chunk->r[tri][m] = 0.0f;
-      for (int a = 0; a < kSampleParams; ++a) chunk->j[tri][a][m] = 0.0f;
-    }
-    const int* index = kTriangleIndex[tri];
-    for (int a = 0; a < kSampleParams; ++a) {
-      out->gradient[index[a]] += weight * Dot(chunk->j[tri][a], chunk->r[tri], padded);
-      for (int b = 0; b <= a; ++b) {
-        out->hessian(index[a], index[b]) +=
-            weight * Dot(chunk->j[tri][a], chunk->j[tri][b], padded);
-      }
-    }
-    chunk->count[tri] = 0;
-  }
-}
-
-// Accumulates one cell's normal equations and cost at vertex positions `quad` (level
-// coordinates). Only the lower triangle of the cell Hessian is filled.
-void AccumulateCell(const LevelState& level,
-                    const std::vector<TemplateSample>& samples,
-                    const float* template_values,
-                    const std::array<cv::Point2d, 4>& quad,
-                    const cv::Point2d* offset,
-                    double gain,
-                    double bias,
-                    double weight,
-                    double huber,
-                    CellSystem* out) {
-  *out = CellSystem();
-  const int n = static_cast<int>(samples.size());
-  out->total = n;
-  const cv::Mat& packed = *level.packed;
-  const int cols = packed.cols;
-  const int rows = packed.rows;
-  const size_t step = packed.step1();
-  const float* data = packed.ptr<float>();
-  double cost = 0.0;  // Unweighted; the cell weight multiplies it at the end.
-  double sum_sq = 0.0;
-  int valid = 0;
-  int outside = 0;
-  ChunkJacobian chunk;
-  for (int first = 0; first < n; first += kFloatChunk) {
-    const int chunk_end = std::min(n, first + kFloatChunk);
-    for (int i = first; i < chunk_end; ++i) {
-      const TemplateSample& s = samples[i];
-      cv::Point2d at = WarpSample(s, quad);
-      if (offset) at += offset[i];
-      // Truncation is floor for the non-negative positions that pass the first test.
-      if (!(at.x >= 0.0 && at.y >= 0.0)) {
-        ++outside;
-        continue;
-      }
-      const int x0 = static_cast<int>(at.x);
-      const int y0 = static_cast<int>(at.y);
-      if (x0 + 1 >= cols || y0 + 1 >= rows) {
-        ++outside;
-        continue;
-      }
-      const float fx = static_cast<float>(at.x - x0);
-      const float fy = static_cast<float>(at.y - y0);
-      const float w00 = (1 - fx) * (1 - fy);
-      const float w01 = fx * (1 - fy);
-      const float w10 = (1 - fx) * fy;
-      const float w11 = fx * fy;
-      // Value and gradients with shared weights, in the order SampleWithGradient sums them.
-      const float* p00 = data + static_cast<size_t>(y0) * step + 4 * static_cast<size_t>(x0);
-      const float* p10 = p00 + step;
-      float texel[4];
-      for (int k = 0; k < 4; ++k) {
-        texel[k] = w00 * p00[k] + w01 * p00[4 + k] + w10 * p10[k] + w11 * p10[4 + k];
-      }
-      const float value = texel[0];
-      const float t = template_values[i];
-      const double r = gain * t + bias - value;
-      ++valid;
-      sum_sq += r * r;
-      // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
-      float root_robust = 1.0f;
-      const double abs_r = std::abs(r);
-      if (huber > 0.0 && abs_r > huber) {
-        root_robust = static_cast<float>(std::sqrt(huber / abs_r));
-        cost += 2.0 * huber * abs_r - huber * huber;
-      } else {
-        cost += r * r;
-      }
-      // Only the three corners of the sample's triangle have non-zero weight.
-      const int tri = s.triangle;
-      const float* w = s.weight.data() + tri;
-      const float gx = root_robust * texel[1];
-      const float gy = root_robust * texel[2];
-      const int m = chunk.count[tri]++;
-      float(*j)[kFloatChunk] = chunk.j[tri];
-      j[0][m] = -w[0] * gx;
-      j[1][m] = -w[0] * gy;
-      j[2][m] = -w[1] * gx;
-      j[3][m] = -w[1] * gy;
-      j[4][m] = -w[2] * gx;
-      j[5][m] = -w[2] * gy;
-      j[6][m] = root_robust * t;
-      j[7][m] = root_robust;
-      chunk.r[tri][m] = root_robust * static_cast<float>(r);
-    }
-    FlushChunk(weight, &chunk, out);
-  }
-  out->valid = valid;
-  out->sum_sq = sum_sq;
-  out->cost = weight * (cost + outside * kOutsidePenalty);
-}
 
 // Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position.
 void FitGainBias(const LevelState& level,
@@ -394,10 +236,12 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       }
       samples = std::move(kept);
     }
-    // Each cell's template in sample order, read once per level rather than per evaluation.
+    // Each cell's template in sample order (padded like the weights), read once per level
+    // rather than per evaluation.
+    const SampleWeights weights = SampleWeights::From(samples);
     std::vector<std::vector<float>> template_values(num_cells);
     for (int c = 0; c < num_cells; ++c) {
-      template_values[c].resize(samples.size());
+      template_values[c].assign(weights.padded, 0.0f);
       for (size_t k = 0; k < samples.size(); ++k) {
         template_values[c][k] =
             templates[c].ptr<float>(static_cast<int>(samples[k].v))[static_cast<int>(samples[k].u)];
@@ -414,6 +258,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     // depends only on the lattice's second differences, which the start already has to well
     // under a pixel.
     std::vector<std::vector<cv::Point2d>> offsets(num_cells);
+    std::vector<std::vector<float>> offset_x(num_cells), offset_y(num_cells);  // The same, SoA.
     if (curved) {
       const std::vector<CorrectionWeights> gamma = CurvedWarpCorrection(samples, tsize);
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
@@ -421,8 +266,12 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           if (!HasCurvedWarp(*mesh, c)) continue;
           const ControlPoints control = CellControlPoints(*mesh, c, x);
           offsets[c].resize(samples.size());
+          offset_x[c].assign(weights.padded, 0.0f);
+          offset_y[c].assign(weights.padded, 0.0f);
           for (size_t k = 0; k < samples.size(); ++k) {
             offsets[c][k] = CorrectionOffset(gamma[k], control);
+            offset_x[c][k] = static_cast<float>(offsets[c][k].x);
+            offset_y[c][k] = static_cast<float>(offsets[c][k].y);
           }
         }
       });
@@ -444,9 +293,11 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateCell(level, samples, template_values[c].data(), quad_of(pts, c),
-                         offsets[c].empty() ? nullptr : offsets[c].data(), g[c], b[c], w,
-                         options.huber_threshold, &(*out)[c]);
+          const CellSamples cell{template_values[c].data(),
+                                 offset_x[c].empty() ? nullptr : offset_x[c].data(),
+                                 offset_y[c].empty() ? nullptr : offset_y[c].data()};
+          AccumulateNormals(*level.packed, weights, cell, quad_of(pts, c), g[c], b[c], w,
+                            options.huber_threshold, kOutsidePenalty, &(*out)[c]);
         }
       });
       ++result.evaluations;

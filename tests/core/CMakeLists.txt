@@ -14,6 +14,7 @@ nrt_add_test(core_tests
     lattice_tracker_test.cc
     local_motion_test.cc
     mesh_align_test.cc
+    normal_equations_test.cc
     particle_filter_test.cc
     template_pca_test.cc
     texton_geometry_test.cc

@@ -1,0 +1,352 @@
+#include "core/normal_equations.h"
+
+#include <algorithm>
+#include <cmath>
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define NRT_HAVE_AVX2_KERNEL 1
+#include <immintrin.h>
+#endif
+
+#include "core/check.h"
+
+namespace nrt {
+namespace {
+
+// Samples whose normal equations are summed in float before they are added to the double cell
+// system: bounds the float rounding to sums of a few dozen terms.
+constexpr int kChunk = 64;
+constexpr int kGroup = 8;  // Samples per vector step; SampleWeights pads to it.
+
+// A chunk's Jacobian rows and residuals, one column per sample (structure of arrays: each
+// normal-equation entry is one dot product over the chunk). Samples outside the image have
+// zero rows. Rows and residuals carry the square root of the sample's robust weight.
+struct ChunkJacobian {
+  alignas(32) float j[kCellParams][kChunk];
+  alignas(32) float r[kChunk];
+};
+
+float Dot(const float* a, const float* b, int n) {
+  float lane[kGroup] = {};
+  for (int m = 0; m < n; m += kGroup) {
+    for (int l = 0; l < kGroup; ++l) lane[l] += a[m + l] * b[m + l];
+  }
+  float sum = 0.0f;
+  for (int l = 0; l < kGroup; ++l) sum += lane[l];
+  return sum;
+}
+
+// Adds the first `n` (a multiple of kGroup) columns' normal equations, times `weight`.
+void FlushChunk(const ChunkJacobian& chunk, int n, double weight, CellSystem* out) {
+  for (int a = 0; a < kCellParams; ++a) {
+    out->gradient[a] += weight * Dot(chunk.j[a], chunk.r, n);
+    for (int b = 0; b <= a; ++b) out->hessian(a, b) += weight * Dot(chunk.j[a], chunk.j[b], n);
+  }
+}
+
+// The per-cell constants both implementations use, in float.
+struct CellConstants {
+  float qx[4], qy[4];
+  float gain, bias, huber;
+  float max_x, max_y;  // A sample needs x < max_x and y < max_y for its 2x2 neighbourhood.
+  int step;            // Floats per image row.
+  const float* data;
+
+  CellConstants(const cv::Mat& packed, const std::array<cv::Point2d, 4>& quad, double g, double b,
+                double h) {
+    for (int k = 0; k < 4; ++k) {
+      qx[k] = static_cast<float>(quad[k].x);
+      qy[k] = static_cast<float>(quad[k].y);
+    }
+    gain = static_cast<float>(g);
+    bias = static_cast<float>(b);
+    huber = static_cast<float>(h);
+    max_x = static_cast<float>(packed.cols - 1);
+    max_y = static_cast<float>(packed.rows - 1);
+    step = static_cast<int>(packed.step1());
+    data = packed.ptr<float>();
+  }
+};
+
+void Finish(double cost, double sum_sq, int valid, int count, double weight,
+            double outside_penalty, CellSystem* out) {
+  out->valid = valid;
+  out->total = count;
+  out->sum_sq = sum_sq;
+  out->cost = weight * (cost + (count - valid) * outside_penalty);
+}
+
+}  // namespace
+
+SampleWeights SampleWeights::From(const std::vector<TemplateSample>& samples) {
+  SampleWeights s;
+  s.count = static_cast<int>(samples.size());
+  s.padded = (s.count + kGroup - 1) / kGroup * kGroup;
+  for (int k = 0; k < 4; ++k) {
+    s.w[k].assign(s.padded, 0.0f);
+    for (int i = 0; i < s.count; ++i) s.w[k][i] = samples[i].weight[k];
+  }
+  return s;
+}
+
+void AccumulateNormalsScalar(const cv::Mat& packed,
+                             const SampleWeights& weights,
+                             const CellSamples& cell,
+                             const std::array<cv::Point2d, 4>& quad,
+                             double gain,
+                             double bias,
+                             double weight,
+                             double huber,
+                             double outside_penalty,
+                             CellSystem* out) {
+  NRT_DCHECK(packed.type() == CV_32FC4 && packed.isContinuous());
+  *out = CellSystem();
+  const CellConstants k(packed, quad, gain, bias, huber);
+  double cost = 0.0, sum_sq = 0.0;  // Unweighted; the cell weight multiplies cost at the end.
+  int valid = 0;
+  ChunkJacobian chunk;
+  for (int first = 0; first < weights.count; first += kChunk) {
+    const int end = std::min(weights.padded, first + kChunk);
+    float chunk_cost = 0.0f, chunk_sum_sq = 0.0f;
+    for (int i = first; i < end; ++i) {
+      const int m = i - first;
+      const float w[4] = {weights.w[0][i], weights.w[1][i], weights.w[2][i], weights.w[3][i]};
+      float x = w[0] * k.qx[0] + w[1] * k.qx[1] + w[2] * k.qx[2] + w[3] * k.qx[3];
+      float y = w[0] * k.qy[0] + w[1] * k.qy[1] + w[2] * k.qy[2] + w[3] * k.qy[3];
+      if (cell.offset_x) {
+        x += cell.offset_x[i];
+        y += cell.offset_y[i];
+      }
+      // The comparisons are false for NaN; truncation is floor for what passes them.
+      if (!(i < weights.count && x >= 0.0f && y >= 0.0f && x < k.max_x && y < k.max_y)) {
+        for (int a = 0; a < kCellParams; ++a) chunk.j[a][m] = 0.0f;
+        chunk.r[m] = 0.0f;
+        continue;
+      }
+      const int x0 = static_cast<int>(x);
+      const int y0 = static_cast<int>(y);
+      const float fx = x - static_cast<float>(x0);
+      const float fy = y - static_cast<float>(y0);
+      const float w00 = (1 - fx) * (1 - fy), w01 = fx * (1 - fy);
+      const float w10 = (1 - fx) * fy, w11 = fx * fy;
+      const float* p00 = k.data + static_cast<size_t>(y0) * k.step + 4 * static_cast<size_t>(x0);
+      const float* p10 = p00 + k.step;
+      float texel[3];
+      for (int c = 0; c < 3; ++c) {
+        texel[c] = w00 * p00[c] + w01 * p00[4 + c] + w10 * p10[c] + w11 * p10[4 + c];
+      }
+      const float t = cell.templ[i];
+      const float r = k.gain * t + k.bias - texel[0];
+      ++valid;
+      chunk_sum_sq += r * r;
+      // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
+      float root = 1.0f;
+      const float abs_r = std::abs(r);
+      if (k.huber > 0.0f && abs_r > k.huber) {
+        root = std::sqrt(k.huber / abs_r);
+        chunk_cost += 2.0f * k.huber * abs_r - k.huber * k.huber;
+      } else {
+        chunk_cost += r * r;
+      }
+      const float gx = root * texel[1];
+      const float gy = root * texel[2];
+      for (int c = 0; c < 4; ++c) {
+        chunk.j[2 * c][m] = -w[c] * gx;
+        chunk.j[2 * c + 1][m] = -w[c] * gy;
+      }
+      chunk.j[8][m] = root * t;
+      chunk.j[9][m] = root;
+      chunk.r[m] = root * r;
+    }
+    cost += chunk_cost;
+    sum_sq += chunk_sum_sq;
+    FlushChunk(chunk, end - first, weight, out);
+  }
+  Finish(cost, sum_sq, valid, weights.count, weight, outside_penalty, out);
+}
+
+#ifdef NRT_HAVE_AVX2_KERNEL
+namespace {
+
+__attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
+  __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+  s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
+  return _mm_cvtss_f32(s);
+}
+
+// FlushChunk with eight-wide dot products, kept in the vector code (mixing it with SSE code
+// made this function twice as slow).
+__attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chunk, int n,
+                                                        double weight, CellSystem* out) {
+  for (int a = 0; a < kCellParams; ++a) {
+    __m256 g = _mm256_setzero_ps();
+    for (int m = 0; m < n; m += kGroup) {
+      g = _mm256_fmadd_ps(_mm256_load_ps(&chunk.j[a][m]), _mm256_load_ps(&chunk.r[m]), g);
+    }
+    out->gradient[a] += weight * HorizontalSum(g);
+    for (int b = 0; b <= a; ++b) {
+      __m256 h = _mm256_setzero_ps();
+      for (int m = 0; m < n; m += kGroup) {
+        h = _mm256_fmadd_ps(_mm256_load_ps(&chunk.j[a][m]), _mm256_load_ps(&chunk.j[b][m]), h);
+      }
+      out->hessian(a, b) += weight * HorizontalSum(h);
+    }
+  }
+}
+
+__attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& packed,
+                                                               const SampleWeights& weights,
+                                                               const CellSamples& cell,
+                                                               const std::array<cv::Point2d, 4>& quad,
+                                                               double gain,
+                                                               double bias,
+                                                               double weight,
+                                                               double huber,
+                                                               double outside_penalty,
+                                                               CellSystem* out) {
+  *out = CellSystem();
+  const CellConstants k(packed, quad, gain, bias, huber);
+  __m256 qx[4], qy[4];
+  for (int c = 0; c < 4; ++c) {
+    qx[c] = _mm256_set1_ps(k.qx[c]);
+    qy[c] = _mm256_set1_ps(k.qy[c]);
+  }
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 max_x = _mm256_set1_ps(k.max_x);
+  const __m256 max_y = _mm256_set1_ps(k.max_y);
+  const __m256 gain_v = _mm256_set1_ps(k.gain);
+  const __m256 bias_v = _mm256_set1_ps(k.bias);
+  const __m256 huber_v = _mm256_set1_ps(k.huber);
+  const __m256 huber_linear = _mm256_set1_ps(2.0f * k.huber);
+  const __m256 huber_sq = _mm256_set1_ps(k.huber * k.huber);
+  const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256i step_v = _mm256_set1_epi32(k.step);
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i count_v = _mm256_set1_epi32(weights.count);
+  const bool robust = k.huber > 0.0f;
+  double cost = 0.0, sum_sq = 0.0;
+  int valid = 0;
+  ChunkJacobian chunk;
+  for (int first = 0; first < weights.count; first += kChunk) {
+    const int end = std::min(weights.padded, first + kChunk);
+    __m256 chunk_cost = zero, chunk_sum_sq = zero;
+    for (int i = first; i < end; i += kGroup) {
+      const int m = i - first;
+      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]), _mm256_loadu_ps(&weights.w[1][i]),
+                           _mm256_loadu_ps(&weights.w[2][i]), _mm256_loadu_ps(&weights.w[3][i])};
+      __m256 x = _mm256_fmadd_ps(
+          w[0], qx[0], _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
+      __m256 y = _mm256_fmadd_ps(
+          w[0], qy[0], _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
+      if (cell.offset_x) {
+        x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
+        y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
+      }
+      // Ordered comparisons: false for NaN.
+      __m256 ok = _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
+      ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, max_x, _CMP_LT_OQ));
+      ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, max_y, _CMP_LT_OQ));
+      const __m256i in_range = _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
+      ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
+      const int ok_bits = _mm256_movemask_ps(ok);
+      valid += __builtin_popcount(ok_bits);
+      // Positions of lanes outside the image become 0, so that every gather stays inside it.
+      x = _mm256_and_ps(x, ok);
+      y = _mm256_and_ps(y, ok);
+      const __m256i xi = _mm256_cvttps_epi32(x);
+      const __m256i yi = _mm256_cvttps_epi32(y);
+      const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
+      const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
+      const __m256i index = _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
+      // Per sample, its 2x2 neighbourhood is two 32-byte rows of two (value, gx, gy, 0) texels:
+      // blend the rows by fy, then the texels by fx, and transpose the eight results into
+      // value, gx and gy vectors (cheaper than twelve gathers).
+      alignas(32) int offset[kGroup];
+      alignas(32) float fxs[kGroup], fys[kGroup];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(offset), index);
+      _mm256_store_ps(fxs, fx);
+      _mm256_store_ps(fys, fy);
+      __m128 sample[kGroup];
+      for (int l = 0; l < kGroup; ++l) {
+        const float* p = k.data + offset[l];
+        const __m256 row0 = _mm256_loadu_ps(p);
+        const __m256 row1 = _mm256_loadu_ps(p + k.step);
+        const __m256 rows = _mm256_fmadd_ps(_mm256_set1_ps(fys[l]), _mm256_sub_ps(row1, row0), row0);
+        const __m128 left = _mm256_castps256_ps128(rows);
+        const __m128 right = _mm256_extractf128_ps(rows, 1);
+        sample[l] = _mm_fmadd_ps(_mm_set1_ps(fxs[l]), _mm_sub_ps(right, left), left);
+      }
+      _MM_TRANSPOSE4_PS(sample[0], sample[1], sample[2], sample[3]);
+      _MM_TRANSPOSE4_PS(sample[4], sample[5], sample[6], sample[7]);
+      const __m256 texel[3] = {_mm256_set_m128(sample[4], sample[0]),
+                               _mm256_set_m128(sample[5], sample[1]),
+                               _mm256_set_m128(sample[6], sample[2])};
+      const __m256 t = _mm256_loadu_ps(cell.templ + i);
+      const __m256 r = _mm256_and_ps(_mm256_sub_ps(_mm256_fmadd_ps(gain_v, t, bias_v), texel[0]), ok);
+      const __m256 r_sq = _mm256_mul_ps(r, r);
+      chunk_sum_sq = _mm256_add_ps(chunk_sum_sq, r_sq);
+      __m256 root = one;
+      if (robust) {
+        const __m256 abs_r = _mm256_and_ps(r, abs_mask);
+        const __m256 beyond = _mm256_cmp_ps(abs_r, huber_v, _CMP_GT_OQ);
+        // Beyond the threshold abs_r > huber > 0; elsewhere the quotient is not used.
+        const __m256 safe = _mm256_blendv_ps(one, abs_r, beyond);
+        root = _mm256_blendv_ps(one, _mm256_sqrt_ps(_mm256_div_ps(huber_v, safe)), beyond);
+        chunk_cost = _mm256_add_ps(
+            chunk_cost, _mm256_blendv_ps(r_sq, _mm256_fmsub_ps(huber_linear, abs_r, huber_sq), beyond));
+      } else {
+        chunk_cost = _mm256_add_ps(chunk_cost, r_sq);
+      }
+      root = _mm256_and_ps(root, ok);
+      const __m256 gx = _mm256_mul_ps(root, texel[1]);
+      const __m256 gy = _mm256_mul_ps(root, texel[2]);
+      const __m256 sign = _mm256_set1_ps(-0.0f);
+      for (int c = 0; c < 4; ++c) {
+        const __m256 minus_w = _mm256_xor_ps(w[c], sign);
+        _mm256_store_ps(&chunk.j[2 * c][m], _mm256_mul_ps(minus_w, gx));
+        _mm256_store_ps(&chunk.j[2 * c + 1][m], _mm256_mul_ps(minus_w, gy));
+      }
+      _mm256_store_ps(&chunk.j[8][m], _mm256_mul_ps(root, t));
+      _mm256_store_ps(&chunk.j[9][m], root);
+      _mm256_store_ps(&chunk.r[m], _mm256_mul_ps(root, r));
+    }
+    cost += HorizontalSum(chunk_cost);
+    sum_sq += HorizontalSum(chunk_sum_sq);
+    FlushChunkAvx2(chunk, end - first, weight, out);
+  }
+  Finish(cost, sum_sq, valid, weights.count, weight, outside_penalty, out);
+}
+
+bool CpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+
+}  // namespace
+#endif
+
+void AccumulateNormals(const cv::Mat& packed,
+                       const SampleWeights& weights,
+                       const CellSamples& cell,
+                       const std::array<cv::Point2d, 4>& quad,
+                       double gain,
+                       double bias,
+                       double weight,
+                       double huber,
+                       double outside_penalty,
+                       CellSystem* out) {
+#ifdef NRT_HAVE_AVX2_KERNEL
+  // The vector kernel gathers from the image's first 2x2 texels for samples outside it.
+  if (CpuHasAvx2() && packed.rows >= 2 && packed.cols >= 2 && packed.isContinuous()) {
+    AccumulateNormalsAvx2(packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty,
+                          out);
+    return;
+  }
+#endif
+  AccumulateNormalsScalar(packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty,
+                          out);
+}
+
+}  // namespace nrt

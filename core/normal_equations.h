@@ -1,0 +1,79 @@
+// The inner loop of mesh alignment (mesh_align.h): one texton's Gauss-Newton normal equations
+// and cost at given corner positions, from its template samples warped into a packed image.
+//
+// Each template sample p lands at W(p) = sum_k w_k(p) c_k (+ the curved warp's offset) and
+// contributes the residual r = g T(p) + b - I(W(p)) with the Jacobian row
+//   [-w_1 I_x, -w_1 I_y, ..., -w_4 I_x, -w_4 I_y, T(p), 1]
+// over the unknowns (c1..c4 as x, y; gain g; bias b). Residuals beyond the Huber threshold are
+// reweighted (IRLS). Two implementations give the same sums to float rounding: a portable
+// scalar one and an AVX2 one, eight samples at a time, chosen at run time by the CPU.
+#pragma once
+
+#include <Eigen/Dense>
+#include <array>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/texton_geometry.h"
+
+namespace nrt {
+
+constexpr int kCellParams = 10;  // c1..c4 (x, y), gain, bias.
+
+struct CellSystem {
+  Eigen::Matrix<double, kCellParams, kCellParams> hessian =
+      Eigen::Matrix<double, kCellParams, kCellParams>::Zero();  // Lower triangle filled.
+  Eigen::Matrix<double, kCellParams, 1> gradient =
+      Eigen::Matrix<double, kCellParams, 1>::Zero();  // J^T r
+  double cost = 0.0;    // Weighted, Huber; each sample outside the image adds a fixed penalty.
+  double sum_sq = 0.0;  // Unweighted sum of r^2 over the samples inside the image.
+  int valid = 0;        // Samples inside the image.
+  int total = 0;
+};
+
+// The corner weights of a template's samples, one array per corner, padded with zero weight to
+// whole groups of eight. Built once per template size.
+struct SampleWeights {
+  int count = 0;   // Real samples.
+  int padded = 0;  // count rounded up to a multiple of 8.
+  std::array<std::vector<float>, 4> w;
+
+  static SampleWeights From(const std::vector<TemplateSample>& samples);
+};
+
+// One cell's per-sample inputs, each `padded` long: template values in sample order, and the
+// curved warp's offsets (level coordinates), or null for none.
+struct CellSamples {
+  const float* templ = nullptr;
+  const float* offset_x = nullptr;
+  const float* offset_y = nullptr;
+};
+
+// Fills `out` for corners `quad` (level coordinates of `packed`, a CV_32FC4 image of value,
+// x gradient, y gradient, 0). `weight` scales the normal equations and the cost; `huber` <= 0
+// means plain least squares. `outside_penalty` is the cost of a sample outside the image.
+void AccumulateNormals(const cv::Mat& packed,
+                       const SampleWeights& weights,
+                       const CellSamples& cell,
+                       const std::array<cv::Point2d, 4>& quad,
+                       double gain,
+                       double bias,
+                       double weight,
+                       double huber,
+                       double outside_penalty,
+                       CellSystem* out);
+
+// The same with the portable implementation only (for tests of the vector one).
+void AccumulateNormalsScalar(const cv::Mat& packed,
+                             const SampleWeights& weights,
+                             const CellSamples& cell,
+                             const std::array<cv::Point2d, 4>& quad,
+                             double gain,
+                             double bias,
+                             double weight,
+                             double huber,
+                             double outside_penalty,
+                             CellSystem* out);
+
+}  // namespace nrt
