@@ -165,10 +165,11 @@ Appearance MeasureAppearance(const cv::Mat& image,
                              const Quad& quad,
                              double scale_cap,
                              const OcclusionOptions& options) {
-  std::vector<float> t_values;
-  std::vector<float> i_values;
-  t_values.reserve(samples.size());
-  i_values.reserve(samples.size());
+  // Scratch reused across calls on the same thread (this runs for every texton, twice a frame).
+  thread_local std::vector<float> t_values, i_values, abs_r, sorted;
+  thread_local std::vector<char> use;
+  t_values.clear();
+  i_values.clear();
   VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
     t_values.push_back(static_cast<float>(t));
     i_values.push_back(static_cast<float>(v));
@@ -177,8 +178,8 @@ Appearance MeasureAppearance(const cv::Mat& image,
   const size_t n = t_values.size();
   a.inside_fraction = samples.empty() ? 0.0 : double(n) / samples.size();
   if (n < 8) return a;
-  std::vector<char> use(n, 1);
-  std::vector<float> abs_r(n);
+  use.assign(n, 1);
+  abs_r.resize(n);
   double gain = 1.0, bias = 0.0;
   for (int round = 0; round < 3; ++round) {
     const Moments mo = MomentsOver(t_values, i_values, use);
@@ -187,7 +188,7 @@ Appearance MeasureAppearance(const cv::Mat& image,
     bias = mo.mean_i - gain * mo.mean_t;
     for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
     // Keep the better half for the next fit: robust to up to half the texton occluded.
-    std::vector<float> sorted = abs_r;
+    sorted = abs_r;
     std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
     const float median = sorted[n / 2];
     for (size_t k = 0; k < n; ++k) use[k] = abs_r[k] <= median ? 1 : 0;
@@ -483,14 +484,18 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         auto& unary = mrf.log_unary[k];
         unary.resize(o.particles.num_particles);
         particle_centre[k].resize(o.particles.num_particles);
+        Quad at_level = base;
+        for (cv::Point2d& corner : at_level) corner *= level_scale;
+        std::vector<cv::Point2d> shifts(o.particles.num_particles);
         for (int p = 0; p < o.particles.num_particles; ++p) {
           const cv::Point2d centre = ToPoint(t.particles->particle(p));
           particle_centre[k][p] = centre;
-          Quad q = Translate(base, centre - base_centre);
-          for (cv::Point2d& corner : q) corner *= level_scale;
-          const double ncc =
-              SampledNcc(pyramid.image[level], score_bank.level[level][k], score_samples, q);
-          unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc) / v;
+          shifts[p] = (centre - base_centre) * level_scale;
+        }
+        const std::vector<double> ncc = SampledNccAtShifts(
+            pyramid.image[level], score_bank.level[level][k], score_samples, at_level, shifts);
+        for (int p = 0; p < o.particles.num_particles; ++p) {
+          unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc[p]) / v;
         }
       }
     });

@@ -137,6 +137,45 @@ double SampledNcc(const cv::Mat& image,
   return (sti - st * si / n) / std::sqrt(vt * vi);
 }
 
+std::vector<double> SampledNccAtShifts(const cv::Mat& image,
+                                       const cv::Mat& templ,
+                                       const std::vector<TemplateSample>& samples,
+                                       const std::array<cv::Point2d, 4>& quad,
+                                       const std::vector<cv::Point2d>& shifts) {
+  const size_t count = samples.size();
+  std::vector<cv::Point2d> at(count);
+  std::vector<double> t(count);
+  for (size_t k = 0; k < count; ++k) {
+    at[k] = WarpSample(samples[k], quad);
+    t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
+  }
+  std::vector<double> ncc(shifts.size());
+  for (size_t p = 0; p < shifts.size(); ++p) {
+    double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+    int n = 0;
+    for (size_t k = 0; k < count; ++k) {
+      float value = 0.0f;
+      if (!SampleBilinear(image, at[k].x + shifts[p].x, at[k].y + shifts[p].y, &value)) continue;
+      const double v = value;
+      st += t[k];
+      si += v;
+      stt += t[k] * t[k];
+      sii += v * v;
+      sti += t[k] * v;
+      ++n;
+    }
+    // As SampledNcc.
+    if (n < 0.5 * count) {
+      ncc[p] = -1.0;
+      continue;
+    }
+    const double vt = stt - st * st / n;
+    const double vi = sii - si * si / n;
+    ncc[p] = vt <= 1e-12 || vi <= 1e-12 ? 0.0 : (sti - st * si / n) / std::sqrt(vt * vi);
+  }
+  return ncc;
+}
+
 cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              const std::array<cv::Point2d, 4>& quad,
                              cv::Size size,

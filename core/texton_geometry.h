@@ -100,4 +100,12 @@ double SampledNcc(const cv::Mat& image,
                   const std::vector<TemplateSample>& samples,
                   const std::array<cv::Point2d, 4>& quad);
 
+// SampledNcc of `quad` translated by each of `shifts` (image coordinates), warping the samples
+// once: the scores of a texton's particles.
+std::vector<double> SampledNccAtShifts(const cv::Mat& image,
+                                       const cv::Mat& templ,
+                                       const std::vector<TemplateSample>& samples,
+                                       const std::array<cv::Point2d, 4>& quad,
+                                       const std::vector<cv::Point2d>& shifts);
+
 }  // namespace nrt

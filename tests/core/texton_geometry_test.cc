@@ -79,3 +79,34 @@ TEST(TextonGeometry, ValidatesUserPoints) {
 
 }  // namespace
 }  // namespace nrt
+
+namespace nrt {
+namespace {
+
+TEST(TextonGeometry, NccAtShiftsIsTheNccOfTheShiftedQuad) {
+  cv::Mat image(80, 100, CV_32FC1);
+  cv::RNG rng(3);
+  rng.fill(image, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 1.2);
+  const std::array<cv::Point2d, 4> quad = {cv::Point2d(30.2, 20.6), cv::Point2d(45.9, 22.3),
+                                           cv::Point2d(28.7, 37.1), cv::Point2d(44.4, 38.8)};
+  const cv::Size size(16, 16);
+  const cv::Mat templ = ExtractAlignedTexton(image, quad, size);
+  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  // Unshifted, sub-pixel, and far enough left that most samples leave the image.
+  const std::vector<cv::Point2d> shifts = {{0, 0}, {1.3, -0.7}, {-2.25, 3.5}, {-40, 0}};
+  const std::vector<double> ncc = SampledNccAtShifts(image, templ, samples, quad, shifts);
+  ASSERT_EQ(ncc.size(), shifts.size());
+  // The template comes from cv::remap, whose weights are quantised to 1/32 px.
+  EXPECT_NEAR(ncc[0], 1.0, 1e-3);
+  EXPECT_LT(ncc[1], 0.99);
+  for (size_t p = 0; p < shifts.size(); ++p) {
+    std::array<cv::Point2d, 4> moved = quad;
+    for (cv::Point2d& c : moved) c += shifts[p];
+    EXPECT_NEAR(ncc[p], SampledNcc(image, templ, samples, moved), 1e-9) << p;
+  }
+  EXPECT_EQ(ncc[3], -1.0);
+}
+
+}  // namespace
+}  // namespace nrt
