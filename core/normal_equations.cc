@@ -52,8 +52,8 @@ struct CellConstants {
   int step;            // Floats per image row.
   const float* data;
 
-  CellConstants(const cv::Mat& packed, const std::array<cv::Point2d, 4>& quad, double g, double b,
-                double h) {
+  CellConstants(
+      const cv::Mat& packed, const std::array<cv::Point2d, 4>& quad, double g, double b, double h) {
     for (int k = 0; k < 4; ++k) {
       qx[k] = static_cast<float>(quad[k].x);
       qy[k] = static_cast<float>(quad[k].y);
@@ -68,8 +68,13 @@ struct CellConstants {
   }
 };
 
-void Finish(double cost, double sum_sq, int valid, int count, double weight,
-            double outside_penalty, CellSystem* out) {
+void Finish(double cost,
+            double sum_sq,
+            int valid,
+            int count,
+            double weight,
+            double outside_penalty,
+            CellSystem* out) {
   out->valid = valid;
   out->total = count;
   out->sum_sq = sum_sq;
@@ -99,7 +104,7 @@ void AccumulateNormalsScalar(const cv::Mat& packed,
                              double huber,
                              double outside_penalty,
                              CellSystem* out) {
-  NRT_DCHECK(packed.type() == CV_32FC4 && packed.isContinuous());
+  NRT_DCHECK(packed.type() == CV_32FC4);
   *out = CellSystem();
   const CellConstants k(packed, quad, gain, bias, huber);
   double cost = 0.0, sum_sq = 0.0;  // Unweighted; the cell weight multiplies cost at the end.
@@ -177,8 +182,10 @@ __attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
 
 // FlushChunk with eight-wide dot products, kept in the vector code (mixing it with SSE code
 // made this function twice as slow).
-__attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chunk, int n,
-                                                        double weight, CellSystem* out) {
+__attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chunk,
+                                                        int n,
+                                                        double weight,
+                                                        CellSystem* out) {
   for (int a = 0; a < kCellParams; ++a) {
     __m256 g = _mm256_setzero_ps();
     for (int m = 0; m < n; m += kGroup) {
@@ -195,16 +202,17 @@ __attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chu
   }
 }
 
-__attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& packed,
-                                                               const SampleWeights& weights,
-                                                               const CellSamples& cell,
-                                                               const std::array<cv::Point2d, 4>& quad,
-                                                               double gain,
-                                                               double bias,
-                                                               double weight,
-                                                               double huber,
-                                                               double outside_penalty,
-                                                               CellSystem* out) {
+__attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(
+    const cv::Mat& packed,
+    const SampleWeights& weights,
+    const CellSamples& cell,
+    const std::array<cv::Point2d, 4>& quad,
+    double gain,
+    double bias,
+    double weight,
+    double huber,
+    double outside_penalty,
+    CellSystem* out) {
   *out = CellSystem();
   const CellConstants k(packed, quad, gain, bias, huber);
   __m256 qx[4], qy[4];
@@ -234,21 +242,29 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
     __m256 chunk_cost = zero, chunk_sum_sq = zero;
     for (int i = first; i < end; i += kGroup) {
       const int m = i - first;
-      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]), _mm256_loadu_ps(&weights.w[1][i]),
-                           _mm256_loadu_ps(&weights.w[2][i]), _mm256_loadu_ps(&weights.w[3][i])};
+      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]),
+                           _mm256_loadu_ps(&weights.w[1][i]),
+                           _mm256_loadu_ps(&weights.w[2][i]),
+                           _mm256_loadu_ps(&weights.w[3][i])};
       __m256 x = _mm256_fmadd_ps(
-          w[0], qx[0], _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
+          w[0],
+          qx[0],
+          _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
       __m256 y = _mm256_fmadd_ps(
-          w[0], qy[0], _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
+          w[0],
+          qy[0],
+          _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
       if (cell.offset_x) {
         x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
         y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
       }
       // Ordered comparisons: false for NaN.
-      __m256 ok = _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
+      __m256 ok =
+          _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
       ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, max_x, _CMP_LT_OQ));
       ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, max_y, _CMP_LT_OQ));
-      const __m256i in_range = _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
+      const __m256i in_range =
+          _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
       ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
       const int ok_bits = _mm256_movemask_ps(ok);
       valid += __builtin_popcount(ok_bits);
@@ -259,7 +275,8 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
       const __m256i yi = _mm256_cvttps_epi32(y);
       const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
       const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
-      const __m256i index = _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
+      const __m256i index =
+          _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
       // Per sample, its 2x2 neighbourhood is two 32-byte rows of two (value, gx, gy, 0) texels:
       // blend the rows by fy, then the texels by fx, and transpose the eight results into
       // value, gx and gy vectors (cheaper than twelve gathers).
@@ -273,7 +290,8 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
         const float* p = k.data + offset[l];
         const __m256 row0 = _mm256_loadu_ps(p);
         const __m256 row1 = _mm256_loadu_ps(p + k.step);
-        const __m256 rows = _mm256_fmadd_ps(_mm256_set1_ps(fys[l]), _mm256_sub_ps(row1, row0), row0);
+        const __m256 rows =
+            _mm256_fmadd_ps(_mm256_set1_ps(fys[l]), _mm256_sub_ps(row1, row0), row0);
         const __m128 left = _mm256_castps256_ps128(rows);
         const __m128 right = _mm256_extractf128_ps(rows, 1);
         sample[l] = _mm_fmadd_ps(_mm_set1_ps(fxs[l]), _mm_sub_ps(right, left), left);
@@ -284,7 +302,8 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
                                _mm256_set_m128(sample[5], sample[1]),
                                _mm256_set_m128(sample[6], sample[2])};
       const __m256 t = _mm256_loadu_ps(cell.templ + i);
-      const __m256 r = _mm256_and_ps(_mm256_sub_ps(_mm256_fmadd_ps(gain_v, t, bias_v), texel[0]), ok);
+      const __m256 r =
+          _mm256_and_ps(_mm256_sub_ps(_mm256_fmadd_ps(gain_v, t, bias_v), texel[0]), ok);
       const __m256 r_sq = _mm256_mul_ps(r, r);
       chunk_sum_sq = _mm256_add_ps(chunk_sum_sq, r_sq);
       __m256 root = one;
@@ -295,7 +314,8 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
         const __m256 safe = _mm256_blendv_ps(one, abs_r, beyond);
         root = _mm256_blendv_ps(one, _mm256_sqrt_ps(_mm256_div_ps(huber_v, safe)), beyond);
         chunk_cost = _mm256_add_ps(
-            chunk_cost, _mm256_blendv_ps(r_sq, _mm256_fmsub_ps(huber_linear, abs_r, huber_sq), beyond));
+            chunk_cost,
+            _mm256_blendv_ps(r_sq, _mm256_fmsub_ps(huber_linear, abs_r, huber_sq), beyond));
       } else {
         chunk_cost = _mm256_add_ps(chunk_cost, r_sq);
       }
@@ -340,13 +360,13 @@ void AccumulateNormals(const cv::Mat& packed,
 #ifdef NRT_HAVE_AVX2_KERNEL
   // The vector kernel gathers from the image's first 2x2 texels for samples outside it.
   if (CpuHasAvx2() && packed.rows >= 2 && packed.cols >= 2 && packed.isContinuous()) {
-    AccumulateNormalsAvx2(packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty,
-                          out);
+    AccumulateNormalsAvx2(
+        packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty, out);
     return;
   }
 #endif
-  AccumulateNormalsScalar(packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty,
-                          out);
+  AccumulateNormalsScalar(
+      packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty, out);
 }
 
 }  // namespace nrt

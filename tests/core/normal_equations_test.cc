@@ -60,18 +60,22 @@ TEST(NormalEquations, DispatchedKernelMatchesThePortableOne) {
   const CellSamples cell{in.templ.data(), in.offset_x.data(), in.offset_y.data()};
   const CellSamples plain{in.templ.data(), nullptr, nullptr};
   // A sheared texton inside the image, and one hanging over its left and bottom edges.
-  const std::array<cv::Point2d, 4> inside = {cv::Point2d(40.3, 30.7), cv::Point2d(62.9, 33.1),
-                                             cv::Point2d(38.2, 49.6), cv::Point2d(61.4, 52.8)};
-  const std::array<cv::Point2d, 4> edge = {cv::Point2d(-8.6, 100.2), cv::Point2d(13.1, 101.5),
-                                           cv::Point2d(-9.4, 118.9), cv::Point2d(12.7, 125.3)};
+  const std::array<cv::Point2d, 4> inside = {cv::Point2d(40.3, 30.7),
+                                             cv::Point2d(62.9, 33.1),
+                                             cv::Point2d(38.2, 49.6),
+                                             cv::Point2d(61.4, 52.8)};
+  const std::array<cv::Point2d, 4> edge = {cv::Point2d(-8.6, 100.2),
+                                           cv::Point2d(13.1, 101.5),
+                                           cv::Point2d(-9.4, 118.9),
+                                           cv::Point2d(12.7, 125.3)};
   for (const auto& quad : {inside, edge}) {
     for (double huber : {0.0, 0.08}) {
       for (const CellSamples& c : {cell, plain}) {
         CellSystem fast, reference;
-        AccumulateNormals(in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber, 0.05,
-                          &fast);
-        AccumulateNormalsScalar(in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber,
-                                0.05, &reference);
+        AccumulateNormals(
+            in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber, 0.05, &fast);
+        AccumulateNormalsScalar(
+            in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber, 0.05, &reference);
         ExpectSame(fast, reference);
       }
     }
@@ -82,10 +86,10 @@ TEST(NormalEquations, SamplesOutsideTheImageCostThePenaltyAndNothingElse) {
   const Inputs in = MakeInputs();
   const CellSamples cell{in.templ.data(), nullptr, nullptr};
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  const std::array<cv::Point2d, 4> far = {cv::Point2d(500, 500), cv::Point2d(520, 500),
-                                          cv::Point2d(500, 516), cv::Point2d(520, 516)};
-  const std::array<cv::Point2d, 4> broken = {cv::Point2d(nan, 10), cv::Point2d(30, nan),
-                                             cv::Point2d(10, 26), cv::Point2d(30, 26)};
+  const std::array<cv::Point2d, 4> far = {
+      cv::Point2d(500, 500), cv::Point2d(520, 500), cv::Point2d(500, 516), cv::Point2d(520, 516)};
+  const std::array<cv::Point2d, 4> broken = {
+      cv::Point2d(nan, 10), cv::Point2d(30, nan), cv::Point2d(10, 26), cv::Point2d(30, 26)};
   for (const auto& quad : {far, broken}) {
     CellSystem out;
     AccumulateNormals(in.pyramid.packed[0], in.weights, cell, quad, 1.0, 0.0, 2.0, 0.0, 0.05, &out);
@@ -104,8 +108,8 @@ TEST(NormalEquations, ResidualIsGainTimesTemplatePlusBiasLessImage) {
   const SampleWeights weights = SampleWeights::From(TemplateSamples(cv::Size(9, 9)));
   std::vector<float> templ(weights.padded, 0.5f);
   const CellSamples cell{templ.data(), nullptr, nullptr};
-  const std::array<cv::Point2d, 4> quad = {cv::Point2d(10, 10), cv::Point2d(19, 10),
-                                           cv::Point2d(10, 19), cv::Point2d(19, 19)};
+  const std::array<cv::Point2d, 4> quad = {
+      cv::Point2d(10, 10), cv::Point2d(19, 10), cv::Point2d(10, 19), cv::Point2d(19, 19)};
   CellSystem out;
   AccumulateNormals(pyramid.packed[0], weights, cell, quad, 2.0, 0.1, 1.0, 0.0, 0.05, &out);
   const double r = 2.0 * 0.5 + 0.1 - 0.25;
