@@ -6,8 +6,9 @@
 //   [-w_1 I_x, -w_1 I_y, ..., -w_4 I_x, -w_4 I_y, T(p), 1]
 // over the unknowns (c1..c4 as x, y; gain g; bias b). Residuals beyond the Huber threshold are
 // reweighted (IRLS). Positions are computed in float (a 4K frame's 2.4e-4 px, far below
-// alignment's 0.01 px tolerance) and sums of up to 64 samples in float. Two implementations give the same sums to float rounding: a portable
-// scalar one and an AVX2 one, eight samples at a time, chosen at run time by the CPU.
+// alignment's 0.01 px tolerance) and sums of up to 64 samples in float. Two implementations
+// give the same sums to float rounding: a portable scalar one and an AVX2 one, eight samples at
+// a time, chosen at run time by the CPU.
 #pragma once
 
 #include <Eigen/Dense>
