@@ -22,31 +22,22 @@ constexpr double kOutsidePenalty = 0.05;
 constexpr double kMinRejectedDamping = 1e-2;
 constexpr double kRejectedStepFactor = 3.0;
 
-struct LevelState {
-  const cv::Mat* image;
-  const cv::Mat* packed;  // CV_32FC4 (image, grad_x, grad_y, 0).
-  double scale;           // Level coordinates = level-0 coordinates * scale.
-};
-
-// Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position.
-void FitGainBias(const LevelState& level,
-                 const std::vector<TemplateSample>& samples,
-                 const cv::Mat& templ,
+// Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position, from the
+// gain and bias rows of its normal equations at g = 1, b = 0 without robust weights:
+// H(8,8) = sum t^2, H(9,8) = sum t, H(9,9) = n, gradient(8) = sum t (t - i), gradient(9) =
+// sum (t - i), over the samples inside the image.
+void FitGainBias(const cv::Mat& packed,
+                 const SampleWeights& weights,
+                 const CellSamples& cell,
                  const std::array<cv::Point2d, 4>& quad,
-                 const cv::Point2d* offset,
                  double* gain,
                  double* bias) {
-  double st = 0, si = 0, stt = 0, sti = 0;
-  const int n = VisitWarpedSamples(
-      *level.image, templ, samples, quad,
-      [&](double t, double v) {
-        st += t;
-        si += v;
-        stt += t * t;
-        sti += t * v;
-      },
-      offset);
+  CellSystem s;
+  AccumulateNormals(packed, weights, cell, quad, 1.0, 0.0, 1.0, 0.0, 0.0, &s);
+  const int n = s.valid;
   if (n < 3) return;
+  const double st = s.hessian(9, 8), stt = s.hessian(8, 8);
+  const double sti = stt - s.gradient[8], si = st - s.gradient[9];
   const double var_t = stt / n - (st / n) * (st / n);
   if (var_t < 1e-8) return;
   const double cov = sti / n - (st / n) * (si / n);
@@ -112,8 +103,8 @@ namespace {
 struct NormalPattern {
   Eigen::SparseMatrix<double> matrix;  // Values are scratch.
   std::vector<int> diagonal_slot;      // Value index of (u, u).
-  std::vector<int> cell_slot;          // Value index of cell c's (a, b), a >= b: c * 100 + 10 a + b.
-  int params = kCellParams;            // Cell parameters in the system (8 without gain, bias).
+  std::vector<int> cell_slot;  // Value index of cell c's (a, b), a >= b: c * 100 + 10 a + b.
+  int params = kCellParams;    // Cell parameters in the system (8 without gain, bias).
 };
 
 NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool gain_bias) {
@@ -217,12 +208,14 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     const double scale = 1.0 / (1 << l);
     cv::Mat packed_here;
     if (static_cast<int>(image.packed.size()) <= l) {  // A pyramid built by hand.
-      cv::merge(std::vector<cv::Mat>{image.image[l], image.grad_x[l], image.grad_y[l],
+      cv::merge(std::vector<cv::Mat>{image.image[l],
+                                     image.grad_x[l],
+                                     image.grad_y[l],
                                      cv::Mat::zeros(image.image[l].size(), CV_32FC1)},
                 packed_here);
     }
-    const LevelState level{
-        &image.image[l], packed_here.empty() ? &image.packed[l] : &packed_here, scale};
+    // CV_32FC4 (image, grad_x, grad_y, 0), in level coordinates (level 0's times `scale`).
+    const cv::Mat& packed = packed_here.empty() ? image.packed[l] : packed_here;
     const std::vector<cv::Mat>& templates = bank.level[l];
     std::vector<TemplateSample> samples = TemplateSamples(templates[0].size());
     const cv::Size tsize = templates[0].size();
@@ -257,26 +250,29 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     // its two-triangle Jacobian then agree, with no feedback within a level. The correction
     // depends only on the lattice's second differences, which the start already has to well
     // under a pixel.
-    std::vector<std::vector<cv::Point2d>> offsets(num_cells);
-    std::vector<std::vector<float>> offset_x(num_cells), offset_y(num_cells);  // The same, SoA.
+    std::vector<std::vector<float>> offset_x(num_cells), offset_y(num_cells);
     if (curved) {
       const std::vector<CorrectionWeights> gamma = CurvedWarpCorrection(samples, tsize);
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         for (int c = range.start; c < range.end; ++c) {
           if (!HasCurvedWarp(*mesh, c)) continue;
           const ControlPoints control = CellControlPoints(*mesh, c, x);
-          offsets[c].resize(samples.size());
           offset_x[c].assign(weights.padded, 0.0f);
           offset_y[c].assign(weights.padded, 0.0f);
           for (size_t k = 0; k < samples.size(); ++k) {
-            offsets[c][k] = CorrectionOffset(gamma[k], control);
-            offset_x[c][k] = static_cast<float>(offsets[c][k].x);
-            offset_y[c][k] = static_cast<float>(offsets[c][k].y);
+            const cv::Point2d offset = CorrectionOffset(gamma[k], control);
+            offset_x[c][k] = static_cast<float>(offset.x);
+            offset_y[c][k] = static_cast<float>(offset.y);
           }
         }
       });
     }
 
+    auto cell_samples = [&](int c) {
+      return CellSamples{template_values[c].data(),
+                         offset_x[c].empty() ? nullptr : offset_x[c].data(),
+                         offset_y[c].empty() ? nullptr : offset_y[c].data()};
+    };
     auto quad_of = [&](const std::vector<cv::Point2d>& pts, int c) {
       const auto& k = mesh->cells[c].corner;
       return std::array<cv::Point2d, 4>{pts[k[0]], pts[k[1]], pts[k[2]], pts[k[3]]};
@@ -293,11 +289,16 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          const CellSamples cell{template_values[c].data(),
-                                 offset_x[c].empty() ? nullptr : offset_x[c].data(),
-                                 offset_y[c].empty() ? nullptr : offset_y[c].data()};
-          AccumulateNormals(*level.packed, weights, cell, quad_of(pts, c), g[c], b[c], w,
-                            options.huber_threshold, kOutsidePenalty, &(*out)[c]);
+          AccumulateNormals(packed,
+                            weights,
+                            cell_samples(c),
+                            quad_of(pts, c),
+                            g[c],
+                            b[c],
+                            w,
+                            options.huber_threshold,
+                            kOutsidePenalty,
+                            &(*out)[c]);
         }
       });
       ++result.evaluations;
@@ -309,8 +310,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     if (options.estimate_gain_bias) {
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         for (int c = range.start; c < range.end; ++c) {
-          FitGainBias(level, samples, templates[c], quad_of(x, c),
-                      offsets[c].empty() ? nullptr : offsets[c].data(), &gain[c], &bias[c]);
+          FitGainBias(packed, weights, cell_samples(c), quad_of(x, c), &gain[c], &bias[c]);
         }
       });
     }
