@@ -9,7 +9,8 @@
 // brightness and relies on template update instead.
 //
 // Solver: Gauss-Newton with Levenberg-Marquardt damping on the sparse normal equations (Eigen
-// SimplicialLDLT), coarse to fine over a GrayPyramid. Deterministic; parallel over textons.
+// SimplicialLDLT), coarse to fine over a GrayPyramid. Deterministic; parallel over textons. The
+// per-sample work is in normal_equations.h.
 #pragma once
 
 #include <vector>

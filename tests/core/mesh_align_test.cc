@@ -82,6 +82,51 @@ TEST(MeshAlign, SingleTextonRecoversSubpixelAffineUnderGainAndBias) {
   EXPECT_NEAR(result.cell_bias[0], 0.15, 0.01);
 }
 
+// A texton whose weight says it is occluded (its image shows another texture) may drift while
+// the seen ones converge; it does not decide when the alignment stops.
+TEST(MeshAlign, AnOccludedTextonDoesNotHoldTheSeenOnesToMaxIterations) {
+  cv::Mat image = RandomTexture(cv::Size(200, 120), 5);
+  const std::array<cv::Point2d, 4> seen_quad = {
+      cv::Point2d(30.3, 40.7), cv::Point2d(68.9, 45.2), cv::Point2d(26.1, 79.4), cv::Point2d(64.7, 83.9)};
+  const std::array<cv::Point2d, 4> hidden_quad = {
+      cv::Point2d(120.3, 40.7), cv::Point2d(158.9, 45.2), cv::Point2d(116.1, 79.4), cv::Point2d(154.7, 83.9)};
+  const cv::Size size(35, 33);
+  const cv::Mat seen_templ = ExtractAlignedTexton(image, seen_quad, size);
+  const cv::Mat hidden_templ = ExtractAlignedTexton(image, hidden_quad, size);
+  // An occluder over the second texton: a different texture.
+  RandomTexture(cv::Size(100, 120), 99).copyTo(image(cv::Rect(100, 0, 100, 120)));
+  const GrayPyramid pyramid = BuildGrayPyramid(image, 3);
+  const TemplateBank bank = TemplateBank::Build({seen_templ, hidden_templ}, 3);
+  auto align = [&](double convergence_min_weight, TextonMesh* mesh) {
+    Lattice lattice;
+    for (const auto& q : {seen_quad, hidden_quad}) {
+      Texton t;
+      t.quad = q;
+      for (cv::Point2d& p : t.quad) p += cv::Point2d(1.5, -1.0);
+      lattice.textons.push_back(t);
+    }
+    *mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    mesh->cells[1].weight = 0.05;
+    MeshAlignOptions options;
+    options.convergence_min_weight = convergence_min_weight;
+    options.min_relative_decrease = 0.0;
+    return AlignMesh(pyramid, bank, options, mesh);
+  };
+  TextonMesh judged_by_all, judged_by_seen;
+  const MeshAlignResult all = align(0.0, &judged_by_all);
+  const MeshAlignResult seen = align(0.3, &judged_by_seen);
+  const std::vector<cv::Point2d> truth(seen_quad.begin(), seen_quad.end());
+  for (const TextonMesh* mesh : {&judged_by_all, &judged_by_seen}) {
+    const std::vector<cv::Point2d> first(mesh->vertices.begin(), mesh->vertices.begin() + 4);
+    TextonMesh seen_only;
+    seen_only.vertices = first;
+    EXPECT_LT(MaxVertexError(seen_only, truth), kAffineTolPx);
+  }
+  EXPECT_TRUE(seen.Converged());
+  // Here 45 evaluations against 72.
+  EXPECT_LT(seen.evaluations, all.evaluations);
+}
+
 // The shape pull (shape_weight) resists changes of a texton's shape, not its motion.
 TEST(MeshAlign, ShapeWeightLeavesTranslationFreeAndHoldsTheShape) {
   const cv::Mat image = RandomTexture(cv::Size(160, 120), 11);
