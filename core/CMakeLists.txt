@@ -5,6 +5,7 @@ add_library(nrt_core
   belief_propagation.cc
   image_pyramid.cc
   mesh_align.cc
+  order_statistics.cc
   normal_equations.cc
   particle_filter.cc
   patch_match.cc

@@ -11,6 +11,7 @@
 #include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/local_motion.h"
+#include "core/order_statistics.h"
 #include "core/template_pca.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
@@ -166,7 +167,7 @@ Appearance MeasureAppearance(const cv::Mat& image,
                              double scale_cap,
                              const OcclusionOptions& options) {
   // Scratch reused across calls on the same thread (this runs for every texton, twice a frame).
-  thread_local std::vector<float> t_values, i_values, abs_r, sorted;
+  thread_local std::vector<float> t_values, i_values, abs_r;
   thread_local std::vector<char> use;
   t_values.clear();
   i_values.clear();
@@ -188,9 +189,7 @@ Appearance MeasureAppearance(const cv::Mat& image,
     bias = mo.mean_i - gain * mo.mean_t;
     for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
     // Keep the better half for the next fit: robust to up to half the texton occluded.
-    sorted = abs_r;
-    std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
-    const float median = sorted[n / 2];
+    const float median = KthSmallestNonNegative(abs_r.data(), n, n / 2);
     for (size_t k = 0; k < n; ++k) use[k] = abs_r[k] <= median ? 1 : 0;
     a.scale = 1.4826 * median;
   }

@@ -15,6 +15,7 @@ nrt_add_test(core_tests
     local_motion_test.cc
     mesh_align_test.cc
     normal_equations_test.cc
+    order_statistics_test.cc
     particle_filter_test.cc
     template_pca_test.cc
     texton_geometry_test.cc
