@@ -684,17 +684,18 @@ class Grower {
     Quad base = predicted;
     for (cv::Point2d& p : base) p *= scale;
     const int radius = std::max(1, static_cast<int>(std::ceil(0.25 * QuadMeanSide(base))));
+    std::vector<cv::Point2d> shifts;
+    for (int dy = -radius; dy <= radius; ++dy) {
+      for (int dx = -radius; dx <= radius; ++dx) shifts.emplace_back(dx, dy);
+    }
+    const std::vector<double> ncc =
+        SampledNccAtShifts(pyramid_.image[level], templ, samples, base, shifts);
     double best = -2.0;
     cv::Point2d best_offset(0, 0);
-    for (int dy = -radius; dy <= radius; ++dy) {
-      for (int dx = -radius; dx <= radius; ++dx) {
-        const cv::Point2d d(dx, dy);
-        const Quad q = {base[0] + d, base[1] + d, base[2] + d, base[3] + d};
-        const double ncc = SampledNcc(pyramid_.image[level], templ, samples, q);
-        if (ncc > best) {
-          best = ncc;
-          best_offset = d;
-        }
+    for (size_t k = 0; k < shifts.size(); ++k) {
+      if (ncc[k] > best) {
+        best = ncc[k];
+        best_offset = shifts[k];
       }
     }
     const cv::Point2d shift = best_offset / scale;
