@@ -32,10 +32,13 @@ GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);
 
 // Bilinear sample of a CV_32FC1 image at (x, y); false (and *value untouched) if the 2x2
 // neighbourhood is not inside the image.
+// The bounds test comes first, in floating point (false for NaN and for values too large for
+// an int), and truncation is then floor: a library call less per sample than std::floor on
+// targets without SSE4.1.
 inline bool SampleBilinear(const cv::Mat& img, double x, double y, float* value) {
-  const int x0 = static_cast<int>(std::floor(x));
-  const int y0 = static_cast<int>(std::floor(y));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= img.cols || y0 + 1 >= img.rows) return false;
+  if (!(x >= 0.0 && y >= 0.0 && x < img.cols - 1 && y < img.rows - 1)) return false;
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
   const float fx = static_cast<float>(x - x0);
   const float fy = static_cast<float>(y - y0);
   const float* r0 = img.ptr<float>(y0) + x0;
@@ -54,9 +57,10 @@ inline bool SampleWithGradient(const cv::Mat& img,
                                float* value,
                                float* gx,
                                float* gy) {
-  const int x0 = static_cast<int>(std::floor(x));
-  const int y0 = static_cast<int>(std::floor(y));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= img.cols || y0 + 1 >= img.rows) return false;
+  // As SampleBilinear.
+  if (!(x >= 0.0 && y >= 0.0 && x < img.cols - 1 && y < img.rows - 1)) return false;
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
   const float fx = static_cast<float>(x - x0);
   const float fy = static_cast<float>(y - y0);
   const float w00 = (1 - fx) * (1 - fy);
