@@ -268,7 +268,7 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(
       ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
       const int ok_bits = _mm256_movemask_ps(ok);
       valid += __builtin_popcount(ok_bits);
-      // Positions of lanes outside the image become 0, so that every gather stays inside it.
+      // Positions of lanes outside the image become 0, so that every load stays inside it.
       x = _mm256_and_ps(x, ok);
       y = _mm256_and_ps(y, ok);
       const __m256i xi = _mm256_cvttps_epi32(x);
