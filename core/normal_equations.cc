@@ -358,7 +358,7 @@ void AccumulateNormals(const cv::Mat& packed,
                        double outside_penalty,
                        CellSystem* out) {
 #ifdef NRT_HAVE_AVX2_KERNEL
-  // The vector kernel gathers from the image's first 2x2 texels for samples outside it.
+  // The vector kernel reads the image's first 2x2 texels for samples outside it.
   if (CpuHasAvx2() && packed.rows >= 2 && packed.cols >= 2 && packed.isContinuous()) {
     AccumulateNormalsAvx2(
         packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty, out);
