@@ -33,7 +33,7 @@ void FitGainBias(const cv::Mat& packed,
                  double* gain,
                  double* bias) {
   CellSystem s;
-  AccumulateNormals(packed, weights, cell, quad, 1.0, 0.0, 1.0, 0.0, 0.0, &s);
+  AccumulateNormals(packed, weights, cell, CellEvaluation{.quad = quad}, &s);
   const int n = s.valid;
   if (n < 3) return;
   const double st = s.hessian(9, 8), stt = s.hessian(8, 8);
@@ -289,16 +289,13 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             (*out)[c] = CellSystem();
             continue;
           }
-          AccumulateNormals(packed,
-                            weights,
-                            cell_samples(c),
-                            quad_of(pts, c),
-                            g[c],
-                            b[c],
-                            w,
-                            options.huber_threshold,
-                            kOutsidePenalty,
-                            &(*out)[c]);
+          const CellEvaluation at{.quad = quad_of(pts, c),
+                                  .gain = g[c],
+                                  .bias = b[c],
+                                  .weight = w,
+                                  .huber = options.huber_threshold,
+                                  .outside_penalty = kOutsidePenalty};
+          AccumulateNormals(packed, weights, cell_samples(c), at, &(*out)[c]);
         }
       });
       ++result.evaluations;

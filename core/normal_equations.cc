@@ -52,15 +52,14 @@ struct CellConstants {
   int step;            // Floats per image row.
   const float* data;
 
-  CellConstants(
-      const cv::Mat& packed, const std::array<cv::Point2d, 4>& quad, double g, double b, double h) {
+  CellConstants(const cv::Mat& packed, const CellEvaluation& at) {
     for (int k = 0; k < 4; ++k) {
-      qx[k] = static_cast<float>(quad[k].x);
-      qy[k] = static_cast<float>(quad[k].y);
+      qx[k] = static_cast<float>(at.quad[k].x);
+      qy[k] = static_cast<float>(at.quad[k].y);
     }
-    gain = static_cast<float>(g);
-    bias = static_cast<float>(b);
-    huber = static_cast<float>(h);
+    gain = static_cast<float>(at.gain);
+    bias = static_cast<float>(at.bias);
+    huber = static_cast<float>(at.huber);
     max_x = static_cast<float>(packed.cols - 1);
     max_y = static_cast<float>(packed.rows - 1);
     step = static_cast<int>(packed.step1());
@@ -68,17 +67,12 @@ struct CellConstants {
   }
 };
 
-void Finish(double cost,
-            double sum_sq,
-            int valid,
-            int count,
-            double weight,
-            double outside_penalty,
-            CellSystem* out) {
+void Finish(
+    double cost, double sum_sq, int valid, int count, const CellEvaluation& at, CellSystem* out) {
   out->valid = valid;
   out->total = count;
   out->sum_sq = sum_sq;
-  out->cost = weight * (cost + (count - valid) * outside_penalty);
+  out->cost = at.weight * (cost + (count - valid) * at.outside_penalty);
 }
 
 }  // namespace
@@ -97,16 +91,11 @@ SampleWeights SampleWeights::From(const std::vector<TemplateSample>& samples) {
 void AccumulateNormalsScalar(const cv::Mat& packed,
                              const SampleWeights& weights,
                              const CellSamples& cell,
-                             const std::array<cv::Point2d, 4>& quad,
-                             double gain,
-                             double bias,
-                             double weight,
-                             double huber,
-                             double outside_penalty,
+                             const CellEvaluation& at,
                              CellSystem* out) {
   NRT_DCHECK(packed.type() == CV_32FC4);
   *out = CellSystem();
-  const CellConstants k(packed, quad, gain, bias, huber);
+  const CellConstants k(packed, at);
   double cost = 0.0, sum_sq = 0.0;  // Unweighted; the cell weight multiplies cost at the end.
   int valid = 0;
   ChunkJacobian chunk;
@@ -165,9 +154,9 @@ void AccumulateNormalsScalar(const cv::Mat& packed,
     }
     cost += chunk_cost;
     sum_sq += chunk_sum_sq;
-    FlushChunk(chunk, end - first, weight, out);
+    FlushChunk(chunk, end - first, at.weight, out);
   }
-  Finish(cost, sum_sq, valid, weights.count, weight, outside_penalty, out);
+  Finish(cost, sum_sq, valid, weights.count, at, out);
 }
 
 #ifdef NRT_HAVE_AVX2_KERNEL
@@ -202,19 +191,13 @@ __attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chu
   }
 }
 
-__attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(
-    const cv::Mat& packed,
-    const SampleWeights& weights,
-    const CellSamples& cell,
-    const std::array<cv::Point2d, 4>& quad,
-    double gain,
-    double bias,
-    double weight,
-    double huber,
-    double outside_penalty,
-    CellSystem* out) {
+__attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& packed,
+                                                               const SampleWeights& weights,
+                                                               const CellSamples& cell,
+                                                               const CellEvaluation& at,
+                                                               CellSystem* out) {
   *out = CellSystem();
-  const CellConstants k(packed, quad, gain, bias, huber);
+  const CellConstants k(packed, at);
   __m256 qx[4], qy[4];
   for (int c = 0; c < 4; ++c) {
     qx[c] = _mm256_set1_ps(k.qx[c]);
@@ -334,9 +317,9 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(
     }
     cost += HorizontalSum(chunk_cost);
     sum_sq += HorizontalSum(chunk_sum_sq);
-    FlushChunkAvx2(chunk, end - first, weight, out);
+    FlushChunkAvx2(chunk, end - first, at.weight, out);
   }
-  Finish(cost, sum_sq, valid, weights.count, weight, outside_penalty, out);
+  Finish(cost, sum_sq, valid, weights.count, at, out);
 }
 
 bool CpuHasAvx2() {
@@ -350,23 +333,16 @@ bool CpuHasAvx2() {
 void AccumulateNormals(const cv::Mat& packed,
                        const SampleWeights& weights,
                        const CellSamples& cell,
-                       const std::array<cv::Point2d, 4>& quad,
-                       double gain,
-                       double bias,
-                       double weight,
-                       double huber,
-                       double outside_penalty,
+                       const CellEvaluation& at,
                        CellSystem* out) {
 #ifdef NRT_HAVE_AVX2_KERNEL
   // The vector kernel reads the image's first 2x2 texels for samples outside it.
   if (CpuHasAvx2() && packed.rows >= 2 && packed.cols >= 2 && packed.isContinuous()) {
-    AccumulateNormalsAvx2(
-        packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty, out);
+    AccumulateNormalsAvx2(packed, weights, cell, at, out);
     return;
   }
 #endif
-  AccumulateNormalsScalar(
-      packed, weights, cell, quad, gain, bias, weight, huber, outside_penalty, out);
+  AccumulateNormalsScalar(packed, weights, cell, at, out);
 }
 
 }  // namespace nrt

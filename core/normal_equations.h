@@ -51,30 +51,28 @@ struct CellSamples {
   const float* offset_y = nullptr;
 };
 
-// Fills `out` for corners `quad` (level coordinates of `packed`, a CV_32FC4 image of value,
-// x gradient, y gradient, 0). `weight` scales the normal equations and the cost; `huber` <= 0
-// means plain least squares. `outside_penalty` is the cost of a sample outside the image.
+// Where a cell is evaluated, and how its samples count.
+struct CellEvaluation {
+  std::array<cv::Point2d, 4> quad;  // Corners, in the packed image's (level) coordinates.
+  double gain = 1.0;
+  double bias = 0.0;
+  double weight = 1.0;           // Scales the normal equations and the cost.
+  double huber = 0.0;            // Huber threshold; <= 0 means plain least squares.
+  double outside_penalty = 0.0;  // Cost of a sample outside the image.
+};
+
+// Fills `out` for `at` from `packed`, a CV_32FC4 image of value, x gradient, y gradient, 0.
 void AccumulateNormals(const cv::Mat& packed,
                        const SampleWeights& weights,
                        const CellSamples& cell,
-                       const std::array<cv::Point2d, 4>& quad,
-                       double gain,
-                       double bias,
-                       double weight,
-                       double huber,
-                       double outside_penalty,
+                       const CellEvaluation& at,
                        CellSystem* out);
 
 // The same with the portable implementation only (for tests of the vector one).
 void AccumulateNormalsScalar(const cv::Mat& packed,
                              const SampleWeights& weights,
                              const CellSamples& cell,
-                             const std::array<cv::Point2d, 4>& quad,
-                             double gain,
-                             double bias,
-                             double weight,
-                             double huber,
-                             double outside_penalty,
+                             const CellEvaluation& at,
                              CellSystem* out);
 
 }  // namespace nrt

@@ -72,10 +72,14 @@ TEST(NormalEquations, DispatchedKernelMatchesThePortableOne) {
     for (double huber : {0.0, 0.08}) {
       for (const CellSamples& c : {cell, plain}) {
         CellSystem fast, reference;
-        AccumulateNormals(
-            in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber, 0.05, &fast);
-        AccumulateNormalsScalar(
-            in.pyramid.packed[0], in.weights, c, quad, 1.3, -0.1, 0.7, huber, 0.05, &reference);
+        const CellEvaluation at{.quad = quad,
+                                .gain = 1.3,
+                                .bias = -0.1,
+                                .weight = 0.7,
+                                .huber = huber,
+                                .outside_penalty = 0.05};
+        AccumulateNormals(in.pyramid.packed[0], in.weights, c, at, &fast);
+        AccumulateNormalsScalar(in.pyramid.packed[0], in.weights, c, at, &reference);
         ExpectSame(fast, reference);
       }
     }
@@ -92,7 +96,11 @@ TEST(NormalEquations, SamplesOutsideTheImageCostThePenaltyAndNothingElse) {
       cv::Point2d(nan, 10), cv::Point2d(30, nan), cv::Point2d(10, 26), cv::Point2d(30, 26)};
   for (const auto& quad : {far, broken}) {
     CellSystem out;
-    AccumulateNormals(in.pyramid.packed[0], in.weights, cell, quad, 1.0, 0.0, 2.0, 0.0, 0.05, &out);
+    AccumulateNormals(in.pyramid.packed[0],
+                      in.weights,
+                      cell,
+                      CellEvaluation{.quad = quad, .weight = 2.0, .outside_penalty = 0.05},
+                      &out);
     EXPECT_EQ(out.valid, 0);
     EXPECT_EQ(out.total, in.weights.count);
     EXPECT_DOUBLE_EQ(out.cost, 2.0 * 0.05 * in.weights.count);
@@ -111,7 +119,11 @@ TEST(NormalEquations, ResidualIsGainTimesTemplatePlusBiasLessImage) {
   const std::array<cv::Point2d, 4> quad = {
       cv::Point2d(10, 10), cv::Point2d(19, 10), cv::Point2d(10, 19), cv::Point2d(19, 19)};
   CellSystem out;
-  AccumulateNormals(pyramid.packed[0], weights, cell, quad, 2.0, 0.1, 1.0, 0.0, 0.05, &out);
+  AccumulateNormals(pyramid.packed[0],
+                    weights,
+                    cell,
+                    CellEvaluation{.quad = quad, .gain = 2.0, .bias = 0.1, .outside_penalty = 0.05},
+                    &out);
   const double r = 2.0 * 0.5 + 0.1 - 0.25;
   EXPECT_EQ(out.valid, weights.count);
   EXPECT_NEAR(out.sum_sq, weights.count * r * r, 1e-4);
