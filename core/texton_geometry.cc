@@ -118,25 +118,6 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
   return samples;
 }
 
-double SampledNcc(const cv::Mat& image,
-                  const cv::Mat& templ,
-                  const std::vector<TemplateSample>& samples,
-                  const std::array<cv::Point2d, 4>& quad) {
-  double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
-  const int n = VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
-    st += t;
-    si += v;
-    stt += t * t;
-    sii += v * v;
-    sti += t * v;
-  });
-  if (n < 0.5 * samples.size()) return -1.0;  // Mostly off the image: as bad as it gets.
-  const double vt = stt - st * st / n;
-  const double vi = sii - si * si / n;
-  if (vt <= 1e-12 || vi <= 1e-12) return 0.0;
-  return (sti - st * si / n) / std::sqrt(vt * vi);
-}
-
 std::vector<double> SampledNccAtShifts(const cv::Mat& image,
                                        const cv::Mat& templ,
                                        const std::vector<TemplateSample>& samples,
@@ -164,8 +145,7 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
       sti += t[k] * v;
       ++n;
     }
-    // As SampledNcc.
-    if (n < 0.5 * count) {
+    if (n < 0.5 * count) {  // Mostly off the image: as bad as it gets.
       ncc[p] = -1.0;
       continue;
     }

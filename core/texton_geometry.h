@@ -93,15 +93,10 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              const cv::Point2d* offset = nullptr);
 
 // Zero-mean NCC between `templ` (CV_32FC1, the samples' template size) and `image` (CV_32FC1)
-// sampled bilinearly at the warped `samples` of `quad`. -1 when fewer than half the samples
-// fall inside the image; 0 when either side is flat.
-double SampledNcc(const cv::Mat& image,
-                  const cv::Mat& templ,
-                  const std::vector<TemplateSample>& samples,
-                  const std::array<cv::Point2d, 4>& quad);
-
-// SampledNcc of `quad` translated by each of `shifts` (image coordinates), warping the samples
-// once: the scores of a texton's particles.
+// sampled bilinearly at the warped `samples` of `quad` translated by each of `shifts` (image
+// coordinates), warping the samples once: a texton's particle scores, or a search over
+// translations. -1 where fewer than half the samples fall inside the image; 0 where either
+// side is flat.
 std::vector<double> SampledNccAtShifts(const cv::Mat& image,
                                        const cv::Mat& templ,
                                        const std::vector<TemplateSample>& samples,

@@ -100,12 +100,26 @@ TEST(TextonGeometry, NccAtShiftsIsTheNccOfTheShiftedQuad) {
   // The template comes from cv::remap, whose weights are quantised to 1/32 px.
   EXPECT_NEAR(ncc[0], 1.0, 1e-3);
   EXPECT_LT(ncc[1], 0.99);
+  EXPECT_EQ(ncc[3], -1.0);
+  // Each score is that of the moved quad itself, and (a reference over the same samples) the
+  // plain zero-mean NCC of the template with the image there.
   for (size_t p = 0; p < shifts.size(); ++p) {
     std::array<cv::Point2d, 4> moved = quad;
     for (cv::Point2d& c : moved) c += shifts[p];
-    EXPECT_NEAR(ncc[p], SampledNcc(image, templ, samples, moved), 1e-9) << p;
+    EXPECT_NEAR(ncc[p], SampledNccAtShifts(image, templ, samples, moved, {{0, 0}})[0], 1e-9) << p;
+    if (p == 3) continue;
+    std::vector<double> t, v;
+    VisitWarpedSamples(image, templ, samples, moved, [&](double a, double b) {
+      t.push_back(a);
+      v.push_back(b);
+    });
+    cv::Scalar mt, st, mv, sv;
+    cv::meanStdDev(t, mt, st);
+    cv::meanStdDev(v, mv, sv);
+    double cov = 0.0;
+    for (size_t k = 0; k < t.size(); ++k) cov += (t[k] - mt[0]) * (v[k] - mv[0]);
+    EXPECT_NEAR(ncc[p], cov / t.size() / (st[0] * sv[0]), 1e-6) << p;
   }
-  EXPECT_EQ(ncc[3], -1.0);
 }
 
 }  // namespace
