@@ -5,6 +5,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/patch_match.h"
+
 namespace nrt {
 
 Status GlobalMotionOptions::Validate() const {
@@ -21,11 +23,6 @@ Status GlobalMotionOptions::Validate() const {
 
 namespace {
 
-// Sub-pixel peak by a parabola through the neighbours along one axis.
-double ParabolicOffset(float left, float centre, float right) {
-  const double denom = left - 2.0 * centre + right;
-  return std::abs(denom) > 1e-12 ? std::clamp(0.5 * (left - right) / denom, -0.5, 0.5) : 0.0;
-}
 
 // Zero-mean NCC of `templ` at every placement inside `search` (a rectangle of `image` that may
 // reach outside it), over the pixels that fall inside `image` only: with V the validity of the
@@ -146,15 +143,7 @@ GlobalMotion EstimateGlobalMotion(const cv::Mat& previous,
       result.alias_peak = std::max(result.alias_peak, alias);
     }
   }
-  cv::Point2d offset(0, 0);
-  if (best.x > 0 && best.x + 1 < response.cols) {
-    offset.x = ParabolicOffset(response.at<float>(best.y, best.x - 1), response.at<float>(best),
-                               response.at<float>(best.y, best.x + 1));
-  }
-  if (best.y > 0 && best.y + 1 < response.rows) {
-    offset.y = ParabolicOffset(response.at<float>(best.y - 1, best.x), response.at<float>(best),
-                               response.at<float>(best.y + 1, best.x));
-  }
+  const cv::Point2d offset = SubpixelPeakOffset(response, best);
   const cv::Point2d shift(cx - radius + best.x + offset.x, cy - radius + best.y + offset.y);
   result.shift = shift * (1.0 / level_scale);
   result.found = peak - result.alias_peak >= options.min_peak_gap;

@@ -5,6 +5,30 @@
 #include <opencv2/imgproc.hpp>
 
 namespace nrt {
+namespace {
+
+// Offset of a parabola's vertex through (-1, left), (0, centre), (1, right) when it opens
+// downwards (centre is a maximum); 0 otherwise.
+double ParabolicPeak(double left, double centre, double right) {
+  const double d = left - 2.0 * centre + right;
+  return d < 0 ? std::clamp(0.5 * (left - right) / d, -0.5, 0.5) : 0.0;
+}
+
+}  // namespace
+
+cv::Point2d SubpixelPeakOffset(const cv::Mat& response, const cv::Point& best) {
+  cv::Point2d offset(0, 0);
+  const float c = response.at<float>(best);
+  if (best.x > 0 && best.x + 1 < response.cols) {
+    offset.x = ParabolicPeak(response.at<float>(best.y, best.x - 1), c,
+                             response.at<float>(best.y, best.x + 1));
+  }
+  if (best.y > 0 && best.y + 1 < response.rows) {
+    offset.y = ParabolicPeak(response.at<float>(best.y - 1, best.x), c,
+                             response.at<float>(best.y + 1, best.x));
+  }
+  return offset;
+}
 
 cv::Point2d MatchPatchNear(const cv::Mat& gray,
                            const cv::Mat& patch,
@@ -21,20 +45,8 @@ cv::Point2d MatchPatchNear(const cv::Mat& gray,
   if (best.x == 0 || best.y == 0 || best.x == response.cols - 1 || best.y == response.rows - 1) {
     *score = -1.0;
   }
-  auto peak = [](float l, float c, float r) {
-    const float d = l - 2 * c + r;
-    return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
-  };
-  double dx = 0, dy = 0;
-  if (best.x > 0 && best.x < response.cols - 1) {
-    dx = peak(response.at<float>(best.y, best.x - 1), response.at<float>(best.y, best.x),
-              response.at<float>(best.y, best.x + 1));
-  }
-  if (best.y > 0 && best.y < response.rows - 1) {
-    dy = peak(response.at<float>(best.y - 1, best.x), response.at<float>(best.y, best.x),
-              response.at<float>(best.y + 1, best.x));
-  }
-  return cv::Point2d(best.x + dx - radius, best.y + dy - radius);
+  const cv::Point2d offset = SubpixelPeakOffset(response, best);
+  return cv::Point2d(best.x + offset.x - radius, best.y + offset.y - radius);
 }
 
 cv::Point2d MatchPatchPartNear(const cv::Mat& gray,

@@ -7,6 +7,11 @@
 
 namespace nrt {
 
+// The sub-pixel offset, per axis and within +-0.5 px, of the maximum `best` of a correlation
+// response (CV_32FC1): a parabola through it and its neighbours along each axis; 0 on an axis
+// where `best` is on the border or the response is flat.
+cv::Point2d SubpixelPeakOffset(const cv::Mat& response, const cv::Point& best);
+
 // Where `patch` (CV_32FC1, odd size) best matches `gray` (CV_32FC1) with its centre within
 // `radius` px (per axis) of `centre`: the offset from `centre`. `score` gets the NCC, or -1 when
 // the maximum lies on the window's border (no peak: the match is beyond the search).
