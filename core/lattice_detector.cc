@@ -127,12 +127,8 @@ std::optional<cv::Point2d> FindSymmetryCentre(const cv::Mat& gray,
   for (double step : {1.0, 0.5, 0.25}) {
     auto at = [&](double dx, double dy) { return PointSymmetry(gray, centre + cv::Point2d(dx, dy), half); };
     const double c = at(0, 0);
-    auto peak = [&](double l, double r) {
-      const double d = l - 2 * c + r;
-      return d < 0 ? std::clamp(0.5 * (l - r) / d, -0.5, 0.5) : 0.0;
-    };
-    const double dx = peak(at(-step, 0), at(step, 0));
-    const double dy = peak(at(0, -step), at(0, step));
+    const double dx = ParabolicPeakOffset(at(-step, 0), c, at(step, 0));
+    const double dy = ParabolicPeakOffset(at(0, -step), c, at(0, step));
     centre += cv::Point2d(dx, dy) * step;
   }
   return centre;

@@ -5,27 +5,22 @@
 #include <opencv2/imgproc.hpp>
 
 namespace nrt {
-namespace {
 
-// Offset of a parabola's vertex through (-1, left), (0, centre), (1, right) when it opens
-// downwards (centre is a maximum); 0 otherwise.
-double ParabolicPeak(double left, double centre, double right) {
+double ParabolicPeakOffset(double left, double centre, double right) {
   const double d = left - 2.0 * centre + right;
   return d < 0 ? std::clamp(0.5 * (left - right) / d, -0.5, 0.5) : 0.0;
 }
-
-}  // namespace
 
 cv::Point2d SubpixelPeakOffset(const cv::Mat& response, const cv::Point& best) {
   cv::Point2d offset(0, 0);
   const float c = response.at<float>(best);
   if (best.x > 0 && best.x + 1 < response.cols) {
-    offset.x = ParabolicPeak(response.at<float>(best.y, best.x - 1), c,
-                             response.at<float>(best.y, best.x + 1));
+    offset.x = ParabolicPeakOffset(
+        response.at<float>(best.y, best.x - 1), c, response.at<float>(best.y, best.x + 1));
   }
   if (best.y > 0 && best.y + 1 < response.rows) {
-    offset.y = ParabolicPeak(response.at<float>(best.y - 1, best.x), c,
-                             response.at<float>(best.y + 1, best.x));
+    offset.y = ParabolicPeakOffset(
+        response.at<float>(best.y - 1, best.x), c, response.at<float>(best.y + 1, best.x));
   }
   return offset;
 }
@@ -36,8 +31,10 @@ cv::Point2d MatchPatchNear(const cv::Mat& gray,
                            int radius,
                            double* score) {
   cv::Mat region;
-  cv::getRectSubPix(gray, cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
-                    cv::Point2f(centre), region);
+  cv::getRectSubPix(gray,
+                    cv::Size(patch.cols + 2 * radius, patch.rows + 2 * radius),
+                    cv::Point2f(centre),
+                    region);
   cv::Mat response;
   cv::matchTemplate(region, patch, response, cv::TM_CCOEFF_NORMED);
   cv::Point best;

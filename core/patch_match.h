@@ -7,6 +7,10 @@
 
 namespace nrt {
 
+// The vertex of the parabola through (-1, left), (0, centre), (1, right), within +-0.5, when it
+// opens downwards (centre is a maximum); 0 otherwise.
+double ParabolicPeakOffset(double left, double centre, double right);
+
 // The sub-pixel offset, per axis and within +-0.5 px, of the maximum `best` of a correlation
 // response (CV_32FC1): a parabola through it and its neighbours along each axis; 0 on an axis
 // where `best` is on the border or the response is flat.
