@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -28,11 +29,16 @@ Examples:
   nrt-track shirt.mp4 --texton "$(cat init.txt)" --preset cloth -o l.json --overlay check.mp4
   nrt-track pool.mp4 --texton 80,60,104,62,79,85 --preset underwater -o l.json --json --stats
   nrt-track shot.####.exr --frame 10 --texton ... --coupling loose -o l.json
+  nrt-detect shirt.mp4 --texton ... -o first.json --overlay check.png   # inspect, correct,
+  nrt-track shirt.mp4 --lattice first.json -o lattice.json              # then track from it
 
 The three points are c1, c2, c3 of one texton in frame K (--frame, default 0): a corner, the
 next corner along one lattice direction and the next along the other. Texton (0, 0) is that
 texton; the output has every frame from K on, in nrt-lattice v1. Presets (presets/*.json or a
 file) have the shape of TrackerOptions; flags override them.
+--lattice starts from a lattice file's frame K instead of detecting one (a detection corrected
+by hand, or another tool's): its visible textons inside the frame are tracked from where they
+are, and its coupling applies unless --coupling or the preset sets one.
 )txt";
 
 // The visibility map (eq. 9) of one frame drawn on the lattice grid: a cell per texton, white
@@ -60,13 +66,16 @@ int Main(int argc, char** argv) {
                "belief propagation, particle filter).",
                kTool);
   app.footer(kExamples);
-  std::string input, texton_text, coupling_name, preset_name, output, overlay, visibility_map;
+  std::string input, texton_text, lattice_path, coupling_name, preset_name, output, overlay, visibility_map;
   int frame_index = 0;
   int threads = 0;
   bool json = false, quiet = false, stats = false;
   app.add_option("input", input, "Video, image sequence (frame.%04d.png) or image")->required();
-  app.add_option("--texton", texton_text, "x0,y0,x1,y1,x2,y2: c1, c2, c3 of texton (0, 0)")
-      ->required();
+  auto* texton_option =
+      app.add_option("--texton", texton_text, "x0,y0,x1,y1,x2,y2: c1, c2, c3 of texton (0, 0)");
+  app.add_option("--lattice", lattice_path,
+                 "Start from frame K of this lattice file (nrt-lattice v1) instead of --texton")
+      ->excludes(texton_option);
   app.add_option("--frame", frame_index, "Frame the texton is marked in (0-based)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--preset", preset_name, "Preset name (cloth, underwater, crowd) or JSON file");
@@ -90,9 +99,34 @@ int Main(int argc, char** argv) {
     const Status s = ApplyTrackerOptions(preset->root, preset->source, "", &options);
     if (!s.ok()) return Fail(kTool, s);
   }
+  bool preset_sets_coupling = false;
+  if (!preset_name.empty()) {
+    auto preset = LoadPreset(preset_name);
+    preset_sets_coupling = preset.ok() && preset->root.contains("coupling");
+  }
+  if (texton_text.empty() && lattice_path.empty()) {
+    return Fail(kTool, InvalidArgument("one of --texton or --lattice is required"));
+  }
+  std::optional<Lattice> start;
+  cv::Size start_size;
+  TextonPoints points{};
+  if (!lattice_path.empty()) {
+    auto file = ReadLatticeFile(lattice_path);
+    if (!file.ok()) return Fail(kTool, file.status());
+    const Lattice* at = file->FindFrame(frame_index);
+    if (at == nullptr) {
+      return Fail(kTool, OutOfRange(lattice_path + ": has no frame " + std::to_string(frame_index) +
+                                    " (--frame)"));
+    }
+    start = *at;
+    start_size = cv::Size(file->width, file->height);
+    if (coupling_name.empty() && !preset_sets_coupling) options.coupling = file->coupling;
+  } else {
+    auto parsed = ParseTextonPoints(texton_text);
+    if (!parsed.ok()) return Fail(kTool, parsed.status());
+    points = *parsed;
+  }
   if (!coupling_name.empty()) options.coupling = *ParseCoupling(coupling_name);
-  auto points = ParseTextonPoints(texton_text);
-  if (!points.ok()) return Fail(kTool, points.status());
   for (const std::string& path : {output, overlay, visibility_map}) {
     if (path.empty()) continue;
     const Status writable = CheckWritableOutput(path);
@@ -112,8 +146,18 @@ int Main(int argc, char** argv) {
     return Fail(kTool, OutOfRange(input + ": frame " + std::to_string(frame_index) +
                                   " is past the end"));
   }
-  auto tracker = LatticeTracker::Create(RgbToGrayFloat(frame.rgb, info.transfer), *points, options);
+  if (start && start_size != cv::Size(info.width, info.height)) {
+    return Fail(kTool, CorruptData(lattice_path + ": lattice is for " +
+                                   std::to_string(start_size.width) + "x" +
+                                   std::to_string(start_size.height) + ", the video is " +
+                                   std::to_string(info.width) + "x" + std::to_string(info.height)));
+  }
+  const cv::Mat first_gray = RgbToGrayFloat(frame.rgb, info.transfer);
+  auto tracker = start ? LatticeTracker::Create(first_gray, *start, options)
+                       : LatticeTracker::Create(first_gray, points, options);
   if (!tracker.ok()) {
+    // A lattice file that cannot start a track is bad data (exit 1); bad points are bad usage.
+    if (start) return Fail(kTool, CorruptData(lattice_path + ": " + tracker.status().message()));
     return Fail(kTool, InvalidArgument(input + ": " + tracker.status().message()));
   }
 

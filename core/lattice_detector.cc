@@ -36,6 +36,37 @@ bool IsConvexWithOrientation(const Quad& q, double orientation) {
   return true;
 }
 
+// Per-pixel median of `textons` (aligned to the template frame, wholly inside the image per
+// `masks`), each first normalised to `reference`'s mean and contrast so that lighting varying
+// over the pattern does not weigh in; `reference` itself when fewer than three qualify.
+cv::Mat NormalisedMedianTexton(const std::vector<cv::Mat>& textons,
+                               const std::vector<cv::Mat>& masks,
+                               const cv::Mat& reference) {
+  cv::Scalar ref_mean, ref_std;
+  cv::meanStdDev(reference, ref_mean, ref_std);
+  std::vector<cv::Mat> aligned;
+  for (size_t k = 0; k < textons.size(); ++k) {
+    const cv::Mat& valid = masks[k];
+    const cv::Mat& t = textons[k];
+    if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
+    cv::Scalar m, sd;
+    cv::meanStdDev(t, m, sd);
+    if (sd[0] < 1e-6) continue;
+    aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
+  }
+  if (aligned.size() < 3) return reference;
+  cv::Mat median(reference.size(), CV_32FC1);
+  std::vector<float> values(aligned.size());
+  for (int y = 0; y < median.rows; ++y) {
+    for (int x = 0; x < median.cols; ++x) {
+      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      median.at<float>(y, x) = values[values.size() / 2];
+    }
+  }
+  return median;
+}
+
 bool InsideFrame(const Quad& q, cv::Size size) {
   for (const cv::Point2d& p : q) {
     if (p.x < -0.5 || p.y < -0.5 || p.x > size.width - 0.5 || p.y > size.height - 0.5) {
@@ -719,31 +750,9 @@ class Grower {
   // Per-pixel median of every texton aligned to the template frame, each first normalised to
   // the template's mean and contrast (robust to lighting that varies over the pattern).
   cv::Mat NormalisedMedian() const {
-    cv::Scalar ref_mean, ref_std;
-    cv::meanStdDev(template_, ref_mean, ref_std);
-    std::vector<cv::Mat> aligned;
     std::vector<cv::Mat> masks;
     const std::vector<cv::Mat> textons = ExtractCurrentTextons(&masks);
-    for (size_t k = 0; k < textons.size(); ++k) {
-      const cv::Mat& valid = masks[k];
-      const cv::Mat& t = textons[k];
-      if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
-      cv::Scalar m, sd;
-      cv::meanStdDev(t, m, sd);
-      if (sd[0] < 1e-6) continue;
-      aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
-    }
-    if (aligned.size() < 3) return template_;
-    cv::Mat median(template_size_, CV_32FC1);
-    std::vector<float> values(aligned.size());
-    for (int y = 0; y < median.rows; ++y) {
-      for (int x = 0; x < median.cols; ++x) {
-        for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
-        std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-        median.at<float>(y, x) = values[values.size() / 2];
-      }
-    }
-    return median;
+    return NormalisedMedianTexton(textons, masks, template_);
   }
 
   // Every known texton aligned to the template frame, with the warp the aligner uses.
@@ -1043,6 +1052,81 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
   grower.Run(start, phase, snapped[0], symmetric, &result);
+  return result;
+}
+
+}  // namespace nrt
+
+namespace nrt {
+
+StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
+                                       const Lattice& lattice,
+                                       const DetectOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  if (gray_in.empty() || gray_in.channels() != 1) {
+    return InvalidArgument("DescribeLattice needs a single-channel frame");
+  }
+  const cv::Mat gray = GrayToFloat(gray_in);
+  constexpr double kMinSidePx = 4.0;  // As DetectLattice's smallest marked texton.
+  auto name = [](const Texton& t) {
+    return "texton (" + std::to_string(t.i) + ", " + std::to_string(t.j) + ")";
+  };
+  std::set<CellKey> seen;
+  double orientation = 0.0;
+  Lattice kept;
+  kept.frame_index = lattice.frame_index;
+  for (const Texton& t : lattice.textons) {
+    if (!seen.insert({t.i, t.j}).second) return InvalidArgument(name(t) + " is listed twice");
+    for (const cv::Point2d& p : t.quad) {
+      if (!std::isfinite(p.x) || !std::isfinite(p.y)) {
+        return InvalidArgument(name(t) + " has a corner that is not a finite number");
+      }
+    }
+    if (orientation == 0.0) orientation = Cross(t.quad[1] - t.quad[0], t.quad[3] - t.quad[1]) > 0 ? 1.0 : -1.0;
+    if (!IsConvexWithOrientation(t.quad, orientation)) {
+      return InvalidArgument(name(t) + " is not a convex quad turning the way the first one does");
+    }
+    for (double side : Sides(t.quad)) {
+      if (side < kMinSidePx) {
+        return InvalidArgument(name(t) + " has a side of " + std::to_string(side).substr(0, 4) +
+                               " px, need at least 4 px");
+      }
+    }
+    if (!t.Visible() || !InsideFrame(t.quad, gray.size())) continue;
+    Texton k = t;
+    k.visibility = 1.0;
+    kept.textons.push_back(k);
+  }
+  if (kept.textons.empty()) {
+    return InvalidArgument("no visible texton of the lattice lies inside the " +
+                           std::to_string(gray.cols) + "x" + std::to_string(gray.rows) + " frame");
+  }
+  // The template frame: the textons' median sides along t1 and t2 (eq. 15's w = |t1|, h = |t2|).
+  std::vector<double> w, h;
+  for (const Texton& t : kept.textons) {
+    w.push_back(0.5 * (cv::norm(t.quad[1] - t.quad[0]) + cv::norm(t.quad[3] - t.quad[2])));
+    h.push_back(0.5 * (cv::norm(t.quad[2] - t.quad[0]) + cv::norm(t.quad[3] - t.quad[1])));
+  }
+  std::nth_element(w.begin(), w.begin() + w.size() / 2, w.end());
+  std::nth_element(h.begin(), h.begin() + h.size() / 2, h.end());
+  DetectResult result;
+  result.template_size = cv::Size(std::max(2, static_cast<int>(std::lround(w[w.size() / 2]))),
+                                  std::max(2, static_cast<int>(std::lround(h[h.size() / 2]))));
+  const MeshAlignOptions& align =
+      options.coupling == Coupling::kLoose ? options.loose_align : options.align;
+  std::vector<cv::Mat> masks;
+  result.aligned = ExtractAlignedTextons(gray, TextonMesh::FromLattice(kept, options.coupling),
+                                         result.template_size, align.curved_warp, &masks);
+  // The reference for the median's normalisation: texton (0, 0) when it is kept, else the first.
+  const Texton* marked = kept.Find(0, 0);
+  const size_t reference = marked != nullptr ? static_cast<size_t>(marked - kept.textons.data()) : 0;
+  result.template_image = NormalisedMedianTexton(result.aligned, masks, result.aligned[reference]);
+  for (size_t k = 0; k < result.aligned.size(); ++k) {
+    result.ncc.push_back(ZeroMeanNcc(result.aligned[k], result.template_image, masks[k]));
+  }
+  const Quad& q0 = kept.textons[reference].quad;
+  result.refined_points = {q0[0], q0[1], q0[2]};
+  result.lattice = std::move(kept);
   return result;
 }
 

@@ -89,6 +89,7 @@ struct TextonTrack {
   int j = 0;
   Quad quad;      // Frame t-1 (after Track: frame t).
   Quad previous;  // Frame t-2.
+  Quad first_quad;  // Where it started (its first template's frame).
   double visibility = 1.0;
   cv::Mat first_template;    // T_1, level 0, CV_32FC1.
   cv::Mat current_template;  // T_t.
@@ -112,6 +113,7 @@ TextonTrack StartTrack(const Texton& t,
   track.j = t.j;
   track.quad = t.quad;
   track.previous = previous;
+  track.first_quad = t.quad;
   track.visibility = 1.0;
   track.first_template = first_template;
   track.current_template = first_template.clone();
@@ -289,8 +291,25 @@ StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& 
   DetectOptions detect = options.detect;
   detect.coupling = options.coupling;
   NRT_ASSIGN_OR_RETURN(DetectResult detection, DetectLattice(gray, points, detect));
+  TrackerOptions with_coupling = options;
+  with_coupling.detect = detect;
+  return Start(gray, std::move(detection), with_coupling);
+}
+
+StatusOr<std::unique_ptr<LatticeTracker>> LatticeTracker::Create(const cv::Mat& gray,
+                                                                  const Lattice& start,
+                                                                  const TrackerOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  TrackerOptions with_coupling = options;
+  with_coupling.detect.coupling = options.coupling;
+  NRT_ASSIGN_OR_RETURN(DetectResult detection, DescribeLattice(gray, start, with_coupling.detect));
+  return Start(gray, std::move(detection), with_coupling);
+}
+
+// `options.detect.coupling` is `options.coupling`.
+std::unique_ptr<LatticeTracker> LatticeTracker::Start(const cv::Mat& gray, DetectResult detection,
+                                                      const TrackerOptions& options) {
   std::unique_ptr<LatticeTracker> tracker(new LatticeTracker(options));
-  tracker->options_.detect = detect;
   State& s = *tracker->state_;
   s.rng.seed(options.seed);
   s.template_size = detection.template_size;
@@ -566,7 +585,13 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       // A loose texton's shape is held by no neighbour: its refinements pull it towards the shape
       // it starts from (MeshAlignOptions::shape_weight).
       MeshAlignOptions align = o.align, drift_align = o.drift_align;
-      if (o.coupling == Coupling::kLoose) align.shape_weight = drift_align.shape_weight = o.loose_shape_weight;
+      if (o.coupling == Coupling::kLoose) {
+        align.shape_weight = drift_align.shape_weight = o.loose_shape_weight;
+        align.shape_prior = drift_align.shape_prior = o.loose_shape_prior;
+        if (o.loose_shape_prior == ShapePrior::kSimilarity) {
+          for (int k = 0; k < n; ++k) mesh.reference_shape.push_back(s.textons[k].first_quad);
+        }
+      }
       AlignMesh(pyramid, TemplateBank::Build(current_templates, align.num_levels), align, &mesh);
       Lattice tracked = refined;
       mesh.WriteQuads(&tracked);

@@ -135,6 +135,10 @@ struct TrackerOptions {
   // in 15 frames, rmse 1.64 -> 0.60 px with it). Tight lattices hold their shape through
   // shared corners. 0 = off.
   double loose_shape_weight = 0.1;
+  // What that pull holds (MeshAlignOptions::shape_prior): kStart the shape each pass starts
+  // from; kSimilarity the texton's first-frame shape up to a rotation and scale (sprites of a
+  // crowd, which turn and scale but keep their outline).
+  ShapePrior loose_shape_prior = ShapePrior::kStart;
   // A loose lattice that detection matched by its lattice points (a checkerboard under water)
   // is followed by them from the prediction, in place of the coarse pass, the particles, belief
   // propagation and the quad alignments (lattice_point_tracking.h).
@@ -179,6 +183,13 @@ class LatticeTracker {
   static StatusOr<std::unique_ptr<LatticeTracker>> Create(const cv::Mat& gray,
                                                           const TextonPoints& points,
                                                           const TrackerOptions& options);
+  // Starts from a lattice given in full for the first frame instead (DescribeLattice: a
+  // detection corrected by hand, or another tool's): its visible textons inside the frame are
+  // tracked as they are placed, each with its own template. Loose lattices are followed as
+  // quads (not by their lattice points, which only detection can tell apart).
+  static StatusOr<std::unique_ptr<LatticeTracker>> Create(const cv::Mat& gray,
+                                                          const Lattice& start,
+                                                          const TrackerOptions& options);
 
   // The first frame's lattice (from detection).
   const Lattice& first() const { return first_; }
@@ -191,6 +202,8 @@ class LatticeTracker {
 
  private:
   LatticeTracker(const TrackerOptions& options);
+  static std::unique_ptr<LatticeTracker> Start(const cv::Mat& gray, DetectResult detection,
+                                               const TrackerOptions& options);
   struct State;
   TrackerOptions options_;
   Lattice first_;

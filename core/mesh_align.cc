@@ -169,6 +169,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   const int num_cells = static_cast<int>(mesh->cells.size());
   const int num_vertices = static_cast<int>(mesh->vertices.size());
   NRT_CHECK(!bank.level.empty() && static_cast<int>(bank.level[0].size()) == num_cells);
+  NRT_CHECK(mesh->reference_shape.empty() || static_cast<int>(mesh->reference_shape.size()) == num_cells);
   MeshAlignResult result;
   result.cell_gain.assign(num_cells, 1.0);
   result.cell_bias.assign(num_cells, 0.0);
@@ -354,7 +355,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       // Shape: E = w/2 |P d|^2 per cell and axis, d the corners' offsets from their start and
       // P = I - 11^T/4 (the offsets less their mean), so the gradient is w P d and the
       // Hessian w P: 3w/4 on the diagonal, -w/4 between two corners of the cell.
-      if (options.shape_weight > 0) {
+      if (options.shape_weight > 0 && options.shape_prior == ShapePrior::kStart) {
         const double w = options.shape_weight * mean_diag;
         for (int c = 0; c < num_cells; ++c) {
           const auto& corner = mesh->cells[c].corner;
@@ -373,6 +374,56 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
                 hessian[slot[10 * (2 * k + d) + (2 * m + d)]] += w * ((k == m ? 1.0 : 0.0) - 0.25);
               }
             }
+          }
+        }
+      }
+      // Similarity: E = w/2 |M p|^2 per cell, p the 8 corner coordinates (x1, y1, .. x4, y4) and
+      // M the projector that removes their mean (translation) and the directions of the
+      // reference shape r and of r turned by 90 degrees (scale and rotation): M = P - u u^T -
+      // v v^T, u = r/|r|, v = rot(r)/|r|, both free of the mean. The gradient is w M p, the
+      // Hessian w M.
+      if (options.shape_weight > 0 && options.shape_prior == ShapePrior::kSimilarity) {
+        const double w = options.shape_weight * mean_diag;
+        for (int c = 0; c < num_cells; ++c) {
+          const auto& corner = mesh->cells[c].corner;
+          const int* slot = &pattern.cell_slot[static_cast<size_t>(c) * 100];
+          std::array<cv::Point2d, 4> ref;
+          for (int k = 0; k < 4; ++k) {
+            ref[k] = mesh->reference_shape.empty() ? start[corner[k]] : mesh->reference_shape[c][k];
+          }
+          const cv::Point2d ref_mean = 0.25 * (ref[0] + ref[1] + ref[2] + ref[3]);
+          double u[8], v[8], norm2 = 0;
+          for (int k = 0; k < 4; ++k) {
+            const cv::Point2d r = ref[k] - ref_mean;
+            u[2 * k] = r.x;
+            u[2 * k + 1] = r.y;
+            v[2 * k] = -r.y;
+            v[2 * k + 1] = r.x;
+            norm2 += r.dot(r);
+          }
+          if (!(norm2 > 1e-12)) continue;
+          const double inv = 1.0 / std::sqrt(norm2);
+          for (int a = 0; a < 8; ++a) {
+            u[a] *= inv;
+            v[a] *= inv;
+          }
+          double m[8][8];
+          for (int a = 0; a < 8; ++a) {
+            for (int b = 0; b < 8; ++b) {
+              const double mean_part = (a % 2 == b % 2) ? ((a == b ? 1.0 : 0.0) - 0.25) : 0.0;
+              m[a][b] = mean_part - u[a] * u[b] - v[a] * v[b];
+            }
+          }
+          double p[8];
+          for (int k = 0; k < 4; ++k) {
+            p[2 * k] = x[corner[k]].x;
+            p[2 * k + 1] = x[corner[k]].y;
+          }
+          for (int a = 0; a < 8; ++a) {
+            double mp = 0;
+            for (int b = 0; b < 8; ++b) mp += m[a][b] * p[b];
+            gradient[2 * corner[a / 2] + a % 2] += w * mp;
+            for (int b = 0; b <= a; ++b) hessian[slot[10 * a + b]] += w * m[a][b];
           }
         }
       }

@@ -23,6 +23,8 @@
 
 namespace nrt {
 
+enum class ShapePrior { kStart, kSimilarity };
+
 struct MeshAlignOptions {
   // Pyramid levels used, coarse to fine; 1 = full resolution only. Must not exceed the
   // pyramid's levels (extra levels are ignored).
@@ -54,6 +56,13 @@ struct MeshAlignOptions {
   // a partial match with its identical neighbours (on a loose lattice it shrank by about a
   // pixel per pass); this holds the shape while it moves. 0 = off.
   double shape_weight = 0.0;
+  // What the shape pull holds: kStart the corners' offsets from their mean as they start;
+  // kSimilarity only the shape up to a rotation and scale, of TextonMesh::reference_shape where
+  // the mesh has one (else of the start). A sprite in a crowd turns and nears the camera but
+  // keeps its outline; pulling it towards its first frame's shape that way stops the small
+  // shape errors of each frame's alignment from adding up (the crowd scene tracked from its
+  // true first lattice: rmse 6.30 -> 4.10 px).
+  ShapePrior shape_prior = ShapePrior::kStart;
   // Huber threshold on the residual (intensity units, images in [0, 1]); residuals beyond it
   // count linearly, so occluder pixels inside a texton pull less. 0 = plain least squares.
   double huber_threshold = 0.0;

@@ -27,6 +27,9 @@ struct TextonMesh {
   // warp (curved_warp.h), also -1 for points whose textons are all occluded (visibility
   // < 0.95). Tight meshes only; empty for loose ones, whose textons stand alone.
   std::vector<std::array<int, 16>> neighbourhood;
+  // Per cell, optional: the shape MeshAlignOptions::ShapePrior::kSimilarity holds (c1..c4, px;
+  // only the corners' offsets from their mean count). Empty: the shape the alignment starts from.
+  std::vector<std::array<cv::Point2d, 4>> reference_shape;
 
   // Cells in the order of lattice.textons, weights = visibilities. Tight: a lattice point's
   // vertex is the mean of the corners the textons give it.

@@ -77,6 +77,10 @@ Status JsonFields::Finish() const {
   return Status::Ok();
 }
 
+namespace {
+Status ReadShapePrior(JsonFields& f, const char* key, ShapePrior* prior);
+}  // namespace
+
 Status ApplyMeshAlignOptions(const Json& object,
                              const std::string& source,
                              const std::string& path,
@@ -92,6 +96,7 @@ Status ApplyMeshAlignOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("estimate_gain_bias", &o->estimate_gain_bias));
   NRT_RETURN_IF_ERROR(f.Read("anchor_weight", &o->anchor_weight));
   NRT_RETURN_IF_ERROR(f.Read("shape_weight", &o->shape_weight));
+  NRT_RETURN_IF_ERROR(ReadShapePrior(f, "shape_prior", &o->shape_prior));
   NRT_RETURN_IF_ERROR(f.Read("huber_threshold", &o->huber_threshold));
   NRT_RETURN_IF_ERROR(f.Read("sample_stride", &o->sample_stride));
   NRT_RETURN_IF_ERROR(f.Read("curved_warp", &o->curved_warp));
@@ -165,6 +170,16 @@ Status ReadNested(JsonFields& f, const char* key, Apply apply) {
 
 Status InvalidValue(const JsonFields& f, const char* key, const std::string& expected) {
   return InvalidArgument(f.source() + ": " + f.PathOf(key) + ": expected " + expected);
+}
+
+// "start" or "similarity" (MeshAlignOptions::shape_prior); absent leaves `prior` as it is.
+Status ReadShapePrior(JsonFields& f, const char* key, ShapePrior* prior) {
+  std::string name;
+  NRT_RETURN_IF_ERROR(f.Read(key, &name));
+  if (name == "start") *prior = ShapePrior::kStart;
+  else if (name == "similarity") *prior = ShapePrior::kSimilarity;
+  else if (!name.empty()) return InvalidValue(f, key, "start or similarity");
+  return Status::Ok();
 }
 
 }  // namespace
@@ -270,6 +285,7 @@ Status ApplyTrackerOptions(const Json& object,
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
   NRT_RETURN_IF_ERROR(f.Read("loose_shape_weight", &o->loose_shape_weight));
+  NRT_RETURN_IF_ERROR(ReadShapePrior(f, "loose_shape_prior", &o->loose_shape_prior));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {
     JsonFields g(j, source, p);
     NRT_RETURN_IF_ERROR(g.Read("enabled", &o->global_motion.enabled));

@@ -253,6 +253,77 @@ TEST(LatticeDetector, RejectsBadPoints) {
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
 }
 
+// The true lattice of a scene's cells [i0, i1) x [j0, j1).
+Lattice TrueLattice(const Scene& s, int i0, int i1, int j0, int j1) {
+  Lattice lattice;
+  for (int j = j0; j < j1; ++j) {
+    for (int i = i0; i < i1; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1), s.Point(i + 1, j + 1)};
+      lattice.textons.push_back(t);
+    }
+  }
+  return lattice;
+}
+
+TEST(DescribeLattice, KeepsTheGivenTextonsInsideTheFrameAndTheirMedianIsTheTemplate) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  Lattice given = TrueLattice(s, -4, 5, -3, 4);
+  // One texton marked occluded and one pushed half out of the frame: both left out.
+  given.textons[3].visibility = 0.2;
+  for (cv::Point2d& p : given.textons[5].quad) p.x -= 400;
+  auto result = DescribeLattice(s.gray, given, DetectOptions());
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  ASSERT_EQ(result->lattice.textons.size(), given.textons.size() - 2);
+  EXPECT_EQ(result->lattice.Find(given.textons[3].i, given.textons[3].j), nullptr);
+  EXPECT_EQ(result->lattice.Find(given.textons[5].i, given.textons[5].j), nullptr);
+  // Nothing is moved, and each kept texton has its aligned texton.
+  const Texton* marked = result->lattice.Find(0, 0);
+  ASSERT_NE(marked, nullptr);
+  EXPECT_EQ(marked->quad, given.Find(0, 0)->quad);
+  EXPECT_EQ(result->aligned.size(), result->lattice.textons.size());
+  // Cells of a true lattice all show the same texton: each correlates with the median at
+  // about 1 (resampling and the background's noise leave well under 5 %).
+  ASSERT_EQ(result->ncc.size(), result->lattice.textons.size());
+  for (double ncc : result->ncc) EXPECT_GT(ncc, 0.95);
+  // The template frame is the median side: the perspective shrinks textons from about 22 px
+  // near the origin, so it lies within the range of the lattice's own sides.
+  EXPECT_GT(result->template_size.width, 10);
+  EXPECT_LT(result->template_size.width, 30);
+}
+
+TEST(DescribeLattice, RefusesDuplicateDegenerateAndOffFrameLattices) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  const Lattice good = TrueLattice(s, -1, 2, -1, 2);
+  auto expect_error = [&](const Lattice& lattice, const std::string& words) {
+    auto r = DescribeLattice(s.gray, lattice, DetectOptions());
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(r.status().message().find(words), std::string::npos) << r.status().message();
+  };
+  Lattice twice = good;
+  twice.textons.push_back(good.textons[0]);
+  expect_error(twice, "listed twice");
+  Lattice crossed = good;
+  std::swap(crossed.textons[2].quad[2], crossed.textons[2].quad[3]);  // A bow tie.
+  expect_error(crossed, "not a convex quad");
+  Lattice tiny = good;
+  tiny.textons[1].quad[1] = tiny.textons[1].quad[0] + cv::Point2d(2, 0.3);
+  tiny.textons[1].quad[3] = tiny.textons[1].quad[2] + cv::Point2d(2, 0.3);
+  expect_error(tiny, "need at least 4 px");
+  Lattice nan = good;
+  nan.textons[4].quad[0].x = std::nan("");
+  expect_error(nan, "not a finite number");
+  Lattice away = good;
+  for (Texton& t : away.textons) {
+    for (cv::Point2d& p : t.quad) p += cv::Point2d(1000, 0);
+  }
+  expect_error(away, "no visible texton");
+  expect_error(Lattice(), "no visible texton");
+}
+
 TEST(DetectOptions, ValidatesRelativeAppearanceAndSeedAlignment) {
   EXPECT_TRUE(DetectOptions().Validate().ok());
   DetectOptions o;

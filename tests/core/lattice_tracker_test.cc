@@ -54,6 +54,44 @@ TEST(LatticeTracker, FollowsASlidingLatticeWithoutSlipping) {
   }
 }
 
+TEST(LatticeTracker, StartsFromAGivenLatticeAsItIs) {
+  const std::vector<Scene> shot = SlidingShot(5);
+  // A part of the true lattice, as a hand-corrected file would give it: the tracker keeps
+  // exactly those textons in the first frame and follows them (growth may add more).
+  Lattice start;
+  for (int j = -2; j < 2; ++j) {
+    for (int i = -3; i < 3; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {shot[0].Point(i, j), shot[0].Point(i + 1, j), shot[0].Point(i, j + 1),
+                shot[0].Point(i + 1, j + 1)};
+      start.textons.push_back(t);
+    }
+  }
+  auto tracker = LatticeTracker::Create(shot[0].gray, start, TrackerOptions());
+  ASSERT_TRUE(tracker.ok()) << tracker.status().message();
+  ASSERT_EQ((*tracker)->first().textons.size(), start.textons.size());
+  EXPECT_LT(Rmse(shot[0], (*tracker)->first()), 1e-9);
+  for (size_t t = 1; t < shot.size(); ++t) {
+    auto lattice = (*tracker)->Track(shot[t].gray);
+    ASSERT_TRUE(lattice.ok());
+    EXPECT_LT(Rmse(shot[t], *lattice), 0.3) << "frame " << t;
+    for (const Texton& given : start.textons) {
+      const Texton* tracked = lattice->Find(given.i, given.j);
+      ASSERT_NE(tracked, nullptr) << given.i << "," << given.j << " frame " << t;
+      EXPECT_TRUE(tracked->Visible());
+    }
+  }
+  // A lattice with no texton in the frame is an error, not an empty track.
+  Lattice away = start;
+  for (Texton& t : away.textons) {
+    for (cv::Point2d& p : t.quad) p.y += 1000;
+  }
+  EXPECT_EQ(LatticeTracker::Create(shot[0].gray, away, TrackerOptions()).status().code(),
+            StatusCode::kInvalidArgument);
+}
+
 TEST(LatticeTracker, EveryTemplateModeFollowsTheSlidingLattice) {
   const std::vector<Scene> shot = SlidingShot(5);
   const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};

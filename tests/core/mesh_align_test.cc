@@ -166,6 +166,64 @@ TEST(MeshAlign, ShapeWeightLeavesTranslationFreeAndHoldsTheShape) {
   EXPECT_GT(shrink_kept, 0.5);
 }
 
+// Turns `q` by `degrees` and scales it by `scale` about its centre, then shears it along x by
+// `shear` (x += shear * (y - centre.y)).
+std::array<cv::Point2d, 4> Transformed(const std::array<cv::Point2d, 4>& q, double degrees,
+                                       double scale, double shear = 0.0) {
+  const cv::Point2d centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+  const double a = degrees * CV_PI / 180.0;
+  std::array<cv::Point2d, 4> out;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d d = q[k] - centre;
+    cv::Point2d r(scale * (d.x * std::cos(a) - d.y * std::sin(a)),
+                  scale * (d.x * std::sin(a) + d.y * std::cos(a)));
+    r.x += shear * r.y;
+    out[k] = centre + r;
+  }
+  return out;
+}
+
+TEST(MeshAlign, SimilarityShapePriorLetsATextonTurnAndScaleButHoldsItsOutline) {
+  const cv::Mat image = RandomTexture(cv::Size(160, 120), 12);
+  const std::array<cv::Point2d, 4> first = {
+      cv::Point2d(60.3, 40.7), cv::Point2d(95.1, 41.9), cv::Point2d(59.2, 75.6), cv::Point2d(94.0, 76.8)};
+  const cv::Size size(35, 35);
+  const GrayPyramid pyramid = BuildGrayPyramid(image, 3);
+  // The template is what the image shows at `truth`; the texton starts at its first shape,
+  // which the prior also holds.
+  auto align = [&](const std::array<cv::Point2d, 4>& truth, ShapePrior prior) {
+    const TemplateBank bank = TemplateBank::Build({ExtractAlignedTexton(image, truth, size)}, 3);
+    Lattice lattice;
+    Texton t;
+    t.quad = first;
+    lattice.textons.push_back(t);
+    TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    mesh.reference_shape = {first};
+    MeshAlignOptions options;
+    options.shape_weight = 100.0;
+    options.shape_prior = prior;
+    AlignMesh(pyramid, bank, options, &mesh);
+    return mesh;
+  };
+  // Turned by 6 degrees and 6 % smaller (a sprite of a crowd a second later): the similarity
+  // prior costs nothing there, so the fit finds it as if unconstrained; the start-shape prior
+  // of the same weight keeps most of the first shape (the corners move about 2.5 px).
+  const std::array<cv::Point2d, 4> turned = Transformed(first, 6.0, 0.94);
+  const std::vector<cv::Point2d> turned_v(turned.begin(), turned.end());
+  EXPECT_LT(MaxVertexError(align(turned, ShapePrior::kSimilarity), turned_v), kAffineTolPx);
+  EXPECT_GT(MaxVertexError(align(turned, ShapePrior::kStart), turned_v), 1.0);
+  // Sheared by 0.15 (corners 2.6 px off a similarity of the first shape): the similarity prior
+  // holds the outline, keeping more than half of the shear out.
+  const std::array<cv::Point2d, 4> sheared = Transformed(first, 0.0, 1.0, 0.15);
+  const TextonMesh held = align(sheared, ShapePrior::kSimilarity);
+  double kept = 0.0;
+  for (int k = 0; k < 4; ++k) {
+    const double shear_px = cv::norm(sheared[k] - first[k]);
+    if (shear_px > 1.0) kept = std::max(kept, cv::norm(held.vertices[k] - sheared[k]) / shear_px);
+  }
+  EXPECT_GT(kept, 0.5);
+}
+
 // Renders `flat` through the exact piecewise-affine warp whose image vertices are `grid` (a
 // (nx+1) x (ny+1) lattice of points) and whose flat vertices are a regular grid of `side` px at
 // `origin`. Pixels outside the mesh get 0.5.

@@ -33,4 +33,4 @@ nrt_add_test(editing_tools_tests
   SOURCES editing_tools_test.cc
   LIBS nrt::editing OpenImageIO::OpenImageIO
   LABELS cli)
-add_dependencies(editing_tools_tests nrt-synth nrt-replace nrt-superimpose)
+add_dependencies(editing_tools_tests nrt-synth nrt-replace nrt-superimpose nrt-track)

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/color.h"
+#include "core/lattice_io.h"
 #include "editing/media.h"
 #include "tests/editing/edit_metrics.h"
 #include "tests/editing/media_test_util.h"
@@ -244,6 +245,66 @@ TEST_F(EditingToolErrors, UnwritableOutputDirectory) {
 
 TEST_F(EditingToolErrors, NeitherLatticeNorTexton) {
   ExpectFailure(Tool("nrt-replace") + " " + Video() + " --texture " + texture_, 2, "--lattice");
+}
+
+// nrt-track --lattice: tracks from a given first lattice (here the shot's exact one), keeping
+// its textons where they are in the first frame.
+TEST_F(EditingTools, TrackStartsFromALatticeFile) {
+  testing::TempDir d;
+  const std::string out = d.File("track.json");
+  ASSERT_EQ(Shell(Tool("nrt-track") + " " + Video() + " --lattice " + Gt() + " -q -o " + out), 0);
+  auto tracked = ReadLatticeFile(out);
+  auto gt = ReadLatticeFile(Gt());
+  ASSERT_TRUE(tracked.ok() && gt.ok());
+  ASSERT_EQ(tracked->frames.size(), gt->frames.size());
+  EXPECT_EQ(tracked->coupling, gt->coupling);  // The file's coupling, no preset or flag given.
+  const Lattice& first = tracked->frames[0];
+  int kept = 0;
+  for (const Texton& t : gt->frames[0].textons) {
+    const Texton* mine = first.Find(t.i, t.j);
+    if (mine == nullptr) continue;
+    ++kept;
+    EXPECT_EQ(mine->quad, t.quad);
+  }
+  EXPECT_GT(kept, 0);
+  // The exact start and a clean cloth shot: the last frame is tracked to sub-pixel accuracy.
+  double sum = 0.0;
+  int n = 0;
+  for (const Texton& t : tracked->frames.back().textons) {
+    const Texton* truth = gt->frames.back().Find(t.i, t.j);
+    if (truth == nullptr || !t.Visible() || !truth->Visible()) continue;
+    for (int k = 0; k < 4; ++k) sum += std::pow(cv::norm(t.quad[k] - truth->quad[k]), 2);
+    n += 4;
+  }
+  ASSERT_GT(n, 0);
+  EXPECT_LT(std::sqrt(sum / n), 0.5);
+  // A preset's coupling wins over the file's: the crowd preset (loose, similarity shape pull).
+  const std::string loose = d.File("loose.json");
+  ASSERT_EQ(Shell(Tool("nrt-track") + " " + Video() + " --lattice " + Gt() + " --preset crowd -q -o " + loose), 0);
+  auto loose_track = ReadLatticeFile(loose);
+  ASSERT_TRUE(loose_track.ok());
+  EXPECT_EQ(loose_track->coupling, Coupling::kLoose);
+  EXPECT_EQ(loose_track->frames.size(), gt->frames.size());
+}
+
+TEST_F(EditingTools, TrackFromABadLatticeFileFailsWithOneLine) {
+  testing::TempDir d;
+  ASSERT_EQ(Shell(Tool("nrt-synth") + " --scene cloth --size 128x64 --frames 2 --texton-px 16 -q -o " +
+                  d.File("other")),
+            0);
+  const std::string out = d.File("track.json");
+  const std::string log = d.File("log.txt");
+  auto expect_failure = [&](const std::string& args, int code, const std::string& needle) {
+    EXPECT_EQ(Shell(Tool("nrt-track") + " " + Video() + " " + args + " -o " + out, log), code) << args;
+    const std::string message = testing::Capture("cat " + log);
+    EXPECT_NE(message.find(needle), std::string::npos) << message;
+    EXPECT_FALSE(fs::exists(out)) << args;
+  };
+  expect_failure("--lattice " + Gt() + " --texton 1,1,20,1,1,20", 2, "--texton");
+  expect_failure("", 2, "--lattice");
+  expect_failure("--lattice " + Gt() + " --frame 500", 1, "no frame 500");
+  expect_failure("--lattice " + d.File("other/gt.json"), 1, "128x64");
+  expect_failure("--lattice " + d.File("missing.json"), 1, "missing.json");
 }
 
 }  // namespace
