@@ -295,6 +295,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
                                   .bias = b[c],
                                   .weight = w,
                                   .huber = options.huber_threshold,
+                                  .loss = options.robust_loss,
                                   .outside_penalty = kOutsidePenalty};
           AccumulateNormals(packed, weights, cell_samples(c), at, &(*out)[c]);
         }

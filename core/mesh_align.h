@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/image_pyramid.h"
+#include "core/normal_equations.h"
 #include "core/status.h"
 #include "core/texton_mesh.h"
 
@@ -63,9 +64,13 @@ struct MeshAlignOptions {
   // shape errors of each frame's alignment from adding up (the crowd scene tracked from its
   // true first lattice: rmse 6.30 -> 4.10 px).
   ShapePrior shape_prior = ShapePrior::kStart;
-  // Huber threshold on the residual (intensity units, images in [0, 1]); residuals beyond it
-  // count linearly, so occluder pixels inside a texton pull less. 0 = plain least squares.
+  // Scale of the robust loss on the residual (intensity units, images in [0, 1]): Huber's
+  // threshold, beyond which residuals count linearly, so occluder pixels inside a texton pull
+  // less; or Geman-McClure's c (robust_loss). 0 = plain least squares.
   double huber_threshold = 0.0;
+  // Huber, or Geman-McClure, whose pull fades to nothing far beyond the scale (a moving shadow
+  // inside a loose texton; normal_equations.h).
+  RobustLoss robust_loss = RobustLoss::kHuber;
   // Use every n-th template sample along each axis on levels whose template is at least 16 px
   // a side (1 = all). 2 quarters the cost; the 8 + 2 unknowns of a texton stay well
   // determined by the remaining hundreds of samples.

@@ -48,6 +48,7 @@ void FlushChunk(const ChunkJacobian& chunk, int n, double weight, CellSystem* ou
 struct CellConstants {
   float qx[4], qy[4];
   float gain, bias, huber;
+  bool geman_mcclure;
   float max_x, max_y;  // A sample needs x < max_x and y < max_y for its 2x2 neighbourhood.
   int step;            // Floats per image row.
   const float* data;
@@ -60,6 +61,7 @@ struct CellConstants {
     gain = static_cast<float>(at.gain);
     bias = static_cast<float>(at.bias);
     huber = static_cast<float>(at.huber);
+    geman_mcclure = at.loss == RobustLoss::kGemanMcClure;
     max_x = static_cast<float>(packed.cols - 1);
     max_y = static_cast<float>(packed.rows - 1);
     step = static_cast<int>(packed.step1());
@@ -134,9 +136,14 @@ void AccumulateNormalsScalar(const cv::Mat& packed,
       ++valid;
       chunk_sum_sq += r * r;
       // Huber: quadratic near zero, linear beyond the threshold (IRLS weight k / |r|).
+      // Geman-McClure: IRLS weight c^4 / (c^2 + r^2)^2, whose root needs no square root.
       float root = 1.0f;
       const float abs_r = std::abs(r);
-      if (k.huber > 0.0f && abs_r > k.huber) {
+      if (k.huber > 0.0f && k.geman_mcclure) {
+        const float c2 = k.huber * k.huber;
+        root = c2 / (c2 + r * r);
+        chunk_cost += r * r * root;
+      } else if (k.huber > 0.0f && abs_r > k.huber) {
         root = std::sqrt(k.huber / abs_r);
         chunk_cost += 2.0f * k.huber * abs_r - k.huber * k.huber;
       } else {
@@ -290,7 +297,10 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
       const __m256 r_sq = _mm256_mul_ps(r, r);
       chunk_sum_sq = _mm256_add_ps(chunk_sum_sq, r_sq);
       __m256 root = one;
-      if (robust) {
+      if (robust && k.geman_mcclure) {
+        root = _mm256_div_ps(huber_sq, _mm256_add_ps(huber_sq, r_sq));
+        chunk_cost = _mm256_fmadd_ps(r_sq, root, chunk_cost);
+      } else if (robust) {
         const __m256 abs_r = _mm256_and_ps(r, abs_mask);
         const __m256 beyond = _mm256_cmp_ps(abs_r, huber_v, _CMP_GT_OQ);
         // Beyond the threshold abs_r > huber > 0; elsewhere the quotient is not used.

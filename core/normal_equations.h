@@ -5,7 +5,7 @@
 // contributes the residual r = g T(p) + b - I(W(p)) with the Jacobian row
 //   [-w_1 I_x, -w_1 I_y, ..., -w_4 I_x, -w_4 I_y, T(p), 1]
 // over the unknowns (c1..c4 as x, y; gain g; bias b). Residuals beyond the Huber threshold are
-// reweighted (IRLS). Positions are computed in float (a 4K frame's 2.4e-4 px, far below
+// reweighted (IRLS): Huber's loss or Geman-McClure's. Positions are computed in float (a 4K frame's 2.4e-4 px, far below
 // alignment's 0.01 px tolerance) and sums of up to 64 samples in float. Two implementations
 // give the same sums to float rounding: a portable scalar one and an AVX2 one, eight samples at
 // a time, chosen at run time by the CPU.
@@ -51,13 +51,21 @@ struct CellSamples {
   const float* offset_y = nullptr;
 };
 
+// How residuals beyond the robust scale count. Huber: linearly (quadratic within the threshold).
+// Geman-McClure: r^2 c^2 / (c^2 + r^2), quadratic near zero and levelling off at c^2, so a
+// residual far beyond c (a shadow moving over the texton, an occluder) stops pulling at all; its
+// basin is narrower, and it is for passes that start close.
+enum class RobustLoss { kHuber, kGemanMcClure };
+
 // Where a cell is evaluated, and how its samples count.
 struct CellEvaluation {
   std::array<cv::Point2d, 4> quad;  // Corners, in the packed image's (level) coordinates.
   double gain = 1.0;
   double bias = 0.0;
   double weight = 1.0;           // Scales the normal equations and the cost.
-  double huber = 0.0;            // Huber threshold; <= 0 means plain least squares.
+  double huber = 0.0;            // Robust scale (Huber's threshold, Geman-McClure's c); <= 0
+                                 // means plain least squares.
+  RobustLoss loss = RobustLoss::kHuber;
   double outside_penalty = 0.0;  // Cost of a sample outside the image.
 };
 

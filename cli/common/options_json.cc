@@ -79,6 +79,7 @@ Status JsonFields::Finish() const {
 
 namespace {
 Status ReadShapePrior(JsonFields& f, const char* key, ShapePrior* prior);
+Status ReadRobustLoss(JsonFields& f, const char* key, RobustLoss* loss);
 }  // namespace
 
 Status ApplyMeshAlignOptions(const Json& object,
@@ -98,6 +99,7 @@ Status ApplyMeshAlignOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("shape_weight", &o->shape_weight));
   NRT_RETURN_IF_ERROR(ReadShapePrior(f, "shape_prior", &o->shape_prior));
   NRT_RETURN_IF_ERROR(f.Read("huber_threshold", &o->huber_threshold));
+  NRT_RETURN_IF_ERROR(ReadRobustLoss(f, "robust_loss", &o->robust_loss));
   NRT_RETURN_IF_ERROR(f.Read("sample_stride", &o->sample_stride));
   NRT_RETURN_IF_ERROR(f.Read("curved_warp", &o->curved_warp));
   NRT_RETURN_IF_ERROR(f.Read("curved_refreshes", &o->curved_refreshes));
@@ -170,6 +172,16 @@ Status ReadNested(JsonFields& f, const char* key, Apply apply) {
 
 Status InvalidValue(const JsonFields& f, const char* key, const std::string& expected) {
   return InvalidArgument(f.source() + ": " + f.PathOf(key) + ": expected " + expected);
+}
+
+// "huber" or "geman-mcclure" (MeshAlignOptions::robust_loss); absent leaves `loss` as it is.
+Status ReadRobustLoss(JsonFields& f, const char* key, RobustLoss* loss) {
+  std::string name;
+  NRT_RETURN_IF_ERROR(f.Read(key, &name));
+  if (name == "huber") *loss = RobustLoss::kHuber;
+  else if (name == "geman-mcclure") *loss = RobustLoss::kGemanMcClure;
+  else if (!name.empty()) return InvalidValue(f, key, "huber or geman-mcclure");
+  return Status::Ok();
 }
 
 // "start" or "similarity" (MeshAlignOptions::shape_prior); absent leaves `prior` as it is.

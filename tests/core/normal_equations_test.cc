@@ -70,17 +70,20 @@ TEST(NormalEquations, DispatchedKernelMatchesThePortableOne) {
                                            cv::Point2d(12.7, 125.3)};
   for (const auto& quad : {inside, edge}) {
     for (double huber : {0.0, 0.08}) {
-      for (const CellSamples& c : {cell, plain}) {
-        CellSystem fast, reference;
-        const CellEvaluation at{.quad = quad,
-                                .gain = 1.3,
-                                .bias = -0.1,
-                                .weight = 0.7,
-                                .huber = huber,
-                                .outside_penalty = 0.05};
-        AccumulateNormals(in.pyramid.packed[0], in.weights, c, at, &fast);
-        AccumulateNormalsScalar(in.pyramid.packed[0], in.weights, c, at, &reference);
-        ExpectSame(fast, reference);
+      for (RobustLoss loss : {RobustLoss::kHuber, RobustLoss::kGemanMcClure}) {
+        for (const CellSamples& c : {cell, plain}) {
+          CellSystem fast, reference;
+          const CellEvaluation at{.quad = quad,
+                                  .gain = 1.3,
+                                  .bias = -0.1,
+                                  .weight = 0.7,
+                                  .huber = huber,
+                                  .loss = loss,
+                                  .outside_penalty = 0.05};
+          AccumulateNormals(in.pyramid.packed[0], in.weights, c, at, &fast);
+          AccumulateNormalsScalar(in.pyramid.packed[0], in.weights, c, at, &reference);
+          ExpectSame(fast, reference);
+        }
       }
     }
   }
@@ -132,6 +135,39 @@ TEST(NormalEquations, ResidualIsGainTimesTemplatePlusBiasLessImage) {
   EXPECT_NEAR(out.gradient[9], weights.count * r, 1e-3);
   EXPECT_NEAR(out.hessian(9, 9), weights.count, 1e-3);
   EXPECT_EQ(out.gradient.head<8>().cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(NormalEquations, GemanMcClureWeighsAResidualByItsScale) {
+  // A constant image: every residual is r = g t + b - 0.25. Geman-McClure of scale c costs
+  // r^2 c^2 / (c^2 + r^2) a sample and weighs it by (c^2 / (c^2 + r^2))^2, for any r; with
+  // r = 3c the weight is 1/100, so a sample that far out hardly pulls.
+  const cv::Mat flat(40, 40, CV_32FC1, cv::Scalar(0.25));
+  const GrayPyramid pyramid = BuildGrayPyramid(flat, 1);
+  const SampleWeights weights = SampleWeights::From(TemplateSamples(cv::Size(9, 9)));
+  std::vector<float> templ(weights.padded, 0.5f);
+  const CellSamples cell{templ.data(), nullptr, nullptr};
+  const std::array<cv::Point2d, 4> quad = {
+      cv::Point2d(10, 10), cv::Point2d(19, 10), cv::Point2d(10, 19), cv::Point2d(19, 19)};
+  const double c = 0.05;
+  for (double bias : {-0.2, -0.1, 0.0}) {  // r = -c, c, 3c
+    const double r = 0.5 + bias - 0.25 - 0.1;
+    for (auto* kernel : {&AccumulateNormals, &AccumulateNormalsScalar}) {
+      CellSystem out;
+      (*kernel)(pyramid.packed[0], weights, cell,
+                CellEvaluation{.quad = quad,
+                               .gain = 1.0,
+                               .bias = bias - 0.1,
+                               .huber = c,
+                               .loss = RobustLoss::kGemanMcClure},
+                &out);
+      const double root = c * c / (c * c + r * r);
+      const int n = weights.count;
+      EXPECT_NEAR(out.cost, n * r * r * root, 1e-4 * n * r * r);
+      EXPECT_NEAR(out.hessian(9, 9), n * root * root, 1e-4 * n);
+      EXPECT_NEAR(out.gradient[9], n * root * root * r, 1e-4 * n * std::abs(r));
+      EXPECT_NEAR(out.sum_sq, n * r * r, 1e-4 * n);  // Unweighted, whatever the loss.
+    }
+  }
 }
 
 }  // namespace
