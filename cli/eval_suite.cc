@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli/common/options_json.h"
 #include "cli/eval_runs.h"
 #include "core/atomic_file.h"
 #include "core/lattice_io.h"
@@ -136,18 +137,23 @@ SuiteRow RunNrtTrack(const std::string& nrt_track,
   const std::string log_path = scene_dir + "/nrt.log";
   std::error_code ec;
   fs::remove(track_path, ec);
-  StatusOr<ProcessResult> r = RunProcess({nrt_track,
-                                          scene_dir + "/video.mp4",
-                                          "--texton",
-                                          points,
-                                          "--coupling",
-                                          CouplingName(gt->coupling),
-                                          "-o",
-                                          track_path,
-                                          "--json",
-                                          "--quiet"},
-                                         out_path,
-                                         log_path);
+  std::vector<std::string> args = {nrt_track,
+                                   scene_dir + "/video.mp4",
+                                   "--texton",
+                                   points,
+                                   "--coupling",
+                                   CouplingName(gt->coupling),
+                                   "-o",
+                                   track_path,
+                                   "--json",
+                                   "--quiet"};
+  // The scene's own preset where there is one (presets/cloth, underwater, crowd): what a user
+  // tracking such a shot would pick.
+  if (LoadPreset(scene).ok()) {
+    args.push_back("--preset");
+    args.push_back(scene);
+  }
+  StatusOr<ProcessResult> r = RunProcess(args, out_path, log_path);
   if (!r.ok()) return FailedRow(scene, "nrt", r.status().message());
   if (!r->Ok()) return FailedRow(scene, "nrt", ChildFailure("nrt-track", *r, log_path));
   double ms_per_frame = std::nan("");

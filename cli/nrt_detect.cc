@@ -66,6 +66,11 @@ int Main(int argc, char** argv) {
     auto preset = LoadPreset(preset_name);
     if (!preset.ok()) return Fail(kTool, preset.status());
     JsonFields top(preset->root, preset->source, "");
+    // A tracker preset's coupling is the pattern's: it applies here too (the "detect" object's
+    // own, or --coupling, override it).
+    if (preset->root.contains("coupling") && preset->root["coupling"].is_string()) {
+      if (auto c = ParseCoupling(preset->root["coupling"].get<std::string>())) options.coupling = *c;
+    }
     auto detect = top.Object("detect");
     if (!detect.ok()) return Fail(kTool, detect.status());
     if (*detect) {

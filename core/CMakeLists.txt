@@ -17,6 +17,7 @@ add_library(nrt_core
   global_motion.cc
   lattice.cc
   lattice_detector.cc
+  texton_kinds.cc
   lattice_io.cc
   lattice_mrf.cc
   lattice_point_tracking.cc

@@ -12,6 +12,7 @@
 #include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
 #include "core/patch_match.h"
+#include "core/texton_kinds.h"
 #include "core/texton_mesh.h"
 
 namespace nrt {
@@ -34,37 +35,6 @@ bool IsConvexWithOrientation(const Quad& q, double orientation) {
     if (Cross(e1, e2) * orientation <= 0) return false;
   }
   return true;
-}
-
-// Per-pixel median of `textons` (aligned to the template frame, wholly inside the image per
-// `masks`), each first normalised to `reference`'s mean and contrast so that lighting varying
-// over the pattern does not weigh in; `reference` itself when fewer than three qualify.
-cv::Mat NormalisedMedianTexton(const std::vector<cv::Mat>& textons,
-                               const std::vector<cv::Mat>& masks,
-                               const cv::Mat& reference) {
-  cv::Scalar ref_mean, ref_std;
-  cv::meanStdDev(reference, ref_mean, ref_std);
-  std::vector<cv::Mat> aligned;
-  for (size_t k = 0; k < textons.size(); ++k) {
-    const cv::Mat& valid = masks[k];
-    const cv::Mat& t = textons[k];
-    if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
-    cv::Scalar m, sd;
-    cv::meanStdDev(t, m, sd);
-    if (sd[0] < 1e-6) continue;
-    aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
-  }
-  if (aligned.size() < 3) return reference;
-  cv::Mat median(reference.size(), CV_32FC1);
-  std::vector<float> values(aligned.size());
-  for (int y = 0; y < median.rows; ++y) {
-    for (int x = 0; x < median.cols; ++x) {
-      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
-      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-      median.at<float>(y, x) = values[values.size() / 2];
-    }
-  }
-  return median;
 }
 
 bool InsideFrame(const Quad& q, cv::Size size) {
@@ -896,6 +866,13 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.template_refinements must be >= 0");
   }
   if (max_rings < 0) return InvalidArgument("DetectOptions.max_rings must be >= 0");
+  if (!(min_kind_ncc >= -1.0 && min_kind_ncc <= 1.0)) {
+    return InvalidArgument("DetectOptions.min_kind_ncc must be in [-1, 1]");
+  }
+  if (min_kind_members < 1) return InvalidArgument("DetectOptions.min_kind_members must be >= 1");
+  if (!(kind_search_fraction >= 0 && kind_search_fraction <= 0.5)) {
+    return InvalidArgument("DetectOptions.kind_search_fraction must be in [0, 0.5]");
+  }
   if (!(max_relative_dissimilarity > 0)) {
     return InvalidArgument("DetectOptions.max_relative_dissimilarity must be > 0");
   }
@@ -1026,7 +1003,10 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
     }
   }
   std::array<bool, 3> repeated{false, false, false};
-  if (options.repeat_search_fraction > 0) {
+  // Sprites with gaps between them (texton kinds) repeat at the period, not at the texton's own
+  // corners c2 and c3: there the repeat of c1 is the next sprite's corner.
+  const bool kinds = options.coupling == Coupling::kLoose && options.texton_kinds;
+  if (options.repeat_search_fraction > 0 && !kinds) {
     start = MatchRepeats(gray, start, snapped, options.repeat_search_fraction,
                          options.min_repeat_ncc, &repeated);
   }
@@ -1050,6 +1030,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
                 options.candidate_align.num_levels}));
   const Texton seed = ParallelogramTexton(start);
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
+  if (kinds) return DetectLatticeOfKinds(gray, seed.quad, templ, options);
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
   grower.Run(start, phase, snapped[0], symmetric, &result);
   return result;
@@ -1128,6 +1109,38 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
   result.refined_points = {q0[0], q0[1], q0[2]};
   result.lattice = std::move(kept);
   return result;
+}
+
+}  // namespace nrt
+
+namespace nrt {
+
+cv::Mat NormalisedMedianTexton(const std::vector<cv::Mat>& textons,
+                               const std::vector<cv::Mat>& masks,
+                               const cv::Mat& reference) {
+  cv::Scalar ref_mean, ref_std;
+  cv::meanStdDev(reference, ref_mean, ref_std);
+  std::vector<cv::Mat> aligned;
+  for (size_t k = 0; k < textons.size(); ++k) {
+    const cv::Mat& valid = masks[k];
+    const cv::Mat& t = textons[k];
+    if (cv::countNonZero(valid) < static_cast<int>(valid.total())) continue;
+    cv::Scalar m, sd;
+    cv::meanStdDev(t, m, sd);
+    if (sd[0] < 1e-6) continue;
+    aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
+  }
+  if (aligned.size() < 3) return reference;
+  cv::Mat median(reference.size(), CV_32FC1);
+  std::vector<float> values(aligned.size());
+  for (int y = 0; y < median.rows; ++y) {
+    for (int x = 0; x < median.cols; ++x) {
+      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      median.at<float>(y, x) = values[values.size() / 2];
+    }
+  }
+  return median;
 }
 
 }  // namespace nrt

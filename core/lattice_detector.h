@@ -116,6 +116,16 @@ struct DetectOptions {
   // Minimum NCC of the whole texton with the template in corner matching (the warp inside a
   // refracted texton lowers it; the corners carry the validation).
   double min_corner_mode_ncc = 0.3;
+  // Loose coupling: the textons come in several kinds (a crowd in a few costumes), so the
+  // lattice is found by the marked kind's repeats and each texton is matched to its own kind
+  // (texton_kinds.h) instead of grown ring by ring against one template.
+  bool texton_kinds = false;
+  // Texton kinds: the NCC a texton needs with its kind's template (and a repeat of the marked
+  // kind with the marked texton), in [-1, 1]; a kind needs this many members (the background
+  // does not repeat); a cell is searched within this fraction of a side of its lattice place.
+  double min_kind_ncc = 0.6;
+  int min_kind_members = 3;
+  double kind_search_fraction = 0.3;
   // Rounds of replacing the template by the median aligned texton and realigning, after growth.
   int template_refinements = 2;
   // Fraction of template samples that must fall inside the frame.
@@ -175,6 +185,14 @@ std::vector<Texton> GrowLattice(const cv::Mat& gray,
                                 const std::set<CellKey>& excluded,
                                 const DetectOptions& options,
                                 int max_rings);
+
+// Per-pixel median of `textons` (aligned to the template frame; those not wholly inside the
+// image per `masks` are skipped), each first normalised to `reference`'s mean and contrast so
+// that lighting varying over the pattern does not weigh in; `reference` itself when fewer than
+// three qualify.
+cv::Mat NormalisedMedianTexton(const std::vector<cv::Mat>& textons,
+                               const std::vector<cv::Mat>& masks,
+                               const cv::Mat& reference);
 
 // Zero-mean normalised cross-correlation of two same-size CV_32FC1 images, over `mask`
 // (CV_8U, optional). 0 when either is flat.

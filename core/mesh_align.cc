@@ -14,6 +14,10 @@
 namespace nrt {
 namespace {
 
+// The similarity shape prior leaves a texton's scale free within this fraction of its
+// reference's (a crowd's sprites vary by about a tenth) and holds it beyond.
+constexpr double kSimilarityScaleBand = 0.15;
+
 // Cost of a template sample that falls outside the image (intensity units squared), so that
 // moving a texton off the image is not a way to lower the cost.
 constexpr double kOutsidePenalty = 0.05;
@@ -420,11 +424,21 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             p[2 * k] = x[corner[k]].x;
             p[2 * k + 1] = x[corner[k]].y;
           }
+          // The scale is free within a band about the reference's and held beyond it: a texton
+          // may grow or shrink by some tenths, but with its scale free it can shrink onto a flat
+          // part of itself, where the free gain and bias fit anything. E += w/2 excess^2, the
+          // excess of |u.p - |r|| (the size, |r| at this level) over the band.
+          const double reference_size = std::sqrt(norm2) * scale;
+          double size = -reference_size;
+          for (int a = 0; a < 8; ++a) size += u[a] * p[a];
+          const double band = kSimilarityScaleBand * reference_size;
+          const double excess = size > band ? size - band : (size < -band ? size + band : 0.0);
+          const double hold = excess != 0.0 ? w : 0.0;
           for (int a = 0; a < 8; ++a) {
             double mp = 0;
             for (int b = 0; b < 8; ++b) mp += m[a][b] * p[b];
-            gradient[2 * corner[a / 2] + a % 2] += w * mp;
-            for (int b = 0; b <= a; ++b) hessian[slot[10 * a + b]] += w * m[a][b];
+            gradient[2 * corner[a / 2] + a % 2] += w * mp + hold * excess * u[a];
+            for (int b = 0; b <= a; ++b) hessian[slot[10 * a + b]] += w * m[a][b] + hold * u[a] * u[b];
           }
         }
       }

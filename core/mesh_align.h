@@ -58,11 +58,10 @@ struct MeshAlignOptions {
   // pixel per pass); this holds the shape while it moves. 0 = off.
   double shape_weight = 0.0;
   // What the shape pull holds: kStart the corners' offsets from their mean as they start;
-  // kSimilarity only the shape up to a rotation and scale, of TextonMesh::reference_shape where
-  // the mesh has one (else of the start). A sprite in a crowd turns and nears the camera but
-  // keeps its outline; pulling it towards its first frame's shape that way stops the small
-  // shape errors of each frame's alignment from adding up (the crowd scene tracked from its
-  // true first lattice: rmse 6.30 -> 4.10 px).
+  // kSimilarity only the shape up to a rotation and a scale within 15 % (held beyond), of
+  // TextonMesh::reference_shape where the mesh has one (else of the start). A sprite in a
+  // crowd turns and nears the camera but keeps its outline; pulling it towards its first
+  // frame's shape that way stops the small shape errors of each frame's alignment adding up.
   ShapePrior shape_prior = ShapePrior::kStart;
   // Scale of the robust loss on the residual (intensity units, images in [0, 1]): Huber's
   // threshold, beyond which residuals count linearly, so occluder pixels inside a texton pull

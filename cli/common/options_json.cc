@@ -129,6 +129,10 @@ Status ApplyDetectOptions(const Json& object,
     NRT_ASSIGN_OR_RETURN(const Json* nested, f.Object(key));
     if (nested) NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*nested, source, f.PathOf(key), target));
   }
+  NRT_RETURN_IF_ERROR(f.Read("texton_kinds", &o->texton_kinds));
+  NRT_RETURN_IF_ERROR(f.Read("min_kind_ncc", &o->min_kind_ncc));
+  NRT_RETURN_IF_ERROR(f.Read("min_kind_members", &o->min_kind_members));
+  NRT_RETURN_IF_ERROR(f.Read("kind_search_fraction", &o->kind_search_fraction));
   NRT_RETURN_IF_ERROR(f.Read("min_ncc", &o->min_ncc));
   NRT_RETURN_IF_ERROR(f.Read("max_relative_dissimilarity", &o->max_relative_dissimilarity));
   NRT_RETURN_IF_ERROR(f.Read("min_relative_ncc_slack", &o->min_relative_ncc_slack));

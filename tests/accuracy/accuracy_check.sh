@@ -35,12 +35,15 @@ while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall t_reacq; do
   dir="$work/$scene"
   "$tools/nrt-synth" --scene "$scene" --frames "$frames" -o "$dir" --quiet
   coupling=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['coupling'])" "$dir/gt.json")
+  # The scene's own preset where there is one (as nrt-eval --suite runs it).
+  preset=()
+  [ -f "$(dirname "$0")/../../presets/$scene.json" ] && preset=(--preset "$scene")
   "$tools/nrt-detect" "$dir/video.mp4" --texton "$(cat "$dir/init.txt")" --coupling "$coupling" \
-    -o "$dir/detect.json" --quiet
+    "${preset[@]}" -o "$dir/detect.json" --quiet
   "$tools/nrt-eval" "$dir/gt.json" "$dir/detect.json" --frame 0 --gt-visible-min 0.99 --json \
     > "$dir/detect_eval.json"
   "$tools/nrt-track" "$dir/video.mp4" --texton "$(cat "$dir/init.txt")" --coupling "$coupling" \
-    -o "$dir/nrt.json" --quiet
+    "${preset[@]}" -o "$dir/nrt.json" --quiet
   "$tools/nrt-eval" "$dir/gt.json" "$dir/nrt.json" --json > "$dir/nrt_eval.json"
   "$tools/nrt-eval" --baseline lk "$dir/video.mp4" "$dir/gt.json" -o "$dir/lk.json" --json --quiet \
     > "$dir/lk_eval.json"

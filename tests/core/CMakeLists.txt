@@ -20,5 +20,6 @@ nrt_add_test(core_tests
     particle_filter_test.cc
     template_pca_test.cc
     texton_geometry_test.cc
+    texton_kinds_test.cc
   LIBS nrt::core
   LABELS unit)

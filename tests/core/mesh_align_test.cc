@@ -191,7 +191,7 @@ TEST(MeshAlign, SimilarityShapePriorLetsATextonTurnAndScaleButHoldsItsOutline) {
   const GrayPyramid pyramid = BuildGrayPyramid(image, 3);
   // The template is what the image shows at `truth`; the texton starts at its first shape,
   // which the prior also holds.
-  auto align = [&](const std::array<cv::Point2d, 4>& truth, ShapePrior prior) {
+  auto align = [&](const std::array<cv::Point2d, 4>& truth, ShapePrior prior, double weight) {
     const TemplateBank bank = TemplateBank::Build({ExtractAlignedTexton(image, truth, size)}, 3);
     Lattice lattice;
     Texton t;
@@ -200,22 +200,30 @@ TEST(MeshAlign, SimilarityShapePriorLetsATextonTurnAndScaleButHoldsItsOutline) {
     TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
     mesh.reference_shape = {first};
     MeshAlignOptions options;
-    options.shape_weight = 100.0;
+    options.shape_weight = weight;
     options.shape_prior = prior;
     AlignMesh(pyramid, bank, options, &mesh);
     return mesh;
   };
-  // Turned by 6 degrees and 6 % smaller (a sprite of a crowd a second later): the similarity
-  // prior costs nothing there, so the fit finds it as if unconstrained; the start-shape prior
-  // of the same weight keeps most of the first shape (the corners move about 2.5 px).
-  const std::array<cv::Point2d, 4> turned = Transformed(first, 6.0, 0.94);
+  // Turned by 6 degrees (a sprite of a crowd a second later): the similarity prior costs
+  // nothing there, so the fit finds it as if unconstrained; the start-shape prior of the same
+  // weight keeps most of the first shape (the corners move about 2.5 px).
+  const std::array<cv::Point2d, 4> turned = Transformed(first, 6.0, 1.0);
   const std::vector<cv::Point2d> turned_v(turned.begin(), turned.end());
-  EXPECT_LT(MaxVertexError(align(turned, ShapePrior::kSimilarity), turned_v), kAffineTolPx);
-  EXPECT_GT(MaxVertexError(align(turned, ShapePrior::kStart), turned_v), 1.0);
+  EXPECT_LT(MaxVertexError(align(turned, ShapePrior::kSimilarity, 100.0), turned_v), kAffineTolPx);
+  EXPECT_GT(MaxVertexError(align(turned, ShapePrior::kStart, 100.0), turned_v), 1.0);
+  // 6 % smaller as well: within the band the scale is free, so the fit finds it as well; 30 %
+  // smaller is beyond it (a texton shrinking onto a flat part of itself): held, far from it.
+  const std::array<cv::Point2d, 4> nearer = Transformed(first, 6.0, 0.94);
+  const std::vector<cv::Point2d> nearer_v(nearer.begin(), nearer.end());
+  EXPECT_LT(MaxVertexError(align(nearer, ShapePrior::kSimilarity, 100.0), nearer_v), kAffineTolPx);
+  const std::array<cv::Point2d, 4> shrunk = Transformed(first, 0.0, 0.7);
+  const std::vector<cv::Point2d> shrunk_v(shrunk.begin(), shrunk.end());
+  EXPECT_GT(MaxVertexError(align(shrunk, ShapePrior::kSimilarity, 100.0), shrunk_v), 0.5);
   // Sheared by 0.15 (corners 2.6 px off a similarity of the first shape): the similarity prior
   // holds the outline, keeping more than half of the shear out.
   const std::array<cv::Point2d, 4> sheared = Transformed(first, 0.0, 1.0, 0.15);
-  const TextonMesh held = align(sheared, ShapePrior::kSimilarity);
+  const TextonMesh held = align(sheared, ShapePrior::kSimilarity, 100.0);
   double kept = 0.0;
   for (int k = 0; k < 4; ++k) {
     const double shear_px = cv::norm(sheared[k] - first[k]);

@@ -1,0 +1,522 @@
+#include "core/texton_kinds.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+#include <cstdio>
+#include <cstdlib>
+
+#include "core/image_pyramid.h"
+#include "core/mesh_align.h"
+#include "core/patch_match.h"
+#include "core/texton_geometry.h"
+#include "core/texton_mesh.h"
+
+namespace nrt {
+namespace {
+
+// Largest turn of a texton from the lattice's pose, rad: beyond it the alignment has rolled a
+// texton round onto itself (a sprite's tile is nearly square).
+constexpr double kMaxTurn = 25.0 * CV_PI / 180.0;
+
+Quad Shifted(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
+
+bool Inside(const Quad& q, cv::Size size) {
+  for (const cv::Point2d& p : q) {
+    if (!(p.x >= -0.5 && p.y >= -0.5 && p.x <= size.width - 0.5 && p.y <= size.height - 0.5)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
+
+// Convex c1 c2 c4 c3, turning as `orientation` (+1 or -1) says.
+bool ConvexAs(const Quad& q, double orientation) {
+  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
+  for (int k = 0; k < 4; ++k) {
+    if (Cross(ring[(k + 1) % 4] - ring[k], ring[(k + 2) % 4] - ring[(k + 1) % 4]) * orientation <= 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// Where the marked texton's axis-aligned box repeats over the frame with NCC >= min_ncc: the
+// displacements of the local maxima of the correlation, sub-pixel.
+std::vector<cv::Point2d> RepeatsOfMarked(const cv::Mat& gray, const Quad& marked, double side,
+                                         double min_ncc) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const cv::Point2d& p : marked) {
+    x0 = std::min(x0, p.x);
+    y0 = std::min(y0, p.y);
+    x1 = std::max(x1, p.x);
+    y1 = std::max(y1, p.y);
+  }
+  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::ceil(x0)), static_cast<int>(std::ceil(y0))),
+                                cv::Point(static_cast<int>(std::floor(x1)) + 1, static_cast<int>(std::floor(y1)) + 1)) &
+                       cv::Rect(0, 0, gray.cols, gray.rows);
+  std::vector<cv::Point2d> out;
+  if (box.width < 4 || box.height < 4) return out;
+  cv::Mat response;
+  cv::matchTemplate(gray, gray(box), response, cv::TM_CCOEFF_NORMED);
+  const int r = std::max(2, static_cast<int>(std::lround(0.4 * side)));
+  cv::Mat dilated;
+  cv::dilate(response, dilated, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
+  for (int y = 0; y < response.rows; ++y) {
+    const float* v = response.ptr<float>(y);
+    const float* d = dilated.ptr<float>(y);
+    for (int x = 0; x < response.cols; ++x) {
+      if (v[x] < min_ncc || v[x] < d[x]) continue;
+      const cv::Point2d sub = SubpixelPeakOffset(response, {x, y});
+      out.push_back(cv::Point2d(x - box.x, y - box.y) + sub);
+    }
+  }
+  return out;
+}
+
+// The lattice's period vectors from the repeats' displacements, starting from the texton's own
+// sides, which are shorter than the period of loose textons (the gaps between sprites). The
+// repeats are taken nearest first, widening the reach as the estimate firms up: until the first
+// fit the rounding to lattice coordinates forgives a residual that grows with the coordinate
+// (the sides' shortfall), after it only a fixed one. A far repeat rounded with the sides alone
+// could take the wrong coordinate (84 px is 3 periods of 28 but 3.5 sides of 24). False with
+// fewer than three usable repeats in two directions.
+bool FitPeriod(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d* p1, cv::Point2d* p2) {
+  bool fitted = false;
+  int last_used = 0;
+  // The widening reaches, then every repeat until the set of those used stops growing.
+  const std::vector<double> reaches = {1.6, 2.6, 4.0, 6.0, 10.0, 1e9, 1e9, 1e9, 1e9, 1e9, 1e9, 1e9};
+  for (size_t round = 0; round < reaches.size(); ++round) {
+    const double reach = reaches[round];
+    const double det = Cross(*p1, *p2);
+    if (std::abs(det) < 1e-9) return false;
+    const double slack = fitted ? 0.0 : 0.15 * side;  // Per unit of lattice coordinate.
+    double saa = 0, sab = 0, sbb = 0;
+    cv::Point2d sad(0, 0), sbd(0, 0);
+    int used = 0;
+    for (const cv::Point2d& d : repeats) {
+      if (cv::norm(d) > reach * side || cv::norm(d) < 0.5 * side) continue;
+      const double a = std::round(Cross(d, *p2) / det);
+      const double b = std::round(Cross(*p1, d) / det);
+      const double tolerance = 0.35 * side + slack * (std::abs(a) + std::abs(b));
+      if (cv::norm(d - a * *p1 - b * *p2) > tolerance) continue;
+      saa += a * a;
+      sab += a * b;
+      sbb += b * b;
+      sad += a * d;
+      sbd += b * d;
+      ++used;
+    }
+    const double m = saa * sbb - sab * sab;
+    if (used < 3 || m < 1e-6) continue;
+    *p1 = (sbb * sad - sab * sbd) * (1.0 / m);
+    *p2 = (saa * sbd - sab * sad) * (1.0 / m);
+    fitted = true;
+    if (reach > 1e8 && used == last_used) break;
+    last_used = used;
+  }
+  return fitted;
+}
+
+struct Member {
+  int i = 0, j = 0;
+  Quad predicted;  // Its place on the fitted lattice.
+  Quad quad;       // Where it was found.
+};
+
+struct Kind {
+  cv::Mat templ;
+  std::vector<Member> members;
+};
+
+// The best NCC of `templ` with the image at `quad` translated within `radius` px: a 2 px grid,
+// then 1 px around its best, then a parabola per axis.
+double BestShift(const cv::Mat& gray, const cv::Mat& templ, const std::vector<TemplateSample>& samples,
+                 const Quad& quad, double radius, cv::Point2d* shift) {
+  std::vector<cv::Point2d> grid;
+  const int n = static_cast<int>(std::floor(radius / 2.0));
+  for (int dy = -n; dy <= n; ++dy) {
+    for (int dx = -n; dx <= n; ++dx) grid.emplace_back(2.0 * dx, 2.0 * dy);
+  }
+  std::vector<double> ncc = SampledNccAtShifts(gray, templ, samples, quad, grid);
+  const size_t best = std::max_element(ncc.begin(), ncc.end()) - ncc.begin();
+  const cv::Point2d coarse = grid[best];
+  std::vector<cv::Point2d> fine;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) fine.push_back(coarse + cv::Point2d(dx, dy));
+  }
+  ncc = SampledNccAtShifts(gray, templ, samples, quad, fine);
+  const size_t f = std::max_element(ncc.begin(), ncc.end()) - ncc.begin();
+  cv::Point2d at = fine[f];
+  const int fx = static_cast<int>(f % 3), fy = static_cast<int>(f / 3);
+  if (fx == 1) at.x += ParabolicPeakOffset(ncc[3 * fy], ncc[3 * fy + 1], ncc[3 * fy + 2]);
+  if (fy == 1) at.y += ParabolicPeakOffset(ncc[fx], ncc[3 + fx], ncc[6 + fx]);
+  *shift = at;
+  return ncc[f];
+}
+
+// The similarity (turn, log of the scale, shift of the centre) that best takes quad `from` to
+// `to` (Procrustes: z = sum conj(r) f / sum |r|^2 over the corners about their centres).
+struct Similarity {
+  double angle = 0.0, log_scale = 0.0;
+  cv::Point2d shift{0, 0};
+};
+
+Similarity Relative(const Quad& from, const Quad& to) {
+  const cv::Point2d cr = QuadCentre(from), cf = QuadCentre(to);
+  double re = 0, im = 0, rr = 0;
+  for (int c = 0; c < 4; ++c) {
+    const cv::Point2d r = from[c] - cr, f = to[c] - cf;
+    re += r.x * f.x + r.y * f.y;
+    im += r.x * f.y - r.y * f.x;
+    rr += r.dot(r);
+  }
+  Similarity s;
+  s.angle = std::atan2(im, re);
+  s.log_scale = std::log(std::max(1e-9, std::hypot(re, im) / std::max(rr, 1e-12)));
+  s.shift = cf - cr;
+  return s;
+}
+
+// The per-component median of `relative` over pairs: robust to a member that collapsed.
+Similarity MedianSimilarity(std::vector<Similarity> relative) {
+  auto median = [&](auto get) {
+    std::vector<double> v;
+    for (const Similarity& s : relative) v.push_back(get(s));
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  Similarity m;
+  m.angle = median([](const Similarity& s) { return s.angle; });
+  m.log_scale = median([](const Similarity& s) { return s.log_scale; });
+  m.shift = {median([](const Similarity& s) { return s.shift.x; }),
+             median([](const Similarity& s) { return s.shift.y; })};
+  return m;
+}
+
+// `q` turned and scaled about its centre by `s`, then shifted by it.
+Quad Applied(const Quad& q, const Similarity& s) {
+  const cv::Point2d c = QuadCentre(q);
+  const double k = std::exp(s.log_scale);
+  const double ca = k * std::cos(s.angle), sa = k * std::sin(s.angle);
+  Quad out;
+  for (int i = 0; i < 4; ++i) {
+    const cv::Point2d d = q[i] - c;
+    out[i] = c + s.shift + cv::Point2d(ca * d.x - sa * d.y, sa * d.x + ca * d.y);
+  }
+  return out;
+}
+
+}  // namespace
+
+StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
+                                            const Quad& marked,
+                                            const cv::Mat& marked_template,
+                                            const DetectOptions& options) {
+  NRT_RETURN_IF_ERROR(options.Validate());
+  const cv::Size size = marked_template.size();
+  const double side = QuadMeanSide(marked);
+  const double orientation = Cross(marked[1] - marked[0], marked[3] - marked[1]) > 0 ? 1.0 : -1.0;
+  DetectResult result;
+  result.template_size = size;
+  result.refined_points = {marked[0], marked[1], marked[2]};
+  auto finish_with = [&](const std::vector<Member>& members, const std::vector<const cv::Mat*>& templ) {
+    for (size_t k = 0; k < members.size(); ++k) {
+      Texton t;
+      t.i = members[k].i;
+      t.j = members[k].j;
+      t.quad = members[k].quad;
+      t.visibility = 1.0;
+      result.lattice.textons.push_back(t);
+      cv::Mat valid;
+      result.aligned.push_back(ExtractAlignedTexton(gray, t.quad, size, &valid));
+      result.ncc.push_back(ZeroMeanNcc(result.aligned.back(), *templ[k], valid));
+    }
+  };
+
+  cv::Point2d p1 = 0.5 * (marked[1] - marked[0] + marked[3] - marked[2]);
+  cv::Point2d p2 = 0.5 * (marked[2] - marked[0] + marked[3] - marked[1]);
+  const std::vector<cv::Point2d> repeats = RepeatsOfMarked(gray, marked, side, options.min_kind_ncc);
+  if (getenv("DBG")) { fprintf(stderr, "repeats %zu\n", repeats.size()); for (auto& d : repeats) fprintf(stderr, " %.1f,%.1f", d.x, d.y); fprintf(stderr, "\n"); }
+  const bool fit_ok = FitPeriod(repeats, side, &p1, &p2);
+  if (getenv("DBG")) fprintf(stderr, "P1 %.2f,%.2f P2 %.2f,%.2f\n", p1.x, p1.y, p2.x, p2.y);
+  if (!fit_ok) {
+    result.template_image = marked_template;
+    Member alone{0, 0, marked, marked};
+    finish_with({alone}, {&marked_template});
+    result.rings = 0;
+    return result;
+  }
+
+  // Every cell of the fitted lattice inside the frame, nearest the marked one first so that
+  // kinds are seeded near it.
+  const int reach = static_cast<int>(std::ceil(std::hypot(gray.cols, gray.rows) /
+                                               std::max(1.0, std::min(cv::norm(p1), cv::norm(p2))))) + 1;
+  std::vector<Member> cells;
+  for (int j = -reach; j <= reach; ++j) {
+    for (int i = -reach; i <= reach; ++i) {
+      Member m;
+      m.i = i;
+      m.j = j;
+      m.predicted = Shifted(marked, i * p1 + j * p2);
+      if (Inside(m.predicted, gray.size())) cells.push_back(m);
+    }
+  }
+  std::stable_sort(cells.begin(), cells.end(), [](const Member& a, const Member& b) {
+    return std::abs(a.i) + std::abs(a.j) < std::abs(b.i) + std::abs(b.j);
+  });
+
+  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  const double radius = options.kind_search_fraction * side;
+  std::vector<Kind> kinds(1);
+  kinds[0].templ = marked_template;
+  // The kind whose template `cell` matches best near its place: its index (-1: none reaches
+  // min_kind_ncc) and where.
+  auto best_kind = [&](const std::vector<Kind>& among, const Member& cell, Quad* at) {
+    int best = -1;
+    double best_ncc = -1.0;
+    for (size_t k = 0; k < among.size(); ++k) {
+      cv::Point2d shift;
+      const double ncc = BestShift(gray, among[k].templ, samples, cell.predicted, radius, &shift);
+      if (ncc > best_ncc) {
+        best_ncc = ncc;
+        best = static_cast<int>(k);
+        *at = Shifted(cell.predicted, shift);
+      }
+    }
+    return best_ncc >= options.min_kind_ncc ? best : -1;
+  };
+  // First pass: kinds are created as cells that match none of them turn up.
+  for (Member& cell : cells) {
+    if (cell.i == 0 && cell.j == 0) {
+      cell.quad = marked;
+      kinds[0].members.push_back(cell);
+      continue;
+    }
+    const int k = best_kind(kinds, cell, &cell.quad);
+    if (k >= 0) {
+      kinds[k].members.push_back(cell);
+    } else {
+      // A kind not seen yet, or background: what the cell shows at its lattice place.
+      Kind kind;
+      kind.templ = ExtractAlignedTexton(gray, cell.predicted, size);
+      cell.quad = cell.predicted;
+      kind.members.push_back(cell);
+      kinds.push_back(std::move(kind));
+    }
+  }
+  int rejected = 0;
+  std::vector<Kind> kept;
+  // A kind's contrast must be comparable to the marked kind's, as in DetectLattice: a smooth
+  // background repeats well enough with itself.
+  auto contrast = [](const cv::Mat& m) {
+    cv::Scalar mean, sd;
+    cv::meanStdDev(m, mean, sd);
+    return sd[0];
+  };
+  const double marked_contrast = contrast(marked_template);
+  auto comparable = [&](double c) {
+    return c >= options.min_contrast_ratio * marked_contrast && c * options.min_contrast_ratio <= marked_contrast;
+  };
+  for (size_t k = 0; k < kinds.size(); ++k) {
+    if (k > 0 && (static_cast<int>(kinds[k].members.size()) < options.min_kind_members ||
+                  !comparable(contrast(kinds[k].templ)))) {
+      rejected += static_cast<int>(kinds[k].members.size());
+      continue;
+    }
+    kept.push_back(std::move(kinds[k]));
+  }
+  // Second pass, with every kind known: a cell that joined an earlier kind it only resembles
+  // (before its own kind had turned up) goes to the one it matches best.
+  for (Kind& kind : kept) kind.members.clear();
+  for (Member& cell : cells) {
+    if (cell.i == 0 && cell.j == 0) {
+      kept[0].members.push_back(cell);
+      continue;
+    }
+    const int k = best_kind(kept, cell, &cell.quad);
+    if (k >= 0) {
+      kept[k].members.push_back(cell);
+    } else {
+      ++rejected;
+    }
+  }
+  for (size_t k = kept.size(); k-- > 1;) {
+    if (static_cast<int>(kept[k].members.size()) >= options.min_kind_members) continue;
+    rejected += static_cast<int>(kept[k].members.size());
+    kept.erase(kept.begin() + static_cast<long>(k));
+  }
+
+  // The regular lattice through the marked kind's members, which its template (the user's
+  // texton) places truly: where each cell would be without its own jitter. The marked texton
+  // alone would carry its jitter into every place.
+  {
+    double sii = 0, sij = 0, sjj = 0, si = 0, sj = 0, n = 0;
+    cv::Point2d sc(0, 0), sic(0, 0), sjc(0, 0);
+    for (const Member& m : kept[0].members) {
+      const cv::Point2d c = QuadCentre(m.quad);
+      sii += m.i * m.i;
+      sij += m.i * m.j;
+      sjj += m.j * m.j;
+      si += m.i;
+      sj += m.j;
+      n += 1;
+      sc += c;
+      sic += m.i * c;
+      sjc += m.j * c;
+    }
+    // Normal equations of c = o + i p1 + j p2 for (o, p1, p2), per axis.
+    cv::Matx33d a(n, si, sj, si, sii, sij, sj, sij, sjj);
+    if (std::abs(cv::determinant(a)) > 1e-6) {
+      const cv::Matx33d inv = a.inv();
+      const cv::Vec3d bx(sc.x, sic.x, sjc.x), by(sc.y, sic.y, sjc.y);
+      const cv::Vec3d x = inv * bx, y = inv * by;
+      const cv::Point2d origin(x[0], y[0]), q1(x[1], y[1]), q2(x[2], y[2]);
+      const Quad shape = Shifted(marked, -QuadCentre(marked));
+      for (Kind& kind : kept) {
+        for (Member& m : kind.members) m.predicted = Shifted(shape, origin + m.i * q1 + m.j * q2);
+      }
+    }
+  }
+
+  const GrayPyramid pyramid = BuildGrayPyramid(gray, options.loose_align.num_levels);
+  // Each sprite turns and scales on its own: the alignment holds its outline up to a rotation
+  // and scale (an anchor on the corners would keep the marked texton's pose).
+  MeshAlignOptions align = options.loose_align;
+  align.shape_prior = ShapePrior::kSimilarity;
+  align.shape_weight = std::max(align.shape_weight, 1.0);
+  align.curved_warp = false;
+  // Aligns a kind's members to its median texton (the marked kind: first to the marked texton's).
+  auto align_kind = [&](Kind& kind, bool median_first) {
+    Lattice lattice;
+    std::vector<cv::Mat> textons, masks;
+    for (const Member& m : kind.members) {
+      Texton t;
+      t.quad = m.quad;
+      lattice.textons.push_back(t);
+      cv::Mat valid;
+      textons.push_back(ExtractAlignedTexton(gray, m.quad, size, &valid));
+      masks.push_back(valid);
+    }
+    if (median_first) kind.templ = NormalisedMedianTexton(textons, masks, kind.templ);
+    TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    AlignMesh(pyramid, TemplateBank::Build(std::vector<cv::Mat>(kind.members.size(), kind.templ),
+                                           align.num_levels),
+              align, &mesh);
+    for (size_t k = 0; k < kind.members.size(); ++k) {
+      if (kind.members[k].i == 0 && kind.members[k].j == 0) continue;  // The marked one stays.
+      kind.members[k].quad = mesh.Quad(static_cast<int>(k));
+    }
+  };
+  const int rounds = std::max(1, options.template_refinements);
+  for (size_t k = 0; k < kept.size(); ++k) {
+    for (int round = 0; round < rounds; ++round) align_kind(kept[k], round > 0 || k > 0);
+  }
+  // A new kind's template was cut wherever its first member happened to sit, turned and scaled
+  // as that member was: its members were found relative to that, all off their true places by
+  // the same similarity. First estimate: the jitter averages out over a kind, so that
+  // similarity is the kind's median similarity from the lattice's places less the marked
+  // kind's (whose members its true template placed).
+  auto from_lattice = [](const Kind& kind) {
+    std::vector<Similarity> v;
+    for (const Member& m : kind.members) v.push_back(Relative(m.predicted, m.quad));
+    return MedianSimilarity(v);
+  };
+  const Similarity marked_kind = from_lattice(kept[0]);
+  for (size_t k = 1; k < kept.size(); ++k) {
+    const Similarity bias = from_lattice(kept[k]);
+    const Similarity undo{marked_kind.angle - bias.angle, marked_kind.log_scale - bias.log_scale,
+                          marked_kind.shift - bias.shift};
+    for (Member& m : kept[k].members) m.quad = Applied(m.quad, undo);
+    align_kind(kept[k], true);
+  }
+  // Second: with a few dozen members the jitter leaves a pixel or two. The kinds share the
+  // texton's outline (a sprite's tile) while their insides differ: each member aligned to the
+  // marked kind's template under Geman-McClure's loss, which lets the differing inside go,
+  // moves by what its kind's frame is off; the kind's median of that is taken off.
+  MeshAlignOptions outline = align;
+  outline.robust_loss = RobustLoss::kGemanMcClure;
+  outline.huber_threshold = 0.05;
+  outline.num_levels = std::min(2, align.num_levels);
+  auto correct_by_outline = [&](Kind& kind) {
+    Lattice lattice;
+    for (const Member& m : kind.members) {
+      Texton t;
+      t.quad = m.quad;
+      lattice.textons.push_back(t);
+    }
+    TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    AlignMesh(pyramid,
+              TemplateBank::Build(std::vector<cv::Mat>(kind.members.size(), kept[0].templ), outline.num_levels),
+              outline, &mesh);
+    std::vector<Similarity> moved;
+    for (size_t i = 0; i < kind.members.size(); ++i) {
+      moved.push_back(Relative(kind.members[i].quad, mesh.Quad(static_cast<int>(i))));
+    }
+    const Similarity off = MedianSimilarity(moved);
+    for (Member& m : kind.members) m.quad = Applied(m.quad, off);
+    align_kind(kind, true);
+  };
+  // Twice: the first pass starts a pixel or two off, where the loss's narrow basin is coarse.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (size_t k = 1; k < kept.size(); ++k) correct_by_outline(kept[k]);
+  }
+
+  // Validation: inside the frame, convex, about the marked texton's area, still near its
+  // lattice place, and like its kind.
+  const double area = QuadArea(marked);
+  std::vector<std::pair<Member, const cv::Mat*>> found;
+  for (const Kind& kind : kept) {
+    for (const Member& m : kind.members) {
+      bool ok = m.i == 0 && m.j == 0;
+      if (!ok) {
+        const double a = QuadArea(m.quad);
+        // A sprite turns by a few degrees, not by a quarter turn onto the same area.
+        const Similarity pose = Relative(m.predicted, m.quad);
+        ok = Inside(m.quad, gray.size()) && ConvexAs(m.quad, orientation) && a > 0.5 * area &&
+             a < 2.0 * area && cv::norm(QuadCentre(m.quad) - QuadCentre(m.predicted)) <= 0.5 * side &&
+             std::abs(pose.angle) <= kMaxTurn;
+        if (ok) {
+          cv::Mat valid;
+          const cv::Mat t = ExtractAlignedTexton(gray, m.quad, size, &valid);
+          ok = cv::countNonZero(valid) >= options.min_inside_fraction * valid.total() &&
+               ZeroMeanNcc(t, kind.templ, valid) >= options.min_kind_ncc && comparable(contrast(t));
+        }
+      }
+      if (!ok && getenv("DBG")) {
+        const Similarity pose = Relative(m.predicted, m.quad);
+        cv::Mat valid; const cv::Mat t = ExtractAlignedTexton(gray, m.quad, size, &valid);
+        fprintf(stderr, "rej %d,%d kind %d inside %d convex %d area %.2f dist %.1f angle %.1f ncc %.2f contrast %.3f/%.3f\n", m.i, m.j, (int)(&kind-&kept[0]), Inside(m.quad, gray.size()), ConvexAs(m.quad, orientation), QuadArea(m.quad)/area, cv::norm(QuadCentre(m.quad) - QuadCentre(m.predicted)), pose.angle*57.3, ZeroMeanNcc(t, kind.templ, valid), contrast(t), marked_contrast);
+      }
+      if (!ok) {
+        ++rejected;
+        continue;
+      }
+      found.emplace_back(m, &kind.templ);
+    }
+  }
+  // Texton (0, 0) first, the rest by cell.
+  std::stable_sort(found.begin(), found.end(), [](const auto& x, const auto& y) {
+    const Member& a = x.first;
+    const Member& b = y.first;
+    const bool a0 = a.i == 0 && a.j == 0, b0 = b.i == 0 && b.j == 0;
+    if (a0 != b0) return a0;
+    return std::make_pair(a.j, a.i) < std::make_pair(b.j, b.i);
+  });
+  std::vector<Member> members;
+  std::vector<const cv::Mat*> templates;
+  for (const auto& [m, templ] : found) {
+    members.push_back(m);
+    templates.push_back(templ);
+  }
+  result.template_image = kept[0].templ;
+  result.rings = 1;
+  result.rejected = rejected;
+  finish_with(members, templates);
+  return result;
+}
+
+}  // namespace nrt

@@ -1,0 +1,43 @@
+// Detection of a loose lattice whose textons come in several kinds: a crowd in a few costumes,
+// sprites of a few designs on a regular grid. One template cannot validate such a lattice (a
+// texton of another kind correlates with the marked one at about 0), so ring-by-ring growth
+// stops at the marked texton.
+//
+// Instead:
+//  1. the marked texton's repeats of its own kind, found by correlation over the frame, give
+//     the lattice's period (two vectors, fitted by least squares to the repeats' lattice
+//     coordinates; the period of loose textons is more than their side);
+//  2. every cell of that lattice inside the frame is a candidate, searched near its place;
+//  3. each candidate joins the kind whose template it matches best (the marked texton's first),
+//     or starts a new kind from what it shows there;
+//  4. kinds with too few members are dropped (the background around the pattern does not
+//     repeat);
+//  5. each kind's members are aligned to their kind's median texton (turning and scaling
+//     freely, their outline held up to a similarity);
+//  6. a new kind's template starts wherever its first member happened to sit, so the whole
+//     kind is off by one similarity: taken off first by the kind's median pose relative to the
+//     lattice (the jitter averaging out), then by aligning its members to the marked kind's
+//     template under a redescending loss (their insides differ, their outlines do not).
+// On the crowd scene's first frame: recall 1.0 of the textons wholly seen, none outside the
+// pattern, vertex rmse 0.80 px (the marked kind's own 0.2 px; each other kind keeps a bias of
+// about a degree and a few tenths of a pixel).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "core/lattice_detector.h"
+#include "core/status.h"
+
+namespace nrt {
+
+// `gray` CV_32FC1 in [0, 1]; `marked` the marked texton (0, 0), already refined; its kind is
+// kind 0 and its template `marked_template` (options.candidate_align's template size). Returns
+// the lattice with every texton's aligned texton; the template is kind 0's median. When fewer
+// than three repeats of the marked kind are found the period is unknown: the lattice is the
+// marked texton alone (not an error, as in DetectLattice).
+StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
+                                            const Quad& marked,
+                                            const cv::Mat& marked_template,
+                                            const DetectOptions& options);
+
+}  // namespace nrt

@@ -1,0 +1,145 @@
+#include "core/texton_kinds.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <opencv2/imgproc.hpp>
+
+#include "core/lattice_detector.h"
+
+namespace nrt {
+namespace {
+
+// A loose lattice of 24 px tiles in three kinds on a dark, blurred background, each tile turned,
+// scaled and shifted on its own (a crowd in three costumes): the kinds share the tile's ground
+// and differ inside, so one kind correlates with another at about 0.
+struct SpriteScene {
+  cv::Mat gray;
+  std::map<std::pair<int, int>, Quad> truth;  // Every tile's corners.
+  int i0 = -4, i1 = 4, j0 = -3, j1 = 3;       // Cells [i0, i1] x [j0, j1].
+};
+
+double KindTexel(int kind, double u, double v) {  // u, v in [0, 1) across the tile
+  const double ground = 0.55;
+  switch (kind) {
+    case 0: return (u - 0.5) * (u - 0.5) / 0.06 + (v - 0.6) * (v - 0.6) / 0.1 < 1 ? 0.9 : ground;
+    case 1: return (u - 0.45) * (u - 0.45) + (v - 0.35) * (v - 0.35) < 0.04 ? 0.15 : ground;
+    default: return (v > 0.4 && v < 0.6 && u > 0.2 && u < 0.8) ? 0.85 : (u > 0.7 && v > 0.7 ? 0.2 : ground);
+  }
+}
+
+int KindOf(int i, int j) { return (i == 0 && j == 0) ? 0 : ((i * 7 + j * 3 + 100) % 3); }
+
+SpriteScene RenderSprites() {
+  SpriteScene s;
+  const cv::Size size(320, 240);
+  cv::Mat background(size, CV_32FC1);
+  cv::RNG rng(9);
+  rng.fill(background, cv::RNG::UNIFORM, 0.1, 0.35);
+  cv::GaussianBlur(background, background, cv::Size(0, 0), 3.0);
+  struct Tile {
+    cv::Point2d centre;
+    double angle, scale;
+    int kind;
+  };
+  std::vector<Tile> tiles;
+  const double period = 28.0, half = 12.0;
+  for (int j = s.j0; j <= s.j1; ++j) {
+    for (int i = s.i0; i <= s.i1; ++i) {
+      Tile t;
+      t.centre = cv::Point2d(160 + i * period + rng.uniform(-2.0, 2.0), 120 + j * period + rng.uniform(-2.0, 2.0));
+      t.angle = rng.uniform(-5.0, 5.0) * CV_PI / 180.0;
+      t.scale = rng.uniform(0.95, 1.0);
+      t.kind = KindOf(i, j);
+      tiles.push_back(t);
+      Quad q;
+      for (int k = 0; k < 4; ++k) {
+        const cv::Point2d d((k & 1 ? half : -half) * t.scale, (k & 2 ? half : -half) * t.scale);
+        q[k] = t.centre + cv::Point2d(d.x * std::cos(t.angle) - d.y * std::sin(t.angle),
+                                      d.x * std::sin(t.angle) + d.y * std::cos(t.angle));
+      }
+      s.truth[{i, j}] = q;
+    }
+  }
+  s.gray = cv::Mat(size, CV_32FC1);
+  constexpr int kSs = 4;
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x) {
+      double sum = 0.0;
+      for (int sy = 0; sy < kSs; ++sy) {
+        for (int sx = 0; sx < kSs; ++sx) {
+          const cv::Point2d p(x - 0.5 + (sx + 0.5) / kSs, y - 0.5 + (sy + 0.5) / kSs);
+          double value = background.at<float>(y, x);
+          for (const Tile& t : tiles) {
+            const cv::Point2d d = p - t.centre;
+            if (std::abs(d.x) > 20 || std::abs(d.y) > 20) continue;
+            const double u = (d.x * std::cos(t.angle) + d.y * std::sin(t.angle)) / t.scale;
+            const double v = (-d.x * std::sin(t.angle) + d.y * std::cos(t.angle)) / t.scale;
+            if (std::abs(u) < half && std::abs(v) < half) {
+              value = KindTexel(t.kind, (u + half) / (2 * half), (v + half) / (2 * half));
+            }
+          }
+          sum += value;
+        }
+      }
+      s.gray.at<float>(y, x) = static_cast<float>(sum / (kSs * kSs));
+    }
+  }
+  return s;
+}
+
+TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
+  const SpriteScene s = RenderSprites();
+  const Quad& marked = s.truth.at({0, 0});
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  options.texton_kinds = true;
+  options.min_kind_ncc = 0.7;
+  // The marked points are exact: this tests the kinds, not the corner snapping (whose window
+  // here takes in the background's texture beside a tile's corner).
+  options.snap_points_to_corners = false;
+  options.snap_to_symmetry_centre = false;
+  auto result = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  int found = 0;
+  double sum_sq = 0.0;
+  for (const Texton& t : result->lattice.textons) {
+    auto truth = s.truth.find({t.i, t.j});
+    ASSERT_NE(truth, s.truth.end()) << "texton outside the pattern at " << t.i << "," << t.j;
+    ++found;
+    double e2 = 0;
+    for (int k = 0; k < 4; ++k) e2 += std::pow(cv::norm(t.quad[k] - truth->second[k]), 2);
+    sum_sq += e2;
+  }
+  // Every tile of the 9 x 7 lattice lies inside the frame.
+  EXPECT_EQ(found, static_cast<int>(s.truth.size()));
+  // The marked kind is placed by the true template; the others by their own medians, whose
+  // frames the shared outline fixes to about a degree and a few tenths of a pixel (0.87 px rmse
+  // measured). A slip to a neighbour costs 28 px.
+  const double rmse = std::sqrt(sum_sq / (4.0 * std::max(found, 1)));
+  EXPECT_LT(rmse, 1.2) << result->BriefReport();
+  // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind.
+  options.texton_kinds = false;
+  auto grown = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
+  ASSERT_TRUE(grown.ok());
+  EXPECT_LT(grown->lattice.textons.size(), s.truth.size() / 2);
+}
+
+TEST(TextonKinds, WithoutRepeatsOfTheMarkedKindTheLatticeIsTheMarkedTexton) {
+  // One tile alone on the background: no period to fit, not an error.
+  cv::Mat gray(120, 160, CV_32FC1, cv::Scalar(0.2));
+  cv::rectangle(gray, cv::Rect(60, 40, 24, 24), cv::Scalar(0.55), cv::FILLED);
+  cv::circle(gray, cv::Point(72, 54), 6, cv::Scalar(0.9), cv::FILLED);
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  options.texton_kinds = true;
+  auto result = DetectLattice(gray, {cv::Point2d(60, 40), cv::Point2d(84, 40), cv::Point2d(60, 64)}, options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  ASSERT_EQ(result->lattice.textons.size(), 1u);
+  EXPECT_EQ(result->lattice.textons[0].i, 0);
+  EXPECT_EQ(result->lattice.textons[0].j, 0);
+}
+
+}  // namespace
+}  // namespace nrt
