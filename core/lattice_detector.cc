@@ -870,6 +870,9 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.min_kind_ncc must be in [-1, 1]");
   }
   if (min_kind_members < 1) return InvalidArgument("DetectOptions.min_kind_members must be >= 1");
+  if (texton_kinds_fallback_below < 0) {
+    return InvalidArgument("DetectOptions.texton_kinds_fallback_below must be >= 0");
+  }
   if (!(kind_search_fraction >= 0 && kind_search_fraction <= 0.5)) {
     return InvalidArgument("DetectOptions.kind_search_fraction must be in [0, 0.5]");
   }
@@ -1033,6 +1036,16 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   if (kinds) return DetectLatticeOfKinds(gray, seed.quad, templ, options);
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
   grower.Run(start, phase, snapped[0], symmetric, &result);
+  if (options.coupling == Coupling::kLoose &&
+      static_cast<int>(result.lattice.textons.size()) < options.texton_kinds_fallback_below) {
+    // The marked texton matches none of its translates: perhaps they are of other kinds.
+    DetectOptions with_kinds = options;
+    with_kinds.texton_kinds = true;
+    StatusOr<DetectResult> kinds_result = DetectLattice(gray_in, points, with_kinds);
+    if (kinds_result.ok() && kinds_result->lattice.textons.size() > result.lattice.textons.size()) {
+      return kinds_result;
+    }
+  }
   return result;
 }
 

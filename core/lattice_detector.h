@@ -120,6 +120,10 @@ struct DetectOptions {
   // lattice is found by the marked kind's repeats and each texton is matched to its own kind
   // (texton_kinds.h) instead of grown ring by ring against one template.
   bool texton_kinds = false;
+  // Loose coupling without texton_kinds: when growth finds fewer than this many textons (the
+  // marked one's translates all failed its template), try texton kinds and keep whichever finds
+  // more. 0 = never.
+  int texton_kinds_fallback_below = 4;
   // Texton kinds: the NCC a texton needs with its kind's template (and a repeat of the marked
   // kind with the marked texton), in [-1, 1]; a kind needs this many members (the background
   // does not repeat); a cell is searched within this fraction of a side of its lattice place.

@@ -130,6 +130,7 @@ Status ApplyDetectOptions(const Json& object,
     if (nested) NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*nested, source, f.PathOf(key), target));
   }
   NRT_RETURN_IF_ERROR(f.Read("texton_kinds", &o->texton_kinds));
+  NRT_RETURN_IF_ERROR(f.Read("texton_kinds_fallback_below", &o->texton_kinds_fallback_below));
   NRT_RETURN_IF_ERROR(f.Read("min_kind_ncc", &o->min_kind_ncc));
   NRT_RETURN_IF_ERROR(f.Read("min_kind_members", &o->min_kind_members));
   NRT_RETURN_IF_ERROR(f.Read("kind_search_fraction", &o->kind_search_fraction));

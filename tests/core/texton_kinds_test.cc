@@ -119,11 +119,17 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   // measured). A slip to a neighbour costs 28 px.
   const double rmse = std::sqrt(sum_sq / (4.0 * std::max(found, 1)));
   EXPECT_LT(rmse, 1.2) << result->BriefReport();
-  // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind.
+  // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind...
   options.texton_kinds = false;
+  options.texton_kinds_fallback_below = 0;
   auto grown = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
   ASSERT_TRUE(grown.ok());
   EXPECT_LT(grown->lattice.textons.size(), s.truth.size() / 2);
+  // ...so by default a loose detection that grows next to nothing tries the kinds itself.
+  options.texton_kinds_fallback_below = DetectOptions().texton_kinds_fallback_below;
+  auto fallback = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
+  ASSERT_TRUE(fallback.ok());
+  EXPECT_EQ(fallback->lattice.textons.size(), s.truth.size());
 }
 
 TEST(TextonKinds, WithoutRepeatsOfTheMarkedKindTheLatticeIsTheMarkedTexton) {
