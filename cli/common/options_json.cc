@@ -179,24 +179,30 @@ Status InvalidValue(const JsonFields& f, const char* key, const std::string& exp
   return InvalidArgument(f.source() + ": " + f.PathOf(key) + ": expected " + expected);
 }
 
-// "huber" or "geman-mcclure" (MeshAlignOptions::robust_loss); absent leaves `loss` as it is.
-Status ReadRobustLoss(JsonFields& f, const char* key, RobustLoss* loss) {
+// One of `choices` by name; absent leaves `out` as it is; anything else names the choices.
+template <typename E>
+Status ReadChoice(JsonFields& f, const char* key, std::initializer_list<std::pair<const char*, E>> choices,
+                  E* out) {
   std::string name;
   NRT_RETURN_IF_ERROR(f.Read(key, &name));
-  if (name == "huber") *loss = RobustLoss::kHuber;
-  else if (name == "geman-mcclure") *loss = RobustLoss::kGemanMcClure;
-  else if (!name.empty()) return InvalidValue(f, key, "huber or geman-mcclure");
-  return Status::Ok();
+  if (name.empty()) return Status::Ok();
+  std::string expected;
+  for (const auto& [label, value] : choices) {
+    if (name == label) {
+      *out = value;
+      return Status::Ok();
+    }
+    expected += (expected.empty() ? "" : " or ") + std::string(label);
+  }
+  return InvalidValue(f, key, expected);
 }
 
-// "start" or "similarity" (MeshAlignOptions::shape_prior); absent leaves `prior` as it is.
+Status ReadRobustLoss(JsonFields& f, const char* key, RobustLoss* loss) {
+  return ReadChoice(f, key, {{"huber", RobustLoss::kHuber}, {"geman-mcclure", RobustLoss::kGemanMcClure}}, loss);
+}
+
 Status ReadShapePrior(JsonFields& f, const char* key, ShapePrior* prior) {
-  std::string name;
-  NRT_RETURN_IF_ERROR(f.Read(key, &name));
-  if (name == "start") *prior = ShapePrior::kStart;
-  else if (name == "similarity") *prior = ShapePrior::kSimilarity;
-  else if (!name.empty()) return InvalidValue(f, key, "start or similarity");
-  return Status::Ok();
+  return ReadChoice(f, key, {{"start", ShapePrior::kStart}, {"similarity", ShapePrior::kSimilarity}}, prior);
 }
 
 }  // namespace
