@@ -4,8 +4,6 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <vector>
-#include <cstdio>
-#include <cstdlib>
 
 #include "core/image_pyramid.h"
 #include "core/mesh_align.h"
@@ -240,10 +238,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   cv::Point2d p1 = 0.5 * (marked[1] - marked[0] + marked[3] - marked[2]);
   cv::Point2d p2 = 0.5 * (marked[2] - marked[0] + marked[3] - marked[1]);
   const std::vector<cv::Point2d> repeats = RepeatsOfMarked(gray, marked, side, options.min_kind_ncc);
-  if (getenv("DBG")) { fprintf(stderr, "repeats %zu\n", repeats.size()); for (auto& d : repeats) fprintf(stderr, " %.1f,%.1f", d.x, d.y); fprintf(stderr, "\n"); }
-  const bool fit_ok = FitPeriod(repeats, side, &p1, &p2);
-  if (getenv("DBG")) fprintf(stderr, "P1 %.2f,%.2f P2 %.2f,%.2f\n", p1.x, p1.y, p2.x, p2.y);
-  if (!fit_ok) {
+  if (!FitPeriod(repeats, side, &p1, &p2)) {
     result.template_image = marked_template;
     Member alone{0, 0, marked, marked};
     finish_with({alone}, {&marked_template});
@@ -485,11 +480,6 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
           ok = cv::countNonZero(valid) >= options.min_inside_fraction * valid.total() &&
                ZeroMeanNcc(t, kind.templ, valid) >= options.min_kind_ncc && comparable(contrast(t));
         }
-      }
-      if (!ok && getenv("DBG")) {
-        const Similarity pose = Relative(m.predicted, m.quad);
-        cv::Mat valid; const cv::Mat t = ExtractAlignedTexton(gray, m.quad, size, &valid);
-        fprintf(stderr, "rej %d,%d kind %d inside %d convex %d area %.2f dist %.1f angle %.1f ncc %.2f contrast %.3f/%.3f\n", m.i, m.j, (int)(&kind-&kept[0]), Inside(m.quad, gray.size()), ConvexAs(m.quad, orientation), QuadArea(m.quad)/area, cv::norm(QuadCentre(m.quad) - QuadCentre(m.predicted)), pose.angle*57.3, ZeroMeanNcc(t, kind.templ, valid), contrast(t), marked_contrast);
       }
       if (!ok) {
         ++rejected;
