@@ -93,16 +93,13 @@ int Main(int argc, char** argv) {
   if (auto code = ParseCommandLine(app, kTool, argc, argv)) return *code;
 
   TrackerOptions options;
+  bool preset_sets_coupling = false;  // Else a --lattice file's coupling applies.
   if (!preset_name.empty()) {
     auto preset = LoadPreset(preset_name);
     if (!preset.ok()) return Fail(kTool, preset.status());
     const Status s = ApplyTrackerOptions(preset->root, preset->source, "", &options);
     if (!s.ok()) return Fail(kTool, s);
-  }
-  bool preset_sets_coupling = false;
-  if (!preset_name.empty()) {
-    auto preset = LoadPreset(preset_name);
-    preset_sets_coupling = preset.ok() && preset->root.contains("coupling");
+    preset_sets_coupling = preset->root.contains("coupling");
   }
   if (texton_text.empty() && lattice_path.empty()) {
     return Fail(kTool, InvalidArgument("one of --texton or --lattice is required"));
