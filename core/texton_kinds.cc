@@ -18,6 +18,11 @@ namespace {
 // texton round onto itself (a sprite's tile is nearly square).
 constexpr double kMaxTurn = 25.0 * CV_PI / 180.0;
 
+// Most kinds tried (with the background's cells, each of which starts one): every cell is
+// matched against every kind, so without a bound a frame with no repeats at all would cost
+// cells x cells searches. A crowd in a few costumes needs a handful.
+constexpr int kMaxKinds = 16;
+
 Quad Shifted(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
 
 bool Inside(const Quad& q, cv::Size size) {
@@ -294,7 +299,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
     const int k = best_kind(kinds, cell, &cell.quad);
     if (k >= 0) {
       kinds[k].members.push_back(cell);
-    } else {
+    } else if (static_cast<int>(kinds.size()) < kMaxKinds) {
       // A kind not seen yet, or background: what the cell shows at its lattice place.
       Kind kind;
       kind.templ = ExtractAlignedTexton(gray, cell.predicted, size);
