@@ -124,6 +124,66 @@ bool FitPeriod(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d
   return fitted;
 }
 
+// Repeats explained by the period (p1, p2): those within 0.35 side of a lattice point, and the
+// sum of their squared residuals.
+std::pair<int, double> Explained(const std::vector<cv::Point2d>& repeats, double side, const cv::Point2d& p1,
+                                 const cv::Point2d& p2) {
+  const double det = Cross(p1, p2);
+  if (std::abs(det) < 1e-9) return {0, 0.0};
+  int inliers = 0;
+  double residual = 0.0;
+  for (const cv::Point2d& d : repeats) {
+    const double a = std::round(Cross(d, p2) / det), b = std::round(Cross(p1, d) / det);
+    const double r = cv::norm(d - a * p1 - b * p2);
+    if (r > 0.35 * side) continue;
+    ++inliers;
+    residual += r * r;
+  }
+  return {inliers, residual};
+}
+
+// FitPeriod, then made robust to its weak start: with few near repeats one of them, jittered,
+// can set a period vector a quarter off, which then explains only some of the far repeats. The
+// lengths of both vectors are searched over 0.75-1.3 of the fit for the pair explaining the
+// most repeats (then the smaller residual), and least squares over those refines it.
+bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d* p1, cv::Point2d* p2) {
+  if (!FitPeriod(repeats, side, p1, p2)) return false;
+  std::pair<int, double> best = Explained(repeats, side, *p1, *p2);
+  cv::Point2d b1 = *p1, b2 = *p2;
+  for (double f1 = 0.75; f1 <= 1.3; f1 += 0.02) {
+    for (double f2 = 0.75; f2 <= 1.3; f2 += 0.02) {
+      const std::pair<int, double> e = Explained(repeats, side, f1 * *p1, f2 * *p2);
+      if (e.first > best.first || (e.first == best.first && e.second < best.second)) {
+        best = e;
+        b1 = f1 * *p1;
+        b2 = f2 * *p2;
+      }
+    }
+  }
+  *p1 = b1;
+  *p2 = b2;
+  // Least squares over the repeats the chosen pair explains, until that set settles.
+  for (int round = 0; round < 5; ++round) {
+    const double det = Cross(*p1, *p2);
+    double saa = 0, sab = 0, sbb = 0;
+    cv::Point2d sad(0, 0), sbd(0, 0);
+    for (const cv::Point2d& d : repeats) {
+      const double a = std::round(Cross(d, *p2) / det), b = std::round(Cross(*p1, d) / det);
+      if (cv::norm(d - a * *p1 - b * *p2) > 0.35 * side) continue;
+      saa += a * a;
+      sab += a * b;
+      sbb += b * b;
+      sad += a * d;
+      sbd += b * d;
+    }
+    const double m = saa * sbb - sab * sab;
+    if (m < 1e-6) break;
+    *p1 = (sbb * sad - sab * sbd) * (1.0 / m);
+    *p2 = (saa * sbd - sab * sad) * (1.0 / m);
+  }
+  return true;
+}
+
 struct Member {
   int i = 0, j = 0;
   Quad predicted;  // Its place on the fitted lattice.
@@ -243,7 +303,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   cv::Point2d p1 = 0.5 * (marked[1] - marked[0] + marked[3] - marked[2]);
   cv::Point2d p2 = 0.5 * (marked[2] - marked[0] + marked[3] - marked[1]);
   const std::vector<cv::Point2d> repeats = RepeatsOfMarked(gray, marked, side, options.min_kind_ncc);
-  if (!FitPeriod(repeats, side, &p1, &p2)) {
+  if (!FitPeriodRobustly(repeats, side, &p1, &p2)) {
     result.template_image = marked_template;
     Member alone{0, 0, marked, marked};
     finish_with({alone}, {&marked_template});
