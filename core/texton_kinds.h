@@ -18,9 +18,10 @@
 //     kind is off by one similarity: taken off first by the kind's median pose relative to the
 //     lattice (the jitter averaging out), then by aligning its members to the marked kind's
 //     template under a redescending loss (their insides differ, their outlines do not).
-// On the crowd scene's first frame: recall 1.0 of the textons wholly seen, none outside the
-// pattern, vertex rmse 0.80 px (the marked kind's own 0.2 px; each other kind keeps a bias of
-// about a degree and a few tenths of a pixel).
+// On the crowd scene's first frame: recall 0.99 of the textons wholly seen, none outside the
+// pattern, vertex rmse 0.74 px (the marked kind's own 0.2 px; each other kind keeps a bias of
+// about a degree and a few tenths of a pixel). The marked texton is taken as clicked: a click a
+// few pixels off moves the whole marked kind with it, and the lattice's phase.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -30,8 +31,9 @@
 
 namespace nrt {
 
-// `gray` CV_32FC1 in [0, 1]; `marked` the marked texton (0, 0), already refined; its kind is
-// kind 0 and its template `marked_template` (options.candidate_align's template size). Returns
+// `gray` CV_32FC1 in [0, 1]; `marked` the marked texton (0, 0) as DetectLattice takes it from
+// the clicks (snapped to corners where there are some), not moved; its kind is kind 0 and its
+// template `marked_template`, the texton cut at `marked` (eq. 15's size). Returns
 // the lattice with every texton's aligned texton; the template is kind 0's median. When fewer
 // than three repeats of the marked kind are found the period is unknown: the lattice is the
 // marked texton alone (not an error, as in DetectLattice).
