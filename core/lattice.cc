@@ -35,6 +35,35 @@ double QuadMeanSide(const Quad& quad) {
   return sum * 0.25;
 }
 
+Quad TranslatedQuad(const Quad& quad, const cv::Point2d& d) {
+  return {quad[0] + d, quad[1] + d, quad[2] + d, quad[3] + d};
+}
+
+namespace {
+double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
+}  // namespace
+
+double QuadOrientation(const Quad& quad) { return Cross(quad[1] - quad[0], quad[3] - quad[1]) > 0 ? 1.0 : -1.0; }
+
+bool IsConvexQuad(const Quad& quad, double orientation) {
+  const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d e1 = ring[(k + 1) % 4] - ring[k];
+    const cv::Point2d e2 = ring[(k + 2) % 4] - ring[(k + 1) % 4];
+    if (Cross(e1, e2) * orientation <= 0) return false;
+  }
+  return true;
+}
+
+bool QuadInsideFrame(const Quad& quad, cv::Size size) {
+  for (const cv::Point2d& p : quad) {
+    if (!(p.x >= -0.5 && p.y >= -0.5 && p.x <= size.width - 0.5 && p.y <= size.height - 0.5)) {
+      return false;
+    }
+  }
+  return true;
+}
+
 const Texton* Lattice::Find(int i, int j) const {
   for (const Texton& t : textons) {
     if (t.i == i && t.j == j) return &t;

@@ -45,6 +45,14 @@ cv::Point2d QuadCentre(const Quad& quad);
 double QuadArea(const Quad& quad);
 // Mean length of the four sides, px.
 double QuadMeanSide(const Quad& quad);
+// `quad` moved by `d`.
+Quad TranslatedQuad(const Quad& quad, const cv::Point2d& d);
+// +1 or -1: which way c1 -> c2 -> c4 turns (the lattice's handedness in the image).
+double QuadOrientation(const Quad& quad);
+// A convex quad c1 c2 c4 c3 turning as `orientation` (+1 or -1) says.
+bool IsConvexQuad(const Quad& quad, double orientation);
+// Every corner within the frame's pixels, [-0.5, size - 0.5] per axis (false for NaN).
+bool QuadInsideFrame(const Quad& quad, cv::Size size);
 
 struct Texton {
   int i = 0;

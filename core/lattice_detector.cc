@@ -18,32 +18,11 @@
 namespace nrt {
 namespace {
 
-double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
 
 // Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
 std::array<double, 4> Sides(const Quad& q) {
   return {
       cv::norm(q[1] - q[0]), cv::norm(q[3] - q[2]), cv::norm(q[2] - q[0]), cv::norm(q[3] - q[1])};
-}
-
-// A convex quad c1 c2 c4 c3 whose turn direction matches `orientation` (+1 or -1).
-bool IsConvexWithOrientation(const Quad& q, double orientation) {
-  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
-  for (int k = 0; k < 4; ++k) {
-    const cv::Point2d e1 = ring[(k + 1) % 4] - ring[k];
-    const cv::Point2d e2 = ring[(k + 2) % 4] - ring[(k + 1) % 4];
-    if (Cross(e1, e2) * orientation <= 0) return false;
-  }
-  return true;
-}
-
-bool InsideFrame(const Quad& q, cv::Size size) {
-  for (const cv::Point2d& p : q) {
-    if (p.x < -0.5 || p.y < -0.5 || p.x > size.width - 0.5 || p.y > size.height - 0.5) {
-      return false;
-    }
-  }
-  return true;
 }
 
 // Moves each user point to a nearby corner feature when the image clearly has one there;
@@ -162,7 +141,7 @@ class Grower {
     for (const CellKey& cell : excluded) rejected_[cell] = 4;
     NRT_CHECK(!order_.empty());
     const Quad& q = known_.at(order_.front());
-    orientation_ = Cross(q[1] - q[0], q[3] - q[1]) > 0 ? 1.0 : -1.0;
+    orientation_ = QuadOrientation(q);
     bank_ = TemplateBank::Build({template_}, std::max(options.align.num_levels,
                                                        options.candidate_align.num_levels));
   }
@@ -216,7 +195,7 @@ class Grower {
     for (const CellKey& cell : order_) {
       if (cell == CellKey{0, 0}) continue;
       const Quad& q = known_.at(cell);
-      bool ok = InsideFrame(q, gray_.size()) && ShapeAgreesWithNeighbours(cell, q, strict);
+      bool ok = QuadInsideFrame(q, gray_.size()) && ShapeAgreesWithNeighbours(cell, q, strict);
       if (ok) {
         cv::Mat valid;
         const cv::Mat texton = ExtractAlignedTexton(gray_, q, template_size_, &valid);
@@ -389,7 +368,7 @@ class Grower {
   // the neighbours themselves: under strong perspective adjacent textons legitimately differ
   // by more than the tolerance.
   bool ShapeAgreesWithNeighbours(const CellKey& cell, const Quad& quad, bool strict = false) const {
-    if (!IsConvexWithOrientation(quad, orientation_)) return false;
+    if (!IsConvexQuad(quad, orientation_)) return false;
     std::array<double, 4> expected{};
     double expected_area = 0.0;
     if (options_.coupling == Coupling::kTight) {
@@ -595,7 +574,7 @@ class Grower {
       }
       if (score < options_.min_corner_ncc) return;
     }
-    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+    if (!QuadInsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
     cv::Mat valid;
@@ -615,10 +594,10 @@ class Grower {
     // Corner matching checks the shape after matching: a refracted texton's prediction, the
     // translate of its neighbours, need not have its shape.
     if (corner_mode_) {
-      if (InsideFrame(c->quad, gray_.size())) EvaluateByCorners(c);
+      if (QuadInsideFrame(c->quad, gray_.size())) EvaluateByCorners(c);
       return;
     }
-    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+    if (!QuadInsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
     const cv::Point2d predicted_centre = QuadCentre(c->quad);
@@ -635,7 +614,7 @@ class Grower {
     // A candidate that slid most of a texton away has locked onto its neighbour (or onto the
     // pattern from the background): it is not this cell.
     if (cv::norm(QuadCentre(c->quad) - predicted_centre) > 0.4 * side) return;
-    if (!InsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
+    if (!QuadInsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
     cv::Mat valid;
@@ -1076,8 +1055,8 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
         return InvalidArgument(name(t) + " has a corner that is not a finite number");
       }
     }
-    if (orientation == 0.0) orientation = Cross(t.quad[1] - t.quad[0], t.quad[3] - t.quad[1]) > 0 ? 1.0 : -1.0;
-    if (!IsConvexWithOrientation(t.quad, orientation)) {
+    if (orientation == 0.0) orientation = QuadOrientation(t.quad);
+    if (!IsConvexQuad(t.quad, orientation)) {
       return InvalidArgument(name(t) + " is not a convex quad turning the way the first one does");
     }
     for (double side : Sides(t.quad)) {
@@ -1086,7 +1065,7 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
                                " px, need at least 4 px");
       }
     }
-    if (!t.Visible() || !InsideFrame(t.quad, gray.size())) continue;
+    if (!t.Visible() || !QuadInsideFrame(t.quad, gray.size())) continue;
     Texton k = t;
     k.visibility = 1.0;
     kept.textons.push_back(k);

@@ -101,7 +101,6 @@ struct TextonTrack {
 
 Eigen::VectorXd ToVector(const cv::Point2d& p) { return Eigen::Vector2d(p.x, p.y); }
 cv::Point2d ToPoint(const Eigen::VectorXd& v) { return {v[0], v[1]}; }
-Quad Translate(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
 
 // A new track at texton `t`, moving from `previous` (its velocity), with its first template.
 TextonTrack StartTrack(const Texton& t,
@@ -389,7 +388,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       // (a lattice under water shrank by half a pixel a frame). It moves with the velocity of
       // its centre and keeps its shape.
       const cv::Point2d velocity = QuadCentre(t.quad) - QuadCentre(t.previous);
-      predicted.textons[k].quad = Translate(t.quad, velocity);
+      predicted.textons[k].quad = TranslatedQuad(t.quad, velocity);
     } else {
       for (int c = 0; c < 4; ++c) predicted.textons[k].quad[c] = 2.0 * t.quad[c] - t.previous[c];
     }
@@ -411,7 +410,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     frame_stats.global_alias_peak = global.alias_peak;
     if (global.found) {
       const cv::Point2d correction = global.shift - prior.translation;
-      for (Texton& t : predicted.textons) t.quad = Translate(t.quad, correction);
+      for (Texton& t : predicted.textons) t.quad = TranslatedQuad(t.quad, correction);
       frame_stats.global_correction = true;
     }
   }
@@ -455,7 +454,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       // pixel a frame): it takes only the translation.
       for (int k = 0; k < n; ++k) {
         const cv::Point2d shift = QuadCentre(coarse.textons[k].quad) - QuadCentre(predicted.textons[k].quad);
-        coarse.textons[k].quad = Translate(predicted.textons[k].quad, shift);
+        coarse.textons[k].quad = TranslatedQuad(predicted.textons[k].quad, shift);
       }
     }
   }
@@ -547,7 +546,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         TextonTrack& t = s.textons[k];
         const cv::Point2d mean = ToPoint(t.particles->Mean(bp.belief[k]));
         const cv::Point2d shift = mean - QuadCentre(coarse.textons[k].quad);
-        inferred.textons[k].quad = Translate(coarse.textons[k].quad, shift);
+        inferred.textons[k].quad = TranslatedQuad(coarse.textons[k].quad, shift);
         t.particles->Resample(bp.belief[k], s.rng);
       }
     }
@@ -857,7 +856,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           ++count;
         }
       }
-      const Quad previous = count > 0 ? Translate(a.quad, -velocity * (1.0 / count)) : a.quad;
+      const Quad previous = count > 0 ? TranslatedQuad(a.quad, -velocity * (1.0 / count)) : a.quad;
       s.textons.push_back(StartTrack(a, previous,
                                      o.update.mode == TemplateMode::kSingle
                                          ? s.median_template

@@ -23,29 +23,7 @@ constexpr double kMaxTurn = 25.0 * CV_PI / 180.0;
 // cells x cells searches. A crowd in a few costumes needs a handful.
 constexpr int kMaxKinds = 16;
 
-Quad Shifted(const Quad& q, const cv::Point2d& d) { return {q[0] + d, q[1] + d, q[2] + d, q[3] + d}; }
-
-bool Inside(const Quad& q, cv::Size size) {
-  for (const cv::Point2d& p : q) {
-    if (!(p.x >= -0.5 && p.y >= -0.5 && p.x <= size.width - 0.5 && p.y <= size.height - 0.5)) {
-      return false;
-    }
-  }
-  return true;
-}
-
 double Cross(const cv::Point2d& a, const cv::Point2d& b) { return a.x * b.y - a.y * b.x; }
-
-// Convex c1 c2 c4 c3, turning as `orientation` (+1 or -1) says.
-bool ConvexAs(const Quad& q, double orientation) {
-  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
-  for (int k = 0; k < 4; ++k) {
-    if (Cross(ring[(k + 1) % 4] - ring[k], ring[(k + 2) % 4] - ring[(k + 1) % 4]) * orientation <= 0) {
-      return false;
-    }
-  }
-  return true;
-}
 
 // Where the marked texton's axis-aligned box repeats over the frame with NCC >= min_ncc: the
 // displacements of the local maxima of the correlation, sub-pixel.
@@ -80,6 +58,38 @@ std::vector<cv::Point2d> RepeatsOfMarked(const cv::Mat& gray, const Quad& marked
   return out;
 }
 
+// One least-squares refit of the period (p1, p2) to the repeats within `reach` sides (and
+// beyond half a side) whose lattice coordinates under it leave a residual under 0.35 side plus
+// `slack` per unit of coordinate. Returns how many it used when they determine the period
+// (three or more, in two directions), else 0 with p1 and p2 unchanged; -1 when (p1, p2) is
+// degenerate.
+int RefitPeriod(const std::vector<cv::Point2d>& repeats, double side, double reach, double slack,
+                cv::Point2d* p1, cv::Point2d* p2) {
+  const double det = Cross(*p1, *p2);
+  if (std::abs(det) < 1e-9) return -1;
+  double saa = 0, sab = 0, sbb = 0;
+  cv::Point2d sad(0, 0), sbd(0, 0);
+  int used = 0;
+  for (const cv::Point2d& d : repeats) {
+    if (cv::norm(d) > reach * side || cv::norm(d) < 0.5 * side) continue;
+    const double a = std::round(Cross(d, *p2) / det);
+    const double b = std::round(Cross(*p1, d) / det);
+    const double tolerance = 0.35 * side + slack * (std::abs(a) + std::abs(b));
+    if (cv::norm(d - a * *p1 - b * *p2) > tolerance) continue;
+    saa += a * a;
+    sab += a * b;
+    sbb += b * b;
+    sad += a * d;
+    sbd += b * d;
+    ++used;
+  }
+  const double m = saa * sbb - sab * sab;
+  if (used < 3 || m < 1e-6) return 0;
+  *p1 = (sbb * sad - sab * sbd) * (1.0 / m);
+  *p2 = (saa * sbd - sab * sad) * (1.0 / m);
+  return used;
+}
+
 // The lattice's period vectors from the repeats' displacements, starting from the texton's own
 // sides, which are shorter than the period of loose textons (the gaps between sprites). The
 // repeats are taken nearest first, widening the reach as the estimate firms up: until the first
@@ -92,31 +102,11 @@ bool FitPeriod(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d
   int last_used = 0;
   // The widening reaches, then every repeat until the set of those used stops growing.
   const std::vector<double> reaches = {1.6, 2.6, 4.0, 6.0, 10.0, 1e9, 1e9, 1e9, 1e9, 1e9, 1e9, 1e9};
-  for (size_t round = 0; round < reaches.size(); ++round) {
-    const double reach = reaches[round];
-    const double det = Cross(*p1, *p2);
-    if (std::abs(det) < 1e-9) return false;
+  for (const double reach : reaches) {
     const double slack = fitted ? 0.0 : 0.15 * side;  // Per unit of lattice coordinate.
-    double saa = 0, sab = 0, sbb = 0;
-    cv::Point2d sad(0, 0), sbd(0, 0);
-    int used = 0;
-    for (const cv::Point2d& d : repeats) {
-      if (cv::norm(d) > reach * side || cv::norm(d) < 0.5 * side) continue;
-      const double a = std::round(Cross(d, *p2) / det);
-      const double b = std::round(Cross(*p1, d) / det);
-      const double tolerance = 0.35 * side + slack * (std::abs(a) + std::abs(b));
-      if (cv::norm(d - a * *p1 - b * *p2) > tolerance) continue;
-      saa += a * a;
-      sab += a * b;
-      sbb += b * b;
-      sad += a * d;
-      sbd += b * d;
-      ++used;
-    }
-    const double m = saa * sbb - sab * sab;
-    if (used < 3 || m < 1e-6) continue;
-    *p1 = (sbb * sad - sab * sbd) * (1.0 / m);
-    *p2 = (saa * sbd - sab * sad) * (1.0 / m);
+    const int used = RefitPeriod(repeats, side, reach, slack, p1, p2);
+    if (used < 0) return false;
+    if (used == 0) continue;  // Too few repeats within this reach.
     fitted = true;
     if (reach > 1e8 && used == last_used) break;
     last_used = used;
@@ -164,22 +154,7 @@ bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv:
   *p2 = b2;
   // Least squares over the repeats the chosen pair explains, until that set settles.
   for (int round = 0; round < 5; ++round) {
-    const double det = Cross(*p1, *p2);
-    double saa = 0, sab = 0, sbb = 0;
-    cv::Point2d sad(0, 0), sbd(0, 0);
-    for (const cv::Point2d& d : repeats) {
-      const double a = std::round(Cross(d, *p2) / det), b = std::round(Cross(*p1, d) / det);
-      if (cv::norm(d - a * *p1 - b * *p2) > 0.35 * side) continue;
-      saa += a * a;
-      sab += a * b;
-      sbb += b * b;
-      sad += a * d;
-      sbd += b * d;
-    }
-    const double m = saa * sbb - sab * sab;
-    if (m < 1e-6) break;
-    *p1 = (sbb * sad - sab * sbd) * (1.0 / m);
-    *p2 = (saa * sbd - sab * sad) * (1.0 / m);
+    if (RefitPeriod(repeats, side, 1e9, 0.0, p1, p2) <= 0) break;
   }
   return true;
 }
@@ -282,21 +257,23 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   NRT_RETURN_IF_ERROR(options.Validate());
   const cv::Size size = marked_template.size();
   const double side = QuadMeanSide(marked);
-  const double orientation = Cross(marked[1] - marked[0], marked[3] - marked[1]) > 0 ? 1.0 : -1.0;
+  const double orientation = QuadOrientation(marked);
   DetectResult result;
   result.template_size = size;
   result.refined_points = {marked[0], marked[1], marked[2]};
-  auto finish_with = [&](const std::vector<Member>& members, const std::vector<const cv::Mat*>& templ) {
-    for (size_t k = 0; k < members.size(); ++k) {
+  // Each member found, with its kind's template.
+  using Found = std::vector<std::pair<Member, const cv::Mat*>>;
+  auto finish_with = [&](const Found& found) {
+    for (const auto& [m, templ] : found) {
       Texton t;
-      t.i = members[k].i;
-      t.j = members[k].j;
-      t.quad = members[k].quad;
+      t.i = m.i;
+      t.j = m.j;
+      t.quad = m.quad;
       t.visibility = 1.0;
       result.lattice.textons.push_back(t);
       cv::Mat valid;
       result.aligned.push_back(ExtractAlignedTexton(gray, t.quad, size, &valid));
-      result.ncc.push_back(ZeroMeanNcc(result.aligned.back(), *templ[k], valid));
+      result.ncc.push_back(ZeroMeanNcc(result.aligned.back(), *templ, valid));
     }
   };
 
@@ -305,8 +282,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   const std::vector<cv::Point2d> repeats = RepeatsOfMarked(gray, marked, side, options.min_kind_ncc);
   if (!FitPeriodRobustly(repeats, side, &p1, &p2)) {
     result.template_image = marked_template;
-    Member alone{0, 0, marked, marked};
-    finish_with({alone}, {&marked_template});
+    finish_with({{Member{0, 0, marked, marked}, &marked_template}});
     result.rings = 0;
     return result;
   }
@@ -321,8 +297,8 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
       Member m;
       m.i = i;
       m.j = j;
-      m.predicted = Shifted(marked, i * p1 + j * p2);
-      if (Inside(m.predicted, gray.size())) cells.push_back(m);
+      m.predicted = TranslatedQuad(marked, i * p1 + j * p2);
+      if (QuadInsideFrame(m.predicted, gray.size())) cells.push_back(m);
     }
   }
   std::stable_sort(cells.begin(), cells.end(), [](const Member& a, const Member& b) {
@@ -344,7 +320,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
       if (ncc > best_ncc) {
         best_ncc = ncc;
         best = static_cast<int>(k);
-        *at = Shifted(cell.predicted, shift);
+        *at = TranslatedQuad(cell.predicted, shift);
       }
     }
     return best_ncc >= options.min_kind_ncc ? best : -1;
@@ -435,9 +411,9 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
       const cv::Vec3d bx(sc.x, sic.x, sjc.x), by(sc.y, sic.y, sjc.y);
       const cv::Vec3d x = inv * bx, y = inv * by;
       const cv::Point2d origin(x[0], y[0]), q1(x[1], y[1]), q2(x[2], y[2]);
-      const Quad shape = Shifted(marked, -QuadCentre(marked));
+      const Quad shape = TranslatedQuad(marked, -QuadCentre(marked));
       for (Kind& kind : kept) {
-        for (Member& m : kind.members) m.predicted = Shifted(shape, origin + m.i * q1 + m.j * q2);
+        for (Member& m : kind.members) m.predicted = TranslatedQuad(shape, origin + m.i * q1 + m.j * q2);
       }
     }
   }
@@ -528,7 +504,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   // Validation: inside the frame, convex, about the marked texton's area, still near its
   // lattice place, and like its kind.
   const double area = QuadArea(marked);
-  std::vector<std::pair<Member, const cv::Mat*>> found;
+  Found found;
   for (const Kind& kind : kept) {
     for (const Member& m : kind.members) {
       bool ok = m.i == 0 && m.j == 0;
@@ -536,7 +512,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
         const double a = QuadArea(m.quad);
         // A sprite turns by a few degrees, not by a quarter turn onto the same area.
         const Similarity pose = Relative(m.predicted, m.quad);
-        ok = Inside(m.quad, gray.size()) && ConvexAs(m.quad, orientation) && a > 0.5 * area &&
+        ok = QuadInsideFrame(m.quad, gray.size()) && IsConvexQuad(m.quad, orientation) && a > 0.5 * area &&
              a < 2.0 * area && cv::norm(QuadCentre(m.quad) - QuadCentre(m.predicted)) <= 0.5 * side &&
              std::abs(pose.angle) <= kMaxTurn;
         if (ok) {
@@ -561,16 +537,10 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
     if (a0 != b0) return a0;
     return std::make_pair(a.j, a.i) < std::make_pair(b.j, b.i);
   });
-  std::vector<Member> members;
-  std::vector<const cv::Mat*> templates;
-  for (const auto& [m, templ] : found) {
-    members.push_back(m);
-    templates.push_back(templ);
-  }
   result.template_image = kept[0].templ;
   result.rings = 1;
   result.rejected = rejected;
-  finish_with(members, templates);
+  finish_with(found);
   return result;
 }
 

@@ -112,56 +112,55 @@ TEST(NormalEquations, SamplesOutsideTheImageCostThePenaltyAndNothingElse) {
   }
 }
 
-TEST(NormalEquations, ResidualIsGainTimesTemplatePlusBiasLessImage) {
-  // A constant image: every sample's residual is g t + b - 0.25 exactly.
-  const cv::Mat flat(40, 40, CV_32FC1, cv::Scalar(0.25));
+// A constant image of 0.25 and a 9 x 9 template of 0.5 on an axis-aligned quad inside it:
+// every sample's residual is g 0.5 + b - 0.25 exactly, and the image has no gradient.
+struct FlatCell {
+  const cv::Mat flat = cv::Mat(40, 40, CV_32FC1, cv::Scalar(0.25));
   const GrayPyramid pyramid = BuildGrayPyramid(flat, 1);
   const SampleWeights weights = SampleWeights::From(TemplateSamples(cv::Size(9, 9)));
-  std::vector<float> templ(weights.padded, 0.5f);
+  const std::vector<float> templ = std::vector<float>(weights.padded, 0.5f);
   const CellSamples cell{templ.data(), nullptr, nullptr};
   const std::array<cv::Point2d, 4> quad = {
       cv::Point2d(10, 10), cv::Point2d(19, 10), cv::Point2d(10, 19), cv::Point2d(19, 19)};
+};
+
+TEST(NormalEquations, ResidualIsGainTimesTemplatePlusBiasLessImage) {
+  const FlatCell f;
   CellSystem out;
-  AccumulateNormals(pyramid.packed[0],
-                    weights,
-                    cell,
-                    CellEvaluation{.quad = quad, .gain = 2.0, .bias = 0.1, .outside_penalty = 0.05},
+  AccumulateNormals(f.pyramid.packed[0],
+                    f.weights,
+                    f.cell,
+                    CellEvaluation{.quad = f.quad, .gain = 2.0, .bias = 0.1, .outside_penalty = 0.05},
                     &out);
   const double r = 2.0 * 0.5 + 0.1 - 0.25;
-  EXPECT_EQ(out.valid, weights.count);
-  EXPECT_NEAR(out.sum_sq, weights.count * r * r, 1e-4);
+  EXPECT_EQ(out.valid, f.weights.count);
+  EXPECT_NEAR(out.sum_sq, f.weights.count * r * r, 1e-4);
   // No image gradient: the corners' rows are zero; gain and bias see t and 1.
-  EXPECT_NEAR(out.gradient[8], weights.count * 0.5 * r, 1e-3);
-  EXPECT_NEAR(out.gradient[9], weights.count * r, 1e-3);
-  EXPECT_NEAR(out.hessian(9, 9), weights.count, 1e-3);
+  EXPECT_NEAR(out.gradient[8], f.weights.count * 0.5 * r, 1e-3);
+  EXPECT_NEAR(out.gradient[9], f.weights.count * r, 1e-3);
+  EXPECT_NEAR(out.hessian(9, 9), f.weights.count, 1e-3);
   EXPECT_EQ(out.gradient.head<8>().cwiseAbs().maxCoeff(), 0.0);
 }
 
 TEST(NormalEquations, GemanMcClureWeighsAResidualByItsScale) {
-  // A constant image: every residual is r = g t + b - 0.25. Geman-McClure of scale c costs
-  // r^2 c^2 / (c^2 + r^2) a sample and weighs it by (c^2 / (c^2 + r^2))^2, for any r; with
-  // r = 3c the weight is 1/100, so a sample that far out hardly pulls.
-  const cv::Mat flat(40, 40, CV_32FC1, cv::Scalar(0.25));
-  const GrayPyramid pyramid = BuildGrayPyramid(flat, 1);
-  const SampleWeights weights = SampleWeights::From(TemplateSamples(cv::Size(9, 9)));
-  std::vector<float> templ(weights.padded, 0.5f);
-  const CellSamples cell{templ.data(), nullptr, nullptr};
-  const std::array<cv::Point2d, 4> quad = {
-      cv::Point2d(10, 10), cv::Point2d(19, 10), cv::Point2d(10, 19), cv::Point2d(19, 19)};
+  // Geman-McClure of scale c costs r^2 c^2 / (c^2 + r^2) a sample and weighs it by
+  // (c^2 / (c^2 + r^2))^2, for any r; with r = 3c the weight is 1/100, so a sample that far
+  // out hardly pulls.
+  const FlatCell f;
   const double c = 0.05;
-  for (double bias : {-0.2, -0.1, 0.0}) {  // r = -c, c, 3c
-    const double r = 0.5 + bias - 0.25 - 0.1;
+  for (double bias : {-0.3, -0.2, -0.1}) {  // r = 0.5 + bias - 0.25 = -c, c, 3c
+    const double r = 0.5 + bias - 0.25;
     for (auto* kernel : {&AccumulateNormals, &AccumulateNormalsScalar}) {
       CellSystem out;
-      (*kernel)(pyramid.packed[0], weights, cell,
-                CellEvaluation{.quad = quad,
+      (*kernel)(f.pyramid.packed[0], f.weights, f.cell,
+                CellEvaluation{.quad = f.quad,
                                .gain = 1.0,
-                               .bias = bias - 0.1,
+                               .bias = bias,
                                .huber = c,
                                .loss = RobustLoss::kGemanMcClure},
                 &out);
       const double root = c * c / (c * c + r * r);
-      const int n = weights.count;
+      const int n = f.weights.count;
       EXPECT_NEAR(out.cost, n * r * r * root, 1e-4 * n * r * r);
       EXPECT_NEAR(out.hessian(9, 9), n * root * root, 1e-4 * n);
       EXPECT_NEAR(out.gradient[9], n * root * root * r, 1e-4 * n * std::abs(r));
