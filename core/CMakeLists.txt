@@ -12,6 +12,7 @@ add_library(nrt_core
   texton_geometry.cc
   texton_mesh.cc
   color.cc
+  crease_crossing.cc
   curved_warp.cc
   frame_source.cc
   global_motion.cc

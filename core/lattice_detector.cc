@@ -6,8 +6,10 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <set>
+#include <tuple>
 
 #include "core/check.h"
+#include "core/crease_crossing.h"
 #include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
@@ -18,6 +20,17 @@
 namespace nrt {
 namespace {
 
+// The search for the pattern beyond a crease reaches this fraction of a side around each place
+// tried: any lattice phase is then within reach.
+constexpr double kCreaseSearchFraction = 0.55;
+
+// A quad's two lattice vectors, each the mean of its two opposite sides.
+struct Basis {
+  cv::Point2d t1, t2;
+};
+Basis QuadBasis(const Quad& q) {
+  return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
+}
 
 // Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
 std::array<double, 4> Sides(const Quad& q) {
@@ -234,7 +247,15 @@ class Grower {
       Finish(rings, result);
       return;
     }
-    const int rings = Grow(options_.max_rings, /*refine=*/true);
+    int rings = Grow(options_.max_rings, /*refine=*/true);
+    // A pattern beyond one crease may stop at another: a few crossings at most.
+    constexpr int kMaxCreaseCrossings = 3;
+    for (int crossing = 0; options_.cross_creases && options_.coupling == Coupling::kTight &&
+                           crossing < kMaxCreaseCrossings;
+         ++crossing) {
+      if (CrossCreases() == 0) break;
+      rings += Grow(options_.max_rings, /*refine=*/true);
+    }
     // The marked texton is one sample of the pattern, with its own deformation and noise:
     // replace it by the median of all aligned textons and realign, a few times (the lattice
     // then fits the pattern's typical texton rather than the one the user happened to mark).
@@ -631,6 +652,110 @@ class Grower {
                contrast <= 1.0 / options_.min_contrast_ratio;
   }
 
+  // Searches for the pattern beyond a crease (DetectOptions::cross_creases) and adds what it
+  // finds there, labelled by crease_crossing.h, as seeds for growth; returns how many.
+  int CrossCreases() {
+    UpdateRelativeNccFloor();
+    struct Search {
+      TextonBeyond path;
+      int steps = 0;
+      bool valid = false;
+    };
+    std::vector<cv::Point2d> known_centres;
+    for (const auto& [cell, quad] : known_) known_centres.push_back(QuadCentre(quad));
+    std::vector<Search> searches;
+    for (const auto& [cell, q] : known_) {
+      const Basis b = QuadBasis(q);
+      for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
+        if (known_.count({cell.first + d.first, cell.second + d.second})) continue;
+        const cv::Point2d step = d.first != 0 ? b.t1 * d.first : b.t2 * d.second;
+        for (int k = 2; k <= options_.crease_search_steps; ++k) {
+          Search s;
+          s.path.source = cell;
+          s.path.di = d.first;
+          s.path.dj = d.second;
+          s.path.stop = QuadCentre(q) + step;
+          s.path.quad = TranslatedQuad(q, step * k);
+          s.steps = k;
+          if (!QuadInsideFrame(s.path.quad, gray_.size())) break;
+          searches.push_back(s);
+        }
+      }
+    }
+    cv::parallel_for_(cv::Range(0, static_cast<int>(searches.size())), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        Search& s = searches[k];
+        const Quad& source = known_.at(s.path.source);
+        double ncc = 0.0;
+        s.valid = AlignAlone(SearchTranslation(s.path.quad, kCreaseSearchFraction), source,
+                             &s.path.quad, &ncc);
+        // A texton of the known lattice itself is not beyond anything.
+        for (const cv::Point2d& c : known_centres) {
+          if (s.valid && cv::norm(QuadCentre(s.path.quad) - c) < 0.6 * QuadMeanSide(source)) {
+            s.valid = false;
+          }
+        }
+      }
+    });
+    // The nearest texton found along each path.
+    std::vector<TextonBeyond> found;
+    std::set<std::tuple<int, int, int, int>> paths;
+    for (const Search& s : searches) {
+      if (!s.valid) continue;
+      if (!paths.insert({s.path.source.first, s.path.source.second, s.path.di, s.path.dj}).second) {
+        continue;
+      }
+      found.push_back(s.path);
+    }
+    const std::vector<std::optional<CellKey>> labels =
+        LabelTextonsAcrossCrease(known_, found, CreaseLabelOptions());
+    int added = 0;
+    for (size_t k = 0; k < found.size(); ++k) {
+      if (!labels[k] || known_.count(*labels[k])) continue;
+      Candidate c;
+      c.cell = *labels[k];
+      c.quad = found[k].quad;
+      if (!SharesCornersConsistently(c)) continue;
+      known_[c.cell] = c.quad;
+      order_.push_back(c.cell);
+      added_.push_back(c.cell);
+      ++added;
+    }
+    return added;
+  }
+
+  // Aligns `start` on its own and validates it as a candidate, with `reference`'s shape as the
+  // expected one; the result in `quad`.
+  bool AlignAlone(const Quad& start, const Quad& reference, Quad* quad, double* ncc) const {
+    Lattice one;
+    Texton t;
+    t.quad = start;
+    one.textons.push_back(t);
+    TextonMesh mesh = TextonMesh::FromLattice(one, Coupling::kLoose);
+    const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
+    *quad = mesh.Quad(0);
+    const double side = QuadMeanSide(reference);
+    if (aligned.cell_valid_fraction[0] < options_.min_inside_fraction) return false;
+    if (cv::norm(QuadCentre(*quad) - QuadCentre(start)) > 0.4 * side) return false;
+    if (!QuadInsideFrame(*quad, gray_.size()) || !IsConvexQuad(*quad, orientation_)) return false;
+    const std::array<double, 4> sides = Sides(*quad), expected = Sides(reference);
+    for (int k = 0; k < 4; ++k) {
+      if (std::abs(sides[k] - expected[k]) > options_.max_side_change * expected[k]) return false;
+    }
+    if (std::abs(QuadArea(*quad) - QuadArea(reference)) > options_.max_area_change * QuadArea(reference)) {
+      return false;
+    }
+    cv::Mat valid;
+    const cv::Mat texton = ExtractAlignedTexton(gray_, *quad, template_size_, &valid);
+    *ncc = ZeroMeanNcc(texton, template_, valid);
+    cv::Scalar mean_t, std_t, mean_c, std_c;
+    cv::meanStdDev(template_, mean_t, std_t);
+    cv::meanStdDev(texton, mean_c, std_c, valid);
+    const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
+    return *ncc >= std::max(options_.min_ncc, relative_ncc_floor_) &&
+           contrast >= options_.min_contrast_ratio && contrast <= 1.0 / options_.min_contrast_ratio;
+  }
+
   // The NCC a candidate needs relative to the known textons' (see DetectOptions). The known
   // textons' median rather than the template's self-match, which is 1 for the marked texton.
   void UpdateRelativeNccFloor() {
@@ -649,17 +774,17 @@ class Grower {
                                          options_.min_relative_ncc_slack);
   }
 
-  // The translation (on a coarse level, within a quarter of a side) that best matches the
+  // The translation (on a coarse level, within `fraction` of a side) that best matches the
   // template: a robust start for the free-form alignment, which on its own can run off on
   // weakly textured or varied textons (a crowd).
-  Quad SearchTranslation(const Quad& predicted) const {
+  Quad SearchTranslation(const Quad& predicted, double fraction = 0.25) const {
     const int level = std::min(1, std::min(pyramid_.num_levels(), static_cast<int>(bank_.level.size())) - 1);
     const double scale = 1.0 / (1 << level);
     const cv::Mat& templ = bank_.level[level][0];
     const std::vector<TemplateSample> samples = TemplateSamples(templ.size());
     Quad base = predicted;
     for (cv::Point2d& p : base) p *= scale;
-    const int radius = std::max(1, static_cast<int>(std::ceil(0.25 * QuadMeanSide(base))));
+    const int radius = std::max(1, static_cast<int>(std::ceil(fraction * QuadMeanSide(base))));
     std::vector<cv::Point2d> shifts;
     for (int dy = -radius; dy <= radius; ++dy) {
       for (int dx = -radius; dx <= radius; ++dx) shifts.emplace_back(dx, dy);
@@ -845,6 +970,9 @@ Status DetectOptions::Validate() const {
     return InvalidArgument("DetectOptions.template_refinements must be >= 0");
   }
   if (max_rings < 0) return InvalidArgument("DetectOptions.max_rings must be >= 0");
+  if (crease_search_steps < 2) {
+    return InvalidArgument("DetectOptions.crease_search_steps must be >= 2");
+  }
   if (!(min_kind_ncc >= -1.0 && min_kind_ncc <= 1.0)) {
     return InvalidArgument("DetectOptions.min_kind_ncc must be in [-1, 1]");
   }

@@ -130,6 +130,12 @@ struct DetectOptions {
   double min_kind_ncc = 0.6;
   int min_kind_members = 3;
   double kind_search_fraction = 0.3;
+  // Tight coupling: when growth stops inside the frame at a crease (the sheet folded over
+  // itself), look for the pattern beyond it, 2 to `crease_search_steps` cells out from where
+  // each row or column stopped, and grow on from what is found there, labelled by the fold's
+  // geometry (crease_crossing.h). The found textons are validated as candidates are.
+  bool cross_creases = true;
+  int crease_search_steps = 4;
   // Rounds of replacing the template by the median aligned texton and realigning, after growth.
   int template_refinements = 2;
   // Fraction of template samples that must fall inside the frame.

@@ -129,6 +129,8 @@ Status ApplyDetectOptions(const Json& object,
     NRT_ASSIGN_OR_RETURN(const Json* nested, f.Object(key));
     if (nested) NRT_RETURN_IF_ERROR(ApplyMeshAlignOptions(*nested, source, f.PathOf(key), target));
   }
+  NRT_RETURN_IF_ERROR(f.Read("cross_creases", &o->cross_creases));
+  NRT_RETURN_IF_ERROR(f.Read("crease_search_steps", &o->crease_search_steps));
   NRT_RETURN_IF_ERROR(f.Read("texton_kinds", &o->texton_kinds));
   NRT_RETURN_IF_ERROR(f.Read("texton_kinds_fallback_below", &o->texton_kinds_fallback_below));
   NRT_RETURN_IF_ERROR(f.Read("min_kind_ncc", &o->min_kind_ncc));

@@ -3,6 +3,7 @@ nrt_add_test(core_tests
     atomic_file_test.cc
     belief_propagation_test.cc
     color_test.cc
+    crease_crossing_test.cc
     curved_warp_test.cc
     global_motion_test.cc
     image_pyramid_test.cc

@@ -1,0 +1,141 @@
+#include "core/crease_crossing.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace nrt {
+namespace {
+
+struct Basis {
+  cv::Point2d t1, t2;
+};
+
+Basis QuadBasis(const Quad& q) {
+  return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
+}
+
+// The crease through `points`: unit tangent and unit normal, or nullopt when the points do not
+// lie along a line.
+struct Crease {
+  cv::Point2d tangent, normal;
+};
+
+std::optional<Crease> FitCrease(const std::vector<cv::Point2d>& points, const CreaseLabelOptions& o) {
+  if (static_cast<int>(points.size()) < std::max(2, o.min_crease_points)) return std::nullopt;
+  cv::Point2d mean(0, 0);
+  for (const cv::Point2d& p : points) mean += p;
+  mean *= 1.0 / points.size();
+  double sxx = 0, sxy = 0, syy = 0;
+  for (const cv::Point2d& p : points) {
+    const cv::Point2d d = p - mean;
+    sxx += d.x * d.x;
+    sxy += d.x * d.y;
+    syy += d.y * d.y;
+  }
+  // Eigen-decomposition of the 2x2 scatter matrix.
+  const double half_trace = 0.5 * (sxx + syy);
+  const double root = std::sqrt(std::max(0.0, 0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy));
+  const double major = half_trace + root, minor = std::max(0.0, half_trace - root);
+  if (!(major > 0) || std::sqrt(minor / major) > o.max_crease_aspect) return std::nullopt;
+  const double angle = 0.5 * std::atan2(2 * sxy, sxx - syy);
+  Crease c;
+  c.tangent = {std::cos(angle), std::sin(angle)};
+  c.normal = {-c.tangent.y, c.tangent.x};
+  return c;
+}
+
+}  // namespace
+
+std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<CellKey, Quad>& known,
+                                                             const std::vector<TextonBeyond>& found,
+                                                             const CreaseLabelOptions& options) {
+  std::vector<std::optional<CellKey>> labels(found.size());
+  std::vector<CellKey> shifts(found.size());
+  std::map<std::pair<int, int>, std::vector<size_t>> groups;
+  for (size_t k = 0; k < found.size(); ++k) groups[{found[k].di, found[k].dj}].push_back(k);
+
+  for (const auto& [direction, members] : groups) {
+    std::map<CellKey, cv::Point2d> stops;  // One place per first missing cell.
+    for (size_t k : members) {
+      stops[{found[k].source.first + direction.first, found[k].source.second + direction.second}] =
+          found[k].stop;
+    }
+    std::vector<cv::Point2d> points;
+    for (const auto& [cell, p] : stops) points.push_back(p);
+    std::optional<Crease> crease = FitCrease(points, options);
+    if (!crease) continue;
+
+    std::map<CellKey, int> votes;
+    for (size_t k : members) {
+      const TextonBeyond& f = found[k];
+      auto it = known.find(f.source);
+      if (it == known.end()) continue;
+      const Quad& q = it->second;
+      const Basis b = QuadBasis(q);
+      const double det = b.t1.x * b.t2.y - b.t1.y * b.t2.x;
+      const double side = QuadMeanSide(q);
+      if (!(std::abs(det) > 1e-9) || !(side > 0)) continue;
+      const cv::Point2d offset = QuadCentre(f.quad) - QuadCentre(q);
+      // The normal points away from the known side, along this search's direction.
+      cv::Point2d normal = crease->normal;
+      if (normal.dot(f.stop - QuadCentre(q)) < 0) normal = -normal;
+      const double da = (offset.x * b.t2.y - offset.y * b.t2.x) / det;
+      const double db = (b.t1.x * offset.y - b.t1.y * offset.x) / det;
+      // Every label within a few cells of the nearest: the hidden strip may be several wide.
+      constexpr int kReach = 4;
+      const int a0 = static_cast<int>(std::lround(da)), b0 = static_cast<int>(std::lround(db));
+      double best_hidden = std::numeric_limits<double>::infinity();
+      std::optional<CellKey> best;
+      for (int m = a0 - kReach; m <= a0 + kReach; ++m) {
+        for (int n = b0 - kReach; n <= b0 + kReach; ++n) {
+          const CellKey cell{f.source.first + m, f.source.second + n};
+          if (known.count(cell)) continue;
+          const cv::Point2d displacement = offset - (b.t1 * m + b.t2 * n);
+          const double along = std::abs(displacement.dot(crease->tangent));
+          const double hidden = -displacement.dot(normal);
+          if (along > options.max_slide_fraction * side) continue;
+          if (hidden < -options.outward_tolerance_fraction * side) continue;
+          // A fold hides the least it can: of the labels that explain it, the narrowest strip.
+          if (hidden < best_hidden) {
+            best_hidden = hidden;
+            best = cell;
+          }
+        }
+      }
+      if (!best) continue;
+      labels[k] = best;
+      shifts[k] = {best->first - f.source.first - a0, best->second - f.source.second - b0};
+      ++votes[shifts[k]];
+    }
+    // One crease, one shift: textons whose labels disagree with the majority are left out.
+    CellKey majority{0, 0};
+    int most = 0;
+    for (const auto& [shift, count] : votes) {
+      if (count > most) {
+        most = count;
+        majority = shift;
+      }
+    }
+    for (size_t k : members) {
+      if (labels[k] && shifts[k] != majority) labels[k].reset();
+    }
+  }
+
+  // Two textons given one label must be one texton, found twice.
+  for (size_t a = 0; a < found.size(); ++a) {
+    if (!labels[a]) continue;
+    for (size_t b = a + 1; b < found.size(); ++b) {
+      if (!labels[b] || *labels[b] != *labels[a]) continue;
+      const double side = QuadMeanSide(found[a].quad);
+      if (cv::norm(QuadCentre(found[a].quad) - QuadCentre(found[b].quad)) > 0.3 * side) {
+        labels[a].reset();
+        labels[b].reset();
+        break;
+      }
+    }
+  }
+  return labels;
+}
+
+}  // namespace nrt
