@@ -32,6 +32,21 @@ Basis QuadBasis(const Quad& q) {
   return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
 }
 
+// Whether `p` lies inside convex quad `q` (corners c1, c2, c4, c3 around it).
+bool InsideConvexQuad(const Quad& q, const cv::Point2d& p) {
+  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
+  int sign = 0;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d a = ring[k], b = ring[(k + 1) % 4];
+    const double cross = (b - a).cross(p - a);
+    const int s = cross > 0 ? 1 : cross < 0 ? -1 : 0;
+    if (s == 0) continue;
+    if (sign == 0) sign = s;
+    if (s != sign) return false;
+  }
+  return true;
+}
+
 // Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
 std::array<double, 4> Sides(const Quad& q) {
   return {
@@ -172,7 +187,7 @@ class Grower {
                         });
       int accepted = 0;
       for (const Candidate& c : candidates) {
-        if (!c.valid || !SharesCornersConsistently(c)) {
+        if (!c.valid || !SharesCornersConsistently(c) || OverlapsKnown(c)) {
           rejected_[c.cell] = KnownNeighbours(c.cell);
           continue;
         }
@@ -225,6 +240,9 @@ class Grower {
     }
     return static_cast<int>(invalid.size());
   }
+
+  // Only these cells are tried (nullptr: any); the set must outlive the growth.
+  void TryOnly(const std::set<CellKey>* cells) { only_ = cells; }
 
   const std::vector<CellKey>& added() const { return added_; }
   const std::map<CellKey, Quad>& known() const { return known_; }
@@ -335,7 +353,7 @@ class Grower {
     for (const auto& [cell, quad] : known_) {
       for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
         const CellKey n{cell.first + d.first, cell.second + d.second};
-        if (known_.count(n)) continue;
+        if (known_.count(n) || (only_ && !only_->count(n))) continue;
         auto rejected = rejected_.find(n);
         // A rejected cell is tried again once it has more known neighbours than when it
         // failed: its prediction is then better constrained.
@@ -803,6 +821,19 @@ class Grower {
     return {predicted[0] + shift, predicted[1] + shift, predicted[2] + shift, predicted[3] + shift};
   }
 
+  // Two cells of one surface are never seen in one place: a candidate whose centre lies inside
+  // a known texton, or that holds a known texton's centre, is that texton found again by
+  // another cell (the tracker's occluded texton predicted under the fold that hides it, where
+  // the layer on top shows its look-alike).
+  bool OverlapsKnown(const Candidate& c) const {
+    const cv::Point2d centre = QuadCentre(c.quad);
+    for (const auto& [cell, quad] : known_) {
+      if (cell == c.cell) continue;
+      if (InsideConvexQuad(quad, centre) || InsideConvexQuad(c.quad, QuadCentre(quad))) return true;
+    }
+    return false;
+  }
+
   // Tight coupling: a candidate's corners must land near the vertices it shares with known
   // textons, or it belongs to another lattice row (a topology violation).
   bool SharesCornersConsistently(const Candidate& c) const {
@@ -903,6 +934,7 @@ class Grower {
   std::vector<CellKey> order_;  // Insertion order: stable texton order in the output.
   std::map<CellKey, int> rejected_;  // Cell -> known neighbours when it was rejected.
   std::vector<CellKey> added_;
+  const std::set<CellKey>* only_ = nullptr;
   MeshAlignResult last_alignment_;
 };
 
@@ -1016,7 +1048,8 @@ std::vector<Texton> GrowLattice(const cv::Mat& gray,
                                 const cv::Mat& templ,
                                 const std::set<CellKey>& excluded,
                                 const DetectOptions& options,
-                                int max_rings) {
+                                int max_rings,
+                                const std::set<CellKey>* only) {
   if (existing.textons.empty()) return {};
   std::map<CellKey, Quad> known;
   std::vector<CellKey> order;
@@ -1025,6 +1058,7 @@ std::vector<Texton> GrowLattice(const cv::Mat& gray,
     order.push_back({t.i, t.j});
   }
   Grower grower(gray, pyramid, options, templ, std::move(known), std::move(order), excluded);
+  grower.TryOnly(only);
   grower.Grow(max_rings, /*refine=*/false);
   std::vector<Texton> added;
   for (const CellKey& cell : grower.added()) {

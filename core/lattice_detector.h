@@ -7,7 +7,9 @@
 // with the corners it shares), by area and side length against its neighbours, by lying inside
 // the frame, and by appearance (normalised cross-correlation with the template, which is what
 // stops growth at the pattern's edge). After each ring every vertex is refined together by the
-// tightly (eq. 7) or loosely (eq. 6) coupled alignment. Growth ends when a ring adds nothing.
+// tightly (eq. 7) or loosely (eq. 6) coupled alignment. Growth ends when a ring adds nothing;
+// on a tight lattice it then looks for the pattern beyond a crease where it stopped inside the
+// frame, and grows on from there (crease_crossing.h).
 // Loosely coupled detection of a pattern whose lattice points all look alike (a checkerboard
 // under water) instead locates each candidate corner on its own by matching the marked c1's
 // neighbourhood, since refraction warps a texton's inside beyond the two-triangle model.
@@ -186,15 +188,18 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray,
 
 // Grows new textons around an existing lattice (the tracker's entering textons): up to
 // `max_rings` rings, each candidate validated as in DetectLattice against `templ`, without the
-// global refinement. Cells in `excluded` are not tried. `pyramid` is of `gray`, with at least
-// options.candidate_align.num_levels levels. Returns only the new textons.
+// global refinement. Cells in `excluded` are not tried, nor, when `only` is given, cells not
+// in it. A candidate that overlaps a known texton (centre inside it, or holding its centre) is
+// rejected. `pyramid` is of `gray`, with at least options.candidate_align.num_levels levels.
+// Returns only the new textons.
 std::vector<Texton> GrowLattice(const cv::Mat& gray,
                                 const GrayPyramid& pyramid,
                                 const Lattice& existing,
                                 const cv::Mat& templ,
                                 const std::set<CellKey>& excluded,
                                 const DetectOptions& options,
-                                int max_rings);
+                                int max_rings,
+                                const std::set<CellKey>* only = nullptr);
 
 // Per-pixel median of `textons` (aligned to the template frame; those not wholly inside the
 // image per `masks` are skipped), each first normalised to `reference`'s mean and contrast so

@@ -822,10 +822,21 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     kept.push_back(std::move(s.textons[k]));
   }
   s.textons = std::move(kept);
-  if (o.grow_every_frames > 0 && s.frame_index % o.grow_every_frames == 0 && !s.textons.empty()) {
+  const bool grow_frame = o.grow_every_frames > 0 && s.frame_index % o.grow_every_frames == 0;
+  // Occluded textons are tried again as entering ones are, predicted from the visible lattice
+  // only: one coming out from under a fold does so where the visible side it joins puts it,
+  // not where the guesses for its hidden neighbours (which it shares corners with) have
+  // drifted to. Every frame, so that it is back as soon as it is seen; between the frames that
+  // look for entering textons only the occluded cells are tried.
+  std::set<CellKey> occluded_cells;
+  for (const TextonTrack& t : s.textons) {
+    if (o.revive_occluded && t.visibility < kVisibleThreshold) occluded_cells.insert({t.i, t.j});
+  }
+  if ((grow_frame || !occluded_cells.empty()) && !s.textons.empty()) {
     Lattice visible_lattice;
     std::set<CellKey> excluded;
     for (const TextonTrack& t : s.textons) {
+      if (occluded_cells.count({t.i, t.j})) continue;
       excluded.insert({t.i, t.j});
       if (t.visibility < kVisibleThreshold) continue;
       Texton x;
@@ -834,8 +845,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       x.quad = t.quad;
       visible_lattice.textons.push_back(x);
     }
-    const std::vector<Texton> added = GrowLattice(gray, pyramid, visible_lattice, s.median_template,
-                                                  excluded, o.detect, /*max_rings=*/2);
+    const std::vector<Texton> added =
+        GrowLattice(gray, pyramid, visible_lattice, s.median_template, excluded, o.detect,
+                    /*max_rings=*/grow_frame ? 2 : 1, grow_frame ? nullptr : &occluded_cells);
     // Templates of the entering textons, warped with their tracked neighbours around them.
     std::vector<cv::Mat> added_textons;
     if (!added.empty() && o.update.mode != TemplateMode::kSingle) {
@@ -857,12 +869,24 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         }
       }
       const Quad previous = count > 0 ? TranslatedQuad(a.quad, -velocity * (1.0 / count)) : a.quad;
-      s.textons.push_back(StartTrack(a, previous,
+      TextonTrack track = StartTrack(a, previous,
                                      o.update.mode == TemplateMode::kSingle
                                          ? s.median_template
                                          : added_textons[a_index],
-                                     o));
-      ++frame_stats.added;
+                                     o);
+      auto occluded = std::find_if(s.textons.begin(), s.textons.end(), [&](const TextonTrack& t) {
+        return t.i == a.i && t.j == a.j;
+      });
+      if (occluded != s.textons.end()) {
+        // Found again: it starts afresh where growth found it, as an entering texton does.
+        // (Keeping its old templates held an occluder's textons 0.09 px closer but the fold's
+        // came back later: re-acquired within 3 frames 0.46 against 0.75.)
+        *occluded = std::move(track);
+        ++frame_stats.revived;
+      } else {
+        s.textons.push_back(std::move(track));
+        ++frame_stats.added;
+      }
     }
   }
 

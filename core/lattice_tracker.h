@@ -129,6 +129,9 @@ struct TrackerOptions {
   LocalMotionOptions local_motion;
   // Look for textons entering the frame every this many frames (0 = never).
   int grow_every_frames = 3;
+  // That growth also tries the occluded textons, from the visible lattice around them; one
+  // that validates starts afresh there (a texton coming out from under a fold or an occluder).
+  bool revive_occluded = true;
   // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
   // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
   // a partial match with its identical neighbours (loose waving cloth: textons shrank 1.5 px
@@ -153,6 +156,7 @@ struct TrackFrameStats {
   int textons = 0;
   int visible = 0;
   int added = 0;
+  int revived = 0;  // Occluded textons found again by growth (TrackerOptions::revive_occluded).
   int dropped = 0;
   int lost = 0;  // Visible textons that moved unlike their neighbours, treated as occluded.
   double rms_residual = 0.0;

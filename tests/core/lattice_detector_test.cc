@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 #include <opencv2/imgproc.hpp>
 
+#include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
 #include "tests/core/checker_scene.h"
 
@@ -243,6 +245,37 @@ TEST(LatticeDetector, AnEdgePointMatchedOutInTheBackgroundIsPutBackOnTheEdge) {
   EXPECT_LT(point_error(options), 3.0);
   options.max_edge_point_offset = 0.0;
   EXPECT_GT(point_error(options), 6.0);  // The test fails without the check.
+}
+
+TEST(GrowLattice, AddsAMissingCellButNotOneLyingOnAKnownTexton) {
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  auto detected = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
+  ASSERT_TRUE(detected.ok());
+  const GrayPyramid pyramid = BuildGrayPyramid(s.gray, 3);
+  // Cell (1, 1) taken out: growth puts it back from its neighbours.
+  Lattice holed;
+  Texton hidden;
+  for (const Texton& t : detected->lattice.textons) {
+    if (t.i == 1 && t.j == 1) {
+      hidden = t;
+    } else {
+      holed.textons.push_back(t);
+    }
+  }
+  ASSERT_EQ(holed.textons.size() + 1, detected->lattice.textons.size());
+  const std::set<CellKey> cells = {{1, 1}};
+  std::vector<Texton> added = GrowLattice(s.gray, pyramid, holed, detected->template_image, {},
+                                          DetectOptions(), 1, &cells);
+  ASSERT_EQ(added.size(), 1u);
+  EXPECT_EQ(added[0].i, 1);
+  EXPECT_EQ(added[0].j, 1);
+  EXPECT_LT(cv::norm(added[0].Centre() - hidden.Centre()), 0.5);
+  // The same place known under another cell (a layer on top showing a look-alike): (1, 1) is
+  // that texton seen again, not found.
+  hidden.i = 40;
+  holed.textons.push_back(hidden);
+  added = GrowLattice(s.gray, pyramid, holed, detected->template_image, {}, DetectOptions(), 1, &cells);
+  EXPECT_TRUE(added.empty());
 }
 
 TEST(LatticeDetector, RejectsBadPoints) {
