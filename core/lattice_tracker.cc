@@ -69,6 +69,9 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(local_motion.Validate());
   NRT_RETURN_IF_ERROR(lattice_points.Validate());
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
+  if (!(revive_min_shift_fraction >= 0)) {
+    return InvalidArgument("TrackerOptions.revive_min_shift_fraction must be >= 0");
+  }
   if (!(loose_shape_weight >= 0)) return InvalidArgument("TrackerOptions.loose_shape_weight must be >= 0");
   return Status::Ok();
 }
@@ -877,6 +880,13 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       auto occluded = std::find_if(s.textons.begin(), s.textons.end(), [&](const TextonTrack& t) {
         return t.i == a.i && t.j == a.j;
       });
+      // Found about where the tracker keeps it: its own visibility test brings it back, with
+      // its templates.
+      if (occluded != s.textons.end() &&
+          cv::norm(QuadCentre(a.quad) - QuadCentre(occluded->quad)) <=
+              o.revive_min_shift_fraction * QuadMeanSide(a.quad)) {
+        continue;
+      }
       if (occluded != s.textons.end()) {
         // Found again: it starts afresh where growth found it, as an entering texton does.
         // (Keeping its old templates held an occluder's textons 0.09 px closer but the fold's
@@ -890,6 +900,23 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
   }
 
+  if (frame_stats.revived > 0 && o.coupling == Coupling::kTight) {
+    // As after the visibility test: a seen texton's corner wins over an occluded neighbour's
+    // guess, here the revived ones' (the mesh averages shared corners, and a neighbour still
+    // hidden under a fold holds a guess from the other side of it).
+    std::map<CellKey, cv::Point2d> point;
+    for (const TextonTrack& t : s.textons) {
+      if (t.visibility < kVisibleThreshold) continue;
+      for (int c = 0; c < 4; ++c) point[{t.i + kCornerDi[c], t.j + kCornerDj[c]}] = t.quad[c];
+    }
+    for (TextonTrack& t : s.textons) {
+      if (t.visibility >= kVisibleThreshold) continue;
+      for (int c = 0; c < 4; ++c) {
+        auto it = point.find({t.i + kCornerDi[c], t.j + kCornerDj[c]});
+        if (it != point.end()) t.quad[c] = it->second;
+      }
+    }
+  }
   frame_stats.grow_ms = lap();
   Lattice out = s.CurrentLattice();
   frame_stats.textons = static_cast<int>(out.textons.size());

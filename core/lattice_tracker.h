@@ -132,6 +132,10 @@ struct TrackerOptions {
   // That growth also tries the occluded textons, from the visible lattice around them; one
   // that validates starts afresh there (a texton coming out from under a fold or an occluder).
   bool revive_occluded = true;
+  // Only where growth finds it at least this fraction of a side from where the tracker keeps
+  // it; nearer, the tracker's own test brings it back with its templates (an occluder passed:
+  // occluder scene 0.54 -> 0.33 px at 0.1; the fold's come back 3 to 6 sides away).
+  double revive_min_shift_fraction = 0.1;
   // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
   // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
   // a partial match with its identical neighbours (loose waving cloth: textons shrank 1.5 px

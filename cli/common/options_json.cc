@@ -310,6 +310,7 @@ Status ApplyTrackerOptions(const Json& object,
   }));
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
   NRT_RETURN_IF_ERROR(f.Read("revive_occluded", &o->revive_occluded));
+  NRT_RETURN_IF_ERROR(f.Read("revive_min_shift_fraction", &o->revive_min_shift_fraction));
   NRT_RETURN_IF_ERROR(f.Read("loose_shape_weight", &o->loose_shape_weight));
   NRT_RETURN_IF_ERROR(ReadShapePrior(f, "loose_shape_prior", &o->loose_shape_prior));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {
