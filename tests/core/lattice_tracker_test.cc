@@ -206,6 +206,12 @@ TEST(LatticeTracker, RejectsBadOptions) {
   const Status s = options.Validate();
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("num_particles"), std::string::npos);
+  options = TrackerOptions();
+  options.revive_min_shift_fraction = -0.1;
+  EXPECT_NE(options.Validate().message().find("revive_min_shift_fraction"), std::string::npos);
+  options = TrackerOptions();
+  options.detect.crease_search_steps = 1;
+  EXPECT_NE(options.Validate().message().find("crease_search_steps"), std::string::npos);
 }
 
 }  // namespace
