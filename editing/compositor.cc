@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <functional>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
 
@@ -34,25 +34,84 @@ inline int FloorToInt(float x) {
   return i - (x < i);
 }
 
-// Bilinear, periodic sample of a square-ish CV_32FC3 texton at lattice coordinates (a, b).
-inline cv::Vec3f SampleTexton(const cv::Mat& m, float a, float b) {
-  const int w = m.cols, h = m.rows;
+using cv::v_float32x4;
+
+// Output tile of the fused passes. Each tile runs pass 1 and the blur over itself plus the
+// blur's halo into buffers of its own, so the working images stay in the core's cache instead
+// of streaming frame-sized images through memory three times; the halo (about 20 % more pass-1
+// pixels at 128 x 64) costs less than that traffic did.
+constexpr int kTileCols = 128, kTileRows = 64;
+
+// A CV_32FC3 image with each pixel padded to four floats (the fourth 0), for 4-wide lookups.
+struct Padded {
+  std::vector<cv::Vec4f> px;
+  int w = 0, h = 0;
+
+  void Assign(const cv::Mat& rgb) {
+    w = rgb.cols;
+    h = rgb.rows;
+    px.resize(static_cast<size_t>(w) * h);
+    for (int y = 0; y < h; ++y) {
+      const cv::Vec3f* r = rgb.ptr<cv::Vec3f>(y);
+      cv::Vec4f* o = px.data() + static_cast<size_t>(y) * w;
+      for (int x = 0; x < w; ++x) o[x] = cv::Vec4f(r[x][0], r[x][1], r[x][2], 0.0f);
+    }
+  }
+  const float* at(int x, int y) const { return px[static_cast<size_t>(y) * w + x].val; }
+};
+
+inline v_float32x4 Lerp2(const float* p00, const float* p01, const float* p10, const float* p11,
+                         float tx, float ty) {
+  const v_float32x4 wx0 = cv::v_setall_f32(1 - tx), wx1 = cv::v_setall_f32(tx);
+  const v_float32x4 top = cv::v_load(p00) * wx0 + cv::v_load(p01) * wx1;
+  const v_float32x4 bottom = cv::v_load(p10) * wx0 + cv::v_load(p11) * wx1;
+  return top * cv::v_setall_f32(1 - ty) + bottom * cv::v_setall_f32(ty);
+}
+
+// LightingField::Sample on the padded gain: bilinear, the canvas edge extended outwards.
+inline v_float32x4 SampleGain(const Padded& g, const LatticeCanvas& canvas, float a, float b) {
+  const int s = canvas.s;
+  const float fx = (a - canvas.i_begin) * s - 0.5f, fy = (b - canvas.j_begin) * s - 0.5f;
+  const int w = g.w, h = g.h;
+  const float cx = std::clamp(fx, 0.0f, float(w - 1)), cy = std::clamp(fy, 0.0f, float(h - 1));
+  const int x0 = std::min(static_cast<int>(cx), w - 1), y0 = std::min(static_cast<int>(cy), h - 1);
+  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  return Lerp2(g.at(x0, y0), g.at(x1, y0), g.at(x0, y1), g.at(x1, y1), cx - x0, cy - y0);
+}
+
+// Bilinear, periodic sample of the padded median texton at lattice coordinates (a, b).
+inline v_float32x4 SampleTexton(const Padded& m, float a, float b) {
+  const int w = m.w, h = m.h;
   const float x = (a - FloorToInt(a)) * w - 0.5f, y = (b - FloorToInt(b)) * h - 0.5f;
   int x0 = FloorToInt(x), y0 = FloorToInt(y);
   const float tx = x - x0, ty = y - y0;
   int x1 = x0 + 1, y1 = y0 + 1;
+  // The fraction is in [0, 1) (exact in float), so x0 is in [-1, w - 1]: one wrap suffices.
   if (x0 < 0) x0 += w;
   if (x1 >= w) x1 -= w;
   if (y0 < 0) y0 += h;
   if (y1 >= h) y1 -= h;
-  x0 = std::clamp(x0, 0, w - 1);
-  x1 = std::clamp(x1, 0, w - 1);
-  y0 = std::clamp(y0, 0, h - 1);
-  y1 = std::clamp(y1, 0, h - 1);
-  const cv::Vec3f* r0 = m.ptr<cv::Vec3f>(y0);
-  const cv::Vec3f* r1 = m.ptr<cv::Vec3f>(y1);
-  return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+  return Lerp2(m.at(x0, y0), m.at(x1, y0), m.at(x0, y1), m.at(x1, y1), tx, ty);
 }
+
+// A tile's working images, per worker thread and kept between frames (a fresh allocation per
+// tile would fault its pages in every time).
+struct TileBuffers {
+  std::vector<cv::Vec4f> gain;      // L, fourth lane 0.
+  std::vector<cv::Vec4f> expected;  // E = min(L M, clip), fourth lane 0.
+  // Per pixel 8 floats: in, the weighted expected colour, the weight and the weighted frame
+  // (w E, w, w I, 0), blurred into out as one 8-channel image; out then holds the images the
+  // occluder test compares, (E_cmp, 0, I_cmp, 0).
+  std::vector<float> in, out;
+
+  void Reserve(size_t pixels) {
+    if (gain.size() >= pixels) return;
+    gain.resize(pixels);
+    expected.resize(pixels);
+    in.resize(8 * pixels);
+    out.resize(8 * pixels);
+  }
+};
 
 #if defined(__linux__)
 // Frame-sized layers are allocated anew for every frame. Fresh 4 KiB pages cost a page fault
@@ -160,14 +219,21 @@ void CompositeLayers::Restart(const cv::Mat& frame_linear) {
     *this = Start(frame_linear);
     return;
   }
-  frame_linear.copyTo(rgb);
+  // In bands side by side: one core's stores do not saturate the memory bus.
   const cv::Rect r = touched & cv::Rect(0, 0, size.width, size.height);
-  if (!r.empty()) {
-    matte(r).setTo(cv::Scalar::all(0));
-    shading(r).setTo(cv::Scalar::all(1));
-    st(r).setTo(cv::Scalar::all(0));
-    unlit(r).setTo(cv::Scalar::all(0));
-  }
+  const int bands = std::max(1, std::min(size.height / 64, 4 * cv::getNumThreads()));
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const int y0 = size.height * k / bands, y1 = size.height * (k + 1) / bands;
+      frame_linear.rowRange(y0, y1).copyTo(rgb.rowRange(y0, y1));
+      const cv::Rect band = r & cv::Rect(0, y0, size.width, y1 - y0);
+      if (band.empty()) continue;
+      matte(band).setTo(cv::Scalar::all(0));
+      shading(band).setTo(cv::Scalar::all(1));
+      st(band).setTo(cv::Scalar::all(0));
+      unlit(band).setTo(cv::Scalar::all(0));
+    }
+  }, bands);
   touched = cv::Rect();
 }
 
@@ -200,194 +266,179 @@ Status Composite(const cv::Mat& frame_linear,
   // tracker calls a texton occluded once more than half of it is hidden and the part still seen
   // must take the insert (the occluder itself misses the pattern by far more).
   const size_t num_facets = field.facets.size();
-  std::vector<float> lod(num_facets), strictness(num_facets);
+  // The thresholds are kept as the ramp's start lo k and its inverse width 1 / (span k).
+  std::vector<float> lod(num_facets), ramp_start(num_facets), ramp_scale(num_facets);
   for (size_t f = 0; f < num_facets; ++f) {
     const DeformationField::Facet& facet = field.facets[f];
     lod[f] = insert.Lod(facet.footprint[0], facet.footprint[1]);
     const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
     const float q = v / float(kVisibleThreshold);
-    strictness[f] = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
+    const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
+    ramp_start[f] = lo * k;
+    ramp_scale[f] = 1.0f / (span * k);
   }
+  // The gain and the median texton padded to four floats per pixel, for 4-wide lookups.
+  Padded gain_canvas, median;
+  gain_canvas.Assign(lighting.gain());
+  median.Assign(median_texton);
+  const LatticeCanvas& canvas = lighting.canvas();
 
   // The occluder test reads the expected colour of a pixel's neighbours and, when blurred, a
-  // window of radius `blur_radius` around it: the expected colour, the gain and the comparison
-  // images cover the bounds plus that halo (within the frame).
+  // window of radius `blur_radius` around it: each tile's working images cover the tile plus
+  // that halo (within the frame). A tile is computed alike wherever it lies, so the result
+  // does not depend on the tiling: the blur's border (replicated) is reached only by halo
+  // pixels the test does not read, except at the frame's edges, which are the frame's border.
   const double blur_sigma = options.keep_occluders ? options.mismatch_blur_px : 0.0;
   const int blur_radius = blur_sigma > 0 ? static_cast<int>(std::ceil(3 * blur_sigma)) : 0;
   const int halo = blur_radius + 1;
-  const cv::Rect ext = cv::Rect(roi.x - halo, roi.y - halo, roi.width + 2 * halo, roi.height + 2 * halo) &
-                       cv::Rect(0, 0, size.width, size.height);
   const bool blur = blur_radius > 0;
-  // Working images: frame-sized buffers kept between frames (the bounds move every frame), used
-  // through views on ext.
-  CompositeLayers::Scratch& scratch = layers->scratch;
-  auto view = [&](cv::Mat* m, int type) {
-    if (m->size() != size || m->type() != type) *m = ZeroLayer(size, type);
-    return (*m)(ext);
-  };
-  cv::Mat gain = view(&scratch.gain, CV_32FC3);
-  cv::Mat expected = view(&scratch.expected, CV_32FC3);
-  cv::Mat weight = view(&scratch.weight, CV_32FC1);
-  cv::Mat expected_w, observed_w, expected_blur, observed_blur, weight_blur;
-  if (blur) {
-    expected_w = view(&scratch.expected_w, CV_32FC3);
-    observed_w = view(&scratch.observed_w, CV_32FC3);
-    expected_blur = view(&scratch.expected_blur, CV_32FC3);
-    observed_blur = view(&scratch.observed_blur, CV_32FC3);
-    weight_blur = view(&scratch.weight_blur, CV_32FC1);
-  }
+  const cv::Rect frame_rect(0, 0, size.width, size.height);
   const float clip = static_cast<float>(options.clip_level);
-  // Runs f over [begin, end) in `parts` pieces side by side, or serially.
-  auto run = [&](int begin, int end, double parts, const std::function<void(const cv::Range&)>& f) {
-    if (options.num_threads == 1) {
-      f(cv::Range(begin, end));
-    } else {
-      cv::parallel_for_(cv::Range(begin, end), f, parts);
-    }
-  };
-  auto run_rows = [&](int begin, int end, const std::function<void(const cv::Range&)>& f) {
-    run(begin, end, std::max(1.0, (end - begin) / 32.0), f);
-  };
-  // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight of
-  // each pixel in the blurred comparison: 1 where the pattern covers the whole pixel, so the
-  // background of partly covered edge pixels does not leak into the pattern's comparison.
-  run_rows(0, ext.height, [&](const cv::Range& range) {
-    for (int yy = range.start; yy < range.end; ++yy) {
-      const int y = ext.y + yy;
-      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
-      const float* cov = field.coverage.ptr<float>(y) + ext.x;
-      const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
-      cv::Vec3f* g = gain.ptr<cv::Vec3f>(yy);
-      cv::Vec3f* e = expected.ptr<cv::Vec3f>(yy);
-      float* wt = weight.ptr<float>(yy);
-      cv::Vec3f* ew = blur ? expected_w.ptr<cv::Vec3f>(yy) : nullptr;
-      cv::Vec3f* ow = blur ? observed_w.ptr<cv::Vec3f>(yy) : nullptr;
-      for (int x = 0; x < ext.width; ++x) {
-        if (!(cov[x] > 0)) {
-          g[x] = cv::Vec3f(1, 1, 1);
-          e[x] = cv::Vec3f(0, 0, 0);
-          wt[x] = 0;
-          if (blur) ew[x] = ow[x] = cv::Vec3f(0, 0, 0);
-          continue;
-        }
-        const cv::Vec3f L = lighting.Sample(ab[x][0], ab[x][1]);
-        g[x] = L;
-        // The camera clips where the light times the albedo exceeds its white: so does the
-        // expected colour, or a clipped highlight would look like an occluder.
-        const cv::Vec3f m = L.mul(SampleTexton(median_texton, ab[x][0], ab[x][1]));
-        for (int c = 0; c < 3; ++c) e[x][c] = std::min(m[c], clip);
-        wt[x] = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
-        if (blur) {
-          ew[x] = e[x] * wt[x];
-          ow[x] = obs[x] * wt[x];
+  const v_float32x4 clip_v = cv::v_setall_f32(clip);
+  const int tiles_x = (roi.width + kTileCols - 1) / kTileCols;
+  const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
+
+  auto composite_tiles = [&](const cv::Range& range) {
+    static thread_local TileBuffers buffers;
+    for (int tile = range.start; tile < range.end; ++tile) {
+      const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
+                                  kTileCols, kTileRows) & roi;
+      const cv::Rect ext = cv::Rect(t.x - halo, t.y - halo, t.width + 2 * halo, t.height + 2 * halo) & frame_rect;
+      const int ew = ext.width;
+      buffers.Reserve(static_cast<size_t>(ew) * ext.height);
+      cv::Vec4f* gain = buffers.gain.data();
+      cv::Vec4f* expected = buffers.expected.data();
+      float* in = buffers.in.data();
+      float* cmp = buffers.out.data();
+
+      // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight
+      // of each pixel in the blurred comparison: 1 where the pattern covers the whole pixel, so
+      // the background of partly covered edge pixels does not leak into the pattern's
+      // comparison.
+      for (int yy = 0; yy < ext.height; ++yy) {
+        const int y = ext.y + yy;
+        const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
+        const float* cov = field.coverage.ptr<float>(y) + ext.x;
+        const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
+        cv::Vec4f* g = gain + yy * ew;
+        cv::Vec4f* e = expected + yy * ew;
+        float* w_in = in + 8 * yy * ew;
+        for (int x = 0; x < ew; ++x) {
+          if (!(cov[x] > 0)) {
+            g[x] = cv::Vec4f(1, 1, 1, 0);
+            e[x] = cv::Vec4f(0, 0, 0, 0);
+            cv::v_store(w_in + 8 * x, cv::v_setzero_f32());
+            cv::v_store(w_in + 8 * x + 4, cv::v_setzero_f32());
+            continue;
+          }
+          const v_float32x4 L = SampleGain(gain_canvas, canvas, ab[x][0], ab[x][1]);
+          cv::v_store(g[x].val, L);
+          // The camera clips where the light times the albedo exceeds its white: so does the
+          // expected colour, or a clipped highlight would look like an occluder.
+          const v_float32x4 m = cv::v_min(L * SampleTexton(median, ab[x][0], ab[x][1]), clip_v);
+          cv::v_store(e[x].val, m);
+          const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
+          const v_float32x4 wv = cv::v_setall_f32(wt);
+          cv::v_store(w_in + 8 * x, m * wv + v_float32x4(0, 0, 0, wt));
+          cv::v_store(w_in + 8 * x + 4, v_float32x4(obs[x][0], obs[x][1], obs[x][2], 0.0f) * wv);
         }
       }
-    }
-  });
-  // The images the occluder test compares. Blurred: both the frame and the expected colour,
-  // normalised by the blurred weight over the fully covered pixels. The expected colour is
-  // resampled twice (frame to median texton to frame), which softens the pattern's thin lines;
-  // blurring both sides alike keeps a 1 px line of a plaid from reading as an occluder.
-  cv::Mat observed_cmp = frame_linear(ext), expected_cmp = expected;
-  if (blur) {
-    const cv::Size k(2 * blur_radius + 1, 2 * blur_radius + 1);
-    // In stripes side by side: a stripe's view reads its neighbours' rows for the kernel's
-    // reach (views see their parent's pixels), and rows beyond ext are only reached by halo
-    // pixels the test does not read.
-    const int stripes = std::max(1, std::min(ext.height / 16, 4 * cv::getNumThreads()));
-    auto blur_stripes = [&](const cv::Range& r) {
-      for (int k_stripe = r.start; k_stripe < r.end; ++k_stripe) {
-        const cv::Range rows(ext.height * k_stripe / stripes, ext.height * (k_stripe + 1) / stripes);
-        cv::GaussianBlur(expected_w.rowRange(rows), expected_blur.rowRange(rows), k, blur_sigma, blur_sigma,
+      // The images the occluder test compares, over the tile and its ring of neighbours.
+      // Blurred: both the frame and the expected colour, normalised by the blurred weight over
+      // the fully covered pixels. The expected colour is resampled twice (frame to median
+      // texton to frame), which softens the pattern's thin lines; blurring both sides alike
+      // keeps a 1 px line of a plaid from reading as an occluder.
+      const cv::Rect ring = cv::Rect(t.x - 1, t.y - 1, t.width + 2, t.height + 2) & ext;
+      if (blur) {
+        const cv::Mat src(ext.height, ew, CV_32FC(8), in), dst(ext.height, ew, CV_32FC(8), cmp);
+        cv::GaussianBlur(src, dst, cv::Size(2 * blur_radius + 1, 2 * blur_radius + 1), blur_sigma, blur_sigma,
                          cv::BORDER_REPLICATE);
-        cv::GaussianBlur(observed_w.rowRange(rows), observed_blur.rowRange(rows), k, blur_sigma, blur_sigma,
-                         cv::BORDER_REPLICATE);
-        cv::GaussianBlur(weight.rowRange(rows), weight_blur.rowRange(rows), k, blur_sigma, blur_sigma,
-                         cv::BORDER_REPLICATE);
-        for (int yy = rows.start; yy < rows.end; ++yy) {
-          const float* wb = weight_blur.ptr<float>(yy);
-          cv::Vec3f* eb = expected_blur.ptr<cv::Vec3f>(yy);
-          cv::Vec3f* ob = observed_blur.ptr<cv::Vec3f>(yy);
-          const cv::Vec3f* e = expected.ptr<cv::Vec3f>(yy);
-          const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(ext.y + yy) + ext.x;
-          for (int x = 0; x < ext.width; ++x) {
-            if (wb[x] > 1e-3f) {
-              const float inv = 1.0f / wb[x];
-              eb[x] *= inv;
-              ob[x] *= inv;
-            } else {  // No fully covered pixel near: compare the pixel itself.
-              eb[x] = e[x];
-              ob[x] = o[x];
-            }
+      }
+      for (int y = ring.y; y < ring.y + ring.height; ++y) {
+        const int yy = y - ext.y;
+        const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(y);
+        for (int x = ring.x; x < ring.x + ring.width; ++x) {
+          const int i = yy * ew + (x - ext.x);
+          float* c = cmp + 8 * i;
+          const float wb = c[3];
+          if (blur && wb > 1e-3f) {
+            const v_float32x4 inv = cv::v_setall_f32(1.0f / wb);
+            cv::v_store(c, cv::v_load(c) * inv * v_float32x4(1, 1, 1, 0));
+            cv::v_store(c + 4, cv::v_load(c + 4) * inv);
+          } else {  // Unblurred, or no fully covered pixel near: compare the pixel itself.
+            cv::v_store(c, cv::v_load(expected[i].val));
+            cv::v_store(c + 4, v_float32x4(o[x][0], o[x][1], o[x][2], 0.0f));
           }
         }
       }
-    };
-    run(0, stripes, stripes, blur_stripes);
-    observed_cmp = observed_blur;
-    expected_cmp = expected_blur;
+
+      // Pass 2: the occluder test and the composite, over the tile.
+      for (int y = t.y; y < t.y + t.height; ++y) {
+        const int yy = y - ext.y;
+        // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
+        const float* row[3] = {cmp + 8 * std::max(yy - 1, 0) * ew, cmp + 8 * yy * ew,
+                               cmp + 8 * std::min(yy + 1, ext.height - 1) * ew};
+        const cv::Vec4f* g = gain + yy * ew;
+        const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
+        const float* cov = field.coverage.ptr<float>(y);
+        const int* fc = field.facet.ptr<int>(y);
+        cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
+        float* matte = layers->matte.ptr<float>(y);
+        cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
+        cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
+        cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
+        for (int x = t.x; x < t.x + t.width; ++x) {
+          if (!(cov[x] > 0)) continue;
+          const int xx = x - ext.x;
+          const cv::Vec4f& gx = g[xx];
+          float match = 1.0f;
+          if (options.keep_occluders) {
+            // The residual is the smallest over the expected colours of the pixel and its four
+            // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it
+            // is relative to the local light level (L times the texton's mean colour), so dark
+            // pattern parts are not over-weighted.
+            const int xl = std::max(xx - 1, 0), xr = std::min(xx + 1, ew - 1);
+            const v_float32x4 o = cv::v_load(row[1] + 8 * xx + 4);
+            v_float32x4 d0 = cv::v_abs(o - cv::v_load(row[1] + 8 * xx));
+            v_float32x4 d1 = cv::v_abs(o - cv::v_load(row[0] + 8 * xx));
+            v_float32x4 d2 = cv::v_abs(o - cv::v_load(row[2] + 8 * xx));
+            v_float32x4 d3 = cv::v_abs(o - cv::v_load(row[1] + 8 * xl));
+            const v_float32x4 d4 = cv::v_abs(o - cv::v_load(row[1] + 8 * xr));
+            // Four channel sums at once (the fourth lanes are 0).
+            v_float32x4 t0, t1, t2, t3;
+            cv::v_transpose4x4(d0, d1, d2, d3, t0, t1, t2, t3);
+            const float best = std::min(cv::v_reduce_min((t0 + t1) + (t2 + t3)), cv::v_reduce_sum(d4));
+            float den = 0;
+            for (int c = 0; c < 3; ++c) den += gx[c] * median_mean[c] + eps;
+            const float r = best / den;
+            const float tt = std::clamp((r - ramp_start[fc[x]]) * ramp_scale[fc[x]], 0.0f, 1.0f);
+            match = 1.0f - tt * tt * (3 - 2 * tt);
+          }
+          const float alpha = cov[x] * match;
+          if (alpha <= 0) continue;
+          cv::Vec2f st_x;
+          const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]], &st_x);
+          const float keep = 1.0f - alpha * n[3];
+          for (int c = 0; c < 3; ++c) {
+            const float L = options.apply_lighting ? gx[c] : 1.0f;
+            out[x][c] = out[x][c] * keep + alpha * L * n[c];
+            unlit[x][c] = unlit[x][c] * keep + alpha * n[c];
+          }
+          matte[x] = 1.0f - (1.0f - matte[x]) * keep;
+          if (n[3] > 0) {
+            shading[x] = cv::Vec3f(gx[0], gx[1], gx[2]);
+            st[x] = st_x;
+          }
+        }
+      }
+    }
+  };
+  const int num_tiles = tiles_x * tiles_y;
+  if (options.num_threads == 1) {
+    composite_tiles(cv::Range(0, num_tiles));
+  } else {
+    cv::parallel_for_(cv::Range(0, num_tiles), composite_tiles, num_tiles);
   }
-  const int ox = roi.x - ext.x;  // roi's first column in ext.
-  // Pass 2: the occluder test and the composite, over the bounds.
-  run_rows(roi.y, roi.y + roi.height, [&](const cv::Range& range) {
-    for (int y = range.start; y < range.end; ++y) {
-      const int yy = y - ext.y;
-      const cv::Vec3f* g = gain.ptr<cv::Vec3f>(yy) + ox;
-      // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
-      const cv::Vec3f* row[3] = {expected_cmp.ptr<cv::Vec3f>(std::max(yy - 1, 0)) + ox,
-                                 expected_cmp.ptr<cv::Vec3f>(yy) + ox,
-                                 expected_cmp.ptr<cv::Vec3f>(std::min(yy + 1, ext.height - 1)) + ox};
-      const cv::Vec3f* obs = observed_cmp.ptr<cv::Vec3f>(yy) + ox;
-      const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + roi.x;
-      const float* cov = field.coverage.ptr<float>(y) + roi.x;
-      const int* fc = field.facet.ptr<int>(y) + roi.x;
-      cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y) + roi.x;
-      float* matte = layers->matte.ptr<float>(y) + roi.x;
-      cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y) + roi.x;
-      cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y) + roi.x;
-      cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y) + roi.x;
-      const int left_edge = -ox, right_edge = ext.width - ox - 1;  // Columns of ext's edges.
-      for (int x = 0; x < roi.width; ++x) {
-        if (!(cov[x] > 0)) continue;
-        float match = 1.0f;
-        if (options.keep_occluders) {
-          // The residual is the smallest over the expected colours of the pixel and its four
-          // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it is
-          // relative to the local light level (L times the texton's mean colour), so dark
-          // pattern parts are not over-weighted.
-          const int xl = std::max(x - 1, left_edge), xr = std::min(x + 1, right_edge);
-          const cv::Vec3f* cand[5] = {&row[1][x], &row[0][x], &row[2][x], &row[1][xl], &row[1][xr]};
-          float best = 1e30f;
-          for (const cv::Vec3f* e : cand) {
-            const float d = std::abs(obs[x][0] - (*e)[0]) + std::abs(obs[x][1] - (*e)[1]) +
-                            std::abs(obs[x][2] - (*e)[2]);
-            best = std::min(best, d);
-          }
-          float den = 0;
-          for (int c = 0; c < 3; ++c) den += g[x][c] * median_mean[c] + eps;
-          const float r = best / den;
-          const float k = strictness[fc[x]];
-          const float t = k > 0 ? std::clamp((r - lo * k) / (span * k), 0.0f, 1.0f) : 1.0f;
-          match = 1.0f - t * t * (3 - 2 * t);
-        }
-        const float alpha = cov[x] * match;
-        if (alpha <= 0) continue;
-        cv::Vec2f st_x;
-        const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]], &st_x);
-        const cv::Vec3f L = options.apply_lighting ? g[x] : cv::Vec3f(1, 1, 1);
-        const float keep = 1.0f - alpha * n[3];
-        for (int c = 0; c < 3; ++c) {
-          out[x][c] = out[x][c] * keep + alpha * L[c] * n[c];
-          unlit[x][c] = unlit[x][c] * keep + alpha * n[c];
-        }
-        matte[x] = 1.0f - (1.0f - matte[x]) * keep;
-        if (n[3] > 0) {
-          shading[x] = g[x];
-          st[x] = st_x;
-        }
-      }
-    }
-  });
   return Status::Ok();
 }
 

@@ -60,10 +60,6 @@ struct CompositeLayers {
   cv::Mat unlit;    // CV_32FC3 the insert alone, unlit, premultiplied by its matte.
   // Where Composite may have changed matte, shading, st and unlit since they were neutral.
   cv::Rect touched;
-  // Composite's working images, frame-sized and kept so that frames reuse them.
-  struct Scratch {
-    cv::Mat gain, expected, weight, expected_w, observed_w, expected_blur, observed_blur, weight_blur;
-  } scratch;
 
   // Starts from `frame_linear`: rgb a copy, other layers neutral.
   static CompositeLayers Start(const cv::Mat& frame_linear);

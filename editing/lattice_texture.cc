@@ -63,6 +63,10 @@ StatusOr<LatticeTexture> LatticeTexture::Create(const cv::Mat& rgba,
   for (const cv::Mat& l : t.levels_) {
     t.views_.push_back({l.ptr<cv::Vec4f>(0), l.step1() / 4, l.cols, l.rows});
   }
+  t.origin_a_ = static_cast<float>(placement.origin_a);
+  t.origin_b_ = static_cast<float>(placement.origin_b);
+  t.inv_span_a_ = static_cast<float>(1.0 / placement.span_a);
+  t.inv_span_b_ = static_cast<float>(1.0 / placement.span_b);
   return t;
 }
 
@@ -104,6 +108,10 @@ float LatticeTexture::Lod(float ha, float hb) const {
 }
 
 cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod) const {
+  if (placement_.periodic) {
+    cv::Vec2f st;
+    return SampleAtLod(a, b, lod, &st);
+  }
   const double u = (a - placement_.origin_a) / placement_.span_a;
   const double v = (b - placement_.origin_b) / placement_.span_b;
   if (!placement_.periodic && (u < -0.1 || v < -0.1 || u > 1.1 || v > 1.1)) return cv::Vec4f(0, 0, 0, 0);

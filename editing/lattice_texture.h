@@ -16,6 +16,7 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/core/hal/intrin.hpp>
 
 #include "core/status.h"
 
@@ -72,27 +73,47 @@ class LatticeTexture {
     const int i = static_cast<int>(x);
     return i - (x < i);
   }
+  static int FloorToInt(float x) {
+    const int i = static_cast<int>(x);
+    return i - (x < i);
+  }
   cv::Vec4f SampleLevel(int level, double u, double v) const;
-  // Bilinear, periodic, at (fu, fv) in [0, 1)^2.
-  cv::Vec4f SamplePeriodic(int level, double fu, double fv) const {
+  // Bilinear, periodic, at (fu, fv) in [0, 1)^2. Single precision with the four channels side
+  // by side: it runs once or twice per pixel of the composite, and float rounding of lattice
+  // coordinates (|a| < 10^4) is far below a texel.
+  cv::v_float32x4 SamplePeriodic(int level, float fu, float fv) const {
     const LevelView& l = views_[level];
-    const double x = fu * l.w - 0.5, y = fv * l.h - 0.5;
+    const float x = fu * l.w - 0.5f, y = fv * l.h - 0.5f;
     int x0 = FloorToInt(x), y0 = FloorToInt(y);
-    const float tx = static_cast<float>(x - x0), ty = static_cast<float>(y - y0);
+    const float tx = x - x0, ty = y - y0;
     int x1 = x0 + 1, y1 = y0 + 1;
     // fu in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
     if (x0 < 0) x0 += l.w;
     if (x1 >= l.w) x1 -= l.w;
     if (y0 < 0) y0 += l.h;
     if (y1 >= l.h) y1 -= l.h;
-    const cv::Vec4f* r0 = l.data + y0 * l.stride;
-    const cv::Vec4f* r1 = l.data + y1 * l.stride;
-    return (r0[x0] * (1 - tx) + r0[x1] * tx) * (1 - ty) + (r1[x0] * (1 - tx) + r1[x1] * tx) * ty;
+    const float* r0 = l.data[y0 * l.stride].val;
+    const float* r1 = l.data[y1 * l.stride].val;
+    const cv::v_float32x4 wx0 = cv::v_setall_f32(1 - tx), wx1 = cv::v_setall_f32(tx);
+    const cv::v_float32x4 top = cv::v_load(r0 + 4 * x0) * wx0 + cv::v_load(r0 + 4 * x1) * wx1;
+    const cv::v_float32x4 bottom = cv::v_load(r1 + 4 * x0) * wx0 + cv::v_load(r1 + 4 * x1) * wx1;
+    return top * cv::v_setall_f32(1 - ty) + bottom * cv::v_setall_f32(ty);
+  }
+  // The periodic path of SampleAtLod: (fu, fv) = the texture coordinates mod 1.
+  cv::v_float32x4 SamplePeriodicAtLod(float fu, float fv, float lod) const {
+    const int last = static_cast<int>(views_.size()) - 1;
+    const int l0 = std::min(static_cast<int>(lod), last);
+    const float t = lod - l0;
+    const cv::v_float32x4 s0 = SamplePeriodic(l0, fu, fv);
+    if (t <= 1e-4f || l0 + 1 > last) return s0;
+    return s0 * cv::v_setall_f32(1 - t) + SamplePeriodic(l0 + 1, fu, fv) * cv::v_setall_f32(t);
   }
 
   TexturePlacement placement_;
   std::vector<cv::Mat> levels_;  // CV_32FC4, level 0 full size, each half the previous.
   std::vector<LevelView> views_;  // Into levels_' pixels (shared by copies of the Mats).
+  // The placement in single precision, for the periodic per-pixel path.
+  float origin_a_ = 0, origin_b_ = 0, inv_span_a_ = 1, inv_span_b_ = 1;
 };
 
 inline cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod, cv::Vec2f* st) const {
@@ -100,16 +121,12 @@ inline cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod, cv::Ve
     *st = St(a, b);
     return SampleAtLod(a, b, lod);
   }
-  const double u = (a - placement_.origin_a) / placement_.span_a;
-  const double v = (b - placement_.origin_b) / placement_.span_b;
-  const double fu = u - FloorToInt(u), fv = v - FloorToInt(v);
-  *st = cv::Vec2f(static_cast<float>(fu), static_cast<float>(1.0 - fv));
-  const int last = static_cast<int>(views_.size()) - 1;
-  const int l0 = std::min(static_cast<int>(lod), last);
-  const float t = lod - l0;
-  const cv::Vec4f s0 = SamplePeriodic(l0, fu, fv);
-  if (t <= 1e-4f || l0 + 1 > last) return s0;
-  return s0 * (1 - t) + SamplePeriodic(l0 + 1, fu, fv) * t;
+  const float u = (a - origin_a_) * inv_span_a_, v = (b - origin_b_) * inv_span_b_;
+  const float fu = u - FloorToInt(u), fv = v - FloorToInt(v);
+  *st = cv::Vec2f(fu, 1.0f - fv);
+  cv::Vec4f out;
+  cv::v_store(out.val, SamplePeriodicAtLod(fu, fv, lod));
+  return out;
 }
 
 }  // namespace nrt
