@@ -30,6 +30,10 @@ inline int FloorToInt(double x) {
   const int i = static_cast<int>(x);
   return i - (x < i);
 }
+inline int FloorToInt(float x) {
+  const int i = static_cast<int>(x);
+  return i - (x < i);
+}
 
 struct Vertex {
   float x, y, a, b;
@@ -254,6 +258,38 @@ void LatticeSurface::MapSamples(int cell, int s, cv::Point2f* out) const {
   }
 }
 
+void LatticeSurface::MapGrid(int cell, double lo, double hi, int n, cv::Point2f* out) const {
+  NRT_DCHECK(cell >= 0 && cell < static_cast<int>(cells_.size()) && n >= 1);
+  auto param = [&](int k) { return lo + (hi - lo) * k / n; };
+  if (coupling_ == Coupling::kLoose || !smooth_) {
+    for (int l = 0; l <= n; ++l) {
+      for (int k = 0; k <= n; ++k) out[l * (n + 1) + k] = Map(cell, param(k), param(l));
+    }
+    return;
+  }
+  // Map's arithmetic, in its order, with the 4 x 4 control points fetched once.
+  const Cell& c = cells_[cell];
+  cv::Point2d p[4][4];
+  for (int l = 0; l < 4; ++l) {
+    for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
+  }
+  std::vector<std::array<double, 4>> w(n + 1);
+  for (int k = 0; k <= n; ++k) CatmullRomWeights(param(k), w[k].data());
+  for (int y = 0; y <= n; ++y) {
+    const double* wv = w[y].data();
+    for (int x = 0; x <= n; ++x) {
+      const double* wu = w[x].data();
+      cv::Point2d q(0, 0);
+      for (int l = 0; l < 4; ++l) {
+        cv::Point2d row(0, 0);
+        for (int k = 0; k < 4; ++k) row += wu[k] * p[l][k];
+        q += wv[l] * row;
+      }
+      out[y * (n + 1) + x] = cv::Point2f(static_cast<float>(q.x), static_cast<float>(q.y));
+    }
+  }
+}
+
 DeformationField ComputeDeformationField(const LatticeSurface& surface,
                                          cv::Size size,
                                          const DeformationFieldOptions& options) {
@@ -300,11 +336,11 @@ void ComputeDeformationField(const LatticeSurface& surface,
         hi = 1 + e;
       }
       float xmin = 1e30f, xmax = -1e30f, ymin = 1e30f, ymax = -1e30f;
+      surface.MapGrid(c, lo, hi, n, grid.data());
       for (int l = 0; l <= n; ++l) {
         for (int k = 0; k <= n; ++k) {
           const double u = lo + (hi - lo) * k / n, v = lo + (hi - lo) * l / n;
-          const cv::Point2f p = surface.Map(c, u, v);
-          grid[l * (n + 1) + k] = p;
+          const cv::Point2f p = grid[l * (n + 1) + k];
           lab[l * (n + 1) + k] = cv::Point2f(static_cast<float>(cell.i + u), static_cast<float>(cell.j + v));
           xmin = std::min(xmin, p.x);
           xmax = std::max(xmax, p.x);
@@ -458,15 +494,16 @@ void ComputeDeformationField(const LatticeSurface& surface,
           if (empty || !(lo <= hi + 2)) continue;
           const int xs = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
           const int xe = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
+          // (a, b) is affine in x along the row too.
+          const double pa = A.a + p1 * (B.a - A.a) + p2 * (C.a - A.a), qa = q1 * (B.a - A.a) + q2 * (C.a - A.a);
+          const double pb = A.b + p1 * (B.b - A.b) + p2 * (C.b - A.b), qb = q1 * (B.b - A.b) + q2 * (C.b - A.b);
           for (int x = xs; x <= xe; ++x) {
             // Barycentric weights of B and C; inside when all three are >= 0.
-            const double l1 = ((x - A.x) * double(C.y - A.y) - (y - A.y) * double(C.x - A.x)) * inv;
-            const double l2 = ((y - A.y) * double(B.x - A.x) - (x - A.x) * double(B.y - A.y)) * inv;
+            const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
             if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
             if (fc[x] >= 0 && prio < facets[fc[x]].priority) continue;
             fc[x] = t;
-            ab[x] = cv::Vec2f(static_cast<float>(A.a + l1 * (B.a - A.a) + l2 * (C.a - A.a)),
-                              static_cast<float>(A.b + l1 * (B.b - A.b) + l2 * (C.b - A.b)));
+            ab[x] = cv::Vec2f(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
             x_lo = std::min(x_lo, x);
             x_hi = std::max(x_hi, x);
           }
@@ -485,21 +522,30 @@ void ComputeDeformationField(const LatticeSurface& surface,
           const DeformationField::Facet& f = facets[fc[x]];
           const cv::Vec2f& fp = f.footprint;
           const cv::Vec4f& jac = f.jacobian;
-          const double a = ab[x][0], b = ab[x][1];
-          const double alo = a - fp[0], ahi = a + fp[0], blo = b - fp[1], bhi = b + fp[1];
+          const float a = ab[x][0], b = ab[x][1];
           const LatticeSurface::Cell& own = cells[f.cell];
-          auto inside = [&](double sa, double sb) {
+          const bool own_tracked = own.texton >= 0;
+          auto inside = [&](auto sa, auto sb) {
             const int ci = FloorToInt(sa), cj = FloorToInt(sb);
-            if (loose) return ci == own.i && cj == own.j;
+            if (ci == own.i && cj == own.j) return loose || own_tracked;
+            if (loose) return false;
             return surface.FindTracked(ci, cj) >= 0;
           };
-          // Whole pixel inside one tracked cell (the common case) or clearly outside.
-          const int ci0 = FloorToInt(alo), ci1 = FloorToInt(ahi);
-          const int cj0 = FloorToInt(blo), cj1 = FloorToInt(bhi);
+          // Whole pixel inside its own cell (the common case): compares, no conversions.
+          const float own_a = static_cast<float>(own.i), own_b = static_cast<float>(own.j);
+          if (a - fp[0] >= own_a && a + fp[0] < own_a + 1 && b - fp[1] >= own_b && b + fp[1] < own_b + 1) {
+            cov[x] = loose || own_tracked ? 1.0f : 0.0f;
+            continue;
+          }
+          // Whole pixel inside another cell or clearly outside.
+          const int ci0 = FloorToInt(a - fp[0]), ci1 = FloorToInt(a + fp[0]);
+          const int cj0 = FloorToInt(b - fp[1]), cj1 = FloorToInt(b + fp[1]);
           if (ci0 == ci1 && cj0 == cj1) {
             cov[x] = inside(a, b) ? 1.0f : 0.0f;
             continue;
           }
+          // In double: a sample within float rounding of a lattice line would otherwise change
+          // sides, a 1/16 step of the matte.
           int hits = 0;
           for (int ky = 0; ky < 4; ++ky) {
             const double dy = (ky + 0.5) / 4 - 0.5;

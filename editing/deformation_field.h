@@ -80,6 +80,10 @@ class LatticeSurface {
   // into out[0 .. s * s): the values of Map, with the cell's control points fetched once.
   void MapSamples(int cell, int s, cv::Point2f* out) const;
 
+  // Map at the (n + 1) x (n + 1) grid u, v in {lo + (hi - lo) k / n}, row-major (v major) into
+  // out[0 .. (n + 1)^2): the values of Map, with the cell's control points fetched once.
+  void MapGrid(int cell, double lo, double hi, int n, cv::Point2f* out) const;
+
   // Index of the tracked cell (i, j) in cells(), or -1. For loose lattices the first texton with
   // that label.
   int FindTracked(int i, int j) const;
