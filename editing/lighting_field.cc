@@ -202,19 +202,23 @@ StatusOr<cv::Mat> MedianTexton(const AlignedTextons& aligned) {
   }
   if (cells.empty()) return InvalidArgument("no visible texton inside the frame to take the median of");
   cv::Mat median(s, s, CV_32FC3);
-  std::vector<float> values(cells.size());
-  for (int y = 0; y < s; ++y) {
-    for (int x = 0; x < s; ++x) {
-      for (int ch = 0; ch < 3; ++ch) {
-        for (size_t k = 0; k < cells.size(); ++k) {
-          values[k] = aligned.rgb.at<cv::Vec3f>(cells[k].y + y, cells[k].x + x)[ch];
+  // Rows of the texton side by side: at the reference resolution (up to 64 x 64 samples over
+  // hundreds of textons) this is the first frame's largest cost.
+  cv::parallel_for_(cv::Range(0, s), [&](const cv::Range& rows) {
+    std::vector<float> values(cells.size());
+    for (int y = rows.start; y < rows.end; ++y) {
+      for (int x = 0; x < s; ++x) {
+        for (int ch = 0; ch < 3; ++ch) {
+          for (size_t k = 0; k < cells.size(); ++k) {
+            values[k] = aligned.rgb.at<cv::Vec3f>(cells[k].y + y, cells[k].x + x)[ch];
+          }
+          auto mid = values.begin() + values.size() / 2;
+          std::nth_element(values.begin(), mid, values.end());
+          median.at<cv::Vec3f>(y, x)[ch] = *mid;
         }
-        auto mid = values.begin() + values.size() / 2;
-        std::nth_element(values.begin(), mid, values.end());
-        median.at<cv::Vec3f>(y, x)[ch] = *mid;
       }
     }
-  }
+  });
   return median;
 }
 
