@@ -7,6 +7,8 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
+#include "core/check.h"
+
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
@@ -92,6 +94,107 @@ inline v_float32x4 SampleTexton(const Padded& m, float a, float b) {
   if (y0 < 0) y0 += h;
   if (y1 >= h) y1 -= h;
   return Lerp2(m.at(x0, y0), m.at(x1, y0), m.at(x0, y1), m.at(x1, y1), tx, ty);
+}
+
+// Pass 1's lookup tables: the gain canvas and the median texton, padded to four floats per
+// texel.
+struct ExpectedTables {
+  const float* gain = nullptr;
+  int gain_w = 0, gain_h = 0;
+  float canvas_a = 0, canvas_b = 0, canvas_s = 1;  // Lattice coordinates of the canvas origin, samples per texton.
+  const float* median = nullptr;
+  int median_w = 0, median_h = 0;
+  float clip = 1;
+};
+
+// Longest row of a tile with its halo (blur radius at most 3 x 8 px, plus one).
+constexpr int kMaxTileRow = kTileCols + 2 * 26;
+
+// Pass 1 over one row of n <= kMaxTileRow pixels: gain[x] = L, expected[x] = E = min(L M, clip)
+// and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). The same bilinear lookups as
+// SampleGain and SampleTexton, written as loops over the row's pixels, one per step (texel
+// coordinates, then the lookups channel by channel), which the compiler vectorises, with
+// gathers where the processor has them (hence the AVX2 clone, chosen at run time).
+__attribute__((target_clones("avx2", "default"))) void ExpectedRow(const ExpectedTables& t,
+                                                                   const cv::Vec2f* ab,
+                                                                   const float* cov,
+                                                                   const cv::Vec3f* obs,
+                                                                   int n,
+                                                                   cv::Vec4f* gain,
+                                                                   cv::Vec4f* expected,
+                                                                   float* blur_in) {
+  alignas(32) int gi[4][kMaxTileRow], mi[4][kMaxTileRow];
+  alignas(32) float gtx[kMaxTileRow], gty[kMaxTileRow], mtx[kMaxTileRow], mty[kMaxTileRow];
+  alignas(32) float L[3][kMaxTileRow], E[3][kMaxTileRow];
+  NRT_DCHECK(n <= kMaxTileRow);
+  const int gw = t.gain_w, gh = t.gain_h, mw = t.median_w, mh = t.median_h;
+  const float* abf = ab[0].val;
+  for (int x = 0; x < n; ++x) {
+    // Uncovered pixels (their coordinates are NaN) look up the canvas origin and are not used.
+    const bool on = cov[x] > 0;
+    const float a_x = abf[2 * x], b_x = abf[2 * x + 1];
+    const float a = on ? a_x : t.canvas_a, b = on ? b_x : t.canvas_b;
+    const float fx = (a - t.canvas_a) * t.canvas_s - 0.5f, fy = (b - t.canvas_b) * t.canvas_s - 0.5f;
+    const float cx = std::clamp(fx, 0.0f, float(gw - 1)), cy = std::clamp(fy, 0.0f, float(gh - 1));
+    const int x0 = std::min(static_cast<int>(cx), gw - 1), y0 = std::min(static_cast<int>(cy), gh - 1);
+    const int x1 = std::min(x0 + 1, gw - 1), y1 = std::min(y0 + 1, gh - 1);
+    gtx[x] = cx - x0;
+    gty[x] = cy - y0;
+    gi[0][x] = 4 * (y0 * gw + x0);
+    gi[1][x] = 4 * (y0 * gw + x1);
+    gi[2][x] = 4 * (y1 * gw + x0);
+    gi[3][x] = 4 * (y1 * gw + x1);
+    // The fraction is in [0, 1) (exact in float), so u0 is in [-1, w - 1]: one wrap suffices.
+    const float u = (a - FloorToInt(a)) * mw - 0.5f, v = (b - FloorToInt(b)) * mh - 0.5f;
+    int u0 = FloorToInt(u), v0 = FloorToInt(v);
+    mtx[x] = u - u0;
+    mty[x] = v - v0;
+    int u1 = u0 + 1, v1 = v0 + 1;
+    u0 += u0 < 0 ? mw : 0;
+    u1 -= u1 >= mw ? mw : 0;
+    v0 += v0 < 0 ? mh : 0;
+    v1 -= v1 >= mh ? mh : 0;
+    mi[0][x] = 4 * (v0 * mw + u0);
+    mi[1][x] = 4 * (v0 * mw + u1);
+    mi[2][x] = 4 * (v1 * mw + u0);
+    mi[3][x] = 4 * (v1 * mw + u1);
+  }
+  for (int c = 0; c < 3; ++c) {
+    const float* g = t.gain + c;
+    const float* m = t.median + c;
+    float* lc = L[c];
+    float* ec = E[c];
+    for (int x = 0; x < n; ++x) {
+      const float tx = gtx[x], ty = gty[x];
+      const float l = (g[gi[0][x]] * (1 - tx) + g[gi[1][x]] * tx) * (1 - ty) +
+                      (g[gi[2][x]] * (1 - tx) + g[gi[3][x]] * tx) * ty;
+      const float sx = mtx[x], sy = mty[x];
+      const float albedo = (m[mi[0][x]] * (1 - sx) + m[mi[1][x]] * sx) * (1 - sy) +
+                           (m[mi[2][x]] * (1 - sx) + m[mi[3][x]] * sx) * sy;
+      lc[x] = l;
+      // The camera clips where the light times the albedo exceeds its white: so does the
+      // expected colour, or a clipped highlight would look like an occluder.
+      ec[x] = std::min(l * albedo, t.clip);
+    }
+  }
+  for (int x = 0; x < n; ++x) {
+    float* w_in = blur_in + 8 * x;
+    if (!(cov[x] > 0)) {
+      gain[x] = cv::Vec4f(1, 1, 1, 0);
+      expected[x] = cv::Vec4f(0, 0, 0, 0);
+      for (int k = 0; k < 8; ++k) w_in[k] = 0;
+      continue;
+    }
+    const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
+    gain[x] = cv::Vec4f(L[0][x], L[1][x], L[2][x], 0);
+    expected[x] = cv::Vec4f(E[0][x], E[1][x], E[2][x], 0);
+    for (int c = 0; c < 3; ++c) {
+      w_in[c] = E[c][x] * wt;
+      w_in[4 + c] = obs[x][c] * wt;
+    }
+    w_in[3] = wt;
+    w_in[7] = 0;
+  }
 }
 
 // A tile's working images, per worker thread and kept between frames (a fresh allocation per
@@ -282,6 +385,17 @@ Status Composite(const cv::Mat& frame_linear,
   gain_canvas.Assign(lighting.gain());
   median.Assign(median_texton);
   const LatticeCanvas& canvas = lighting.canvas();
+  ExpectedTables tables;
+  tables.gain = gain_canvas.px[0].val;
+  tables.gain_w = gain_canvas.w;
+  tables.gain_h = gain_canvas.h;
+  tables.canvas_a = static_cast<float>(canvas.i_begin);
+  tables.canvas_b = static_cast<float>(canvas.j_begin);
+  tables.canvas_s = static_cast<float>(canvas.s);
+  tables.median = median.px[0].val;
+  tables.median_w = median.w;
+  tables.median_h = median.h;
+  tables.clip = static_cast<float>(options.clip_level);
 
   // The occluder test reads the expected colour of a pixel's neighbours and, when blurred, a
   // window of radius `blur_radius` around it: each tile's working images cover the tile plus
@@ -293,8 +407,6 @@ Status Composite(const cv::Mat& frame_linear,
   const int halo = blur_radius + 1;
   const bool blur = blur_radius > 0;
   const cv::Rect frame_rect(0, 0, size.width, size.height);
-  const float clip = static_cast<float>(options.clip_level);
-  const v_float32x4 clip_v = cv::v_setall_f32(clip);
   const int tiles_x = (roi.width + kTileCols - 1) / kTileCols;
   const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
 
@@ -323,25 +435,7 @@ Status Composite(const cv::Mat& frame_linear,
         cv::Vec4f* g = gain + yy * ew;
         cv::Vec4f* e = expected + yy * ew;
         float* w_in = in + 8 * yy * ew;
-        for (int x = 0; x < ew; ++x) {
-          if (!(cov[x] > 0)) {
-            g[x] = cv::Vec4f(1, 1, 1, 0);
-            e[x] = cv::Vec4f(0, 0, 0, 0);
-            cv::v_store(w_in + 8 * x, cv::v_setzero_f32());
-            cv::v_store(w_in + 8 * x + 4, cv::v_setzero_f32());
-            continue;
-          }
-          const v_float32x4 L = SampleGain(gain_canvas, canvas, ab[x][0], ab[x][1]);
-          cv::v_store(g[x].val, L);
-          // The camera clips where the light times the albedo exceeds its white: so does the
-          // expected colour, or a clipped highlight would look like an occluder.
-          const v_float32x4 m = cv::v_min(L * SampleTexton(median, ab[x][0], ab[x][1]), clip_v);
-          cv::v_store(e[x].val, m);
-          const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
-          const v_float32x4 wv = cv::v_setall_f32(wt);
-          cv::v_store(w_in + 8 * x, m * wv + v_float32x4(0, 0, 0, wt));
-          cv::v_store(w_in + 8 * x + 4, v_float32x4(obs[x][0], obs[x][1], obs[x][2], 0.0f) * wv);
-        }
+        ExpectedRow(tables, ab, cov, obs, ew, g, e, w_in);
       }
       // The images the occluder test compares, over the tile and its ring of neighbours.
       // Blurred: both the frame and the expected colour, normalised by the blurred weight over
