@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/vector_dispatch.h"
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -114,8 +115,8 @@ constexpr int kMaxTileRow = kTileCols + 2 * 26;
 // and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). The same bilinear lookups as
 // SampleGain and SampleTexton, written as loops over the row's pixels, one per step (texel
 // coordinates, then the lookups channel by channel), which the compiler vectorises, with
-// gathers where the processor has them (hence the AVX2 clone, chosen at run time).
-__attribute__((target_clones("avx2", "default"))) void ExpectedRow(const ExpectedTables& t,
+// gathers where the processor has them (editing/vector_dispatch.h).
+NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
                                                                    const cv::Vec2f* ab,
                                                                    const float* cov,
                                                                    const cv::Vec3f* obs,
@@ -410,8 +411,13 @@ Status Composite(const cv::Mat& frame_linear,
   const int tiles_x = (roi.width + kTileCols - 1) / kTileCols;
   const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
 
+  const bool periodic = insert.placement().periodic;
   auto composite_tiles = [&](const cv::Range& range) {
     static thread_local TileBuffers buffers;
+    int hit_x[kTileCols];
+    float hit_alpha[kTileCols], hit_a[kTileCols], hit_b[kTileCols], hit_lod[kTileCols];
+    cv::Vec4f hit_rgba[kTileCols];
+    cv::Vec2f hit_st[kTileCols];
     for (int tile = range.start; tile < range.end; ++tile) {
       const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
                                   kTileCols, kTileRows) & roi;
@@ -481,6 +487,7 @@ Status Composite(const cv::Mat& frame_linear,
         cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
         cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
         cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
+        int hits = 0;  // Pixels of the row that take the insert.
         for (int x = t.x; x < t.x + t.width; ++x) {
           if (!(cov[x] > 0)) continue;
           const int xx = x - ext.x;
@@ -510,8 +517,26 @@ Status Composite(const cv::Mat& frame_linear,
           }
           const float alpha = cov[x] * match;
           if (alpha <= 0) continue;
-          cv::Vec2f st_x;
-          const cv::Vec4f n = insert.SampleAtLod(ab[x][0], ab[x][1], lod[fc[x]], &st_x);
+          hit_x[hits] = x;
+          hit_alpha[hits] = alpha;
+          hit_a[hits] = ab[x][0];
+          hit_b[hits] = ab[x][1];
+          hit_lod[hits] = lod[fc[x]];
+          ++hits;
+        }
+        // The insert at the pixels that take it, in one batch.
+        if (periodic) {
+          insert.SampleRow(hit_a, hit_b, hit_lod, hits, hit_rgba[0].val, hit_st[0].val);
+        } else {
+          for (int k = 0; k < hits; ++k) {
+            hit_rgba[k] = insert.SampleAtLod(hit_a[k], hit_b[k], hit_lod[k], &hit_st[k]);
+          }
+        }
+        for (int k = 0; k < hits; ++k) {
+          const int x = hit_x[k];
+          const float alpha = hit_alpha[k];
+          const cv::Vec4f& n = hit_rgba[k];
+          const cv::Vec4f& gx = g[x - ext.x];
           const float keep = 1.0f - alpha * n[3];
           for (int c = 0; c < 3; ++c) {
             const float L = options.apply_lighting ? gx[c] : 1.0f;
@@ -521,7 +546,7 @@ Status Composite(const cv::Mat& frame_linear,
           matte[x] = 1.0f - (1.0f - matte[x]) * keep;
           if (n[3] > 0) {
             shading[x] = cv::Vec3f(gx[0], gx[1], gx[2]);
-            st[x] = st_x;
+            st[x] = hit_st[k];
           }
         }
       }

@@ -5,6 +5,9 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
+#include "core/check.h"
+#include "editing/vector_dispatch.h"
+
 namespace nrt {
 namespace {
 
@@ -63,6 +66,15 @@ StatusOr<LatticeTexture> LatticeTexture::Create(const cv::Mat& rgba,
   for (const cv::Mat& l : t.levels_) {
     t.views_.push_back({l.ptr<cv::Vec4f>(0), l.step1() / 4, l.cols, l.rows});
   }
+  for (const cv::Mat& l : t.levels_) {
+    t.packed_offset_.push_back(static_cast<int>(t.packed_.size()));
+    t.packed_w_.push_back(l.cols);
+    t.packed_h_.push_back(l.rows);
+    for (int y = 0; y < l.rows; ++y) {
+      const float* row = l.ptr<float>(y);
+      t.packed_.insert(t.packed_.end(), row, row + 4 * l.cols);
+    }
+  }
   t.origin_a_ = static_cast<float>(placement.origin_a);
   t.origin_b_ = static_cast<float>(placement.origin_b);
   t.inv_span_a_ = static_cast<float>(1.0 / placement.span_a);
@@ -120,6 +132,69 @@ cv::Vec4f LatticeTexture::SampleAtLod(float a, float b, float lod) const {
   const cv::Vec4f s0 = SampleLevel(l0, u, v);
   if (t <= 1e-4f || l0 + 1 >= static_cast<int>(levels_.size())) return s0;
   return s0 * (1 - t) + SampleLevel(l0 + 1, u, v) * t;
+}
+
+NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
+                                                 const float* b,
+                                                 const float* lod,
+                                                 int n,
+                                                 float* rgba,
+                                                 float* st) const {
+  NRT_CHECK(placement_.periodic);
+  constexpr int kChunk = 64;
+  const int last = static_cast<int>(packed_w_.size()) - 1;
+  const int* level_w = packed_w_.data();
+  const int* level_h = packed_h_.data();
+  const int* level_offset = packed_offset_.data();
+  alignas(32) int idx[2][4][kChunk];
+  // Local arrays, so that the lookups provably do not alias the output.
+  alignas(32) float tx[2][kChunk], ty[2][kChunk], upper[kChunk], blend[kChunk];
+  for (int begin = 0; begin < n; begin += kChunk) {
+    const int m = std::min(kChunk, n - begin);
+    // Texel coordinates at the two mip levels around lod (SamplePeriodicAtLod).
+    for (int k = 0; k < m; ++k) {
+      const int i = begin + k;
+      const float u = (a[i] - origin_a_) * inv_span_a_, v = (b[i] - origin_b_) * inv_span_b_;
+      const float fu = u - FloorToInt(u), fv = v - FloorToInt(v);
+      st[2 * i] = fu;
+      st[2 * i + 1] = 1.0f - fv;
+      const int l0 = std::min(static_cast<int>(lod[i]), last);
+      const float t = lod[i] - l0;
+      // One level only: weight 0 on the second gives the first level's sample exactly.
+      upper[k] = t <= 1e-4f || l0 + 1 > last ? 0.0f : t;
+      const int levels[2] = {l0, std::min(l0 + 1, last)};
+      for (int s = 0; s < 2; ++s) {
+        const int w = level_w[levels[s]], h = level_h[levels[s]], offset = level_offset[levels[s]];
+        const float x = fu * w - 0.5f, y = fv * h - 0.5f;
+        int x0 = FloorToInt(x), y0 = FloorToInt(y);
+        tx[s][k] = x - x0;
+        ty[s][k] = y - y0;
+        int x1 = x0 + 1, y1 = y0 + 1;
+        // fu in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
+        x0 += x0 < 0 ? w : 0;
+        x1 -= x1 >= w ? w : 0;
+        y0 += y0 < 0 ? h : 0;
+        y1 -= y1 >= h ? h : 0;
+        idx[s][0][k] = offset + 4 * (y0 * w + x0);
+        idx[s][1][k] = offset + 4 * (y0 * w + x1);
+        idx[s][2][k] = offset + 4 * (y1 * w + x0);
+        idx[s][3][k] = offset + 4 * (y1 * w + x1);
+      }
+    }
+    // Bilinear at both levels and the blend, channel by channel.
+    for (int c = 0; c < 4; ++c) {
+      const float* p = packed_.data() + c;
+      float* out = rgba + 4 * begin + c;
+      for (int k = 0; k < m; ++k) {
+        const float s0 = (p[idx[0][0][k]] * (1 - tx[0][k]) + p[idx[0][1][k]] * tx[0][k]) * (1 - ty[0][k]) +
+                         (p[idx[0][2][k]] * (1 - tx[0][k]) + p[idx[0][3][k]] * tx[0][k]) * ty[0][k];
+        const float s1 = (p[idx[1][0][k]] * (1 - tx[1][k]) + p[idx[1][1][k]] * tx[1][k]) * (1 - ty[1][k]) +
+                         (p[idx[1][2][k]] * (1 - tx[1][k]) + p[idx[1][3][k]] * tx[1][k]) * ty[1][k];
+        blend[k] = s0 * (1 - upper[k]) + s1 * upper[k];
+      }
+      for (int k = 0; k < m; ++k) out[4 * k] = blend[k];
+    }
+  }
 }
 
 cv::Vec2f LatticeTexture::St(float a, float b) const {

@@ -57,6 +57,11 @@ class LatticeTexture {
   // SampleAtLod and St(a, b) in one lookup (the per-pixel path of the compositor).
   cv::Vec4f SampleAtLod(float a, float b, float lod, cv::Vec2f* st) const;
 
+  // Periodic placements: SampleAtLod(a[k], b[k], lod[k], &st) for k < n, into rgba[4 k ..] and
+  // st[2 k ..], with the same arithmetic, as loops over the pixels that the compiler vectorises
+  // (with gathers where the processor has them). The per-pixel path of the compositor.
+  void SampleRow(const float* a, const float* b, const float* lod, int n, float* rgba, float* st) const;
+
   // Nuke-convention ST coordinates of (a, b).
   cv::Vec2f St(float a, float b) const;
 
@@ -112,6 +117,10 @@ class LatticeTexture {
   TexturePlacement placement_;
   std::vector<cv::Mat> levels_;  // CV_32FC4, level 0 full size, each half the previous.
   std::vector<LevelView> views_;  // Into levels_' pixels (shared by copies of the Mats).
+  // All levels' texels back to back (RGBA floats, rows unpadded) with each level's first
+  // float and size, for SampleRow's gathers.
+  std::vector<float> packed_;
+  std::vector<int> packed_offset_, packed_w_, packed_h_;
   // The placement in single precision, for the periodic per-pixel path.
   float origin_a_ = 0, origin_b_ = 0, inv_span_a_ = 1, inv_span_b_ = 1;
 };

@@ -1,0 +1,11 @@
+// Function multiversioning for the per-pixel row loops of the editing stage: the portable
+// x86-64 baseline (SSE2) has no gather instruction, so the loops that look up textures are also
+// compiled for AVX2, and the loader picks the clone the processor runs (GCC and Clang
+// target_clones). Elsewhere the attribute is empty. Internal to editing/*.cc.
+#pragma once
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && defined(__linux__)
+#define NRT_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define NRT_VECTOR_CLONES
+#endif
