@@ -178,7 +178,51 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
       ec[x] = std::min(l * albedo, t.clip);
     }
   }
-  for (int x = 0; x < n; ++x) {
+  // Back to pixels: four at a time through 4 x 4 transposes (uncovered pixels take the neutral
+  // values by selects), the rest one by one.
+  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f);
+  const v_float32x4 full = cv::v_setall_f32(kFullCoverage);
+  int x = 0;
+  for (; x + 4 <= n; x += 4) {
+    const v_float32x4 c = cv::v_load(cov + x);
+    const v_float32x4 on = c > zero;
+    const v_float32x4 wt = cv::v_select(c >= full, one, zero);
+    v_float32x4 l[3], e[3], we[3], wo[3];
+    for (int k = 0; k < 3; ++k) {
+      l[k] = cv::v_select(on, cv::v_load(L[k] + x), one);
+      e[k] = cv::v_select(on, cv::v_load(E[k] + x), zero);
+      we[k] = e[k] * wt;
+    }
+    const float* o = obs[x].val;  // 12 floats of 4 pixels, read as three vectors.
+    v_float32x4 o0, o1, o2;
+    cv::v_load_deinterleave(o, o0, o1, o2);
+    wo[0] = o0 * wt;
+    wo[1] = o1 * wt;
+    wo[2] = o2 * wt;
+    v_float32x4 p0, p1, p2, p3;
+    cv::v_transpose4x4(l[0], l[1], l[2], zero, p0, p1, p2, p3);
+    cv::v_store(gain[x].val, p0);
+    cv::v_store(gain[x + 1].val, p1);
+    cv::v_store(gain[x + 2].val, p2);
+    cv::v_store(gain[x + 3].val, p3);
+    cv::v_transpose4x4(e[0], e[1], e[2], zero, p0, p1, p2, p3);
+    cv::v_store(expected[x].val, p0);
+    cv::v_store(expected[x + 1].val, p1);
+    cv::v_store(expected[x + 2].val, p2);
+    cv::v_store(expected[x + 3].val, p3);
+    float* w_in = blur_in + 8 * x;
+    cv::v_transpose4x4(we[0], we[1], we[2], wt, p0, p1, p2, p3);
+    cv::v_store(w_in, p0);
+    cv::v_store(w_in + 8, p1);
+    cv::v_store(w_in + 16, p2);
+    cv::v_store(w_in + 24, p3);
+    cv::v_transpose4x4(wo[0], wo[1], wo[2], zero, p0, p1, p2, p3);
+    cv::v_store(w_in + 4, p0);
+    cv::v_store(w_in + 12, p1);
+    cv::v_store(w_in + 20, p2);
+    cv::v_store(w_in + 28, p3);
+  }
+  for (; x < n; ++x) {
     float* w_in = blur_in + 8 * x;
     if (!(cov[x] > 0)) {
       gain[x] = cv::Vec4f(1, 1, 1, 0);
@@ -207,15 +251,119 @@ struct TileBuffers {
   // (w E, w, w I, 0), blurred into out as one 8-channel image; out then holds the images the
   // occluder test compares, (E_cmp, 0, I_cmp, 0).
   std::vector<float> in, out;
+  // The compared images as planes (E_cmp r, g, b, I_cmp r, g, b), each row padded by a pixel on
+  // both sides so that neighbours are plain offsets (PlaneStride).
+  std::vector<float> planes;
 
-  void Reserve(size_t pixels) {
-    if (gain.size() >= pixels) return;
-    gain.resize(pixels);
-    expected.resize(pixels);
-    in.resize(8 * pixels);
-    out.resize(8 * pixels);
+  static int PlaneStride(int width) { return width + 2; }
+  void Reserve(int rows, int width) {
+    const size_t pixels = static_cast<size_t>(rows) * width;
+    if (gain.size() < pixels) {
+      gain.resize(pixels);
+      expected.resize(pixels);
+      in.resize(8 * pixels);
+      out.resize(8 * pixels);
+    }
+    const size_t plane = static_cast<size_t>(rows) * PlaneStride(width);
+    if (planes.size() < 6 * plane) planes.resize(6 * plane);
   }
 };
+
+// The compared images of one row of n pixels into the planes: blurred, the blurred sums over
+// the blurred weight (see TileBuffers); unblurred, or with no fully covered pixel near, the
+// pixel's own expected colour and frame colour.
+NRT_VECTOR_CLONES void CompareRow(const float* blurred,
+                                  const cv::Vec4f* expected,
+                                  const cv::Vec3f* obs,
+                                  int n,
+                                  bool blur,
+                                  float* const planes[6]) {
+  for (int x = 0; x < n; ++x) {
+    const float* c = blurred + 8 * x;
+    const bool use = (c[3] > 1e-3f) & blur;
+    const float inv = 1.0f / (use ? c[3] : 1.0f);
+    for (int k = 0; k < 3; ++k) {
+      // Both sides loaded, then selected: a loop without branches vectorises.
+      const float e_blur = c[k] * inv, o_blur = c[4 + k] * inv, e_own = expected[x][k], o_own = obs[x][k];
+      planes[k][x] = use ? e_blur : e_own;
+      planes[3 + k][x] = use ? o_blur : o_own;
+    }
+  }
+}
+
+// The occluder test's inputs that do not change over a frame.
+struct MatchInputs {
+  const float* ramp_start = nullptr;  // Per facet.
+  const float* ramp_scale = nullptr;
+  float mean[3] = {0, 0, 0};  // The median texton's mean colour.
+  float eps = 0;
+  bool keep_occluders = true;
+};
+
+// alpha = coverage x match for one row of n pixels (0 where the pattern does not cover the
+// pixel). e[r][c]: plane c of the expected colour on the rows above (r = 0), at (1) and below
+// (2); o[c]: the frame's; gain, cov and facet: the row's. All start at the row's first pixel;
+// e[1] is read one pixel beyond either end (the planes' padding). Four pixels side by side
+// (the planes make that plain loads), the row's last n mod 4 one by one with the same
+// arithmetic.
+void MatchRow(const MatchInputs& in,
+              const float* const e[3][3],
+              const float* const o[3],
+              const cv::Vec4f* gain,
+              const float* cov,
+              const int* facet,
+              int n,
+              float* alpha) {
+  // The residual is the smallest over the expected colours of the pixel and its four
+  // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it is
+  // relative to the local light level (L times the texton's mean colour), so dark pattern parts
+  // are not over-weighted.
+  const v_float32x4 m0 = cv::v_setall_f32(in.mean[0]), m1 = cv::v_setall_f32(in.mean[1]);
+  const v_float32x4 m2 = cv::v_setall_f32(in.mean[2]), eps = cv::v_setall_f32(in.eps);
+  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f), two = cv::v_setall_f32(2.0f);
+  const v_float32x4 three = cv::v_setall_f32(3.0f);
+  int x = 0;
+  for (; x + 4 <= n; x += 4) {
+    const v_float32x4 o0 = cv::v_load(o[0] + x), o1 = cv::v_load(o[1] + x), o2 = cv::v_load(o[2] + x);
+    auto residual = [&](const float* const* ec, int dx) {
+      return cv::v_abs(o0 - cv::v_load(ec[0] + x + dx)) + cv::v_abs(o1 - cv::v_load(ec[1] + x + dx)) +
+             cv::v_abs(o2 - cv::v_load(ec[2] + x + dx));
+    };
+    const v_float32x4 best = cv::v_min(cv::v_min(cv::v_min(residual(e[1], 0), residual(e[0], 0)),
+                                                 cv::v_min(residual(e[2], 0), residual(e[1], -1))),
+                                       residual(e[1], 1));
+    v_float32x4 g0, g1, g2, g3;
+    cv::v_transpose4x4(cv::v_load(gain[x].val), cv::v_load(gain[x + 1].val), cv::v_load(gain[x + 2].val),
+                       cv::v_load(gain[x + 3].val), g0, g1, g2, g3);
+    const v_float32x4 den = (g0 * m0 + eps) + (g1 * m1 + eps) + (g2 * m2 + eps);
+    int f[4];
+    for (int k = 0; k < 4; ++k) f[k] = std::max(facet[x + k], 0);
+    const v_float32x4 start(in.ramp_start[f[0]], in.ramp_start[f[1]], in.ramp_start[f[2]], in.ramp_start[f[3]]);
+    const v_float32x4 scale(in.ramp_scale[f[0]], in.ramp_scale[f[1]], in.ramp_scale[f[2]], in.ramp_scale[f[3]]);
+    const v_float32x4 t = cv::v_min(cv::v_max((best / den - start) * scale, zero), one);
+    const v_float32x4 match = in.keep_occluders ? one - t * t * (three - two * t) : one;
+    const v_float32x4 c = cv::v_load(cov + x);
+    cv::v_store(alpha + x, cv::v_select(c > zero, c * match, zero));
+  }
+  for (; x < n; ++x) {
+    float match = 1.0f;
+    if (in.keep_occluders) {
+      const float o0 = o[0][x], o1 = o[1][x], o2 = o[2][x];
+      auto residual = [&](const float* const* ec, int dx) {
+        return std::abs(o0 - ec[0][x + dx]) + std::abs(o1 - ec[1][x + dx]) + std::abs(o2 - ec[2][x + dx]);
+      };
+      const float best = std::min(std::min(std::min(residual(e[1], 0), residual(e[0], 0)),
+                                           std::min(residual(e[2], 0), residual(e[1], -1))),
+                                  residual(e[1], 1));
+      const float* g = gain[x].val;
+      const float den = (g[0] * in.mean[0] + in.eps) + (g[1] * in.mean[1] + in.eps) + (g[2] * in.mean[2] + in.eps);
+      const int f = std::max(facet[x], 0);
+      const float t = std::min(std::max((best / den - in.ramp_start[f]) * in.ramp_scale[f], 0.0f), 1.0f);
+      match = 1.0f - t * t * (3 - 2 * t);
+    }
+    alpha[x] = cov[x] > 0 ? cov[x] * match : 0.0f;
+  }
+}
 
 #if defined(__linux__)
 // Frame-sized layers are allocated anew for every frame. Fresh 4 KiB pages cost a page fault
@@ -412,8 +560,15 @@ Status Composite(const cv::Mat& frame_linear,
   const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
 
   const bool periodic = insert.placement().periodic;
+  MatchInputs match_inputs;
+  match_inputs.ramp_start = ramp_start.data();
+  match_inputs.ramp_scale = ramp_scale.data();
+  for (int c = 0; c < 3; ++c) match_inputs.mean[c] = median_mean[c];
+  match_inputs.eps = eps;
+  match_inputs.keep_occluders = options.keep_occluders;
   auto composite_tiles = [&](const cv::Range& range) {
     static thread_local TileBuffers buffers;
+    float row_alpha[kTileCols];
     int hit_x[kTileCols];
     float hit_alpha[kTileCols], hit_a[kTileCols], hit_b[kTileCols], hit_lod[kTileCols];
     cv::Vec4f hit_rgba[kTileCols];
@@ -423,7 +578,7 @@ Status Composite(const cv::Mat& frame_linear,
                                   kTileCols, kTileRows) & roi;
       const cv::Rect ext = cv::Rect(t.x - halo, t.y - halo, t.width + 2 * halo, t.height + 2 * halo) & frame_rect;
       const int ew = ext.width;
-      buffers.Reserve(static_cast<size_t>(ew) * ext.height);
+      buffers.Reserve(ext.height, ew);
       cv::Vec4f* gain = buffers.gain.data();
       cv::Vec4f* expected = buffers.expected.data();
       float* in = buffers.in.data();
@@ -454,21 +609,21 @@ Status Composite(const cv::Mat& frame_linear,
         cv::GaussianBlur(src, dst, cv::Size(2 * blur_radius + 1, 2 * blur_radius + 1), blur_sigma, blur_sigma,
                          cv::BORDER_REPLICATE);
       }
+      const int ps = TileBuffers::PlaneStride(ew);
+      const size_t plane_size = static_cast<size_t>(ext.height) * ps;
+      // Plane c's pixel (x, y) of the frame.
+      auto plane_at = [&](int c, int x, int y) {
+        return buffers.planes.data() + c * plane_size + static_cast<size_t>(y - ext.y) * ps + (x - ext.x + 1);
+      };
       for (int y = ring.y; y < ring.y + ring.height; ++y) {
-        const int yy = y - ext.y;
-        const cv::Vec3f* o = frame_linear.ptr<cv::Vec3f>(y);
-        for (int x = ring.x; x < ring.x + ring.width; ++x) {
-          const int i = yy * ew + (x - ext.x);
-          float* c = cmp + 8 * i;
-          const float wb = c[3];
-          if (blur && wb > 1e-3f) {
-            const v_float32x4 inv = cv::v_setall_f32(1.0f / wb);
-            cv::v_store(c, cv::v_load(c) * inv * v_float32x4(1, 1, 1, 0));
-            cv::v_store(c + 4, cv::v_load(c + 4) * inv);
-          } else {  // Unblurred, or no fully covered pixel near: compare the pixel itself.
-            cv::v_store(c, cv::v_load(expected[i].val));
-            cv::v_store(c + 4, v_float32x4(o[x][0], o[x][1], o[x][2], 0.0f));
-          }
+        const int i = (y - ext.y) * ew + (ring.x - ext.x);
+        float* const row_planes[6] = {plane_at(0, ring.x, y), plane_at(1, ring.x, y), plane_at(2, ring.x, y),
+                                      plane_at(3, ring.x, y), plane_at(4, ring.x, y), plane_at(5, ring.x, y)};
+        CompareRow(cmp + 8 * i, expected + i, frame_linear.ptr<cv::Vec3f>(y) + ring.x, ring.width, blur, row_planes);
+        // At the frame's edge the pixel is its own neighbour.
+        for (int c = 0; c < 6; ++c) {
+          if (ring.x == t.x) row_planes[c][-1] = row_planes[c][0];
+          if (ring.x + ring.width == t.x + t.width) row_planes[c][ring.width] = row_planes[c][ring.width - 1];
         }
       }
 
@@ -476,8 +631,11 @@ Status Composite(const cv::Mat& frame_linear,
       for (int y = t.y; y < t.y + t.height; ++y) {
         const int yy = y - ext.y;
         // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
-        const float* row[3] = {cmp + 8 * std::max(yy - 1, 0) * ew, cmp + 8 * yy * ew,
-                               cmp + 8 * std::min(yy + 1, ext.height - 1) * ew};
+        const int above = ext.y + std::max(yy - 1, 0), below = ext.y + std::min(yy + 1, ext.height - 1);
+        const float* const e[3][3] = {{plane_at(0, t.x, above), plane_at(1, t.x, above), plane_at(2, t.x, above)},
+                                      {plane_at(0, t.x, y), plane_at(1, t.x, y), plane_at(2, t.x, y)},
+                                      {plane_at(0, t.x, below), plane_at(1, t.x, below), plane_at(2, t.x, below)}};
+        const float* const o[3] = {plane_at(3, t.x, y), plane_at(4, t.x, y), plane_at(5, t.x, y)};
         const cv::Vec4f* g = gain + yy * ew;
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
         const float* cov = field.coverage.ptr<float>(y);
@@ -487,36 +645,12 @@ Status Composite(const cv::Mat& frame_linear,
         cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
         cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
         cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
+        MatchRow(match_inputs, e, o, g + (t.x - ext.x), cov + t.x, fc + t.x, t.width, row_alpha);
         int hits = 0;  // Pixels of the row that take the insert.
-        for (int x = t.x; x < t.x + t.width; ++x) {
-          if (!(cov[x] > 0)) continue;
-          const int xx = x - ext.x;
-          const cv::Vec4f& gx = g[xx];
-          float match = 1.0f;
-          if (options.keep_occluders) {
-            // The residual is the smallest over the expected colours of the pixel and its four
-            // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it
-            // is relative to the local light level (L times the texton's mean colour), so dark
-            // pattern parts are not over-weighted.
-            const int xl = std::max(xx - 1, 0), xr = std::min(xx + 1, ew - 1);
-            const v_float32x4 o = cv::v_load(row[1] + 8 * xx + 4);
-            v_float32x4 d0 = cv::v_abs(o - cv::v_load(row[1] + 8 * xx));
-            v_float32x4 d1 = cv::v_abs(o - cv::v_load(row[0] + 8 * xx));
-            v_float32x4 d2 = cv::v_abs(o - cv::v_load(row[2] + 8 * xx));
-            v_float32x4 d3 = cv::v_abs(o - cv::v_load(row[1] + 8 * xl));
-            const v_float32x4 d4 = cv::v_abs(o - cv::v_load(row[1] + 8 * xr));
-            // Four channel sums at once (the fourth lanes are 0).
-            v_float32x4 t0, t1, t2, t3;
-            cv::v_transpose4x4(d0, d1, d2, d3, t0, t1, t2, t3);
-            const float best = std::min(cv::v_reduce_min((t0 + t1) + (t2 + t3)), cv::v_reduce_sum(d4));
-            float den = 0;
-            for (int c = 0; c < 3; ++c) den += gx[c] * median_mean[c] + eps;
-            const float r = best / den;
-            const float tt = std::clamp((r - ramp_start[fc[x]]) * ramp_scale[fc[x]], 0.0f, 1.0f);
-            match = 1.0f - tt * tt * (3 - 2 * tt);
-          }
-          const float alpha = cov[x] * match;
+        for (int k = 0; k < t.width; ++k) {
+          const float alpha = row_alpha[k];
           if (alpha <= 0) continue;
+          const int x = t.x + k;
           hit_x[hits] = x;
           hit_alpha[hits] = alpha;
           hit_a[hits] = ab[x][0];
