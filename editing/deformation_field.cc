@@ -468,7 +468,11 @@ void ComputeDeformationField(const LatticeSurface& surface,
         constexpr double kEps = -1e-7;
         // Along a row the three barycentric weights are linear in x: l = p + q x. The span where
         // all are >= kEps, widened by a pixel against rounding, bounds the pixels to test.
-        const double q1 = double(C.y - A.y) * inv, q2 = -double(B.y - A.y) * inv;
+        const double q1 = double(C.y - A.y) * inv, q2 = -double(B.y - A.y) * inv, q3 = -q1 - q2;
+        // The span's ends are (kEps - p) / q: the reciprocals once per triangle (the span is
+        // widened by a pixel, so their rounding does not matter).
+        auto reciprocal = [](double q) { return std::abs(q) < 1e-12 ? 0.0 : 1.0 / q; };
+        const double r1 = reciprocal(q1), r2 = reciprocal(q2), r3 = reciprocal(q3);
         for (int y = y0; y <= y1; ++y) {
           cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
           int* fc = field.facet.ptr<int>(y);
@@ -476,21 +480,21 @@ void ComputeDeformationField(const LatticeSurface& surface,
           const double p2 = -A.x * q2 + (y - A.y) * double(B.x - A.x) * inv;
           double lo = x0, hi = x1;
           bool empty = false;
-          auto clip = [&](double p, double q) {  // p + q x >= kEps.
+          auto clip = [&](double p, double q, double r) {  // p + q x >= kEps; r = 1 / q.
             if (std::abs(q) < 1e-12) {
               empty |= p < kEps - 1e-6;
               return;
             }
-            const double bound = (kEps - p) / q;
+            const double bound = (kEps - p) * r;
             if (q > 0) {
               lo = std::max(lo, bound);
             } else {
               hi = std::min(hi, bound);
             }
           };
-          clip(p1, q1);
-          clip(p2, q2);
-          clip(1 - p1 - p2, -q1 - q2);
+          clip(p1, q1, r1);
+          clip(p2, q2, r2);
+          clip(1 - p1 - p2, q3, r3);
           if (empty || !(lo <= hi + 2)) continue;
           const int xs = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
           const int xe = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
