@@ -114,8 +114,8 @@ constexpr int kMaxTileRow = kTileCols + 2 * 26;
 // Pass 1 over one row of n <= kMaxTileRow pixels: gain[x] = L, expected[x] = E = min(L M, clip)
 // and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). The same bilinear lookups as
 // SampleGain and SampleTexton, written as loops over the row's pixels, one per step (texel
-// coordinates, then the lookups channel by channel), which the compiler vectorises, with
-// gathers where the processor has them (editing/vector_dispatch.h).
+// coordinates, then the lookups channel by channel), which the compiler vectorises (AVX2 where
+// the processor has it, editing/vector_dispatch.h).
 NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
                                                                    const cv::Vec2f* ab,
                                                                    const float* cov,

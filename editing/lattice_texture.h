@@ -59,7 +59,7 @@ class LatticeTexture {
 
   // Periodic placements: SampleAtLod(a[k], b[k], lod[k], &st) for k < n, into rgba[4 k ..] and
   // st[2 k ..], with the same arithmetic, as loops over the pixels that the compiler vectorises
-  // (with gathers where the processor has them). The per-pixel path of the compositor.
+  // (AVX2 where the processor has it). The per-pixel path of the compositor.
   void SampleRow(const float* a, const float* b, const float* lod, int n, float* rgba, float* st) const;
 
   // Nuke-convention ST coordinates of (a, b).
@@ -118,7 +118,7 @@ class LatticeTexture {
   std::vector<cv::Mat> levels_;  // CV_32FC4, level 0 full size, each half the previous.
   std::vector<LevelView> views_;  // Into levels_' pixels (shared by copies of the Mats).
   // All levels' texels back to back (RGBA floats, rows unpadded) with each level's first
-  // float and size, for SampleRow's gathers.
+  // float and size, for SampleRow's indexed loads.
   std::vector<float> packed_;
   std::vector<int> packed_offset_, packed_w_, packed_h_;
   // The placement in single precision, for the periodic per-pixel path.
