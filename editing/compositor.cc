@@ -60,41 +60,15 @@ struct Padded {
       for (int x = 0; x < w; ++x) o[x] = cv::Vec4f(r[x][0], r[x][1], r[x][2], 0.0f);
     }
   }
-  const float* at(int x, int y) const { return px[static_cast<size_t>(y) * w + x].val; }
 };
 
+// Bilinear between four texels of four floats: along x on both rows, then between the rows.
 inline v_float32x4 Lerp2(const float* p00, const float* p01, const float* p10, const float* p11,
                          float tx, float ty) {
   const v_float32x4 wx0 = cv::v_setall_f32(1 - tx), wx1 = cv::v_setall_f32(tx);
   const v_float32x4 top = cv::v_load(p00) * wx0 + cv::v_load(p01) * wx1;
   const v_float32x4 bottom = cv::v_load(p10) * wx0 + cv::v_load(p11) * wx1;
   return top * cv::v_setall_f32(1 - ty) + bottom * cv::v_setall_f32(ty);
-}
-
-// LightingField::Sample on the padded gain: bilinear, the canvas edge extended outwards.
-inline v_float32x4 SampleGain(const Padded& g, const LatticeCanvas& canvas, float a, float b) {
-  const int s = canvas.s;
-  const float fx = (a - canvas.i_begin) * s - 0.5f, fy = (b - canvas.j_begin) * s - 0.5f;
-  const int w = g.w, h = g.h;
-  const float cx = std::clamp(fx, 0.0f, float(w - 1)), cy = std::clamp(fy, 0.0f, float(h - 1));
-  const int x0 = std::min(static_cast<int>(cx), w - 1), y0 = std::min(static_cast<int>(cy), h - 1);
-  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-  return Lerp2(g.at(x0, y0), g.at(x1, y0), g.at(x0, y1), g.at(x1, y1), cx - x0, cy - y0);
-}
-
-// Bilinear, periodic sample of the padded median texton at lattice coordinates (a, b).
-inline v_float32x4 SampleTexton(const Padded& m, float a, float b) {
-  const int w = m.w, h = m.h;
-  const float x = (a - FloorToInt(a)) * w - 0.5f, y = (b - FloorToInt(b)) * h - 0.5f;
-  int x0 = FloorToInt(x), y0 = FloorToInt(y);
-  const float tx = x - x0, ty = y - y0;
-  int x1 = x0 + 1, y1 = y0 + 1;
-  // The fraction is in [0, 1) (exact in float), so x0 is in [-1, w - 1]: one wrap suffices.
-  if (x0 < 0) x0 += w;
-  if (x1 >= w) x1 -= w;
-  if (y0 < 0) y0 += h;
-  if (y1 >= h) y1 -= h;
-  return Lerp2(m.at(x0, y0), m.at(x1, y0), m.at(x0, y1), m.at(x1, y1), tx, ty);
 }
 
 // Pass 1's lookup tables: the gain canvas and the median texton, padded to four floats per
@@ -112,10 +86,11 @@ struct ExpectedTables {
 constexpr int kMaxTileRow = kTileCols + 2 * 26;
 
 // Pass 1 over one row of n <= kMaxTileRow pixels: gain[x] = L, expected[x] = E = min(L M, clip)
-// and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). The same bilinear lookups as
-// SampleGain and SampleTexton, written as loops over the row's pixels, one per step (texel
-// coordinates, then the lookups channel by channel), which the compiler vectorises (AVX2 where
-// the processor has it, editing/vector_dispatch.h).
+// and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). L is LightingField::Sample (bilinear,
+// the canvas edge extended outwards), M the median texton's bilinear, periodic sample. The
+// texel coordinates in a loop over the row's pixels that the compiler vectorises (AVX2 where
+// the processor has it, editing/vector_dispatch.h), then the lookups, a texel's three channels
+// one 4-float load.
 NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
                                                                    const cv::Vec2f* ab,
                                                                    const float* cov,
@@ -126,7 +101,6 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
                                                                    float* blur_in) {
   alignas(32) int gi[4][kMaxTileRow], mi[4][kMaxTileRow];
   alignas(32) float gtx[kMaxTileRow], gty[kMaxTileRow], mtx[kMaxTileRow], mty[kMaxTileRow];
-  alignas(32) float L[3][kMaxTileRow], E[3][kMaxTileRow];
   NRT_DCHECK(n <= kMaxTileRow);
   const int gw = t.gain_w, gh = t.gain_h, mw = t.median_w, mh = t.median_h;
   const float* abf = ab[0].val;
@@ -160,85 +134,31 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
     mi[2][x] = 4 * (v1 * mw + u0);
     mi[3][x] = 4 * (v1 * mw + u1);
   }
-  for (int c = 0; c < 3; ++c) {
-    const float* g = t.gain + c;
-    const float* m = t.median + c;
-    float* lc = L[c];
-    float* ec = E[c];
-    for (int x = 0; x < n; ++x) {
-      const float tx = gtx[x], ty = gty[x];
-      const float l = (g[gi[0][x]] * (1 - tx) + g[gi[1][x]] * tx) * (1 - ty) +
-                      (g[gi[2][x]] * (1 - tx) + g[gi[3][x]] * tx) * ty;
-      const float sx = mtx[x], sy = mty[x];
-      const float albedo = (m[mi[0][x]] * (1 - sx) + m[mi[1][x]] * sx) * (1 - sy) +
-                           (m[mi[2][x]] * (1 - sx) + m[mi[3][x]] * sx) * sy;
-      lc[x] = l;
-      // The camera clips where the light times the albedo exceeds its white: so does the
-      // expected colour, or a clipped highlight would look like an occluder.
-      ec[x] = std::min(l * albedo, t.clip);
-    }
-  }
-  // Back to pixels: four at a time through 4 x 4 transposes (uncovered pixels take the neutral
-  // values by selects), the rest one by one.
-  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f);
-  const v_float32x4 full = cv::v_setall_f32(kFullCoverage);
-  int x = 0;
-  for (; x + 4 <= n; x += 4) {
-    const v_float32x4 c = cv::v_load(cov + x);
-    const v_float32x4 on = c > zero;
-    const v_float32x4 wt = cv::v_select(c >= full, one, zero);
-    v_float32x4 l[3], e[3], we[3], wo[3];
-    for (int k = 0; k < 3; ++k) {
-      l[k] = cv::v_select(on, cv::v_load(L[k] + x), one);
-      e[k] = cv::v_select(on, cv::v_load(E[k] + x), zero);
-      we[k] = e[k] * wt;
-    }
-    const float* o = obs[x].val;  // 12 floats of 4 pixels, read as three vectors.
-    v_float32x4 o0, o1, o2;
-    cv::v_load_deinterleave(o, o0, o1, o2);
-    wo[0] = o0 * wt;
-    wo[1] = o1 * wt;
-    wo[2] = o2 * wt;
-    v_float32x4 p0, p1, p2, p3;
-    cv::v_transpose4x4(l[0], l[1], l[2], zero, p0, p1, p2, p3);
-    cv::v_store(gain[x].val, p0);
-    cv::v_store(gain[x + 1].val, p1);
-    cv::v_store(gain[x + 2].val, p2);
-    cv::v_store(gain[x + 3].val, p3);
-    cv::v_transpose4x4(e[0], e[1], e[2], zero, p0, p1, p2, p3);
-    cv::v_store(expected[x].val, p0);
-    cv::v_store(expected[x + 1].val, p1);
-    cv::v_store(expected[x + 2].val, p2);
-    cv::v_store(expected[x + 3].val, p3);
-    float* w_in = blur_in + 8 * x;
-    cv::v_transpose4x4(we[0], we[1], we[2], wt, p0, p1, p2, p3);
-    cv::v_store(w_in, p0);
-    cv::v_store(w_in + 8, p1);
-    cv::v_store(w_in + 16, p2);
-    cv::v_store(w_in + 24, p3);
-    cv::v_transpose4x4(wo[0], wo[1], wo[2], zero, p0, p1, p2, p3);
-    cv::v_store(w_in + 4, p0);
-    cv::v_store(w_in + 12, p1);
-    cv::v_store(w_in + 20, p2);
-    cv::v_store(w_in + 28, p3);
-  }
-  for (; x < n; ++x) {
+  // The lookups: a texel's three channels are one 4-float load.
+  const v_float32x4 clip = cv::v_setall_f32(t.clip), zero = cv::v_setzero_f32();
+  const v_float32x4 neutral(1, 1, 1, 0);
+  for (int x = 0; x < n; ++x) {
     float* w_in = blur_in + 8 * x;
     if (!(cov[x] > 0)) {
-      gain[x] = cv::Vec4f(1, 1, 1, 0);
-      expected[x] = cv::Vec4f(0, 0, 0, 0);
-      for (int k = 0; k < 8; ++k) w_in[k] = 0;
+      cv::v_store(gain[x].val, neutral);
+      cv::v_store(expected[x].val, zero);
+      cv::v_store(w_in, zero);
+      cv::v_store(w_in + 4, zero);
       continue;
     }
+    const v_float32x4 L = Lerp2(t.gain + gi[0][x], t.gain + gi[1][x], t.gain + gi[2][x], t.gain + gi[3][x],
+                                gtx[x], gty[x]);
+    const v_float32x4 albedo = Lerp2(t.median + mi[0][x], t.median + mi[1][x], t.median + mi[2][x],
+                                     t.median + mi[3][x], mtx[x], mty[x]);
+    // The camera clips where the light times the albedo exceeds its white: so does the
+    // expected colour, or a clipped highlight would look like an occluder.
+    const v_float32x4 e = cv::v_min(L * albedo, clip);
+    cv::v_store(gain[x].val, L);
+    cv::v_store(expected[x].val, e);
     const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
-    gain[x] = cv::Vec4f(L[0][x], L[1][x], L[2][x], 0);
-    expected[x] = cv::Vec4f(E[0][x], E[1][x], E[2][x], 0);
-    for (int c = 0; c < 3; ++c) {
-      w_in[c] = E[c][x] * wt;
-      w_in[4 + c] = obs[x][c] * wt;
-    }
-    w_in[3] = wt;
-    w_in[7] = 0;
+    const v_float32x4 wv = cv::v_setall_f32(wt);
+    cv::v_store(w_in, e * wv + v_float32x4(0, 0, 0, wt));
+    cv::v_store(w_in + 4, v_float32x4(obs[x][0], obs[x][1], obs[x][2], 0.0f) * wv);
   }
 }
 

@@ -147,8 +147,7 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
   const int* level_h = packed_h_.data();
   const int* level_offset = packed_offset_.data();
   alignas(32) int idx[2][4][kChunk];
-  // Local arrays, so that the lookups provably do not alias the output.
-  alignas(32) float tx[2][kChunk], ty[2][kChunk], upper[kChunk], blend[kChunk];
+  alignas(32) float tx[2][kChunk], ty[2][kChunk], upper[kChunk];
   for (int begin = 0; begin < n; begin += kChunk) {
     const int m = std::min(kChunk, n - begin);
     // Texel coordinates at the two mip levels around lod (SamplePeriodicAtLod).
@@ -181,18 +180,17 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
         idx[s][3][k] = offset + 4 * (y1 * w + x1);
       }
     }
-    // Bilinear at both levels and the blend, channel by channel.
-    for (int c = 0; c < 4; ++c) {
-      const float* p = packed_.data() + c;
-      float* out = rgba + 4 * begin + c;
-      for (int k = 0; k < m; ++k) {
-        const float s0 = (p[idx[0][0][k]] * (1 - tx[0][k]) + p[idx[0][1][k]] * tx[0][k]) * (1 - ty[0][k]) +
-                         (p[idx[0][2][k]] * (1 - tx[0][k]) + p[idx[0][3][k]] * tx[0][k]) * ty[0][k];
-        const float s1 = (p[idx[1][0][k]] * (1 - tx[1][k]) + p[idx[1][1][k]] * tx[1][k]) * (1 - ty[1][k]) +
-                         (p[idx[1][2][k]] * (1 - tx[1][k]) + p[idx[1][3][k]] * tx[1][k]) * ty[1][k];
-        blend[k] = s0 * (1 - upper[k]) + s1 * upper[k];
-      }
-      for (int k = 0; k < m; ++k) out[4 * k] = blend[k];
+    // Bilinear at both levels and the blend: a texel's four channels are one load.
+    const float* p = packed_.data();
+    for (int k = 0; k < m; ++k) {
+      auto bilinear = [&](int s) {
+        const cv::v_float32x4 wx0 = cv::v_setall_f32(1 - tx[s][k]), wx1 = cv::v_setall_f32(tx[s][k]);
+        const cv::v_float32x4 top = cv::v_load(p + idx[s][0][k]) * wx0 + cv::v_load(p + idx[s][1][k]) * wx1;
+        const cv::v_float32x4 bottom = cv::v_load(p + idx[s][2][k]) * wx0 + cv::v_load(p + idx[s][3][k]) * wx1;
+        return top * cv::v_setall_f32(1 - ty[s][k]) + bottom * cv::v_setall_f32(ty[s][k]);
+      };
+      cv::v_store(rgba + 4 * (begin + k),
+                  bilinear(0) * cv::v_setall_f32(1 - upper[k]) + bilinear(1) * cv::v_setall_f32(upper[k]));
     }
   }
 }

@@ -58,8 +58,9 @@ class LatticeTexture {
   cv::Vec4f SampleAtLod(float a, float b, float lod, cv::Vec2f* st) const;
 
   // Periodic placements: SampleAtLod(a[k], b[k], lod[k], &st) for k < n, into rgba[4 k ..] and
-  // st[2 k ..], with the same arithmetic, as loops over the pixels that the compiler vectorises
-  // (AVX2 where the processor has it). The per-pixel path of the compositor.
+  // st[2 k ..], with the same arithmetic: the texel coordinates in a loop over the pixels that
+  // the compiler vectorises (AVX2 where the processor has it), then each texel's four channels
+  // in one load. The per-pixel path of the compositor.
   void SampleRow(const float* a, const float* b, const float* lod, int n, float* rgba, float* st) const;
 
   // Nuke-convention ST coordinates of (a, b).
