@@ -243,16 +243,22 @@ void LatticeSurface::MapSamples(int cell, int s, cv::Point2f* out) const {
   }
   std::vector<std::array<double, 4>> w(s);
   for (int x = 0; x < s; ++x) CatmullRomWeights((x + 0.5) / s, w[x].data());
+  // Map's inner sums along u do not depend on v: computed once per column (the same
+  // operations in the same order, so the same values), each sample is then four terms.
+  std::vector<std::array<cv::Point2d, 4>> rows(s);
+  for (int x = 0; x < s; ++x) {
+    const double* wu = w[x].data();
+    for (int l = 0; l < 4; ++l) {
+      cv::Point2d row(0, 0);
+      for (int k = 0; k < 4; ++k) row += wu[k] * p[l][k];
+      rows[x][l] = row;
+    }
+  }
   for (int y = 0; y < s; ++y) {
     const double* wv = w[y].data();
     for (int x = 0; x < s; ++x) {
-      const double* wu = w[x].data();
       cv::Point2d q(0, 0);
-      for (int l = 0; l < 4; ++l) {
-        cv::Point2d row(0, 0);
-        for (int k = 0; k < 4; ++k) row += wu[k] * p[l][k];
-        q += wv[l] * row;
-      }
+      for (int l = 0; l < 4; ++l) q += wv[l] * rows[x][l];
       out[y * s + x] = cv::Point2f(static_cast<float>(q.x), static_cast<float>(q.y));
     }
   }
