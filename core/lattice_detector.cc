@@ -620,13 +620,7 @@ class Grower {
     const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
     if (cv::countNonZero(valid) < options_.min_inside_fraction * valid.total()) return;
     c->ncc = ZeroMeanNcc(texton, template_, valid);
-    cv::Scalar mean_t, std_t, mean_c, std_c;
-    cv::meanStdDev(template_, mean_t, std_t);
-    cv::meanStdDev(texton, mean_c, std_c, valid);
-    const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
-    c->valid = c->ncc >= options_.min_corner_mode_ncc &&
-               contrast >= options_.min_contrast_ratio &&
-               contrast <= 1.0 / options_.min_contrast_ratio;
+    c->valid = c->ncc >= options_.min_corner_mode_ncc && ContrastLikeTemplate(texton, valid);
   }
 
   void Evaluate(Candidate* c) const {
@@ -659,15 +653,8 @@ class Grower {
     cv::Mat valid;
     const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
     c->ncc = ZeroMeanNcc(texton, template_, valid);
-    // Contrast: NCC ignores it, so a faint background texture can correlate with the template
-    // after the warp's freedom; the pattern's own textons keep a comparable contrast.
-    cv::Scalar mean_t, std_t, mean_c, std_c;
-    cv::meanStdDev(template_, mean_t, std_t);
-    cv::meanStdDev(texton, mean_c, std_c, valid);
-    const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
     c->valid = c->ncc >= std::max(options_.min_ncc, relative_ncc_floor_) &&
-               contrast >= options_.min_contrast_ratio &&
-               contrast <= 1.0 / options_.min_contrast_ratio;
+               ContrastLikeTemplate(texton, valid);
   }
 
   // Searches for the pattern beyond a crease (DetectOptions::cross_creases) and adds what it
@@ -766,12 +753,18 @@ class Grower {
     cv::Mat valid;
     const cv::Mat texton = ExtractAlignedTexton(gray_, *quad, template_size_, &valid);
     *ncc = ZeroMeanNcc(texton, template_, valid);
+    return *ncc >= std::max(options_.min_ncc, relative_ncc_floor_) && ContrastLikeTemplate(texton, valid);
+  }
+
+  // Contrast validation: NCC ignores contrast, so a faint background texture can correlate
+  // with the template after the warp's freedom; the pattern's own textons keep a comparable
+  // contrast (DetectOptions::min_contrast_ratio).
+  bool ContrastLikeTemplate(const cv::Mat& texton, const cv::Mat& valid) const {
     cv::Scalar mean_t, std_t, mean_c, std_c;
     cv::meanStdDev(template_, mean_t, std_t);
     cv::meanStdDev(texton, mean_c, std_c, valid);
     const double contrast = std_t[0] > 1e-9 ? std_c[0] / std_t[0] : 0.0;
-    return *ncc >= std::max(options_.min_ncc, relative_ncc_floor_) &&
-           contrast >= options_.min_contrast_ratio && contrast <= 1.0 / options_.min_contrast_ratio;
+    return contrast >= options_.min_contrast_ratio && contrast <= 1.0 / options_.min_contrast_ratio;
   }
 
   // The NCC a candidate needs relative to the known textons' (see DetectOptions). The known
