@@ -248,6 +248,24 @@ LatticeMotionPrior PredictedMotion(const std::vector<TextonTrack>& textons, cons
   return prior;
 }
 
+// Shared corners of a tight lattice: a seen texton's corner wins over an occluded
+// neighbour's guess. `T` has i, j, quad and visibility (Texton, TextonTrack).
+template <typename T>
+void ShareSeenCorners(std::vector<T>* textons) {
+  std::map<CellKey, cv::Point2d> point;
+  for (const T& t : *textons) {
+    if (t.visibility < kVisibleThreshold) continue;
+    for (int c = 0; c < 4; ++c) point[{t.i + kCornerDi[c], t.j + kCornerDj[c]}] = t.quad[c];
+  }
+  for (T& t : *textons) {
+    if (t.visibility >= kVisibleThreshold) continue;
+    for (int c = 0; c < 4; ++c) {
+      auto it = point.find({t.i + kCornerDi[c], t.j + kCornerDj[c]});
+      if (it != point.end()) t.quad[c] = it->second;
+    }
+  }
+}
+
 }  // namespace
 
 struct LatticeTracker::State {
@@ -768,21 +786,10 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     }
   }
   if (o.coupling == Coupling::kTight && n > 0) {
-    // Shared corners: a visible texton's corner wins over an occluded neighbour's guess.
-    std::map<CellKey, cv::Point2d> point;
-    for (int k = 0; k < n; ++k) {
-      if (visibility[k] < kVisibleThreshold) continue;
-      for (int c = 0; c < 4; ++c) {
-        point[{s.textons[k].i + kCornerDi[c], s.textons[k].j + kCornerDj[c]}] = refined.textons[k].quad[c];
-      }
-    }
-    for (int k = 0; k < n; ++k) {
-      if (visibility[k] >= kVisibleThreshold) continue;
-      for (int c = 0; c < 4; ++c) {
-        auto it = point.find({s.textons[k].i + kCornerDi[c], s.textons[k].j + kCornerDj[c]});
-        if (it != point.end()) refined.textons[k].quad[c] = it->second;
-      }
-    }
+    std::vector<Texton> judged = refined.textons;  // With this frame's visibility.
+    for (int k = 0; k < n; ++k) judged[k].visibility = visibility[k];
+    ShareSeenCorners(&judged);
+    for (int k = 0; k < n; ++k) refined.textons[k].quad = judged[k].quad;
   }
   std::vector<cv::Point2d> centres(n);
   std::vector<bool> visible(n);
@@ -888,9 +895,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         continue;
       }
       if (occluded != s.textons.end()) {
-        // Found again: it starts afresh where growth found it, as an entering texton does.
-        // (Keeping its old templates held an occluder's textons 0.09 px closer but the fold's
-        // came back later: re-acquired within 3 frames 0.46 against 0.75.)
+        // Found away from there (out from under a fold, on the other side of it): it starts
+        // afresh, as an entering texton does. (Keeping its templates, the fold's textons came
+        // back later: re-acquired within 3 frames 0.46 against 0.75.)
         *occluded = std::move(track);
         ++frame_stats.revived;
       } else {
@@ -901,21 +908,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   }
 
   if (frame_stats.revived > 0 && o.coupling == Coupling::kTight) {
-    // As after the visibility test: a seen texton's corner wins over an occluded neighbour's
-    // guess, here the revived ones' (the mesh averages shared corners, and a neighbour still
-    // hidden under a fold holds a guess from the other side of it).
-    std::map<CellKey, cv::Point2d> point;
-    for (const TextonTrack& t : s.textons) {
-      if (t.visibility < kVisibleThreshold) continue;
-      for (int c = 0; c < 4; ++c) point[{t.i + kCornerDi[c], t.j + kCornerDj[c]}] = t.quad[c];
-    }
-    for (TextonTrack& t : s.textons) {
-      if (t.visibility >= kVisibleThreshold) continue;
-      for (int c = 0; c < 4; ++c) {
-        auto it = point.find({t.i + kCornerDi[c], t.j + kCornerDj[c]});
-        if (it != point.end()) t.quad[c] = it->second;
-      }
-    }
+    // The revived textons' corners win too: the mesh averages shared corners, and a neighbour
+    // still hidden under a fold holds a guess from the other side of it.
+    ShareSeenCorners(&s.textons);
   }
   frame_stats.grow_ms = lap();
   Lattice out = s.CurrentLattice();
