@@ -51,7 +51,8 @@ std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<Cell
                                                              const std::vector<TextonBeyond>& found,
                                                              const CreaseLabelOptions& options) {
   std::vector<std::optional<CellKey>> labels(found.size());
-  std::vector<CellKey> shifts(found.size());
+  // Each label's displacement from the known side's continuation, in lattice units.
+  std::vector<cv::Point2d> displacements(found.size());
   std::map<std::pair<int, int>, std::vector<size_t>> groups;
   for (size_t k = 0; k < found.size(); ++k) groups[{found[k].di, found[k].dj}].push_back(k);
 
@@ -66,7 +67,6 @@ std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<Cell
     std::optional<Crease> crease = FitCrease(points, options);
     if (!crease) continue;
 
-    std::map<CellKey, int> votes;
     for (size_t k : members) {
       const TextonBeyond& f = found[k];
       auto it = known.find(f.source);
@@ -105,20 +105,28 @@ std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<Cell
       }
       if (!best) continue;
       labels[k] = best;
-      shifts[k] = {best->first - f.source.first - a0, best->second - f.source.second - b0};
-      ++votes[shifts[k]];
+      displacements[k] = {da - (best->first - f.source.first), db - (best->second - f.source.second)};
     }
-    // One crease, one shift: textons whose labels disagree with the majority are left out.
-    CellKey majority{0, 0};
+    // One crease, one displacement: a label whose displacement is half a cell or more from the
+    // majority's is left out (another label for the same texton moves it by a whole cell).
+    constexpr double kSameDisplacement = 0.5;
+    size_t majority = found.size();
     int most = 0;
-    for (const auto& [shift, count] : votes) {
-      if (count > most) {
-        most = count;
-        majority = shift;
+    for (size_t a : members) {
+      if (!labels[a]) continue;
+      int agree = 0;
+      for (size_t b : members) {
+        agree += labels[b] && cv::norm(displacements[a] - displacements[b]) < kSameDisplacement;
+      }
+      if (agree > most) {
+        most = agree;
+        majority = a;
       }
     }
     for (size_t k : members) {
-      if (labels[k] && shifts[k] != majority) labels[k].reset();
+      if (labels[k] && cv::norm(displacements[k] - displacements[majority]) >= kSameDisplacement) {
+        labels[k].reset();
+      }
     }
   }
 

@@ -46,7 +46,8 @@ struct TextonBeyond {
 
 // One label per found texton (nullopt where no crease explains it unambiguously). Found
 // textons are grouped by search direction; a group's crease is fitted through its distinct stop
-// points, and its labels must agree on one index shift (the majority's; the others get none).
+// points, and its labels must agree on one displacement (the majority's, to half a cell; the
+// others get none).
 std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<CellKey, Quad>& known,
                                                              const std::vector<TextonBeyond>& found,
                                                              const CreaseLabelOptions& options);
