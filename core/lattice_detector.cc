@@ -663,7 +663,6 @@ class Grower {
     UpdateRelativeNccFloor();
     struct Search {
       TextonBeyond path;
-      int steps = 0;
       bool valid = false;
     };
     std::vector<cv::Point2d> known_centres;
@@ -681,7 +680,6 @@ class Grower {
           s.path.dj = d.second;
           s.path.stop = QuadCentre(q) + step;
           s.path.quad = TranslatedQuad(q, step * k);
-          s.steps = k;
           if (!QuadInsideFrame(s.path.quad, gray_.size())) break;
           searches.push_back(s);
         }
@@ -691,9 +689,8 @@ class Grower {
       for (int k = range.start; k < range.end; ++k) {
         Search& s = searches[k];
         const Quad& source = known_.at(s.path.source);
-        double ncc = 0.0;
         s.valid = AlignAlone(SearchTranslation(s.path.quad, kCreaseSearchFraction), source,
-                             &s.path.quad, &ncc);
+                             &s.path.quad);
         // A texton of the known lattice itself is not beyond anything.
         for (const cv::Point2d& c : known_centres) {
           if (s.valid && cv::norm(QuadCentre(s.path.quad) - c) < 0.6 * QuadMeanSide(source)) {
@@ -731,7 +728,7 @@ class Grower {
 
   // Aligns `start` on its own and validates it as a candidate, with `reference`'s shape as the
   // expected one; the result in `quad`.
-  bool AlignAlone(const Quad& start, const Quad& reference, Quad* quad, double* ncc) const {
+  bool AlignAlone(const Quad& start, const Quad& reference, Quad* quad) const {
     Lattice one;
     Texton t;
     t.quad = start;
@@ -752,8 +749,8 @@ class Grower {
     }
     cv::Mat valid;
     const cv::Mat texton = ExtractAlignedTexton(gray_, *quad, template_size_, &valid);
-    *ncc = ZeroMeanNcc(texton, template_, valid);
-    return *ncc >= std::max(options_.min_ncc, relative_ncc_floor_) && ContrastLikeTemplate(texton, valid);
+    return ZeroMeanNcc(texton, template_, valid) >= std::max(options_.min_ncc, relative_ncc_floor_) &&
+           ContrastLikeTemplate(texton, valid);
   }
 
   // Contrast validation: NCC ignores contrast, so a faint background texture can correlate
