@@ -879,25 +879,27 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         }
       }
       const Quad previous = count > 0 ? TranslatedQuad(a.quad, -velocity * (1.0 / count)) : a.quad;
-      TextonTrack track = StartTrack(a, previous,
-                                     o.update.mode == TemplateMode::kSingle
-                                         ? s.median_template
-                                         : added_textons[a_index],
-                                     o);
       auto occluded = std::find_if(s.textons.begin(), s.textons.end(), [&](const TextonTrack& t) {
         return t.i == a.i && t.j == a.j;
       });
+      const bool revived = occluded != s.textons.end();
       // Found about where the tracker keeps it: its own visibility test brings it back, with
       // its templates.
-      if (occluded != s.textons.end() &&
-          cv::norm(QuadCentre(a.quad) - QuadCentre(occluded->quad)) <=
-              o.revive_min_shift_fraction * QuadMeanSide(a.quad)) {
+      if (revived && cv::norm(QuadCentre(a.quad) - QuadCentre(occluded->quad)) <=
+                         o.revive_min_shift_fraction * QuadMeanSide(a.quad)) {
         continue;
       }
-      if (occluded != s.textons.end()) {
-        // Found away from there (out from under a fold, on the other side of it): it starts
-        // afresh, as an entering texton does. (Keeping its templates, the fold's textons came
-        // back later: re-acquired within 3 frames 0.46 against 0.75.)
+      // Found away from there (out from under a fold, on the other side of it): it starts
+      // afresh from the lattice's median texton, so that growth's placement error is not copied
+      // into its templates (taken where growth put it, they held revived textons 2-3 px off:
+      // occluder 0.33 against 0.29 px; its old ones brought the fold's back later). An entering
+      // texton takes its own, warped with its neighbours.
+      TextonTrack track = StartTrack(a, previous,
+                                     o.update.mode == TemplateMode::kSingle || revived
+                                         ? s.median_template
+                                         : added_textons[a_index],
+                                     o);
+      if (revived) {
         *occluded = std::move(track);
         ++frame_stats.revived;
       } else {

@@ -134,7 +134,7 @@ struct TrackerOptions {
   bool revive_occluded = true;
   // Only where growth finds it at least this fraction of a side from where the tracker keeps
   // it; nearer, the tracker's own test brings it back with its templates (an occluder passed:
-  // occluder scene 0.54 -> 0.33 px at 0.1; the fold's come back 3 to 6 sides away).
+  // occluder scene 0.33 px at 0, 0.29 at 0.1; the fold's come back 3 to 6 sides away).
   double revive_min_shift_fraction = 0.1;
   // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
   // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
