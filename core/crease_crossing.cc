@@ -7,14 +7,6 @@
 namespace nrt {
 namespace {
 
-struct Basis {
-  cv::Point2d t1, t2;
-};
-
-Basis QuadBasis(const Quad& q) {
-  return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
-}
-
 // The crease through `points`: unit tangent and unit normal, or nullopt when the points do not
 // lie along a line.
 struct Crease {
@@ -72,16 +64,16 @@ std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<Cell
       auto it = known.find(f.source);
       if (it == known.end()) continue;
       const Quad& q = it->second;
-      const Basis b = QuadBasis(q);
-      const double det = b.t1.x * b.t2.y - b.t1.y * b.t2.x;
+      const auto [t1, t2] = QuadLatticeVectors(q);
+      const double det = t1.x * t2.y - t1.y * t2.x;
       const double side = QuadMeanSide(q);
       if (!(std::abs(det) > 1e-9) || !(side > 0)) continue;
       const cv::Point2d offset = QuadCentre(f.quad) - QuadCentre(q);
       // The normal points away from the known side, along this search's direction.
       cv::Point2d normal = crease->normal;
       if (normal.dot(f.stop - QuadCentre(q)) < 0) normal = -normal;
-      const double da = (offset.x * b.t2.y - offset.y * b.t2.x) / det;
-      const double db = (b.t1.x * offset.y - b.t1.y * offset.x) / det;
+      const double da = (offset.x * t2.y - offset.y * t2.x) / det;
+      const double db = (t1.x * offset.y - t1.y * offset.x) / det;
       // Every label within a few cells of the nearest: the hidden strip may be several wide.
       constexpr int kReach = 4;
       const int a0 = static_cast<int>(std::lround(da)), b0 = static_cast<int>(std::lround(db));
@@ -91,7 +83,7 @@ std::vector<std::optional<CellKey>> LabelTextonsAcrossCrease(const std::map<Cell
         for (int n = b0 - kReach; n <= b0 + kReach; ++n) {
           const CellKey cell{f.source.first + m, f.source.second + n};
           if (known.count(cell)) continue;
-          const cv::Point2d displacement = offset - (b.t1 * m + b.t2 * n);
+          const cv::Point2d displacement = offset - (t1 * m + t2 * n);
           const double along = std::abs(displacement.dot(crease->tangent));
           const double hidden = -displacement.dot(normal);
           if (along > options.max_slide_fraction * side) continue;

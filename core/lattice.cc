@@ -55,6 +55,23 @@ bool IsConvexQuad(const Quad& quad, double orientation) {
   return true;
 }
 
+std::pair<cv::Point2d, cv::Point2d> QuadLatticeVectors(const Quad& q) {
+  return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
+}
+
+bool ConvexQuadContains(const Quad& quad, const cv::Point2d& p) {
+  const cv::Point2d ring[4] = {quad[0], quad[1], quad[3], quad[2]};
+  int sign = 0;
+  for (int k = 0; k < 4; ++k) {
+    const double cross = Cross(ring[(k + 1) % 4] - ring[k], p - ring[k]);
+    const int s = cross > 0 ? 1 : cross < 0 ? -1 : 0;
+    if (s == 0) continue;
+    if (sign == 0) sign = s;
+    if (s != sign) return false;
+  }
+  return true;
+}
+
 bool QuadInsideFrame(const Quad& quad, cv::Size size) {
   for (const cv::Point2d& p : quad) {
     if (!(p.x >= -0.5 && p.y >= -0.5 && p.x <= size.width - 0.5 && p.y <= size.height - 0.5)) {

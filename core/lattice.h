@@ -47,6 +47,10 @@ double QuadArea(const Quad& quad);
 double QuadMeanSide(const Quad& quad);
 // `quad` moved by `d`.
 Quad TranslatedQuad(const Quad& quad, const cv::Point2d& d);
+// The quad's lattice vectors: t1 the mean of c1c2 and c3c4, t2 the mean of c1c3 and c2c4.
+std::pair<cv::Point2d, cv::Point2d> QuadLatticeVectors(const Quad& quad);
+// Whether `p` lies inside (or on) the convex quad c1 c2 c4 c3, either orientation.
+bool ConvexQuadContains(const Quad& quad, const cv::Point2d& p);
 // +1 or -1: which way c1 -> c2 -> c4 turns (the lattice's handedness in the image).
 double QuadOrientation(const Quad& quad);
 // A convex quad c1 c2 c4 c3 turning as `orientation` (+1 or -1) says.

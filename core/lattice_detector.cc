@@ -24,29 +24,6 @@ namespace {
 // tried: any lattice phase is then within reach.
 constexpr double kCreaseSearchFraction = 0.55;
 
-// A quad's two lattice vectors, each the mean of its two opposite sides.
-struct Basis {
-  cv::Point2d t1, t2;
-};
-Basis QuadBasis(const Quad& q) {
-  return {(q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5};
-}
-
-// Whether `p` lies inside convex quad `q` (corners c1, c2, c4, c3 around it).
-bool InsideConvexQuad(const Quad& q, const cv::Point2d& p) {
-  const cv::Point2d ring[4] = {q[0], q[1], q[3], q[2]};
-  int sign = 0;
-  for (int k = 0; k < 4; ++k) {
-    const cv::Point2d a = ring[k], b = ring[(k + 1) % 4];
-    const double cross = (b - a).cross(p - a);
-    const int s = cross > 0 ? 1 : cross < 0 ? -1 : 0;
-    if (s == 0) continue;
-    if (sign == 0) sign = s;
-    if (s != sign) return false;
-  }
-  return true;
-}
-
 // Sides in the order c1c2, c3c4 (along t1) and c1c3, c2c4 (along t2).
 std::array<double, 4> Sides(const Quad& q) {
   return {
@@ -331,16 +308,13 @@ class Grower {
     }
     if (count == 0) return;  // DetectLattice always trusts at least c1 or a snapped corner.
     offset *= 1.0 / count;
-    auto basis = [](const Quad& q) {
-      return std::make_pair((q[1] - q[0] + q[3] - q[2]) * 0.5, (q[2] - q[0] + q[3] - q[1]) * 0.5);
-    };
-    const auto [t1, t2] = basis(q0);
+    const auto [t1, t2] = QuadLatticeVectors(q0);
     const double det = t1.x * t2.y - t1.y * t2.x;
     if (std::abs(det) < 1e-9) return;
     const double da = (offset.x * t2.y - offset.y * t2.x) / det;
     const double db = (t1.x * offset.y - t1.y * offset.x) / det;
     for (auto& [cell, quad] : known_) {
-      const auto [u1, u2] = basis(quad);
+      const auto [u1, u2] = QuadLatticeVectors(quad);
       const cv::Point2d shift = u1 * da + u2 * db;
       for (cv::Point2d& p : quad) p -= shift;
     }
@@ -384,8 +358,8 @@ class Grower {
       auto it = known_.find({cell.first + d.first, cell.second + d.second});
       if (it == known_.end()) continue;
       const Quad& q = it->second;
-      const cv::Point2d step = d.first != 0 ? (q[1] - q[0] + q[3] - q[2]) * (-0.5 * d.first)
-                                            : (q[2] - q[0] + q[3] - q[1]) * (-0.5 * d.second);
+      const auto [t1, t2] = QuadLatticeVectors(q);
+      const cv::Point2d step = d.first != 0 ? t1 * -d.first : t2 * -d.second;
       for (int k = 0; k < 4; ++k) sum[k] += q[k] + step;
       ++n;
     }
@@ -636,25 +610,35 @@ class Grower {
     const cv::Point2d predicted_centre = QuadCentre(c->quad);
     const double side = QuadMeanSide(c->quad);
     c->quad = SearchTranslation(c->quad);
-    Lattice one;
-    Texton t;
-    t.quad = c->quad;
-    one.textons.push_back(t);
-    TextonMesh mesh = TextonMesh::FromLattice(one, Coupling::kLoose);
-    const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
-    c->quad = mesh.Quad(0);
-    if (aligned.cell_valid_fraction[0] < options_.min_inside_fraction) return;
-    // A candidate that slid most of a texton away has locked onto its neighbour (or onto the
-    // pattern from the background): it is not this cell.
-    if (cv::norm(QuadCentre(c->quad) - predicted_centre) > 0.4 * side) return;
+    if (!AlignCandidate(&c->quad, predicted_centre, side)) return;
     if (!QuadInsideFrame(c->quad, gray_.size()) || !ShapeAgreesWithNeighbours(c->cell, c->quad)) {
       return;
     }
+    c->valid = LooksLikeTemplate(c->quad, &c->ncc);
+  }
+
+  // Aligns `quad` on its own to the template. False when it ends with samples outside the
+  // frame, or more than 0.4 of `side` from `anchor`: a candidate that slid most of a texton
+  // away has locked onto its neighbour (or onto the pattern from the background).
+  bool AlignCandidate(Quad* quad, const cv::Point2d& anchor, double side) const {
+    Lattice one;
+    Texton t;
+    t.quad = *quad;
+    one.textons.push_back(t);
+    TextonMesh mesh = TextonMesh::FromLattice(one, Coupling::kLoose);
+    const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
+    *quad = mesh.Quad(0);
+    return aligned.cell_valid_fraction[0] >= options_.min_inside_fraction &&
+           cv::norm(QuadCentre(*quad) - anchor) <= 0.4 * side;
+  }
+
+  // Appearance validation of an aligned candidate: NCC with the template at the floor
+  // (DetectOptions::min_ncc, and the relative floor once it is set) and a comparable contrast.
+  bool LooksLikeTemplate(const Quad& quad, double* ncc) const {
     cv::Mat valid;
-    const cv::Mat texton = ExtractAlignedTexton(gray_, c->quad, template_size_, &valid);
-    c->ncc = ZeroMeanNcc(texton, template_, valid);
-    c->valid = c->ncc >= std::max(options_.min_ncc, relative_ncc_floor_) &&
-               ContrastLikeTemplate(texton, valid);
+    const cv::Mat texton = ExtractAlignedTexton(gray_, quad, template_size_, &valid);
+    *ncc = ZeroMeanNcc(texton, template_, valid);
+    return *ncc >= std::max(options_.min_ncc, relative_ncc_floor_) && ContrastLikeTemplate(texton, valid);
   }
 
   // Searches for the pattern beyond a crease (DetectOptions::cross_creases) and adds what it
@@ -669,10 +653,10 @@ class Grower {
     for (const auto& [cell, quad] : known_) known_centres.push_back(QuadCentre(quad));
     std::vector<Search> searches;
     for (const auto& [cell, q] : known_) {
-      const Basis b = QuadBasis(q);
+      const auto [t1, t2] = QuadLatticeVectors(q);
       for (const auto& d : {CellKey{1, 0}, CellKey{-1, 0}, CellKey{0, 1}, CellKey{0, -1}}) {
         if (known_.count({cell.first + d.first, cell.second + d.second})) continue;
-        const cv::Point2d step = d.first != 0 ? b.t1 * d.first : b.t2 * d.second;
+        const cv::Point2d step = d.first != 0 ? t1 * d.first : t2 * d.second;
         for (int k = 2; k <= options_.crease_search_steps; ++k) {
           Search s;
           s.path.source = cell;
@@ -729,16 +713,8 @@ class Grower {
   // Aligns `start` on its own and validates it as a candidate, with `reference`'s shape as the
   // expected one; the result in `quad`.
   bool AlignAlone(const Quad& start, const Quad& reference, Quad* quad) const {
-    Lattice one;
-    Texton t;
-    t.quad = start;
-    one.textons.push_back(t);
-    TextonMesh mesh = TextonMesh::FromLattice(one, Coupling::kLoose);
-    const MeshAlignResult aligned = AlignMesh(pyramid_, bank_, options_.candidate_align, &mesh);
-    *quad = mesh.Quad(0);
-    const double side = QuadMeanSide(reference);
-    if (aligned.cell_valid_fraction[0] < options_.min_inside_fraction) return false;
-    if (cv::norm(QuadCentre(*quad) - QuadCentre(start)) > 0.4 * side) return false;
+    *quad = start;
+    if (!AlignCandidate(quad, QuadCentre(start), QuadMeanSide(reference))) return false;
     if (!QuadInsideFrame(*quad, gray_.size()) || !IsConvexQuad(*quad, orientation_)) return false;
     const std::array<double, 4> sides = Sides(*quad), expected = Sides(reference);
     for (int k = 0; k < 4; ++k) {
@@ -747,10 +723,8 @@ class Grower {
     if (std::abs(QuadArea(*quad) - QuadArea(reference)) > options_.max_area_change * QuadArea(reference)) {
       return false;
     }
-    cv::Mat valid;
-    const cv::Mat texton = ExtractAlignedTexton(gray_, *quad, template_size_, &valid);
-    return ZeroMeanNcc(texton, template_, valid) >= std::max(options_.min_ncc, relative_ncc_floor_) &&
-           ContrastLikeTemplate(texton, valid);
+    double ncc = 0.0;
+    return LooksLikeTemplate(*quad, &ncc);
   }
 
   // Contrast validation: NCC ignores contrast, so a faint background texture can correlate
@@ -819,7 +793,7 @@ class Grower {
     const cv::Point2d centre = QuadCentre(c.quad);
     for (const auto& [cell, quad] : known_) {
       if (cell == c.cell) continue;
-      if (InsideConvexQuad(quad, centre) || InsideConvexQuad(c.quad, QuadCentre(quad))) return true;
+      if (ConvexQuadContains(quad, centre) || ConvexQuadContains(c.quad, QuadCentre(quad))) return true;
     }
     return false;
   }

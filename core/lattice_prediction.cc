@@ -39,8 +39,8 @@ std::optional<Quad> PredictQuad(const std::map<CellKey, Quad>& known, int i, int
     } else {
       // Translate the neighbour by its own lattice vector pointing towards (i, j).
       const Quad& q = near->second;
-      const cv::Point2d step = d[0] != 0 ? (q[1] - q[0] + q[3] - q[2]) * (-0.5 * d[0])
-                                         : (q[2] - q[0] + q[3] - q[1]) * (-0.5 * d[1]);
+      const auto [t1, t2] = QuadLatticeVectors(q);
+      const cv::Point2d step = d[0] != 0 ? t1 * -d[0] : t2 * -d[1];
       for (int k = 0; k < 4; ++k) predicted[k] = q[k] + step;
     }
     for (int k = 0; k < 4; ++k) sum[k] += predicted[k];

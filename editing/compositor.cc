@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/texel_taps.h"
 #include "editing/vector_dispatch.h"
 
 #if defined(__linux__)
@@ -30,12 +31,6 @@ constexpr float kFullCoverage = 0.999f;
 // The occluder test's thresholds on textons the lattice calls occluded shrink to this fraction
 // at most.
 constexpr float kMinStrictness = 0.5f;
-
-// floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
-inline int FloorToInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < i);
-}
 
 using cv::v_float32x4;
 
@@ -119,20 +114,15 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
     gi[1][x] = 4 * (y0 * gw + x1);
     gi[2][x] = 4 * (y1 * gw + x0);
     gi[3][x] = 4 * (y1 * gw + x1);
-    // The fraction is in [0, 1) (exact in float), so u0 is in [-1, w - 1]: one wrap suffices.
-    const float u = (a - FloorToInt(a)) * mw - 0.5f, v = (b - FloorToInt(b)) * mh - 0.5f;
-    int u0 = FloorToInt(u), v0 = FloorToInt(v);
-    mtx[x] = u - u0;
-    mty[x] = v - v0;
-    int u1 = u0 + 1, v1 = v0 + 1;
-    u0 += u0 < 0 ? mw : 0;
-    u1 -= u1 >= mw ? mw : 0;
-    v0 += v0 < 0 ? mh : 0;
-    v1 -= v1 >= mh ? mh : 0;
-    mi[0][x] = 4 * (v0 * mw + u0);
-    mi[1][x] = 4 * (v0 * mw + u1);
-    mi[2][x] = 4 * (v1 * mw + u0);
-    mi[3][x] = 4 * (v1 * mw + u1);
+    // The median texton repeats: its taps at the fraction of (a, b), in [0, 1) (exact in float).
+    const PeriodicTaps u = PeriodicBilinearTaps(a - FloorToInt(a), mw);
+    const PeriodicTaps v = PeriodicBilinearTaps(b - FloorToInt(b), mh);
+    mtx[x] = u.t;
+    mty[x] = v.t;
+    mi[0][x] = 4 * (v.i0 * mw + u.i0);
+    mi[1][x] = 4 * (v.i0 * mw + u.i1);
+    mi[2][x] = 4 * (v.i1 * mw + u.i0);
+    mi[3][x] = 4 * (v.i1 * mw + u.i1);
   }
   // The lookups: a texel's three channels are one 4-float load.
   const v_float32x4 clip = cv::v_setall_f32(t.clip), zero = cv::v_setzero_f32();

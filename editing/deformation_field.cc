@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/texel_taps.h"
 
 namespace nrt {
 namespace {
@@ -23,16 +24,6 @@ inline void CatmullRomWeights(double t, double w[4]) {
 
 inline cv::Point2d Bilinear(const std::array<cv::Point2d, 4>& q, double u, double v) {
   return (1 - u) * (1 - v) * q[0] + u * (1 - v) * q[1] + (1 - u) * v * q[2] + u * v * q[3];
-}
-
-// floor for the frame's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
-inline int FloorToInt(double x) {
-  const int i = static_cast<int>(x);
-  return i - (x < i);
-}
-inline int FloorToInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < i);
 }
 
 struct Vertex {
@@ -228,6 +219,13 @@ cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
   return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
 }
 
+void LatticeSurface::ControlPoints(int cell, cv::Point2d p[4][4]) const {
+  const Cell& c = cells_[cell];
+  for (int l = 0; l < 4; ++l) {
+    for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
+  }
+}
+
 void LatticeSurface::MapSamples(int cell, int s, cv::Point2f* out) const {
   NRT_DCHECK(cell >= 0 && cell < static_cast<int>(cells_.size()));
   if (coupling_ == Coupling::kLoose || !smooth_) {
@@ -236,11 +234,8 @@ void LatticeSurface::MapSamples(int cell, int s, cv::Point2f* out) const {
     }
     return;
   }
-  const Cell& c = cells_[cell];
   cv::Point2d p[4][4];
-  for (int l = 0; l < 4; ++l) {
-    for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
-  }
+  ControlPoints(cell, p);
   std::vector<std::array<double, 4>> w(s);
   for (int x = 0; x < s; ++x) CatmullRomWeights((x + 0.5) / s, w[x].data());
   // Map's inner sums along u do not depend on v: computed once per column (the same
@@ -274,11 +269,8 @@ void LatticeSurface::MapGrid(int cell, double lo, double hi, int n, cv::Point2f*
     return;
   }
   // Map's arithmetic, in its order, with the 4 x 4 control points fetched once.
-  const Cell& c = cells_[cell];
   cv::Point2d p[4][4];
-  for (int l = 0; l < 4; ++l) {
-    for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
-  }
+  ControlPoints(cell, p);
   std::vector<std::array<double, 4>> w(n + 1);
   for (int k = 0; k <= n; ++k) CatmullRomWeights(param(k), w[k].data());
   for (int y = 0; y <= n; ++y) {

@@ -90,6 +90,8 @@ class LatticeSurface {
 
  private:
   cv::Point2d Point(int pi, int pj) const;
+  // The 4 x 4 lattice points around tight cell `cell`, p[l][k] = point (i - 1 + k, j - 1 + l).
+  void ControlPoints(int cell, cv::Point2d p[4][4]) const;
 
   Coupling coupling_ = Coupling::kTight;
   bool smooth_ = true;

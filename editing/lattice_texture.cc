@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/texel_taps.h"
 #include "editing/vector_dispatch.h"
 
 namespace nrt {
@@ -15,12 +16,6 @@ std::string Num(double v) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%g", v);
   return buf;
-}
-
-// floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without SSE4.1.
-inline int FloorToInt(double x) {
-  const int i = static_cast<int>(x);
-  return i - (x < i);
 }
 
 inline double Frac(double x) { return x - FloorToInt(x); }
@@ -164,20 +159,13 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
       const int levels[2] = {l0, std::min(l0 + 1, last)};
       for (int s = 0; s < 2; ++s) {
         const int w = level_w[levels[s]], h = level_h[levels[s]], offset = level_offset[levels[s]];
-        const float x = fu * w - 0.5f, y = fv * h - 0.5f;
-        int x0 = FloorToInt(x), y0 = FloorToInt(y);
-        tx[s][k] = x - x0;
-        ty[s][k] = y - y0;
-        int x1 = x0 + 1, y1 = y0 + 1;
-        // fu in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
-        x0 += x0 < 0 ? w : 0;
-        x1 -= x1 >= w ? w : 0;
-        y0 += y0 < 0 ? h : 0;
-        y1 -= y1 >= h ? h : 0;
-        idx[s][0][k] = offset + 4 * (y0 * w + x0);
-        idx[s][1][k] = offset + 4 * (y0 * w + x1);
-        idx[s][2][k] = offset + 4 * (y1 * w + x0);
-        idx[s][3][k] = offset + 4 * (y1 * w + x1);
+        const PeriodicTaps x = PeriodicBilinearTaps(fu, w), y = PeriodicBilinearTaps(fv, h);
+        tx[s][k] = x.t;
+        ty[s][k] = y.t;
+        idx[s][0][k] = offset + 4 * (y.i0 * w + x.i0);
+        idx[s][1][k] = offset + 4 * (y.i0 * w + x.i1);
+        idx[s][2][k] = offset + 4 * (y.i1 * w + x.i0);
+        idx[s][3][k] = offset + 4 * (y.i1 * w + x.i1);
       }
     }
     // Bilinear at both levels and the blend: a texel's four channels are one load.

@@ -19,6 +19,7 @@
 #include <opencv2/core/hal/intrin.hpp>
 
 #include "core/status.h"
+#include "editing/texel_taps.h"
 
 namespace nrt {
 
@@ -73,37 +74,19 @@ class LatticeTexture {
     int w = 0;
     int h = 0;
   };
-  // floor for the lattice's coordinate range (|x| < 2^31), cheaper than std::floor without
-  // SSE4.1.
-  static int FloorToInt(double x) {
-    const int i = static_cast<int>(x);
-    return i - (x < i);
-  }
-  static int FloorToInt(float x) {
-    const int i = static_cast<int>(x);
-    return i - (x < i);
-  }
   cv::Vec4f SampleLevel(int level, double u, double v) const;
   // Bilinear, periodic, at (fu, fv) in [0, 1)^2. Single precision with the four channels side
   // by side: it runs once or twice per pixel of the composite, and float rounding of lattice
   // coordinates (|a| < 10^4) is far below a texel.
   cv::v_float32x4 SamplePeriodic(int level, float fu, float fv) const {
     const LevelView& l = views_[level];
-    const float x = fu * l.w - 0.5f, y = fv * l.h - 0.5f;
-    int x0 = FloorToInt(x), y0 = FloorToInt(y);
-    const float tx = x - x0, ty = y - y0;
-    int x1 = x0 + 1, y1 = y0 + 1;
-    // fu in [0, 1): x0 in [-1, w - 1], so one wrap suffices.
-    if (x0 < 0) x0 += l.w;
-    if (x1 >= l.w) x1 -= l.w;
-    if (y0 < 0) y0 += l.h;
-    if (y1 >= l.h) y1 -= l.h;
-    const float* r0 = l.data[y0 * l.stride].val;
-    const float* r1 = l.data[y1 * l.stride].val;
-    const cv::v_float32x4 wx0 = cv::v_setall_f32(1 - tx), wx1 = cv::v_setall_f32(tx);
-    const cv::v_float32x4 top = cv::v_load(r0 + 4 * x0) * wx0 + cv::v_load(r0 + 4 * x1) * wx1;
-    const cv::v_float32x4 bottom = cv::v_load(r1 + 4 * x0) * wx0 + cv::v_load(r1 + 4 * x1) * wx1;
-    return top * cv::v_setall_f32(1 - ty) + bottom * cv::v_setall_f32(ty);
+    const PeriodicTaps x = PeriodicBilinearTaps(fu, l.w), y = PeriodicBilinearTaps(fv, l.h);
+    const float* r0 = l.data[y.i0 * l.stride].val;
+    const float* r1 = l.data[y.i1 * l.stride].val;
+    const cv::v_float32x4 wx0 = cv::v_setall_f32(1 - x.t), wx1 = cv::v_setall_f32(x.t);
+    const cv::v_float32x4 top = cv::v_load(r0 + 4 * x.i0) * wx0 + cv::v_load(r0 + 4 * x.i1) * wx1;
+    const cv::v_float32x4 bottom = cv::v_load(r1 + 4 * x.i0) * wx0 + cv::v_load(r1 + 4 * x.i1) * wx1;
+    return top * cv::v_setall_f32(1 - y.t) + bottom * cv::v_setall_f32(y.t);
   }
   // The periodic path of SampleAtLod: (fu, fv) = the texture coordinates mod 1.
   cv::v_float32x4 SamplePeriodicAtLod(float fu, float fv, float lod) const {
