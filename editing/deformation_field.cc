@@ -13,6 +13,14 @@ namespace {
 
 constexpr int kBandRows = 16;
 
+// Two facets covering a pixel are two layers of the surface when their lattice coordinates
+// there differ by more than this (L1, textons); neighbouring facets meet with equal ones.
+constexpr float kLayerApart = 0.5f;
+// A flat continuation is offered wherever it maps the pixel differently from its owner by more
+// than this (textons, L1): it is never an owner, so there is no shared edge to exclude, and a
+// texton folded within itself maps the seen strip a fraction of a texton off.
+constexpr float kContinuationApart = 0.05f;
+
 // Catmull-Rom weights of the four points around a segment, at t in [0, 1].
 inline void CatmullRomWeights(double t, double w[4]) {
   const double t2 = t * t, t3 = t2 * t;
@@ -34,7 +42,20 @@ struct Triangle {
   Vertex v[3];
   float priority;
   int cell;
+  // A seen texton's flat continuation over a neighbour (below): it offers itself as another
+  // layer of the pixels others own (DeformationField::overlaps), and owns only pixels no
+  // tracked texton covers, where the neighbour is missing from the lattice (`fills_hole`).
+  bool continuation = false;
+  bool fills_hole = false;
 };
+
+// A missing neighbour is a hole in the lattice, not its edge, when the lattice resumes within
+// this many cells beyond it (a strip hidden by a fold that detection did not cross).
+constexpr int kMaxHoleCells = 4;
+
+// A neighbour of a seen texton is continued flat over when it is hidden or lies off the flat
+// continuation by more than this fraction of a side at a corner: the lattice folds there.
+constexpr double kFoldedNeighbourFraction = 0.25;
 
 
 }  // namespace
@@ -373,6 +394,61 @@ void ComputeDeformationField(const LatticeSurface& surface,
     triangles.insert(triangles.end(), built.begin() + o * per_cell, built.begin() + (o + 1) * per_cell);
   }
 
+  // Where a tight lattice folds (a neighbour of a seen texton is hidden, or lies off the seen
+  // texton's flat continuation), the seen side of the fold may reach past its last texton that
+  // is whole: the textons at a crease are folded within themselves, so their patches miss the
+  // strip the fold turns, and the layer under it owns those pixels. The seen texton's
+  // parallelogram continuation over that neighbour, two triangles at the neighbour's lattice
+  // coordinates, is offered there as another layer, for ChooseSeenLayers to pick where the
+  // frame shows it.
+  if (!loose) {
+    for (int c = 0; c < surface.num_tracked(); ++c) {
+      const LatticeSurface::Cell& cell = cells[c];
+      if (cell.visibility < kVisibleThreshold) continue;
+      const cv::Point2f q[2][2] = {{surface.Map(c, 0, 0), surface.Map(c, 1, 0)},
+                                   {surface.Map(c, 0, 1), surface.Map(c, 1, 1)}};  // q[v][u]
+      const double side = 0.25 * (cv::norm(q[0][1] - q[0][0]) + cv::norm(q[1][1] - q[1][0]) +
+                                  cv::norm(q[1][0] - q[0][0]) + cv::norm(q[1][1] - q[0][1]));
+      for (int d = 0; d < 4; ++d) {
+        const int di = d == 0 ? -1 : d == 1 ? 1 : 0, dj = d == 2 ? -1 : d == 3 ? 1 : 0;
+        const int nb = surface.FindTracked(cell.i + di, cell.j + dj);
+        bool hole = false;
+        if (nb < 0) {
+          // The pattern's edge (the extrapolated ring covers it), or a hole in it.
+          for (int k = 2; k <= kMaxHoleCells + 1 && !hole; ++k) {
+            hole = surface.FindTracked(cell.i + k * di, cell.j + k * dj) >= 0;
+          }
+          if (!hole) continue;
+        }
+        // The continuation's corners p[v][u] over the neighbour's unit square: a corner the two
+        // share, or one step past the seen texton's edge along the lattice direction.
+        auto corner = [&](int su, int sv) {
+          if (su >= 0 && su <= 1 && sv >= 0 && sv <= 1) return q[sv][su];
+          const int eu = std::clamp(su, 0, 1), ev = std::clamp(sv, 0, 1);
+          return q[ev][eu] * 2.0f - q[ev + (sv < 0) - (sv > 1)][eu + (su < 0) - (su > 1)];
+        };
+        cv::Point2f p[2][2];
+        for (int v = 0; v < 2; ++v) {
+          for (int u = 0; u < 2; ++u) p[v][u] = corner(u + di, v + dj);
+        }
+        bool folded = hole || cells[nb].visibility < kVisibleThreshold;
+        for (int v = 0; v < 2 && !folded; ++v) {
+          for (int u = 0; u < 2; ++u) {
+            folded |= cv::norm(surface.Map(nb, u, v) - p[v][u]) > kFoldedNeighbourFraction * side;
+          }
+        }
+        if (!folded) continue;
+        const float a0 = static_cast<float>(cell.i + di), b0 = static_cast<float>(cell.j + dj);
+        auto vert = [&](int u, int v) { return Vertex{p[v][u].x, p[v][u].y, a0 + u, b0 + v}; };
+        // The facets belong to the cell they cover (its visibility sets the occluder test's
+        // strictness there), or to the seen texton where that cell is missing.
+        const int owner_cell = nb >= 0 ? nb : c;
+        triangles.push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole});
+        triangles.push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole});
+      }
+    }
+  }
+
   // The facets: the inverse map of each triangle, (a, b) = affine(x, y), the barycentric
   // interpolation written as an affine map. Degenerate triangles are dropped.
   struct Setup {
@@ -439,6 +515,8 @@ void ComputeDeformationField(const LatticeSurface& surface,
   std::vector<int> band_x_hi(num_bands, std::numeric_limits<int>::min());
   const float kNaN = std::numeric_limits<float>::quiet_NaN();
   const DeformationField::Facet* facets = field.facets.data();
+  std::vector<std::vector<DeformationField::Overlap>> band_overlaps(num_bands);
+  std::vector<std::vector<cv::Point>> band_filled(num_bands);
 
   auto rasterize = [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
@@ -452,6 +530,10 @@ void ComputeDeformationField(const LatticeSurface& surface,
         std::fill(cov + stale.x, cov + stale.x + stale.width, 0.0f);
       }
       int x_lo = std::numeric_limits<int>::max(), x_hi = std::numeric_limits<int>::min();
+      std::vector<DeformationField::Overlap>& overlaps = band_overlaps[band];
+      std::vector<cv::Point>& filled = band_filled[band];
+      overlaps.clear();
+      filled.clear();
       for (int t : bins[band]) {
         const Triangle& tri = triangles[t];
         const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
@@ -503,9 +585,30 @@ void ComputeDeformationField(const LatticeSurface& surface,
             // Barycentric weights of B and C; inside when all three are >= 0.
             const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
             if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
-            if (fc[x] >= 0 && prio < facets[fc[x]].priority) continue;
+            const cv::Vec2f here(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
+            if (tri.continuation) {
+              const bool tracked_owner = fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0;
+              if (tracked_owner || !tri.fills_hole) {
+                if (fc[x] >= 0 && std::abs(here[0] - ab[x][0]) + std::abs(here[1] - ab[x][1]) > kContinuationApart) {
+                  overlaps.push_back({x, y, t, here});
+                }
+                continue;
+              }
+              // A hole's pixel: the first continuation over it owns it.
+              if (fc[x] >= 0 && triangles[fc[x]].continuation) continue;
+              filled.emplace_back(x, y);
+            }
+            if (fc[x] >= 0) {
+              // Another layer of the surface here, unless the two map alike (a shared edge).
+              const bool layer = std::abs(here[0] - ab[x][0]) + std::abs(here[1] - ab[x][1]) > kLayerApart;
+              if (prio < facets[fc[x]].priority) {
+                if (layer) overlaps.push_back({x, y, t, here});
+                continue;
+              }
+              if (layer) overlaps.push_back({x, y, fc[x], ab[x]});
+            }
             fc[x] = t;
-            ab[x] = cv::Vec2f(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
+            ab[x] = here;
             x_lo = std::min(x_lo, x);
             x_hi = std::max(x_hi, x);
           }
@@ -521,6 +624,11 @@ void ComputeDeformationField(const LatticeSurface& surface,
         float* cov = field.coverage.ptr<float>(y);
         for (int x = x_lo; x <= x_hi; ++x) {
           if (fc[x] < 0) continue;
+          // A hole's pixel lies between tracked textons: wholly on the pattern.
+          if (triangles[fc[x]].continuation) {
+            cov[x] = 1.0f;
+            continue;
+          }
           const DeformationField::Facet& f = facets[fc[x]];
           const cv::Vec2f& fp = f.footprint;
           const cv::Vec4f& jac = f.jacobian;
@@ -566,6 +674,10 @@ void ComputeDeformationField(const LatticeSurface& surface,
   } else {
     cv::parallel_for_(cv::Range(0, num_bands), rasterize);
   }
+  field.overlaps.clear();
+  field.filled.clear();
+  for (const auto& o : band_overlaps) field.overlaps.insert(field.overlaps.end(), o.begin(), o.end());
+  for (const auto& f : band_filled) field.filled.insert(field.filled.end(), f.begin(), f.end());
   int x_lo = std::numeric_limits<int>::max(), x_hi = std::numeric_limits<int>::min();
   int band_lo = num_bands, band_hi = -1;
   for (int b = 0; b < num_bands; ++b) {

@@ -14,9 +14,15 @@
 // with a bilinear map. The inverse map is rasterised: each cell is cut into subdiv x subdiv
 // sub-quads of the forward map, two triangles each, and every pixel centre inside a triangle gets
 // the barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher
-// visibility is kept. Known limit: a texton that a fold line crosses (part of it seen, part
-// folded under) is still one smooth patch through its four corners, right for neither part, so
-// along a fold the insert is misplaced for about a texton's width.
+// visibility owns the pixel, and the others are listed as its other layers (`overlaps`), for
+// the compositor to give the pixel to the layer the frame shows. Where a tight lattice folds (a
+// seen texton's neighbour is hidden, missing, or off its flat continuation), the seen texton's
+// flat continuation over that neighbour is offered as another layer too, and fills holes the
+// lattice has between seen textons (a strip at a crease that detection did not cover): a
+// texton that a fold line crosses is one smooth patch through its four corners, right for
+// neither part, and the seen side's continuation is right for the part on its side. Known
+// limit: on the fold's rounded edge the surface turns away, and its texture is compressed into
+// a few pixels that the flat continuation places up to that edge's radius off.
 #pragma once
 
 #include <array>
@@ -135,6 +141,21 @@ struct DeformationField {
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.
   cv::Mat coverage;
+  // Where the surface overlaps itself (a fold, a sheet turned over), the facets that lost a
+  // pixel to its `facet` by priority, with their lattice coordinates: the other layers there.
+  // Only those whose coordinates are more than half a texton from the owner's (L1), so not the
+  // shared edges of neighbouring facets, which map alike. Several per pixel where several
+  // layers overlap. The compositor picks the layer the frame shows (ChooseSeenLayers).
+  struct Overlap {
+    int x = 0, y = 0;
+    int facet = -1;
+    cv::Vec2f ab;
+  };
+  std::vector<Overlap> overlaps;
+  // Pixels of holes in a tight lattice that a seen texton's flat continuation covers (see
+  // above). Provisional: the hole may reach past the pattern where the lattice's outline steps
+  // at a fold, and ChooseSeenLayers releases the pixels the frame does not clearly show.
+  std::vector<cv::Point> filled;
   // Every pixel with a facet lies inside this rectangle (empty when none does); outside it ab
   // is NaN, facet -1 and coverage 0. Per-pixel passes need only visit it.
   cv::Rect bounds;

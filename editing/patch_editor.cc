@@ -128,6 +128,11 @@ Status PatchEditor::Render(int frame_index,
                           options_.field, &field_);
   stats_.field_ms += MsSince(start);
   start = std::chrono::steady_clock::now();
+  // Where the surface overlaps itself, the layer the frame shows is the one replaced (with
+  // every pixel replaced, there is no seen layer to tell).
+  if (options_.compositor.keep_occluders) {
+    ChooseSeenLayers(frame_linear, lighting, median_reference_, options_.compositor, &field_);
+  }
   NRT_RETURN_IF_ERROR(Composite(frame_linear, field_, lighting, median_reference_,
                                 insert_, options_.compositor, layers));
   stats_.composite_ms += MsSince(start);

@@ -82,6 +82,91 @@ TEST(Composite, ReplacesThePatternAndKeepsOccluderAndBackground) {
   EXPECT_GT(replaced, 5000);
 }
 
+TEST(ChooseSeenLayers, GivesEachPixelToTheLayerTheFrameShows) {
+  // Two blocks of pixels get a second layer half a texton over (the checker's squares swapped
+  // there). In the first the frame shows that layer, in the second the owner: only the first
+  // changes hands, and its old owner becomes its other layer.
+  Scene s = Make();
+  const cv::Rect shows_other(24, 20, 6, 6), shows_owner(100, 44, 6, 6);
+  auto add_layer = [&](const cv::Rect& r, bool paint) {
+    for (int y = r.y; y < r.y + r.height; ++y) {
+      for (int x = r.x; x < r.x + r.width; ++x) {
+        cv::Vec2f ab = s.field.ab.at<cv::Vec2f>(y, x);
+        ab[0] += 0.5f;
+        s.field.overlaps.push_back({x, y, s.field.facet.at<int>(40, 140), ab});
+        if (!paint) continue;
+        const bool dark = (int(std::floor(2 * ab[0])) + int(std::floor(2 * ab[1]))) % 2 == 0;
+        s.frame.at<cv::Vec3f>(y, x) = dark ? cv::Vec3f(0.05f, 0.05f, 0.1f) : cv::Vec3f(0.7f, 0.7f, 0.6f);
+      }
+    }
+  };
+  add_layer(shows_other, true);
+  add_layer(shows_owner, false);
+  DeformationField before = s.field;
+  before.ab = s.field.ab.clone();  // The field's images are shared by a plain copy.
+  before.facet = s.field.facet.clone();
+  ChooseSeenLayers(s.frame, s.lighting, s.median, CompositorOptions(), &s.field);
+  int moved = 0, kept = 0;
+  for (size_t k = 0; k < before.overlaps.size(); ++k) {
+    const DeformationField::Overlap& o = before.overlaps[k];
+    const cv::Vec2f got = s.field.ab.at<cv::Vec2f>(o.y, o.x);
+    // Pixels on the checker's lines match both layers alike; the test is the block's inside.
+    const cv::Vec2f owner = before.ab.at<cv::Vec2f>(o.y, o.x);
+    const float fa = 2 * owner[0] - std::floor(2 * owner[0]), fb = 2 * owner[1] - std::floor(2 * owner[1]);
+    if (fa < 0.15f || fa > 0.85f || fb < 0.15f || fb > 0.85f) continue;
+    if (shows_other.contains(cv::Point(o.x, o.y))) {
+      EXPECT_EQ(got, o.ab) << o.x << "," << o.y;
+      EXPECT_EQ(s.field.overlaps[k].ab, owner);
+      EXPECT_EQ(s.field.overlaps[k].facet, before.facet.at<int>(o.y, o.x));
+      ++moved;
+    } else {
+      EXPECT_EQ(got, owner) << o.x << "," << o.y;
+      ++kept;
+    }
+  }
+  EXPECT_GT(moved, 10);
+  EXPECT_GT(kept, 10);
+}
+
+TEST(ChooseSeenLayers, KeepsAFilledHoleOnlyWhereTheFrameShowsThePattern) {
+  // The lattice without column i = 5 (clear of the scene's occluder): the seen textons beside
+  // it fill the hole. Where the frame
+  // shows the checker there the pixels stay the pattern's; where it shows the background (the
+  // lattice's outline stepping past the pattern), they are released.
+  Scene s = Make();
+  Lattice holed = s.lattice;
+  std::erase_if(holed.textons, [](const Texton& t) { return t.i == 5; });
+  auto surface = LatticeSurface::Create(holed, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  // The hole's rows j = 0, 1 keep the checker, rows j = 2, 3 show the background.
+  cv::Mat frame = s.frame.clone();
+  frame(cv::Rect(15 + 5 * 16, 11 + 2 * 16 + 1, 17, 2 * 16)).setTo(cv::Scalar(0.3, 0.3, 0.3));
+  DeformationField field = ComputeDeformationField(*surface, frame.size(), DeformationFieldOptions());
+  ASSERT_FALSE(field.filled.empty());
+  ChooseSeenLayers(frame, s.lighting, s.median, CompositorOptions(), &field);
+  int kept = 0, released = 0;
+  for (int y = 0; y < frame.rows; ++y) {
+    for (int x = 0; x < frame.cols; ++x) {
+      const double a = (x - 15.5) / 16, b = (y - 11.5) / 16;
+      if (a < 5.2 || a > 5.8 || b < 0.2 || b > 3.8 || (b > 1.8 && b < 2.2)) continue;
+      const cv::Vec2f ab = field.ab.at<cv::Vec2f>(y, x);
+      if (b < 2) {
+        EXPECT_NEAR(ab[0], a, 1e-3) << x << "," << y;
+        EXPECT_EQ(field.coverage.at<float>(y, x), 1.0f) << x << "," << y;
+        ++kept;
+      } else {
+        // Within the window of the checker's last row the evidence is mixed; past it, none.
+        if (b < 2.4) continue;
+        EXPECT_EQ(field.facet.at<int>(y, x), -1) << x << "," << y;
+        EXPECT_EQ(field.coverage.at<float>(y, x), 0.0f) << x << "," << y;
+        ++released;
+      }
+    }
+  }
+  EXPECT_GT(kept, 150);
+  EXPECT_GT(released, 100);
+}
+
 TEST(Composite, WithoutOccluderTestReplacesEveryCoveredPixel) {
   const Scene s = Make();
   auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());

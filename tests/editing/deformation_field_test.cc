@@ -72,6 +72,8 @@ TEST(DeformationField, InvertsAnAffineLatticeAtPixelCentres) {
     }
   }
   EXPECT_GT(interior, 1500);
+  // Neighbouring facets meet along shared edges with equal coordinates: no second layer.
+  EXPECT_TRUE(field.overlaps.empty());
 }
 
 TEST(DeformationField, EdgeCoverageIsThePixelFraction) {
@@ -103,6 +105,46 @@ TEST(DeformationField, SeenLayerOfAFoldWins) {
   ASSERT_TRUE(surface.ok());
   const DeformationField field = ComputeDeformationField(*surface, cv::Size(40, 40), options);
   EXPECT_NEAR(field.ab.at<cv::Vec2f>(20, 20)[0], 5.5f, 1e-4);
+  // The hidden texton is listed as the pixel's other layer, with its own coordinates.
+  int listed = 0;
+  for (const DeformationField::Overlap& o : field.overlaps) {
+    if (o.x != 20 || o.y != 20) continue;
+    ++listed;
+    EXPECT_NEAR(o.ab[0], 0.5f, 1e-4);
+    EXPECT_EQ(field.facets[o.facet].cell, 1);  // Cells in lattice order: seen, hidden.
+  }
+  EXPECT_EQ(listed, 1);
+}
+
+TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
+  // An affine sheet with column i = 2 missing (detection did not find the textons a fold hid):
+  // the seen textons beside it continue flat over it, exactly for an affine sheet. Beyond the
+  // last column (the pattern's edge) nothing is continued.
+  const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
+  Lattice lattice = testing::LatticeFromMap(6, 3, map);
+  std::erase_if(lattice.textons, [](const Texton& t) { return t.i == 2; });
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(100, 56), options);
+  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  int hole = 0;
+  for (int y = 0; y < 56; ++y) {
+    for (int x = 0; x < 100; ++x) {
+      const cv::Vec2d ab = inv * cv::Vec2d(x - 10.3, y - 8.7);
+      if (ab[1] < 0.1 || ab[1] > 2.9) continue;
+      if (ab[0] > 2.1 && ab[0] < 2.9) {
+        ++hole;
+        const cv::Vec2f got = field.ab.at<cv::Vec2f>(y, x);
+        EXPECT_NEAR(got[0], ab[0], 1e-3) << x << "," << y;
+        EXPECT_NEAR(got[1], ab[1], 1e-3) << x << "," << y;
+        EXPECT_EQ(field.coverage.at<float>(y, x), 1.0f) << x << "," << y;
+      } else if (ab[0] > 6.3 && ab[0] < 7.5) {
+        EXPECT_EQ(field.coverage.at<float>(y, x), 0.0f) << x << "," << y;
+      }
+    }
+  }
+  EXPECT_GT(hole, 200);
 }
 
 TEST(DeformationField, ReusedBuffersMatchAFreshField) {
