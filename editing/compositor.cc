@@ -373,14 +373,13 @@ CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
   l.shading = ZeroLayer(size, CV_32FC3);
   l.shading.setTo(cv::Scalar::all(1));
   l.st = ZeroLayer(size, CV_32FC2);
-  l.unlit = ZeroLayer(size, CV_32FC3);
   return l;
 }
 
 void CompositeLayers::Restart(const cv::Mat& frame_linear) {
   const cv::Size size = frame_linear.size();
   if (rgb.size() != size || rgb.type() != frame_linear.type() || matte.size() != size ||
-      shading.size() != size || st.size() != size || unlit.size() != size) {
+      shading.size() != size || st.size() != size) {
     *this = Start(frame_linear);
     return;
   }
@@ -396,7 +395,6 @@ void CompositeLayers::Restart(const cv::Mat& frame_linear) {
       matte(band).setTo(cv::Scalar::all(0));
       shading(band).setTo(cv::Scalar::all(1));
       st(band).setTo(cv::Scalar::all(0));
-      unlit(band).setTo(cv::Scalar::all(0));
     }
   }, bands);
   touched = cv::Rect();
@@ -756,7 +754,6 @@ Status Composite(const cv::Mat& frame_linear,
         float* matte = layers->matte.ptr<float>(y);
         cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
         cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
-        cv::Vec3f* unlit = layers->unlit.ptr<cv::Vec3f>(y);
         MatchRow(match_inputs, e, o, g + (t.x - ext.x), cov + t.x, fc + t.x, t.width, row_alpha);
         int hits = 0;  // Pixels of the row that take the insert.
         for (int k = 0; k < t.width; ++k) {
@@ -787,7 +784,6 @@ Status Composite(const cv::Mat& frame_linear,
           for (int c = 0; c < 3; ++c) {
             const float L = options.apply_lighting ? gx[c] : 1.0f;
             out[x][c] = out[x][c] * keep + alpha * L * n[c];
-            unlit[x][c] = unlit[x][c] * keep + alpha * n[c];
           }
           matte[x] = 1.0f - (1.0f - matte[x]) * keep;
           if (n[3] > 0) {

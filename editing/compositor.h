@@ -57,8 +57,7 @@ struct CompositeLayers {
   cv::Mat matte;    // CV_32FC1 where the insert shows: coverage x match x insert alpha.
   cv::Mat shading;  // CV_32FC3 the lighting gain applied (1 outside the pattern).
   cv::Mat st;       // CV_32FC2 Nuke ST coordinates into the insert (0 outside the pattern).
-  cv::Mat unlit;    // CV_32FC3 the insert alone, unlit, premultiplied by its matte.
-  // Where Composite may have changed matte, shading, st and unlit since they were neutral.
+  // Where Composite may have changed matte, shading and st since they were neutral.
   cv::Rect touched;
 
   // Starts from `frame_linear`: rgb a copy, other layers neutral.

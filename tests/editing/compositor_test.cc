@@ -206,8 +206,7 @@ TEST(CompositeLayers, RestartEqualsStart) {
   const std::pair<const cv::Mat*, const cv::Mat*> pairs[] = {{&reused.rgb, &fresh.rgb},
                                                               {&reused.matte, &fresh.matte},
                                                               {&reused.shading, &fresh.shading},
-                                                              {&reused.st, &fresh.st},
-                                                              {&reused.unlit, &fresh.unlit}};
+                                                              {&reused.st, &fresh.st}};
   for (const auto& [a, b] : pairs) EXPECT_EQ(cv::norm(*a, *b, cv::NORM_INF), 0.0);
   // A frame of another size starts over.
   reused.Restart(cv::Mat(10, 12, CV_32FC3, cv::Scalar::all(0.5)));
