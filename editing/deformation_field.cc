@@ -57,6 +57,62 @@ constexpr int kMaxHoleCells = 4;
 // continuation by more than this fraction of a side at a corner: the lattice folds there.
 constexpr double kFoldedNeighbourFraction = 0.25;
 
+// Where a tight lattice folds (a neighbour of a seen texton is hidden, missing, or off the seen
+// texton's flat continuation), the seen side of the fold may reach past its last whole texton:
+// the textons at a crease are folded within themselves, so their patches miss the strip the
+// fold turns, and the layer under it owns those pixels. Appends, for each such neighbour, the
+// seen texton's parallelogram continuation over it: two triangles at the neighbour's lattice
+// coordinates, offered as another layer of the pixels others own (for ChooseSeenLayers to pick
+// where the frame shows it), and owning the pixels no tracked texton covers where the
+// neighbour is missing and the lattice resumes beyond it (a hole).
+void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle>* triangles) {
+  const auto& cells = surface.cells();
+  for (int c = 0; c < surface.num_tracked(); ++c) {
+    const LatticeSurface::Cell& cell = cells[c];
+    if (cell.visibility < kVisibleThreshold) continue;
+    const cv::Point2f q[2][2] = {{surface.Map(c, 0, 0), surface.Map(c, 1, 0)},
+                                 {surface.Map(c, 0, 1), surface.Map(c, 1, 1)}};  // q[v][u]
+    const double side = 0.25 * (cv::norm(q[0][1] - q[0][0]) + cv::norm(q[1][1] - q[1][0]) +
+                                cv::norm(q[1][0] - q[0][0]) + cv::norm(q[1][1] - q[0][1]));
+    for (int d = 0; d < 4; ++d) {
+      const int di = d == 0 ? -1 : d == 1 ? 1 : 0, dj = d == 2 ? -1 : d == 3 ? 1 : 0;
+      const int nb = surface.FindTracked(cell.i + di, cell.j + dj);
+      bool hole = false;
+      if (nb < 0) {
+        // The pattern's edge (the extrapolated ring covers it), or a hole in it.
+        for (int k = 2; k <= kMaxHoleCells + 1 && !hole; ++k) {
+          hole = surface.FindTracked(cell.i + k * di, cell.j + k * dj) >= 0;
+        }
+        if (!hole) continue;
+      }
+      // The continuation's corners p[v][u] over the neighbour's unit square: a corner the two
+      // share, or one step past the seen texton's edge along the lattice direction.
+      auto corner = [&](int su, int sv) {
+        if (su >= 0 && su <= 1 && sv >= 0 && sv <= 1) return q[sv][su];
+        const int eu = std::clamp(su, 0, 1), ev = std::clamp(sv, 0, 1);
+        return q[ev][eu] * 2.0f - q[ev + (sv < 0) - (sv > 1)][eu + (su < 0) - (su > 1)];
+      };
+      cv::Point2f p[2][2];
+      for (int v = 0; v < 2; ++v) {
+        for (int u = 0; u < 2; ++u) p[v][u] = corner(u + di, v + dj);
+      }
+      bool folded = hole || cells[nb].visibility < kVisibleThreshold;
+      for (int v = 0; v < 2 && !folded; ++v) {
+        for (int u = 0; u < 2; ++u) {
+          folded |= cv::norm(surface.Map(nb, u, v) - p[v][u]) > kFoldedNeighbourFraction * side;
+        }
+      }
+      if (!folded) continue;
+      const float a0 = static_cast<float>(cell.i + di), b0 = static_cast<float>(cell.j + dj);
+      auto vert = [&](int u, int v) { return Vertex{p[v][u].x, p[v][u].y, a0 + u, b0 + v}; };
+      // The facets belong to the cell they cover (its visibility sets the occluder test's
+      // strictness there), or to the seen texton where that cell is missing.
+      const int owner_cell = nb >= 0 ? nb : c;
+      triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole});
+      triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole});
+    }
+  }
+}
 
 }  // namespace
 
@@ -394,60 +450,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     triangles.insert(triangles.end(), built.begin() + o * per_cell, built.begin() + (o + 1) * per_cell);
   }
 
-  // Where a tight lattice folds (a neighbour of a seen texton is hidden, or lies off the seen
-  // texton's flat continuation), the seen side of the fold may reach past its last texton that
-  // is whole: the textons at a crease are folded within themselves, so their patches miss the
-  // strip the fold turns, and the layer under it owns those pixels. The seen texton's
-  // parallelogram continuation over that neighbour, two triangles at the neighbour's lattice
-  // coordinates, is offered there as another layer, for ChooseSeenLayers to pick where the
-  // frame shows it.
-  if (!loose) {
-    for (int c = 0; c < surface.num_tracked(); ++c) {
-      const LatticeSurface::Cell& cell = cells[c];
-      if (cell.visibility < kVisibleThreshold) continue;
-      const cv::Point2f q[2][2] = {{surface.Map(c, 0, 0), surface.Map(c, 1, 0)},
-                                   {surface.Map(c, 0, 1), surface.Map(c, 1, 1)}};  // q[v][u]
-      const double side = 0.25 * (cv::norm(q[0][1] - q[0][0]) + cv::norm(q[1][1] - q[1][0]) +
-                                  cv::norm(q[1][0] - q[0][0]) + cv::norm(q[1][1] - q[0][1]));
-      for (int d = 0; d < 4; ++d) {
-        const int di = d == 0 ? -1 : d == 1 ? 1 : 0, dj = d == 2 ? -1 : d == 3 ? 1 : 0;
-        const int nb = surface.FindTracked(cell.i + di, cell.j + dj);
-        bool hole = false;
-        if (nb < 0) {
-          // The pattern's edge (the extrapolated ring covers it), or a hole in it.
-          for (int k = 2; k <= kMaxHoleCells + 1 && !hole; ++k) {
-            hole = surface.FindTracked(cell.i + k * di, cell.j + k * dj) >= 0;
-          }
-          if (!hole) continue;
-        }
-        // The continuation's corners p[v][u] over the neighbour's unit square: a corner the two
-        // share, or one step past the seen texton's edge along the lattice direction.
-        auto corner = [&](int su, int sv) {
-          if (su >= 0 && su <= 1 && sv >= 0 && sv <= 1) return q[sv][su];
-          const int eu = std::clamp(su, 0, 1), ev = std::clamp(sv, 0, 1);
-          return q[ev][eu] * 2.0f - q[ev + (sv < 0) - (sv > 1)][eu + (su < 0) - (su > 1)];
-        };
-        cv::Point2f p[2][2];
-        for (int v = 0; v < 2; ++v) {
-          for (int u = 0; u < 2; ++u) p[v][u] = corner(u + di, v + dj);
-        }
-        bool folded = hole || cells[nb].visibility < kVisibleThreshold;
-        for (int v = 0; v < 2 && !folded; ++v) {
-          for (int u = 0; u < 2; ++u) {
-            folded |= cv::norm(surface.Map(nb, u, v) - p[v][u]) > kFoldedNeighbourFraction * side;
-          }
-        }
-        if (!folded) continue;
-        const float a0 = static_cast<float>(cell.i + di), b0 = static_cast<float>(cell.j + dj);
-        auto vert = [&](int u, int v) { return Vertex{p[v][u].x, p[v][u].y, a0 + u, b0 + v}; };
-        // The facets belong to the cell they cover (its visibility sets the occluder test's
-        // strictness there), or to the seen texton where that cell is missing.
-        const int owner_cell = nb >= 0 ? nb : c;
-        triangles.push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole});
-        triangles.push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole});
-      }
-    }
-  }
+  if (!loose) AppendFoldContinuations(surface, &triangles);
 
   // The facets: the inverse map of each triangle, (a, b) = affine(x, y), the barycentric
   // interpolation written as an affine map. Degenerate triangles are dropped.
