@@ -7,6 +7,7 @@ add_library(nrt_editing
   lattice_texture.cc
   lighting_field.cc
   patch_editor.cc
+  seen_layers.cc
   exr_writer.cc
   frame_pattern.cc
   image_io.cc

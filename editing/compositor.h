@@ -68,24 +68,6 @@ struct CompositeLayers {
   void Restart(const cv::Mat& frame_linear);
 };
 
-// Where the surface overlaps itself (DeformationField::overlaps: a fold), gives each pixel to
-// the layer whose expected pattern min(L(u) M(u), clip) the frame shows there, in place of the
-// drawing order's. The order ranks whole textons by their visibility, but a texton whose edge
-// is folded under is seen on one side of the crease and hidden on the other, and the layer
-// behind it shows through where the order puts the texton in front. A layer is judged by the
-// occluder test's relative residual over the pixels within 2 px torn between the same two
-// cells, frame and pattern each summed over them (a box blur of both alike, so that sharp
-// pattern edges do not decide), and takes a pixel over only where it is clearly seen: its
-// residual below mismatch_low and below the owner's. Pixels of holes the field filled
-// (DeformationField::filled) are kept only where the frame clearly shows the continuation the
-// same way, and released otherwise. Coverage is kept. Run between ComputeDeformationField and
-// Composite, with Composite's inputs.
-void ChooseSeenLayers(const cv::Mat& frame_linear,
-                      const LightingField& lighting,
-                      const cv::Mat& median_texton,
-                      const CompositorOptions& options,
-                      DeformationField* field);
-
 // Composites `insert` over one patch. `frame_linear` is the observed frame (the occluder test
 // compares against it), `median_texton` the reference texton (CV_32FC3, any square size,
 // MedianTexton at a high canvas resolution). `layers` comes from CompositeLayers::Start and may

@@ -145,7 +145,7 @@ struct DeformationField {
   // pixel to its `facet` by priority, with their lattice coordinates: the other layers there.
   // Only those whose coordinates are more than half a texton from the owner's (L1), so not the
   // shared edges of neighbouring facets, which map alike. Several per pixel where several
-  // layers overlap. The compositor picks the layer the frame shows (ChooseSeenLayers).
+  // layers overlap. ChooseSeenLayers (editing/seen_layers.h) picks the layer the frame shows.
   struct Overlap {
     int x = 0, y = 0;
     int facet = -1;

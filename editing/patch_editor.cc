@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/color.h"
+#include "editing/seen_layers.h"
 
 namespace nrt {
 namespace {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "editing/seen_layers.h"
 #include "tests/core/lattice_maps.h"
 
 namespace nrt {
