@@ -116,6 +116,41 @@ TEST(DeformationField, SeenLayerOfAFoldWins) {
   EXPECT_EQ(listed, 1);
 }
 
+TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
+  // An affine sheet whose lattice points from column 3 on are pushed 9 px along the rows (a
+  // crease hides a strip there): the seen textons of column 1 offer their flat continuation
+  // over column 2, whose far corners lie off it, as another layer of its pixels, at the
+  // coordinates the unpushed sheet has there; those of column 3 offer theirs, pushed.
+  const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
+  Lattice lattice = testing::LatticeFromMap(6, 3, [&](double a, double b) {
+    return map(a, b) + (a > 2.5 ? cv::Point2d(9.0, 0.0) : cv::Point2d(0.0, 0.0));
+  });
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(110, 56), options);
+  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  int from_left = 0, from_right = 0;
+  for (const DeformationField::Overlap& o : field.overlaps) {
+    const cv::Vec2d left = inv * cv::Vec2d(o.x - 10.3, o.y - 8.7);
+    const cv::Vec2d right = inv * cv::Vec2d(o.x - 10.3 - 9.0, o.y - 8.7);
+    const auto near = [&](const cv::Vec2d& ab) {
+      return std::abs(o.ab[0] - ab[0]) < 1e-3 && std::abs(o.ab[1] - ab[1]) < 1e-3;
+    };
+    // Over column 2's place on the unpushed sheet. (The stretched column 2 offers its own
+    // continuation over its neighbours too: the test cannot tell which side is distorted, and
+    // the frame decides between them.)
+    if (!(left[0] > 2.05 && left[0] < 2.95 && left[1] > 0.05 && left[1] < 2.95)) continue;
+    EXPECT_TRUE(near(left) || near(right)) << o.x << "," << o.y << ": " << o.ab[0] << "," << o.ab[1];
+    from_left += near(left);
+    from_right += near(right);
+  }
+  EXPECT_GT(from_left, 100);
+  // The pushed continuation lies 9 px (three quarters of a texton) right of the window.
+  EXPECT_GT(from_right, 40);
+  EXPECT_TRUE(field.filled.empty());  // No cell is missing.
+}
+
 TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
   // An affine sheet with column i = 2 missing (detection did not find the textons a fold hid):
   // the seen textons beside it continue flat over it, exactly for an affine sheet. Beyond the
