@@ -521,6 +521,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
   std::vector<std::vector<DeformationField::Overlap>> band_overlaps(num_bands);
   std::vector<std::vector<cv::Point>> band_filled(num_bands);
 
+  auto seen_cell = [&](int c) { return cells[c].texton >= 0 && cells[c].visibility >= kVisibleThreshold; };
   auto rasterize = [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       const int row0 = band * kBandRows, row1 = std::min(size.height, row0 + kBandRows);
@@ -602,13 +603,15 @@ void ComputeDeformationField(const LatticeSurface& surface,
               filled.emplace_back(x, y);
             }
             if (fc[x] >= 0) {
-              // Another layer of the surface here, unless the two map alike (a shared edge).
+              // Another layer of the surface here, unless the two map alike (a shared edge). Only
+              // a seen texton's: one the lattice calls hidden is not what the frame shows (the
+              // sheet under a fold), and it would only cost the choice its time.
               const bool layer = std::abs(here[0] - ab[x][0]) + std::abs(here[1] - ab[x][1]) > kLayerApart;
               if (prio < facets[fc[x]].priority) {
-                if (layer) overlaps.push_back({x, y, t, here});
+                if (layer && seen_cell(tri.cell)) overlaps.push_back({x, y, t, here});
                 continue;
               }
-              if (layer) overlaps.push_back({x, y, fc[x], ab[x]});
+              if (layer && seen_cell(facets[fc[x]].cell)) overlaps.push_back({x, y, fc[x], ab[x]});
             }
             fc[x] = t;
             ab[x] = here;

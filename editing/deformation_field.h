@@ -141,8 +141,9 @@ struct DeformationField {
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.
   cv::Mat coverage;
-  // Where the surface overlaps itself (a fold, a sheet turned over), the facets that lost a
-  // pixel to its `facet` by priority, with their lattice coordinates: the other layers there.
+  // Where the surface overlaps itself (a fold, a sheet turned over), the facets of seen textons
+  // that lost a pixel to its `facet` by priority, with their lattice coordinates: the other
+  // layers there (hidden textons are not offered: the frame does not show them).
   // Only those whose coordinates are more than half a texton from the owner's (L1), so not the
   // shared edges of neighbouring facets, which map alike. Several per pixel where several
   // layers overlap. ChooseSeenLayers (editing/seen_layers.h) picks the layer the frame shows.

@@ -5,9 +5,10 @@
 #include <cstdint>
 #include <limits>
 #include <map>
-#include <unordered_map>
 #include <utility>
 #include <vector>
+
+#include <opencv2/core/utility.hpp>
 
 #include "editing/texel_taps.h"
 
@@ -28,6 +29,11 @@ struct EvidenceSum {
     expected += e.expected;
     scale += e.scale;
   }
+  void Add(const EvidenceSum& e) {
+    observed += e.observed;
+    expected += e.expected;
+    scale += e.scale;
+  }
   // Relative residual of the sums: sum_c |sum I - sum E| / sum scale.
   float Residual() const {
     const cv::Vec3f d = observed - expected;
@@ -44,46 +50,80 @@ struct EvidenceSum {
 constexpr int kJudgeRadius = 2;
 class LayerJudge {
  public:
-  LayerJudge(const std::vector<cv::Point>& points, const std::vector<int>& group, int width)
-      : points_(points), group_(group), width_(width) {
-    for (int k = 0; k < static_cast<int>(points.size()); ++k) at_[Key(points[k])].push_back(k);
+  LayerJudge(const std::vector<cv::Point>& points, const std::vector<int>& group)
+      : points_(points), group_(group), next_(points.size(), -1) {
+    if (points.empty()) return;
+    int x0 = points[0].x, y0 = points[0].y, x1 = x0, y1 = y0;
+    for (const cv::Point& p : points) {
+      x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
+      x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+    }
+    box_ = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    head_.assign(static_cast<size_t>(box_.area()), -1);
+    // Each pixel's points as a list through next_, in index order.
+    std::vector<int> tail(head_.size(), -1);
+    for (int k = 0; k < static_cast<int>(points.size()); ++k) {
+      const size_t cell = Cell(points[k]);
+      if (head_[cell] < 0) {
+        head_[cell] = k;
+      } else {
+        next_[tail[cell]] = k;
+      }
+      tail[cell] = k;
+    }
   }
-  // Indices of the points at p.
-  const std::vector<int>* At(cv::Point p) const {
-    auto it = at_.find(Key(p));
-    return it == at_.end() ? nullptr : &it->second;
-  }
-  // Per point, the mean over its window of the blurred residuals of `evidence`.
+  // The first (lowest) index of the points at p, -1 for none; the others follow through Next.
+  int First(cv::Point p) const { return box_.contains(p) ? head_[Cell(p)] : -1; }
+  int Next(int k) const { return next_[k]; }
+  // Per point, the mean over its window of the blurred residuals of `evidence`. Both box sums
+  // are separable over a group's points (rows, then columns of the row sums).
   std::vector<float> Residuals(const std::vector<PixelEvidence>& evidence) const {
     const int n = static_cast<int>(points_.size());
+    std::vector<EvidenceSum> rows(n);
+    Parallel(n, [&](int k) {
+      ForLine(k, 1, 0, [&](int f) { rows[k].Add(evidence[f]); });
+    });
     std::vector<float> blurred(n);
-    for (int k = 0; k < n; ++k) {
+    Parallel(n, [&](int k) {
       EvidenceSum sum;
-      ForNeighbours(k, 1, [&](int f) { sum.Add(evidence[f]); });
+      ForLine(k, 0, 1, [&](int f) { sum.Add(rows[f]); });
       blurred[k] = sum.Residual();
-    }
-    std::vector<float> mean(n);
-    for (int k = 0; k < n; ++k) {
-      float total = 0;
-      int count = 0;
-      ForNeighbours(k, kJudgeRadius, [&](int f) {
-        total += blurred[f];
-        ++count;
+    });
+    std::vector<float> row_total(n, 0.0f), row_count(n, 0.0f);
+    Parallel(n, [&](int k) {
+      ForLine(k, kJudgeRadius, 0, [&](int f) {
+        row_total[k] += blurred[f];
+        row_count[k] += 1.0f;
       });
-      mean[k] = total / static_cast<float>(count);  // count >= 1: k itself.
-    }
+    });
+    std::vector<float> mean(n);
+    Parallel(n, [&](int k) {
+      float total = 0, count = 0;
+      ForLine(k, 0, kJudgeRadius, [&](int f) {
+        total += row_total[f];
+        count += row_count[f];
+      });
+      mean[k] = total / count;  // count >= 1: k itself.
+    });
     return mean;
   }
 
  private:
-  int64_t Key(cv::Point p) const { return int64_t(p.y) * width_ + p.x; }
+  size_t Cell(cv::Point p) const {
+    return static_cast<size_t>(p.y - box_.y) * box_.width + static_cast<size_t>(p.x - box_.x);
+  }
   template <typename F>
-  void ForNeighbours(int k, int radius, F&& visit) const {
-    for (int dy = -radius; dy <= radius; ++dy) {
-      for (int dx = -radius; dx <= radius; ++dx) {
-        const std::vector<int>* here = At(points_[k] + cv::Point(dx, dy));
-        if (here == nullptr) continue;
-        for (int f : *here) {
+  static void Parallel(int n, F&& body) {
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) body(k);
+    });
+  }
+  // The points of k's group within rx columns and ry rows of it (one of them 0: a line).
+  template <typename F>
+  void ForLine(int k, int rx, int ry, F&& visit) const {
+    for (int dy = -ry; dy <= ry; ++dy) {
+      for (int dx = -rx; dx <= rx; ++dx) {
+        for (int f = First(points_[k] + cv::Point(dx, dy)); f >= 0; f = next_[f]) {
           if (group_[f] == group_[k]) visit(f);
         }
       }
@@ -92,10 +132,9 @@ class LayerJudge {
 
   const std::vector<cv::Point>& points_;
   const std::vector<int>& group_;
-  int width_;
-  std::unordered_map<int64_t, std::vector<int>> at_;
+  cv::Rect box_;
+  std::vector<int> head_, next_;
 };
-
 }  // namespace
 
 void ChooseSeenLayers(const cv::Mat& frame_linear,
@@ -112,7 +151,6 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   const int mw = median_texton.cols, mh = median_texton.rows;
   const float clip = static_cast<float>(options.clip_level), eps = static_cast<float>(options.epsilon);
   const float seen_below = static_cast<float>(options.mismatch_low);
-  const int width = field->ab.cols;
   // The frame at p and the pattern expected there at (a, b): min(L M, clip).
   auto evidence_at = [&](cv::Point p, const cv::Vec2f& ab) {
     const cv::Vec3f L = lighting.Sample(ab[0], ab[1]);
@@ -143,7 +181,7 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
       evidence[k] = evidence_at(p, field->ab.at<cv::Vec2f>(p));
       cell_of[k] = field->facets[field->facet.at<int>(p)].cell;
     }
-    const LayerJudge judge(field->filled, cell_of, width);
+    const LayerJudge judge(field->filled, cell_of);
     const std::vector<float> residual = judge.Residuals(evidence);
     std::vector<char> release(m);
     for (int k = 0; k < m; ++k) release[k] = !(residual[k] < seen_below);
@@ -170,6 +208,36 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   // pixel over (its residual is where the occluder test accepts it wholly): where no layer is
   // clearly seen (an occluder, the background beside a misplaced texton), trying more layers
   // would only give the test more chances to let something else through.
+  //
+  // Most pixels with other layers are where the drawing order is right (the front sheet over
+  // the layers under it, seen): where the frame clearly shows the owner (its residual over the
+  // pixels around it that it owns is below the same threshold), its other layers are not
+  // weighed at all (on the fold scene, two thirds of them).
+  {
+    std::vector<cv::Point> pixels;
+    std::vector<int> owner_cell;
+    std::vector<PixelEvidence> owner_ev;
+    {
+      std::vector<cv::Point> all(overlaps.size());
+      for (size_t e = 0; e < overlaps.size(); ++e) all[e] = {overlaps[e].x, overlaps[e].y};
+      const std::vector<int> none(all.size(), 0);
+      const LayerJudge entries(all, none);
+      for (size_t e = 0; e < overlaps.size(); ++e) {
+        if (entries.First(all[e]) != static_cast<int>(e)) continue;
+        pixels.push_back(all[e]);
+        owner_cell.push_back(field->facets[field->facet.at<int>(all[e])].cell);
+        owner_ev.push_back(evidence_at(all[e], field->ab.at<cv::Vec2f>(all[e])));
+      }
+    }
+    const LayerJudge owners(pixels, owner_cell);
+    const std::vector<float> owner_residual = owners.Residuals(owner_ev);
+    std::vector<char> settled(pixels.size());
+    for (size_t k = 0; k < pixels.size(); ++k) settled[k] = owner_residual[k] < seen_below;
+    std::erase_if(overlaps, [&](const DeformationField::Overlap& o) {
+      const int k = owners.First({o.x, o.y});
+      return k >= 0 && settled[k];
+    });
+  }
   const int n = static_cast<int>(overlaps.size());
   std::vector<cv::Point> points(n);
   std::vector<int> pair(n);
@@ -181,21 +249,24 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     points[e] = p;
     const std::pair<int, int> cells(field->facets[field->facet.at<int>(p)].cell, field->facets[o.facet].cell);
     pair[e] = pair_index.emplace(cells, static_cast<int>(pair_index.size())).first->second;
-    owner_ev[e] = evidence_at(p, field->ab.at<cv::Vec2f>(p));
-    other_ev[e] = evidence_at(p, o.ab);
   }
-  const LayerJudge judge(points, pair, width);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int e = range.start; e < range.end; ++e) {
+      owner_ev[e] = evidence_at(points[e], field->ab.at<cv::Vec2f>(points[e]));
+      other_ev[e] = evidence_at(points[e], overlaps[e].ab);
+    }
+  });
+  const LayerJudge judge(points, pair);
   const std::vector<float> owner_residual = judge.Residuals(owner_ev);
   const std::vector<float> other_residual = judge.Residuals(other_ev);
   // Each pixel goes to its clearly seen layer of the lowest residual, if below the owner's.
-  // Pixels in the order they were recorded, so the result does not depend on the hash map's.
+  // Pixels in the order they were recorded.
   for (int e = 0; e < n; ++e) {
     const DeformationField::Overlap o = overlaps[e];
-    const std::vector<int>& here = *judge.At(points[e]);
-    if (here.front() != e) continue;  // The pixel's first entry decides for all of them.
+    if (judge.First(points[e]) != e) continue;  // The pixel's first entry decides for all.
     int choice = -1;
     float lowest = 0.0f;
-    for (int f : here) {
+    for (int f = e; f >= 0; f = judge.Next(f)) {
       const float margin = other_residual[f] - owner_residual[f];
       if (other_residual[f] < seen_below && margin < lowest) {
         lowest = margin;

@@ -15,14 +15,19 @@ namespace nrt {
 // the layer whose expected pattern min(L(u) M(u), clip) the frame shows there, in place of the
 // drawing order's. The order ranks whole textons by their visibility, but a texton whose edge
 // is folded under is seen on one side of the crease and hidden on the other, and the layer
-// behind it shows through where the order puts the texton in front. A layer is judged by the
-// occluder test's relative residual over the pixels within 2 px torn between the same two
-// cells, frame and pattern each summed over them (a box blur of both alike, so that sharp
-// pattern edges do not decide), and takes a pixel over only where it is clearly seen: its
-// residual below mismatch_low and below the owner's. Pixels of holes the field filled
-// (DeformationField::filled) are kept only where the frame clearly shows the continuation the
-// same way, and released otherwise. Coverage is kept. Run between ComputeDeformationField and
-// Composite, with Composite's inputs.
+// behind it shows through where the order puts the texton in front.
+//
+// A layer is judged by the occluder test's relative residual, with frame and pattern both
+// box-blurred over 3 x 3 (so that sharp pattern edges do not decide), averaged over the pixels
+// within 2 px torn between the same two cells. A pixel whose owner is clearly seen (its residual
+// over the pixels it owns around it below mismatch_low) stays its owner's. Elsewhere a layer
+// takes the pixel over only where it is clearly seen: its residual below mismatch_low and
+// below the owner's. Afterwards `overlaps` lists the other layers of the pixels weighed, the
+// old owner in place of a new one.
+//
+// Pixels of holes the field filled (DeformationField::filled) are kept only where the frame
+// clearly shows the continuation the same way, and released otherwise. Coverage is kept. Run
+// between ComputeDeformationField and Composite, with Composite's inputs.
 void ChooseSeenLayers(const cv::Mat& frame_linear,
                       const LightingField& lighting,
                       const cv::Mat& median_texton,

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "tests/core/lattice_maps.h"
 
@@ -105,15 +106,25 @@ TEST(DeformationField, SeenLayerOfAFoldWins) {
   ASSERT_TRUE(surface.ok());
   const DeformationField field = ComputeDeformationField(*surface, cv::Size(40, 40), options);
   EXPECT_NEAR(field.ab.at<cv::Vec2f>(20, 20)[0], 5.5f, 1e-4);
-  // The hidden texton is listed as the pixel's other layer, with its own coordinates.
-  int listed = 0;
-  for (const DeformationField::Overlap& o : field.overlaps) {
-    if (o.x != 20 || o.y != 20) continue;
-    ++listed;
-    EXPECT_NEAR(o.ab[0], 0.5f, 1e-4);
-    EXPECT_EQ(field.facets[o.facet].cell, 1);  // Cells in lattice order: seen, hidden.
-  }
-  EXPECT_EQ(listed, 1);
+  // A texton the lattice calls hidden is not offered as another layer; a seen one behind the
+  // owner is, with its own coordinates.
+  auto listed_at = [](const DeformationField& f, int x, int y) {
+    std::vector<DeformationField::Overlap> at;
+    for (const DeformationField::Overlap& o : f.overlaps) {
+      if (o.x == x && o.y == y) at.push_back(o);
+    }
+    return at;
+  };
+  EXPECT_TRUE(listed_at(field, 20, 20).empty());
+  lattice.textons[1].visibility = 0.6;
+  auto seen_behind = LatticeSurface::Create(lattice, Coupling::kLoose, options);
+  ASSERT_TRUE(seen_behind.ok());
+  const DeformationField two = ComputeDeformationField(*seen_behind, cv::Size(40, 40), options);
+  EXPECT_NEAR(two.ab.at<cv::Vec2f>(20, 20)[0], 5.5f, 1e-4);
+  const auto behind = listed_at(two, 20, 20);
+  ASSERT_EQ(behind.size(), 1u);
+  EXPECT_NEAR(behind[0].ab[0], 0.5f, 1e-4);
+  EXPECT_EQ(two.facets[behind[0].facet].cell, 1);  // Cells in lattice order: seen, behind.
 }
 
 TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
