@@ -212,7 +212,7 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   // Most pixels with other layers are where the drawing order is right (the front sheet over
   // the layers under it, seen): where the frame clearly shows the owner (its residual over the
   // pixels around it that it owns is below the same threshold), its other layers are not
-  // weighed at all (on the fold scene, two thirds of them).
+  // weighed at all (on the fold scene, about half of them).
   {
     std::vector<cv::Point> pixels;
     std::vector<int> owner_cell;
