@@ -47,6 +47,7 @@ struct Triangle {
   // tracked texton covers, where the neighbour is missing from the lattice (`fills_hole`).
   bool continuation = false;
   bool fills_hole = false;
+  int layer = -1;  // DeformationField::Facet::layer; -1 for a texton's own: its cell.
 };
 
 // A missing neighbour is a hole in the lattice, not its edge, when the lattice resumes within
@@ -67,6 +68,7 @@ constexpr double kFoldedNeighbourFraction = 0.25;
 // neighbour is missing and the lattice resumes beyond it (a hole).
 void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle>* triangles) {
   const auto& cells = surface.cells();
+  int next_layer = static_cast<int>(cells.size());  // Continuations' own layer ids.
   for (int c = 0; c < surface.num_tracked(); ++c) {
     const LatticeSurface::Cell& cell = cells[c];
     if (cell.visibility < kVisibleThreshold) continue;
@@ -108,8 +110,9 @@ void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle
       // The facets belong to the cell they cover (its visibility sets the occluder test's
       // strictness there), or to the seen texton where that cell is missing.
       const int owner_cell = nb >= 0 ? nb : c;
-      triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole});
-      triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole});
+      const int layer = next_layer++;
+      triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole, layer});
+      triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole, layer});
     }
   }
 }
@@ -467,6 +470,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     DeformationField::Facet& f = field.facets[t];
     f.cell = tri.cell;
     f.priority = tri.priority;
+    f.layer = tri.layer >= 0 ? tri.layer : tri.cell;
     if (std::abs(det) < 1e-9) continue;
     const double inv = 1.0 / det;
     setup[t] = {inv, false};

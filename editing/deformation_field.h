@@ -128,6 +128,11 @@ struct DeformationField {
     int cell = -1;
     // Drawing order: the facet of highest priority owns a pixel (the seen layer of a fold).
     float priority = 0;
+    // The piece of surface the facet belongs to: its cell for a texton's own facets, an id of
+    // its own (at least the number of cells) for a texton's flat continuation over a neighbour,
+    // which is another piece over that neighbour's cell than the neighbour itself or the
+    // continuation from its other side.
+    int layer = -1;
   };
 
   // CV_32FC2 (a, b) per pixel; NaN where no surface covers the pixel centre.

@@ -170,18 +170,18 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   };
 
   // A hole's pixels stay the pattern's only where the frame clearly shows it: the window over
-  // the hole's pixels of the same cell around each is where the occluder test accepts it
+  // the hole's pixels of the same layer around each is where the occluder test accepts it
   // wholly. The rest are released (no surface there).
   if (!field->filled.empty()) {
     const int m = static_cast<int>(field->filled.size());
     std::vector<PixelEvidence> evidence(m);
-    std::vector<int> cell_of(m);
+    std::vector<int> layer_of(m);
     for (int k = 0; k < m; ++k) {
       const cv::Point p = field->filled[k];
       evidence[k] = evidence_at(p, field->ab.at<cv::Vec2f>(p));
-      cell_of[k] = field->facets[field->facet.at<int>(p)].cell;
+      layer_of[k] = field->facets[field->facet.at<int>(p)].layer;
     }
-    const LayerJudge judge(field->filled, cell_of);
+    const LayerJudge judge(field->filled, layer_of);
     const std::vector<float> residual = judge.Residuals(evidence);
     std::vector<char> release(m);
     for (int k = 0; k < m; ++k) release[k] = !(residual[k] < seen_below);
@@ -202,7 +202,7 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     std::erase_if(overlaps, [&](const DeformationField::Overlap& o) { return field->facet.at<int>(o.y, o.x) < 0; });
   }
 
-  // Per entry: the cells it is torn between (owner, other), as its group, and what the frame,
+  // Per entry: the layers it is torn between (owner, other), as its group, and what the frame,
   // the owner's pattern and the other's show there. Every pixel is decided from the field as
   // it stands before any pixel changes hands. Only a layer the frame clearly shows takes a
   // pixel over (its residual is where the occluder test accepts it wholly): where no layer is
@@ -215,7 +215,7 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   // weighed at all (on the fold scene, about half of them).
   {
     std::vector<cv::Point> pixels;
-    std::vector<int> owner_cell;
+    std::vector<int> owner_layer;
     std::vector<PixelEvidence> owner_ev;
     {
       std::vector<cv::Point> all(overlaps.size());
@@ -225,11 +225,11 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
       for (size_t e = 0; e < overlaps.size(); ++e) {
         if (entries.First(all[e]) != static_cast<int>(e)) continue;
         pixels.push_back(all[e]);
-        owner_cell.push_back(field->facets[field->facet.at<int>(all[e])].cell);
+        owner_layer.push_back(field->facets[field->facet.at<int>(all[e])].layer);
         owner_ev.push_back(evidence_at(all[e], field->ab.at<cv::Vec2f>(all[e])));
       }
     }
-    const LayerJudge owners(pixels, owner_cell);
+    const LayerJudge owners(pixels, owner_layer);
     const std::vector<float> owner_residual = owners.Residuals(owner_ev);
     std::vector<char> settled(pixels.size());
     for (size_t k = 0; k < pixels.size(); ++k) settled[k] = owner_residual[k] < seen_below;
@@ -247,8 +247,8 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     const DeformationField::Overlap& o = overlaps[e];
     const cv::Point p(o.x, o.y);
     points[e] = p;
-    const std::pair<int, int> cells(field->facets[field->facet.at<int>(p)].cell, field->facets[o.facet].cell);
-    pair[e] = pair_index.emplace(cells, static_cast<int>(pair_index.size())).first->second;
+    const std::pair<int, int> layers(field->facets[field->facet.at<int>(p)].layer, field->facets[o.facet].layer);
+    pair[e] = pair_index.emplace(layers, static_cast<int>(pair_index.size())).first->second;
   }
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int e = range.start; e < range.end; ++e) {

@@ -19,11 +19,11 @@ namespace nrt {
 //
 // A layer is judged by the occluder test's relative residual, with frame and pattern both
 // box-blurred over 3 x 3 (so that sharp pattern edges do not decide), averaged over the pixels
-// within 2 px torn between the same two cells. A pixel whose owner is clearly seen (its residual
-// over the pixels it owns around it below mismatch_low) stays its owner's. Elsewhere a layer
-// takes the pixel over only where it is clearly seen: its residual below mismatch_low and
-// below the owner's. Afterwards `overlaps` lists the other layers of the pixels weighed, the
-// old owner in place of a new one.
+// within 2 px torn between the same two layers (DeformationField::Facet::layer). A pixel whose
+// owner is clearly seen (its residual over the pixels it owns around it below mismatch_low)
+// stays its owner's. Elsewhere a layer takes the pixel over only where it is clearly seen: its
+// residual below mismatch_low and below the owner's. Afterwards `overlaps` lists the other
+// layers of the pixels weighed, the old owner in place of a new one.
 //
 // Pixels of holes the field filled (DeformationField::filled) are kept only where the frame
 // clearly shows the continuation the same way, and released otherwise. Coverage is kept. Run

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 #include <vector>
 
 #include "tests/core/lattice_maps.h"
@@ -142,6 +143,12 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
   const DeformationField field = ComputeDeformationField(*surface, cv::Size(110, 56), options);
   const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
   int from_left = 0, from_right = 0;
+  std::set<int> left_layers, right_layers;
+  for (const DeformationField::Facet& f : field.facets) {
+    if (f.priority > 0) {
+      EXPECT_EQ(f.layer, f.cell);  // A texton's own facets: its cell.
+    }
+  }
   for (const DeformationField::Overlap& o : field.overlaps) {
     const cv::Vec2d left = inv * cv::Vec2d(o.x - 10.3, o.y - 8.7);
     const cv::Vec2d right = inv * cv::Vec2d(o.x - 10.3 - 9.0, o.y - 8.7);
@@ -155,6 +162,13 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
     EXPECT_TRUE(near(left) || near(right)) << o.x << "," << o.y << ": " << o.ab[0] << "," << o.ab[1];
     from_left += near(left);
     from_right += near(right);
+    (near(left) ? left_layers : right_layers).insert(field.facets[o.facet].layer);
+  }
+  // Each continuation is a layer of its own, apart from the cells' and from each other.
+  const int num_cells = static_cast<int>(surface->cells().size());
+  for (int layer : left_layers) {
+    EXPECT_GE(layer, num_cells);
+    EXPECT_EQ(right_layers.count(layer), 0u);
   }
   EXPECT_GT(from_left, 100);
   // The pushed continuation lies 9 px (three quarters of a texton) right of the window.
