@@ -150,8 +150,10 @@ struct DeformationField {
   // that lost a pixel to its `facet` by priority, with their lattice coordinates: the other
   // layers there (hidden textons are not offered: the frame does not show them).
   // Only those whose coordinates are more than half a texton from the owner's (L1), so not the
-  // shared edges of neighbouring facets, which map alike. Several per pixel where several
-  // layers overlap. ChooseSeenLayers (editing/seen_layers.h) picks the layer the frame shows.
+  // shared edges of neighbouring facets, which map alike; a flat continuation (never an owner,
+  // so with no shared edge) wherever it is more than a twentieth off. Several per pixel where
+  // several layers overlap. ChooseSeenLayers (editing/seen_layers.h) picks the layer the frame
+  // shows.
   struct Overlap {
     int x = 0, y = 0;
     int facet = -1;
