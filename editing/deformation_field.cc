@@ -21,6 +21,11 @@ constexpr float kLayerApart = 0.5f;
 // texton folded within itself maps the seen strip a fraction of a texton off.
 constexpr float kContinuationApart = 0.05f;
 
+// L1 distance of two lattice coordinates, textons.
+inline float LatticeDistance(const cv::Vec2f& p, const cv::Vec2f& q) {
+  return std::abs(p[0] - q[0]) + std::abs(p[1] - q[1]);
+}
+
 // Catmull-Rom weights of the four points around a segment, at t in [0, 1].
 inline void CatmullRomWeights(double t, double w[4]) {
   const double t2 = t * t, t3 = t2 * t;
@@ -597,7 +602,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
             if (tri.continuation) {
               const bool tracked_owner = fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0;
               if (tracked_owner || !tri.fills_hole) {
-                if (fc[x] >= 0 && std::abs(here[0] - ab[x][0]) + std::abs(here[1] - ab[x][1]) > kContinuationApart) {
+                if (fc[x] >= 0 && LatticeDistance(here, ab[x]) > kContinuationApart) {
                   overlaps.push_back({x, y, t, here});
                 }
                 continue;
@@ -610,7 +615,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
               // Another layer of the surface here, unless the two map alike (a shared edge). Only
               // a seen texton's: one the lattice calls hidden is not what the frame shows (the
               // sheet under a fold), and it would only cost the choice its time.
-              const bool layer = std::abs(here[0] - ab[x][0]) + std::abs(here[1] - ab[x][1]) > kLayerApart;
+              const bool layer = LatticeDistance(here, ab[x]) > kLayerApart;
               if (prio < facets[fc[x]].priority) {
                 if (layer && seen_cell(tri.cell)) overlaps.push_back({x, y, t, here});
                 continue;

@@ -213,29 +213,27 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   // the layers under it, seen): where the frame clearly shows the owner (its residual over the
   // pixels around it that it owns is below the same threshold), its other layers are not
   // weighed at all (on the fold scene, about half of them).
+  // Each pixel once (at its first entry), with its owner's layer and evidence.
+  std::vector<cv::Point> pixels;
+  std::vector<int> owner_layer;
+  std::vector<PixelEvidence> owner_at_pixel;
   {
-    std::vector<cv::Point> pixels;
-    std::vector<int> owner_layer;
-    std::vector<PixelEvidence> owner_ev;
-    {
-      std::vector<cv::Point> all(overlaps.size());
-      for (size_t e = 0; e < overlaps.size(); ++e) all[e] = {overlaps[e].x, overlaps[e].y};
-      const std::vector<int> none(all.size(), 0);
-      const LayerJudge entries(all, none);
-      for (size_t e = 0; e < overlaps.size(); ++e) {
-        if (entries.First(all[e]) != static_cast<int>(e)) continue;
-        pixels.push_back(all[e]);
-        owner_layer.push_back(field->facets[field->facet.at<int>(all[e])].layer);
-        owner_ev.push_back(evidence_at(all[e], field->ab.at<cv::Vec2f>(all[e])));
-      }
+    std::vector<cv::Point> all(overlaps.size());
+    for (size_t e = 0; e < overlaps.size(); ++e) all[e] = {overlaps[e].x, overlaps[e].y};
+    const std::vector<int> one_group(all.size(), 0);
+    const LayerJudge entries(all, one_group);
+    for (size_t e = 0; e < overlaps.size(); ++e) {
+      if (entries.First(all[e]) != static_cast<int>(e)) continue;
+      pixels.push_back(all[e]);
+      owner_layer.push_back(field->facets[field->facet.at<int>(all[e])].layer);
+      owner_at_pixel.push_back(evidence_at(all[e], field->ab.at<cv::Vec2f>(all[e])));
     }
-    const LayerJudge owners(pixels, owner_layer);
-    const std::vector<float> owner_residual = owners.Residuals(owner_ev);
-    std::vector<char> settled(pixels.size());
-    for (size_t k = 0; k < pixels.size(); ++k) settled[k] = owner_residual[k] < seen_below;
+  }
+  const LayerJudge owners(pixels, owner_layer);
+  {
+    const std::vector<float> owner_residual = owners.Residuals(owner_at_pixel);
     std::erase_if(overlaps, [&](const DeformationField::Overlap& o) {
-      const int k = owners.First({o.x, o.y});
-      return k >= 0 && settled[k];
+      return owner_residual[owners.First({o.x, o.y})] < seen_below;
     });
   }
   const int n = static_cast<int>(overlaps.size());
@@ -245,16 +243,14 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
   std::map<std::pair<int, int>, int> pair_index;
   for (int e = 0; e < n; ++e) {
     const DeformationField::Overlap& o = overlaps[e];
-    const cv::Point p(o.x, o.y);
-    points[e] = p;
-    const std::pair<int, int> layers(field->facets[field->facet.at<int>(p)].layer, field->facets[o.facet].layer);
+    points[e] = {o.x, o.y};
+    const int k = owners.First(points[e]);
+    owner_ev[e] = owner_at_pixel[k];
+    const std::pair<int, int> layers(owner_layer[k], field->facets[o.facet].layer);
     pair[e] = pair_index.emplace(layers, static_cast<int>(pair_index.size())).first->second;
   }
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
-    for (int e = range.start; e < range.end; ++e) {
-      owner_ev[e] = evidence_at(points[e], field->ab.at<cv::Vec2f>(points[e]));
-      other_ev[e] = evidence_at(points[e], overlaps[e].ab);
-    }
+    for (int e = range.start; e < range.end; ++e) other_ev[e] = evidence_at(points[e], overlaps[e].ab);
   });
   const LayerJudge judge(points, pair);
   const std::vector<float> owner_residual = judge.Residuals(owner_ev);
