@@ -15,6 +15,7 @@ add_library(nrt_editing
   libav_util.cc
   open_frame_source.cc
   text_render.cc
+  tile_blur.cc
   video_reader.cc
   video_writer.cc
 )

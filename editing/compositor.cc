@@ -4,11 +4,12 @@
 #include <cmath>
 #include <cstdint>
 #include <opencv2/core/hal/intrin.hpp>
-#include <opencv2/imgproc.hpp>
+#include <optional>
 #include <string>
 
 #include "core/check.h"
 #include "editing/texel_taps.h"
+#include "editing/tile_blur.h"
 #include "editing/vector_dispatch.h"
 
 #if defined(__linux__)
@@ -161,6 +162,7 @@ struct TileBuffers {
   // (w E, w, w I, 0), blurred into out as one 8-channel image; out then holds the images the
   // occluder test compares, (E_cmp, 0, I_cmp, 0).
   std::vector<float> in, out;
+  std::vector<float> blur_scratch;  // TileBlur8's horizontal pass.
   // The compared images as planes (E_cmp r, g, b, I_cmp r, g, b), each row padded by a pixel on
   // both sides so that neighbours are plain offsets (PlaneStride).
   std::vector<float> planes;
@@ -463,6 +465,8 @@ Status Composite(const cv::Mat& frame_linear,
   const int blur_radius = blur_sigma > 0 ? static_cast<int>(std::ceil(3 * blur_sigma)) : 0;
   const int halo = blur_radius + 1;
   const bool blur = blur_radius > 0;
+  std::optional<TileBlur8> tile_blur;
+  if (blur) tile_blur.emplace(blur_sigma, blur_radius);
   const cv::Rect frame_rect(0, 0, size.width, size.height);
   const int tiles_x = (roi.width + kTileCols - 1) / kTileCols;
   const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
@@ -512,11 +516,7 @@ Status Composite(const cv::Mat& frame_linear,
       // texton to frame), which softens the pattern's thin lines; blurring both sides alike
       // keeps a 1 px line of a plaid from reading as an occluder.
       const cv::Rect ring = cv::Rect(t.x - 1, t.y - 1, t.width + 2, t.height + 2) & ext;
-      if (blur) {
-        const cv::Mat src(ext.height, ew, CV_32FC(8), in), dst(ext.height, ew, CV_32FC(8), cmp);
-        cv::GaussianBlur(src, dst, cv::Size(2 * blur_radius + 1, 2 * blur_radius + 1), blur_sigma, blur_sigma,
-                         cv::BORDER_REPLICATE);
-      }
+      if (blur) tile_blur->Apply(in, ew, ext.height, cmp, &buffers.blur_scratch);
       const int ps = TileBuffers::PlaneStride(ew);
       const size_t plane_size = static_cast<size_t>(ext.height) * ps;
       // Plane c's pixel (x, y) of the frame.

@@ -21,6 +21,7 @@ nrt_add_test(editing_stage_tests
     lattice_texture_test.cc
     lighting_field_test.cc
     patch_editor_test.cc
+    tile_blur_test.cc
   LIBS nrt::editing nrt::synth OpenImageIO::OpenImageIO
   LABELS unit)
 # The editing tools and their acceptance on reduced nrt-synth shots.
