@@ -20,6 +20,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/lattice.h"
+#include "editing/deformation_field.h"
 #include "editing/field_smoothing.h"
 #include "editing/lattice_texture.h"
 #include "editing/patch_editor.h"
@@ -159,6 +160,25 @@ void BM_CompositeLayersRestart1080p(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_CompositeLayersRestart1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The deformation field alone (the rasteriser and the coverage matte), reusing its buffers
+// across frames as PatchEditor::Render does; serial (threads:1) and on OpenCV's pool (0).
+void BM_DeformationField1080p(benchmark::State& state) {
+  static const Shot shot = MakeShot();
+  std::vector<LatticeSurface> surfaces;
+  for (const Lattice& l : shot.lattices.frames) {
+    surfaces.push_back(*LatticeSurface::Create(l, shot.lattices.coupling, DeformationFieldOptions()));
+  }
+  DeformationFieldOptions options;
+  options.num_threads = static_cast<int>(state.range(0));
+  DeformationField field;
+  size_t f = 0;
+  for (auto _ : state) {
+    ComputeDeformationField(surfaces[f++ % surfaces.size()], cv::Size(kWidth, kHeight), options, &field);
+    benchmark::DoNotOptimize(field.ab.data);
+  }
+}
+BENCHMARK(BM_DeformationField1080p)->ArgName("threads")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_GeometrySmoothing(benchmark::State& state) {
   static const Shot shot = MakeShot();
