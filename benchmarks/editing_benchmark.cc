@@ -180,6 +180,23 @@ void BM_DeformationField1080p(benchmark::State& state) {
 }
 BENCHMARK(BM_DeformationField1080p)->ArgName("threads")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// PatchEditor::Observe alone, past the first frame (the median texton is taken once): the
+// lattice's surface, its textons sampled onto the lighting canvas and the lighting observation
+// (the fits' blurs).
+void BM_ObserveLighting1080p(benchmark::State& state) {
+  static const Shot shot = MakeShot();
+  cv::Mat tile(16, 16, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5));
+  auto texture = LatticeTexture::Create(tile, TexturePlacement());
+  auto editor = PatchEditor::Create(shot.lattices, *texture, PatchEditorOptions());
+  if (!editor.ok() || !(*editor)->Observe(0, shot.frames[0]).ok()) state.SkipWithError("observe");
+  int f = 0;
+  for (auto _ : state) {
+    f = f % (kFrames - 1) + 1;
+    if (!(*editor)->Observe(f, shot.frames[f]).ok()) state.SkipWithError("observe");
+  }
+}
+BENCHMARK(BM_ObserveLighting1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 void BM_GeometrySmoothing(benchmark::State& state) {
   static const Shot shot = MakeShot();
   for (auto _ : state) {
