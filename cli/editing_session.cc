@@ -222,13 +222,12 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   auto opened = OpenFrameSource(flags.input);
   if (!opened.ok()) return Fail(tool, AsIo(opened.status()));
   FrameSource& source = **opened;
-  const int out_w = info.width - info.width % 2, out_h = info.height - info.height % 2;
   VideoWriterOptions vo;
   vo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
   vo.crf = flags.crf;
   vo.preset = flags.x264_preset;
   if (info.has_audio) vo.audio_source = flags.input;
-  auto writer = VideoWriter::Open(flags.output, out_w, out_h, vo);
+  auto writer = VideoWriter::Open(flags.output, info.width, info.height, vo);
   if (!writer.ok()) return Fail(tool, writer.status());
   ExrSequence exr(flags.exr);
 
@@ -248,7 +247,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
     }
     const cv::Mat encoded = LinearToSrgb(layers.rgb);
-    NRT_RETURN_IF_ERROR((*writer)->Write(encoded(cv::Rect(0, 0, out_w, out_h))));
+    NRT_RETURN_IF_ERROR((*writer)->Write(encoded));
     if (exr.enabled()) {
       NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + info.first_frame_number, layers));
     }

@@ -152,11 +152,6 @@ int Main(int argc, char** argv) {
   }
   std::unique_ptr<VideoWriter> writer;
   if (to_video) {
-    if (info.width % 2 != 0 || info.height % 2 != 0) {
-      return fail(Unsupported(output + ": H.264 needs even width and height, the video is " +
-                              std::to_string(info.width) + "x" + std::to_string(info.height) +
-                              "; write a PNG sequence instead"));
-    }
     VideoWriterOptions wo;
     wo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
     StatusOr<std::unique_ptr<VideoWriter>> opened =

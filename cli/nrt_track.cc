@@ -162,7 +162,7 @@ int Main(int argc, char** argv) {
   if (!overlay.empty()) {
     VideoWriterOptions vo;
     vo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
-    auto w = VideoWriter::Open(overlay, info.width - info.width % 2, info.height - info.height % 2, vo);
+    auto w = VideoWriter::Open(overlay, info.width, info.height, vo);
     if (!w.ok()) return Fail(kTool, w.status());
     overlay_writer = std::move(*w);
   }
@@ -172,8 +172,7 @@ int Main(int argc, char** argv) {
     (info.transfer == Transfer::kLinear ? LinearToSrgb(f.rgb) : f.rgb).convertTo(rgb8, CV_8UC3, 255.0);
     DrawLatticeOverlay(lattice, OverlayOptions(), rgb8);
     cv::Mat out;
-    rgb8(cv::Rect(0, 0, info.width - info.width % 2, info.height - info.height % 2))
-        .convertTo(out, CV_32FC3, 1.0 / 255.0);
+    rgb8.convertTo(out, CV_32FC3, 1.0 / 255.0);
     return overlay_writer->Write(out);
   };
   auto write_visibility = [&](const Lattice& lattice, bool last) -> Status {

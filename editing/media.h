@@ -83,9 +83,10 @@ struct VideoWriterOptions {
 // H.264 MP4 (libx264, yuv420p, BT.709 primaries/transfer/matrix tags, tv range, +faststart).
 // Frames must be display-encoded CV_32FC3 RGB of the size given at Open, values clamped to
 // [0, 1]; RGB -> Y'CbCr uses BT.709 coefficients, so a reader honouring the tags gets the RGB
-// back. Frame k has pts k in time base 1/frame_rate, so the rate is kept exactly. Width and
-// height must be even (InvalidArgument). Open checks the output directory and the audio source
-// at once. Destroying the writer before Finish() leaves no file. Not thread-safe.
+// back. Frame k has pts k in time base 1/frame_rate, so the rate is kept exactly. An odd width
+// or height is written as yuv444p (High 4:4:4), which keeps the size exactly where 4:2:0 cannot
+// (fewer players decode it; editing applications do). Open checks the output directory and the
+// audio source at once. Destroying the writer before Finish() leaves no file. Not thread-safe.
 class VideoWriter {
  public:
   virtual ~VideoWriter() = default;

@@ -1,5 +1,6 @@
-// H.264 MP4 writer: RGB float -> yuv420p (BT.709, tv range) with swscale, libx264, optional
-// stream copy of a source file's audio, written to a temporary name and renamed at Finish().
+// H.264 MP4 writer: RGB float -> yuv420p, or yuv444p for an odd width or height (BT.709, tv
+// range), with swscale, libx264, optional stream copy of a source file's audio, written to a
+// temporary name and renamed at Finish().
 #include <algorithm>
 #include <array>
 #include <opencv2/core.hpp>
@@ -57,6 +58,8 @@ class LibavVideoWriter final : public VideoWriter {
   std::string path_;
   int width_;
   int height_;
+  // 4:2:0 halves the chroma planes, which needs an even size; 4:4:4 keeps any size exactly.
+  AVPixelFormat yuv_format_ = AV_PIX_FMT_YUV420P;
   VideoWriterOptions options_;
 
   libav::OutputContextPtr output_;
@@ -107,10 +110,11 @@ Status LibavVideoWriter::OpenAudio() {
 Status LibavVideoWriter::Init() {
   libav::InitLogging();
   NRT_RETURN_IF_ERROR(options_.Validate());
-  if (width_ <= 0 || height_ <= 0 || width_ % 2 != 0 || height_ % 2 != 0) {
+  if (width_ <= 0 || height_ <= 0) {
     return InvalidArgument(path_ + ": frame size " + std::to_string(width_) + "x" +
-                           std::to_string(height_) + " must be positive and even for yuv420p");
+                           std::to_string(height_) + " must be positive");
   }
+  yuv_format_ = width_ % 2 == 0 && height_ % 2 == 0 ? AV_PIX_FMT_YUV420P : AV_PIX_FMT_YUV444P;
   NRT_RETURN_IF_ERROR(CheckWritableOutput(path_));
   const std::string& temp = pending_.temp_path();
 
@@ -131,7 +135,7 @@ Status LibavVideoWriter::Init() {
   const AVRational rate{options_.frame_rate.num, options_.frame_rate.den};
   encoder_->width = width_;
   encoder_->height = height_;
-  encoder_->pix_fmt = AV_PIX_FMT_YUV420P;
+  encoder_->pix_fmt = yuv_format_;
   encoder_->time_base = av_inv_q(rate);
   encoder_->framerate = rate;
   encoder_->sample_aspect_ratio = AVRational{1, 1};
@@ -178,12 +182,12 @@ Status LibavVideoWriter::Init() {
                             AV_PIX_FMT_RGB48,
                             width_,
                             height_,
-                            AV_PIX_FMT_YUV420P,
+                            yuv_format_,
                             SWS_BICUBIC | SWS_ACCURATE_RND | SWS_FULL_CHR_H_INT,
                             nullptr,
                             nullptr,
                             nullptr));
-  if (!sws_) return Internal(path_ + ": cannot create the RGB to yuv420p converter");
+  if (!sws_) return Internal(path_ + ": cannot create the RGB to Y'CbCr converter");
   // Source: full-range RGB. Destination: BT.709 matrix, tv range, matching the tags.
   sws_setColorspaceDetails(sws_.get(),
                            sws_getCoefficients(SWS_CS_ITU709),
@@ -196,7 +200,7 @@ Status LibavVideoWriter::Init() {
   yuv_.reset(av_frame_alloc());
   packet_.reset(av_packet_alloc());
   if (!yuv_ || !packet_) return Internal(path_ + ": out of memory");
-  yuv_->format = AV_PIX_FMT_YUV420P;
+  yuv_->format = yuv_format_;
   yuv_->width = width_;
   yuv_->height = height_;
   yuv_->color_range = AVCOL_RANGE_MPEG;

@@ -105,6 +105,29 @@ TEST_F(EditingTools, ReplaceWritesMp4AndExrLayers) {
   EXPECT_GT(testing::Psnr(LinearToSrgb(rgb), frames[3]), 25.0);
 }
 
+// An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as
+// 4:4:4 and the EXRs, nothing cropped, and the MP4 is the EXR composite to coding error.
+TEST_F(EditingTools, OddSizedSourceKeepsItsSize) {
+  testing::TempDir out;
+  const std::string odd = out.File("odd.mp4");
+  ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf format=yuv444p,crop=159:95:0:0 -c:v libx264 -crf 10 " + odd));
+  fs::create_directories(out.path() / "exr");
+  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + odd + " --texton \"$(cat " + shot_ + "/init.txt)\" --texture " +
+                  texture_ + " -q -o " + out.File("out.mp4") + " --exr " + out.File("exr/out.####.exr")),
+            0);
+  const auto frames = testing::ReadAllFrames(out.File("out.mp4"));
+  ASSERT_EQ(frames.size(), 8u);
+  EXPECT_EQ(frames[3].cols, 159);
+  EXPECT_EQ(frames[3].rows, 95);
+  const std::string exr = out.File("exr/out.0003.exr");
+  cv::Mat rgb;
+  cv::merge(std::vector<cv::Mat>{ExrChannel(exr, "R"), ExrChannel(exr, "G"), ExrChannel(exr, "B")}, rgb);
+  ASSERT_EQ(rgb.size(), cv::Size(159, 95));
+  // Measured 31.2 dB (full-resolution chroma; the 4:2:0 case above is about 28): the floor is
+  // the 4:2:0 case's, so a frame shifted or scaled by the odd size would fail it by far.
+  EXPECT_GT(testing::Psnr(LinearToSrgb(rgb), frames[3]), 25.0);
+}
+
 // The ST map into the texture, warped by OpenImageIO's st_warp, reproduces the unlit composite.
 // We write Nuke's convention (normalised, origin bottom-left, pixel centres at (x + 0.5) / W);
 // OIIO 2.4's st_warp takes a top-left origin unless flip_t is set. Its Gaussian filter is the

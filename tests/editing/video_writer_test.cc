@@ -91,12 +91,46 @@ TEST(VideoWriter, DestroyedBeforeFinishLeavesNoFile) {
   EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
 }
 
-TEST(VideoWriter, OddSizeIsInvalidArgument) {
+// An odd width or height cannot be 4:2:0: it is written as 4:4:4 at exactly its size, and the
+// pixels survive (the same floors as the round trip's, which 4:2:0 chroma sets).
+TEST(VideoWriter, OddSizeIsKeptAs444) {
   TempDir dir;
-  auto writer = VideoWriter::Open(dir.File("odd.mp4"), 161, 96, VideoWriterOptions{});
+  const std::string path = dir.File("odd.mp4");
+  constexpr int kOddWidth = 161, kOddHeight = 95, kFrames = 5;
+  VideoWriterOptions options;
+  options.crf = 10;
+  options.preset = "veryfast";
+  {
+    auto writer = VideoWriter::Open(path, kOddWidth, kOddHeight, options);
+    ASSERT_TRUE(writer.ok()) << writer.status().message();
+    for (int k = 0; k < kFrames; ++k) ASSERT_TRUE((*writer)->Write(SyntheticFrame(kOddWidth, kOddHeight, k)).ok());
+    ASSERT_TRUE((*writer)->Finish().ok());
+  }
+  EXPECT_EQ(testing::Capture("ffprobe -v error -select_streams v:0 -show_entries stream=width,height,pix_fmt -of csv=p=0 " + path),
+            "161,95,yuv444p");
+  auto source = OpenFrameSource(path);
+  ASSERT_TRUE(source.ok()) << source.status().message();
+  EXPECT_EQ((*source)->info().width, kOddWidth);
+  EXPECT_EQ((*source)->info().height, kOddHeight);
+  Frame frame;
+  int decoded = 0;
+  while (true) {
+    auto got = (*source)->Next(&frame);
+    ASSERT_TRUE(got.ok()) << got.status().message();
+    if (!*got) break;
+    EXPECT_EQ(ReadBarcode(frame.rgb), decoded);
+    EXPECT_GE(Psnr(SyntheticFrame(kOddWidth, kOddHeight, decoded), frame.rgb), 38.0);
+    ++decoded;
+  }
+  EXPECT_EQ(decoded, kFrames);
+}
+
+TEST(VideoWriter, EmptySizeIsInvalidArgument) {
+  TempDir dir;
+  auto writer = VideoWriter::Open(dir.File("empty.mp4"), 0, 96, VideoWriterOptions{});
   ASSERT_FALSE(writer.ok());
   EXPECT_EQ(writer.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(writer.status().message().find("odd.mp4"), std::string::npos);
+  EXPECT_NE(writer.status().message().find("empty.mp4"), std::string::npos);
   EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
 }
 
