@@ -27,7 +27,8 @@ One copy of the texture covers --span textons (default 1: lattice coordinates (a
 texture at ((a mod 1) W, (b mod 1) H), nrt-synth's convention). The texture is linearised, laid
 in lattice coordinates, lit by the shading measured on the surface and composited in linear
 light; pixels that do not look like the pattern (occluders, the sheet folded over itself) keep
-their colour. EXR frames hold the composite R,G,B,A, the ST map st.u/st.v (float, Nuke's
+their colour, and so do those under the texture's transparent parts where it has alpha (a logo,
+lace). EXR frames hold the composite R,G,B,A, the ST map st.u/st.v (float, Nuke's
 convention: normalised, origin bottom-left) into the texture, the shading gain shading.R/G/B
 and the insert's matte matte.A, ZIP-compressed.
 )txt";
@@ -76,7 +77,7 @@ int Main(int argc, char** argv) {
   // Read the textures before any work, so a bad one fails at once.
   std::vector<cv::Mat> images;
   for (const std::string& path : textures) {
-    auto image = ReadImageLinear(path);
+    auto image = ReadTextureLinear(path);
     if (!image.ok()) {
       const Status& s = image.status();
       return Fail(kTool, s.code() == StatusCode::kInvalidArgument ? CorruptData(s.message()) : s);

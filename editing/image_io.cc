@@ -119,6 +119,26 @@ StatusOr<cv::Mat> ReadImageLinear(const std::string& path) {
   return SrgbToLinear(image.pixels);
 }
 
+StatusOr<cv::Mat> ReadTextureLinear(const std::string& path) {
+  NRT_ASSIGN_OR_RETURN(Image image, ReadImage(path, /*keep_alpha=*/true));
+  const bool display = image.transfer != Transfer::kLinear;
+  if (image.pixels.channels() == 3) return display ? SrgbToLinear(image.pixels) : image.pixels;
+  std::vector<cv::Mat> planes;
+  cv::split(image.pixels, planes);
+  cv::Mat rgb;
+  cv::merge(std::vector<cv::Mat>(planes.begin(), planes.begin() + 3), rgb);
+  if (display) {
+    rgb = SrgbToLinear(rgb);
+    cv::Mat alpha3;
+    cv::merge(std::vector<cv::Mat>{planes[3], planes[3], planes[3]}, alpha3);
+    rgb = rgb.mul(alpha3);
+  }
+  cv::split(rgb, planes.data());  // Colour back into planes 0..2, alpha stays in 3.
+  cv::Mat rgba;
+  cv::merge(planes, rgba);
+  return rgba;
+}
+
 Status WriteImageOptions::Validate() const {
   if (bit_depth != 0 && bit_depth != 8 && bit_depth != 16 && bit_depth != 32) {
     return InvalidArgument("WriteImageOptions.bit_depth = " + std::to_string(bit_depth) +

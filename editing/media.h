@@ -49,6 +49,12 @@ StatusOr<Image> ReadImage(const std::string& path, bool keep_alpha = false);
 // Reads a still and returns it in linear light, CV_32FC3 (textures for rendering/compositing).
 StatusOr<cv::Mat> ReadImageLinear(const std::string& path);
 
+// Reads an insert's texture in linear light: CV_32FC3 when the file has no alpha, else CV_32FC4
+// with premultiplied (associated) alpha, as LatticeTexture takes it. A display-encoded file's
+// alpha (PNG, TIFF, ...) is unassociated: its colour is linearised, then premultiplied. A
+// linear file's (EXR) is associated already, as that format stores it.
+StatusOr<cv::Mat> ReadTextureLinear(const std::string& path);
+
 // --- Writing ---------------------------------------------------------------------------------
 
 // Writes a still; the format comes from the extension. `pixels` is CV_32FC1/3/4. Display

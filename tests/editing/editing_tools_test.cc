@@ -105,6 +105,30 @@ TEST_F(EditingTools, ReplaceWritesMp4AndExrLayers) {
   EXPECT_GT(testing::Psnr(LinearToSrgb(rgb), frames[3]), 25.0);
 }
 
+// A texture's alpha is kept: where it is transparent the surface shows as it was. Its right
+// half transparent (one copy per texton), the insert's matte covers half of what the opaque
+// texture's does, to the edge pixels' share.
+TEST_F(EditingTools, TextureAlphaLeavesTheSurfaceWhereTransparent) {
+  testing::TempDir out;
+  constexpr int n = 32;
+  cv::Mat rgba(n, n, CV_32FC4, cv::Scalar(0.8, 0.3, 0.2, 1.0));
+  rgba(cv::Rect(n / 2, 0, n / 2, n)).setTo(cv::Scalar(0.1, 0.9, 0.1, 0.0));
+  const std::string half = out.File("half.png");
+  ASSERT_TRUE(WriteImage(half, rgba).ok());
+  double matte_sum[2] = {0, 0};
+  const std::string textures[2] = {texture_, half};
+  for (int k = 0; k < 2; ++k) {
+    const std::string dir = out.File("exr" + std::to_string(k));
+    fs::create_directories(dir);
+    ASSERT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + textures[k] +
+                    " -q -o " + out.File("out" + std::to_string(k) + ".mp4") + " --exr " + dir + "/out.####.exr"),
+              0);
+    matte_sum[k] = cv::sum(ExrChannel(dir + "/out.0003.exr", "matte.A"))[0];
+  }
+  ASSERT_GT(matte_sum[0], 1000.0);
+  EXPECT_NEAR(matte_sum[1] / matte_sum[0], 0.5, 0.05);
+}
+
 // An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as
 // 4:4:4 and the EXRs, nothing cropped, and the MP4 is the EXR composite to coding error.
 TEST_F(EditingTools, OddSizedSourceKeepsItsSize) {

@@ -122,6 +122,36 @@ TEST(ImageIo, ReadImageLinearDecodesSrgb) {
   EXPECT_NEAR(linear->at<cv::Vec3f>(0, 0)[0], SrgbToLinear(128.0f / 255.0f), 1e-5);
 }
 
+// A texture's alpha: a PNG's is unassociated, so its colour is linearised, then premultiplied;
+// an EXR's is associated already and comes back as stored. Without alpha, three channels.
+TEST(ImageIo, ReadTextureLinearPremultipliesDisplayAlpha) {
+  TempDir dir;
+  cv::Mat rgba(4, 6, CV_32FC4, cv::Scalar(0.5, 0.25, 1.0, 0.4));
+  const std::string png = dir.File("t.png"), exr = dir.File("t.exr"), rgb = dir.File("rgb.png");
+  WriteImageOptions sixteen;
+  sixteen.bit_depth = 16;
+  ASSERT_TRUE(WriteImage(png, rgba, sixteen).ok());
+  ASSERT_TRUE(WriteImage(exr, rgba).ok());
+  ASSERT_TRUE(WriteImage(rgb, cv::Mat(4, 6, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5)), sixteen).ok());
+  auto from_png = ReadTextureLinear(png);
+  ASSERT_TRUE(from_png.ok()) << from_png.status().message();
+  ASSERT_EQ(from_png->type(), CV_32FC4);
+  const cv::Vec4f p = from_png->at<cv::Vec4f>(2, 3);
+  EXPECT_NEAR(p[0], SrgbToLinear(0.5f) * 0.4f, 1e-4);
+  EXPECT_NEAR(p[1], SrgbToLinear(0.25f) * 0.4f, 1e-4);
+  EXPECT_NEAR(p[2], 0.4f, 1e-4);
+  EXPECT_NEAR(p[3], 0.4f, 1e-4);
+  auto from_exr = ReadTextureLinear(exr);
+  ASSERT_TRUE(from_exr.ok()) << from_exr.status().message();
+  const cv::Vec4f e = from_exr->at<cv::Vec4f>(2, 3);
+  EXPECT_NEAR(e[0], 0.5f, 1e-3);  // Half precision.
+  EXPECT_NEAR(e[3], 0.4f, 1e-3);
+  auto opaque = ReadTextureLinear(rgb);
+  ASSERT_TRUE(opaque.ok());
+  EXPECT_EQ(opaque->type(), CV_32FC3);
+  EXPECT_NEAR(opaque->at<cv::Vec3f>(0, 0)[0], SrgbToLinear(0.5f), 1e-4);
+}
+
 TEST(ImageIo, ErrorsNameTheFile) {
   TempDir dir;
   auto missing = ReadImage(dir.File("nope.png"));
