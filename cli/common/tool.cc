@@ -7,6 +7,8 @@
 #include <sstream>
 #include <vector>
 
+#include "core/atomic_file.h"
+
 namespace nrt::cli {
 
 void PrintError(const std::string& tool, const std::string& message) {
@@ -93,6 +95,9 @@ void ProgressReporter::Finish() {
 }
 
 std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int argc, char** argv) {
+  // Before any output is started: a run stopped by Ctrl-C or a farm's SIGTERM leaves no
+  // temporaries behind (finished outputs and existing files are never touched).
+  RemoveTemporariesOnSignals();
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {  // --help, --version.

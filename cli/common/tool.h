@@ -54,7 +54,8 @@ class ProgressReporter {
 };
 
 // Parses the command line. Returns nullopt to go on, or the exit code to return now: 0 after
-// --help/--version, kExitUsage after a usage error (printed as one line naming the tool).
+// --help/--version, kExitUsage after a usage error (printed as one line naming the tool). First
+// installs RemoveTemporariesOnSignals (core/atomic_file.h): every tool calls this before work.
 std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int argc, char** argv);
 
 // The version string printed by --version.

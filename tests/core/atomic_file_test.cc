@@ -2,8 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
+
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <vector>
 
 namespace nrt {
 namespace {
@@ -47,6 +51,38 @@ TEST_F(AtomicFileTest, UncommittedOutputLeavesExistingFileIntact) {
   }  // Destroyed without Commit().
   EXPECT_EQ(*ReadWholeFile(path), "old");
   EXPECT_EQ(CountEntries(), 1);
+}
+
+// A run stopped by a signal removes its temporaries, more of them than one chunk of the
+// handler's list holds (an EXR sequence's frames), and leaves existing and committed files as
+// they were; the signal still ends the process.
+void WriteThenSignal(const fs::path& dir, int sig) {
+  RemoveTemporariesOnSignals();
+  PendingFile done((dir / "done.txt").string());
+  std::ofstream(done.temp_path()) << "done";
+  if (!done.Commit().ok()) return;
+  std::vector<std::unique_ptr<PendingFile>> pending;
+  for (int k = 0; k < 150; ++k) {
+    pending.push_back(std::make_unique<PendingFile>((dir / ("frame." + std::to_string(k) + ".exr")).string()));
+    std::ofstream(pending.back()->temp_path()) << "partial";
+  }
+  pending.push_back(std::make_unique<PendingFile>((dir / "old.txt").string()));
+  std::ofstream(pending.back()->temp_path()) << "new, half-written";
+  pending.erase(pending.begin() + 10);  // A slot freed and reused is still removed.
+  pending.push_back(std::make_unique<PendingFile>((dir / "late.txt").string()));
+  std::ofstream(pending.back()->temp_path()) << "late";
+  ::raise(sig);
+}
+
+TEST_F(AtomicFileTest, SignalRemovesTemporariesAndKeepsFinishedFiles) {
+  for (int sig : {SIGTERM, SIGINT}) {
+    ASSERT_TRUE(WriteFileAtomically((dir_ / "old.txt").string(), "old").ok());
+    EXPECT_EXIT(WriteThenSignal(dir_, sig), ::testing::KilledBySignal(sig), "");
+    EXPECT_EQ(*ReadWholeFile((dir_ / "old.txt").string()), "old");
+    EXPECT_EQ(*ReadWholeFile((dir_ / "done.txt").string()), "done");
+    EXPECT_EQ(CountEntries(), 2) << "signal " << sig;  // old.txt and done.txt, no temporaries.
+    fs::remove(dir_ / "done.txt");
+  }
 }
 
 TEST_F(AtomicFileTest, MissingDirectoryIsAnErrorNamingIt) {
