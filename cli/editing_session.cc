@@ -174,6 +174,12 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (!probe.ok()) return Fail(tool, AsIo(probe.status()));
     info = (*probe)->info();
   }
+  // Without a frame-number pattern every frame would be written to the one file.
+  if (!flags.exr.empty() && !IsSequencePattern(flags.exr) && info.frame_count != 1) {
+    return Fail(tool, InvalidArgument("--exr " + flags.exr + ": " + flags.input +
+                                      " has more than one frame; give the EXR path a frame-number "
+                                      "pattern (####, %04d or @), e.g. exr/out.####.exr"));
+  }
   std::vector<LatticeSequence> patches;
   std::vector<std::string> names;
   if (!flags.texton.empty()) {

@@ -290,6 +290,19 @@ TEST_F(EditingToolErrors, UnwritableOutputDirectory) {
   EXPECT_FALSE(fs::exists("/nonexistent-dir"));
 }
 
+// An EXR path without a frame-number pattern would take every frame of a shot in turn.
+TEST_F(EditingToolErrors, ExrPathWithoutFramePattern) {
+  testing::TempDir out;
+  const std::string log = out.File("log.txt");
+  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ + " -o " +
+                      out.File("out.mp4") + " --exr " + out.File("single.exr"),
+                  log),
+            2);
+  EXPECT_NE(testing::Capture("cat " + log).find("single.exr"), std::string::npos);
+  EXPECT_FALSE(fs::exists(out.File("single.exr")));
+  EXPECT_FALSE(fs::exists(out.File("out.mp4")));
+}
+
 TEST_F(EditingToolErrors, NeitherLatticeNorTexton) {
   ExpectFailure(Tool("nrt-replace") + " " + Video() + " --texture " + texture_, 2, "--lattice");
 }
