@@ -228,8 +228,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   auto opened = OpenFrameSource(flags.input);
   if (!opened.ok()) return Fail(tool, AsIo(opened.status()));
   FrameSource& source = **opened;
-  VideoWriterOptions vo;
-  vo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
+  VideoWriterOptions vo = VideoWriterOptionsFor(info);  // Source times kept: audio stays in sync.
   vo.crf = flags.crf;
   vo.preset = flags.x264_preset;
   if (info.has_audio) vo.audio_source = flags.input;
@@ -253,7 +252,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
     }
     const cv::Mat encoded = LinearToSrgb(layers.rgb);
-    NRT_RETURN_IF_ERROR((*writer)->Write(encoded));
+    NRT_RETURN_IF_ERROR((*writer)->WriteAt(encoded, p.frame.pts));
     if (exr.enabled()) {
       NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + info.first_frame_number, layers));
     }

@@ -152,10 +152,8 @@ int Main(int argc, char** argv) {
   }
   std::unique_ptr<VideoWriter> writer;
   if (to_video) {
-    VideoWriterOptions wo;
-    wo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
     StatusOr<std::unique_ptr<VideoWriter>> opened =
-        VideoWriter::Open(output, info.width, info.height, wo);
+        VideoWriter::Open(output, info.width, info.height, VideoWriterOptionsFor(info));
     if (!opened.ok()) return fail(opened.status());
     writer = std::move(*opened);
   }
@@ -175,7 +173,7 @@ int Main(int argc, char** argv) {
     if (frame.index < first) continue;
     const cv::Mat drawn = Draw(frame, info.transfer, lattice->FindFrame(frame.index), overlay);
     if (writer) {
-      if (Status s = writer->Write(drawn); !s.ok()) return fail(s);
+      if (Status s = writer->WriteAt(drawn, frame.pts); !s.ok()) return fail(s);
     } else {
       const std::string path = single_frame >= 0 ? output : ExpandFramePattern(output, frame.index);
       // EXR holds linear light; every other still format display-encoded values.

@@ -160,9 +160,7 @@ int Main(int argc, char** argv) {
 
   std::unique_ptr<VideoWriter> overlay_writer;
   if (!overlay.empty()) {
-    VideoWriterOptions vo;
-    vo.frame_rate = info.frame_rate.num > 0 ? info.frame_rate : Rational{30, 1};
-    auto w = VideoWriter::Open(overlay, info.width, info.height, vo);
+    auto w = VideoWriter::Open(overlay, info.width, info.height, VideoWriterOptionsFor(info));
     if (!w.ok()) return Fail(kTool, w.status());
     overlay_writer = std::move(*w);
   }
@@ -173,7 +171,7 @@ int Main(int argc, char** argv) {
     DrawLatticeOverlay(lattice, OverlayOptions(), rgb8);
     cv::Mat out;
     rgb8.convertTo(out, CV_32FC3, 1.0 / 255.0);
-    return overlay_writer->Write(out);
+    return overlay_writer->WriteAt(out, f.pts);
   };
   auto write_visibility = [&](const Lattice& lattice, bool last) -> Status {
     if (visibility_map.empty()) return Status::Ok();

@@ -72,8 +72,13 @@ struct WriteImageOptions {
 Status WriteImage(const std::string& path, const cv::Mat& pixels, const WriteImageOptions& options);
 
 struct VideoWriterOptions {
-  // Output frame rate; keep the input's. Must be > 0.
+  // Output frame rate; keep the input's. Must be > 0. With time_base unset, frame k is shown
+  // at k / frame_rate; with it set, the encoder's rate control still uses it.
   Rational frame_rate{30, 1};
+  // Unit of the timestamps WriteAt takes: the source's SourceInfo::time_base, so that each
+  // frame keeps its source time (a variable frame rate, a stream that does not start at 0) and
+  // copied audio stays in sync. {0, 1} (unset): frames are written with Write at a constant rate.
+  Rational time_base{0, 1};
   // x264 constant rate factor, 0 (lossless) to 51. 18 is visually lossless for most material.
   int crf = 18;
   // x264 preset: ultrafast ... veryslow.
@@ -86,10 +91,15 @@ struct VideoWriterOptions {
   Status Validate() const;
 };
 
+// Options that keep `source`'s frame rate and timestamps (frames then go in with WriteAt and
+// their Frame::pts); 30 fps where the source has no rate.
+VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source);
+
 // H.264 MP4 (libx264, yuv420p, BT.709 primaries/transfer/matrix tags, tv range, +faststart).
 // Frames must be display-encoded CV_32FC3 RGB of the size given at Open, values clamped to
 // [0, 1]; RGB -> Y'CbCr uses BT.709 coefficients, so a reader honouring the tags gets the RGB
-// back. Frame k has pts k in time base 1/frame_rate, so the rate is kept exactly. An odd width
+// back. Write puts frame k at pts k in time base 1/frame_rate, so the rate is kept exactly;
+// WriteAt keeps the source's timestamps (VideoWriterOptions::time_base). An odd width
 // or height is written as yuv444p (High 4:4:4), which keeps the size exactly where 4:2:0 cannot
 // (fewer players decode it; editing applications do). Open checks the output directory and the
 // audio source at once. Destroying the writer before Finish() leaves no file. Not thread-safe.
@@ -100,7 +110,10 @@ class VideoWriter {
                                                      int width,
                                                      int height,
                                                      const VideoWriterOptions& options);
+  // The next frame, at a constant rate (VideoWriterOptions::time_base unset).
   virtual Status Write(const cv::Mat& rgb) = 0;
+  // The next frame at `pts` in VideoWriterOptions::time_base (set), later than the last one's.
+  virtual Status WriteAt(const cv::Mat& rgb, int64_t pts) = 0;
   // Flushes the encoder, copies audio, writes the trailer and renames into place.
   virtual Status Finish() = 0;
 };

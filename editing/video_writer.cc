@@ -40,6 +40,7 @@ class LibavVideoWriter final : public VideoWriter {
 
   Status Init();
   Status Write(const cv::Mat& rgb) override;
+  Status WriteAt(const cv::Mat& rgb, int64_t pts) override;
   Status Finish() override;
 
  private:
@@ -52,6 +53,10 @@ class LibavVideoWriter final : public VideoWriter {
   Status Encode(const AVFrame* frame);
   // Copies source audio packets that start before `until_s` seconds.
   Status CopyAudioUntil(double until_s);
+  bool timed() const { return options_.time_base.num > 0 && options_.time_base.den > 0; }
+  // Converts and encodes one frame at `pts` (encoder time base), then copies the audio that
+  // starts before the frame ends.
+  Status EncodeFrame(const cv::Mat& rgb, int64_t pts);
 
   // Declared first so that it is destroyed last, after the output file is closed.
   PendingFile pending_;
@@ -78,6 +83,8 @@ class LibavVideoWriter final : public VideoWriter {
   double audio_held_start_s_ = 0.0;
 
   int64_t frames_written_ = 0;
+  int64_t last_pts_ = 0;
+  double video_end_s_ = 0.0;  // Where the frames written so far end, in source seconds.
   bool finished_ = false;
   Status error_;
 };
@@ -136,7 +143,7 @@ Status LibavVideoWriter::Init() {
   encoder_->width = width_;
   encoder_->height = height_;
   encoder_->pix_fmt = yuv_format_;
-  encoder_->time_base = av_inv_q(rate);
+  encoder_->time_base = timed() ? AVRational{options_.time_base.num, options_.time_base.den} : av_inv_q(rate);
   encoder_->framerate = rate;
   encoder_->sample_aspect_ratio = AVRational{1, 1};
   encoder_->color_range = AVCOL_RANGE_MPEG;
@@ -270,6 +277,21 @@ Status LibavVideoWriter::CopyAudioUntil(double until_s) {
 }
 
 Status LibavVideoWriter::Write(const cv::Mat& rgb) {
+  if (timed()) return Fail(Internal(path_ + ": Write on a writer with a time base (use WriteAt)"));
+  return EncodeFrame(rgb, frames_written_);
+}
+
+Status LibavVideoWriter::WriteAt(const cv::Mat& rgb, int64_t pts) {
+  if (!timed()) return Fail(Internal(path_ + ": WriteAt on a writer without a time base"));
+  if (frames_written_ > 0 && pts <= last_pts_) {
+    return Fail(InvalidArgument(path_ + ": frame " + std::to_string(frames_written_) + " at pts " +
+                                std::to_string(pts) + " is not after the previous frame's (" +
+                                std::to_string(last_pts_) + ")"));
+  }
+  return EncodeFrame(rgb, pts);
+}
+
+Status LibavVideoWriter::EncodeFrame(const cv::Mat& rgb, int64_t pts) {
   if (!error_.ok()) return error_;
   if (finished_) return Fail(Internal(path_ + ": Write after Finish"));
   if (rgb.type() != CV_32FC3 || rgb.cols != width_ || rgb.rows != height_) {
@@ -284,11 +306,14 @@ Status LibavVideoWriter::Write(const cv::Mat& rgb) {
   const uint8_t* src[4] = {rgb16.data, nullptr, nullptr, nullptr};
   const int src_stride[4] = {static_cast<int>(rgb16.step[0]), 0, 0, 0};
   sws_scale(sws_.get(), src, src_stride, 0, height_, yuv_->data, yuv_->linesize);
-  yuv_->pts = frames_written_;
+  yuv_->pts = pts;
   Status status = Encode(yuv_.get());
   if (!status.ok()) return Fail(std::move(status));
   ++frames_written_;
-  status = CopyAudioUntil(static_cast<double>(frames_written_) / options_.frame_rate.ToDouble());
+  last_pts_ = pts;
+  // The frame lasts one frame period: the audio up to its end goes with it.
+  video_end_s_ = pts * av_q2d(encoder_->time_base) + 1.0 / options_.frame_rate.ToDouble();
+  status = CopyAudioUntil(video_end_s_);
   if (!status.ok()) return Fail(std::move(status));
   return Status::Ok();
 }
@@ -300,7 +325,7 @@ Status LibavVideoWriter::Finish() {
   Status status = Encode(nullptr);
   if (!status.ok()) return Fail(std::move(status));
   finished_ = true;
-  status = CopyAudioUntil(static_cast<double>(frames_written_) / options_.frame_rate.ToDouble());
+  status = CopyAudioUntil(video_end_s_);
   if (!status.ok()) return Fail(std::move(status));
   int err = av_write_trailer(output_.get());
   if (err < 0) return Fail(IoError(path_ + ": cannot finish (" + libav::ErrorString(err) + ")"));
@@ -327,6 +352,13 @@ Status VideoWriterOptions::Validate() const {
                            "\", must be one of ultrafast ... veryslow, placebo");
   }
   return Status::Ok();
+}
+
+VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source) {
+  VideoWriterOptions options;
+  options.frame_rate = source.frame_rate.num > 0 && source.frame_rate.den > 0 ? source.frame_rate : Rational{30, 1};
+  if (source.time_base.num > 0 && source.time_base.den > 0) options.time_base = source.time_base;
+  return options;
 }
 
 StatusOr<std::unique_ptr<VideoWriter>> VideoWriter::Open(const std::string& path,

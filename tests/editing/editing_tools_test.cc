@@ -129,6 +129,27 @@ TEST_F(EditingTools, TextureAlphaLeavesTheSurfaceWhereTransparent) {
   EXPECT_NEAR(matte_sum[1] / matte_sum[0], 0.5, 0.05);
 }
 
+// Frame times of a video, as ffprobe reads them.
+std::string FrameTimes(const std::string& video) {
+  return testing::Capture("ffprobe -v error -select_streams v:0 -show_entries frame=pts_time -of csv=p=0 " + video +
+                          " | cut -d, -f1 | grep .");
+}
+
+// A variable frame rate (phone footage; here a gap of half a second after frame 4) keeps its
+// frame times through nrt-replace, so the picture stays in sync with the source's audio.
+TEST_F(EditingTools, VariableFrameRateKeepsFrameTimes) {
+  testing::TempDir out;
+  const std::string vfr = out.File("vfr.mp4");
+  ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf \"setpts='(N/30+gte(N\\,4)*0.5)/TB'\" -fps_mode vfr " +
+                              "-c:v libx264 -crf 10 " + vfr));
+  const std::string source_times = FrameTimes(vfr);
+  ASSERT_NE(source_times.find("0.633333"), std::string::npos) << source_times;  // Frame 4: 4/30 + 0.5.
+  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + vfr + " --lattice " + Gt() + " --texture " + texture_ + " -q -o " +
+                  out.File("out.mp4")),
+            0);
+  EXPECT_EQ(FrameTimes(out.File("out.mp4")), source_times);
+}
+
 // An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as
 // 4:4:4 and the EXRs, nothing cropped, and the MP4 is the EXR composite to coding error.
 TEST_F(EditingTools, OddSizedSourceKeepsItsSize) {

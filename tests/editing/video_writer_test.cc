@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -123,6 +124,48 @@ TEST(VideoWriter, OddSizeIsKeptAs444) {
     ++decoded;
   }
   EXPECT_EQ(decoded, kFrames);
+}
+
+// With a time base, each frame keeps the timestamp it is given: a variable frame rate (a gap
+// of half a second here) and a stream that does not start at 0 come back as written.
+TEST(VideoWriter, WriteAtKeepsTimestamps) {
+  TempDir dir;
+  const std::string path = dir.File("vfr.mp4");
+  VideoWriterOptions options;
+  options.frame_rate = {25, 1};
+  options.time_base = {1, 1000};
+  options.preset = "veryfast";
+  const std::vector<int64_t> pts = {120, 160, 200, 700, 740, 780, 820};  // ms
+  {
+    auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+    ASSERT_TRUE(writer.ok()) << writer.status().message();
+    for (size_t k = 0; k < pts.size(); ++k) {
+      ASSERT_TRUE((*writer)->WriteAt(SyntheticFrame(kWidth, kHeight, static_cast<int>(k)), pts[k]).ok());
+    }
+    // Not after the last one: refused, naming the file.
+    const Status late = (*writer)->WriteAt(SyntheticFrame(kWidth, kHeight, 0), pts.back());
+    EXPECT_EQ(late.code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(late.message().find("vfr.mp4"), std::string::npos);
+  }
+  // The refused frame failed the writer: nothing was left. Again, finished this time.
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+  {
+    auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+    ASSERT_TRUE(writer.ok());
+    for (size_t k = 0; k < pts.size(); ++k) {
+      ASSERT_TRUE((*writer)->WriteAt(SyntheticFrame(kWidth, kHeight, static_cast<int>(k)), pts[k]).ok());
+    }
+    ASSERT_TRUE((*writer)->Finish().ok());
+  }
+  const std::string times = testing::Capture("ffprobe -v error -select_streams v:0 -show_entries frame=pts_time -of csv=p=0 " + path);
+  std::vector<double> got;
+  std::stringstream lines(times);
+  for (std::string line; std::getline(lines, line);) {
+    line = line.substr(0, line.find(','));  // A frame with side data prints more fields.
+    if (!line.empty()) got.push_back(std::stod(line));
+  }
+  ASSERT_EQ(got.size(), pts.size()) << times;
+  for (size_t k = 0; k < pts.size(); ++k) EXPECT_NEAR(got[k], pts[k] / 1000.0, 1e-3) << k;
 }
 
 TEST(VideoWriter, EmptySizeIsInvalidArgument) {
