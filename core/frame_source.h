@@ -30,6 +30,10 @@ struct SourceInfo {
   int64_t frame_count = -1;
   Rational frame_rate;  // Frames per second, e.g. {30000, 1001}.
   Rational time_base;   // Unit of Frame::pts.
+  // Shape of a pixel of the frames as delivered (after rotation), width : height; 1:1 for
+  // square pixels and where the source says nothing. Anamorphic video (DV, some broadcast and
+  // cinema formats) is not 1:1: players stretch it by this on display, and outputs carry it on.
+  Rational sample_aspect_ratio{1, 1};
   int bit_depth = 8;    // Bits per component of the source.
   Transfer transfer = Transfer::kSrgb;  // Encoding of Frame::rgb values.
   int rotation_deg = 0;       // Clockwise rotation applied to the stored frames: 0/90/180/270.

@@ -79,6 +79,8 @@ struct VideoWriterOptions {
   // frame keeps its source time (a variable frame rate, a stream that does not start at 0) and
   // copied audio stays in sync. {0, 1} (unset): frames are written with Write at a constant rate.
   Rational time_base{0, 1};
+  // Pixel shape tagged on the stream (SourceInfo::sample_aspect_ratio); > 0.
+  Rational sample_aspect_ratio{1, 1};
   // x264 constant rate factor, 0 (lossless) to 51. 18 is visually lossless for most material.
   int crf = 18;
   // x264 preset: ultrafast ... veryslow.
@@ -91,8 +93,8 @@ struct VideoWriterOptions {
   Status Validate() const;
 };
 
-// Options that keep `source`'s frame rate and timestamps (frames then go in with WriteAt and
-// their Frame::pts); 30 fps where the source has no rate.
+// Options that keep `source`'s frame rate, timestamps (frames then go in with WriteAt and
+// their Frame::pts) and pixel shape; 30 fps where the source has no rate.
 VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source);
 
 // H.264 MP4 (libx264, yuv420p, BT.709 primaries/transfer/matrix tags, tv range, +faststart).

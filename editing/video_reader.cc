@@ -154,6 +154,11 @@ Status VideoFrameSource::Init() {
   const AVRational rate = av_guess_frame_rate(format_.get(), stream_, nullptr);
   info_.frame_rate = rate.num > 0 && rate.den > 0 ? Rational{rate.num, rate.den} : Rational{};
   info_.time_base = {stream_->time_base.num, stream_->time_base.den};
+  const AVRational sar = av_guess_sample_aspect_ratio(format_.get(), stream_, nullptr);
+  if (sar.num > 0 && sar.den > 0) {
+    // A quarter turn swaps the pixel's sides too.
+    info_.sample_aspect_ratio = swap ? Rational{sar.den, sar.num} : Rational{sar.num, sar.den};
+  }
   if (rate.num > 0 && rate.den > 0) {
     frame_duration_ = std::max<int64_t>(1, av_rescale_q(1, av_inv_q(rate), stream_->time_base));
   }

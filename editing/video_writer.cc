@@ -145,7 +145,7 @@ Status LibavVideoWriter::Init() {
   encoder_->pix_fmt = yuv_format_;
   encoder_->time_base = timed() ? AVRational{options_.time_base.num, options_.time_base.den} : av_inv_q(rate);
   encoder_->framerate = rate;
-  encoder_->sample_aspect_ratio = AVRational{1, 1};
+  encoder_->sample_aspect_ratio = AVRational{options_.sample_aspect_ratio.num, options_.sample_aspect_ratio.den};
   encoder_->color_range = AVCOL_RANGE_MPEG;
   encoder_->color_primaries = AVCOL_PRI_BT709;
   encoder_->color_trc = AVCOL_TRC_BT709;
@@ -165,6 +165,7 @@ Status LibavVideoWriter::Init() {
   err = avcodec_parameters_from_context(video_stream_->codecpar, encoder_.get());
   if (err < 0) return Internal(path_ + ": " + libav::ErrorString(err));
   video_stream_->time_base = encoder_->time_base;
+  video_stream_->sample_aspect_ratio = encoder_->sample_aspect_ratio;
   video_stream_->avg_frame_rate = rate;
   video_stream_->r_frame_rate = rate;
 
@@ -343,6 +344,10 @@ Status VideoWriterOptions::Validate() const {
     return InvalidArgument("VideoWriterOptions.frame_rate = " + std::to_string(frame_rate.num) +
                            "/" + std::to_string(frame_rate.den) + ", must be > 0");
   }
+  if (sample_aspect_ratio.num <= 0 || sample_aspect_ratio.den <= 0) {
+    return InvalidArgument("VideoWriterOptions.sample_aspect_ratio = " + std::to_string(sample_aspect_ratio.num) +
+                           ":" + std::to_string(sample_aspect_ratio.den) + ", must be > 0");
+  }
   if (crf < 0 || crf > 51) {
     return InvalidArgument("VideoWriterOptions.crf = " + std::to_string(crf) +
                            ", must be in [0, 51]");
@@ -358,6 +363,7 @@ VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source) {
   VideoWriterOptions options;
   options.frame_rate = source.frame_rate.num > 0 && source.frame_rate.den > 0 ? source.frame_rate : Rational{30, 1};
   if (source.time_base.num > 0 && source.time_base.den > 0) options.time_base = source.time_base;
+  options.sample_aspect_ratio = source.sample_aspect_ratio;
   return options;
 }
 

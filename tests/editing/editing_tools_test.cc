@@ -136,18 +136,22 @@ std::string FrameTimes(const std::string& video) {
 }
 
 // A variable frame rate (phone footage; here a gap of half a second after frame 4) keeps its
-// frame times through nrt-replace, so the picture stays in sync with the source's audio.
-TEST_F(EditingTools, VariableFrameRateKeepsFrameTimes) {
+// frame times through nrt-replace, so the picture stays in sync with the source's audio, and an
+// anamorphic source keeps its pixel shape (players would show it squeezed otherwise).
+TEST_F(EditingTools, SourceTimingAndPixelShapeAreKept) {
   testing::TempDir out;
   const std::string vfr = out.File("vfr.mp4");
-  ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf \"setpts='(N/30+gte(N\\,4)*0.5)/TB'\" -fps_mode vfr " +
-                              "-c:v libx264 -crf 10 " + vfr));
+  ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf \"setpts='(N/30+gte(N\\,4)*0.5)/TB',setsar=4/3\" " +
+                              "-fps_mode vfr -c:v libx264 -crf 10 " + vfr));
   const std::string source_times = FrameTimes(vfr);
   ASSERT_NE(source_times.find("0.633333"), std::string::npos) << source_times;  // Frame 4: 4/30 + 0.5.
   ASSERT_EQ(Shell(Tool("nrt-replace") + " " + vfr + " --lattice " + Gt() + " --texture " + texture_ + " -q -o " +
                   out.File("out.mp4")),
             0);
   EXPECT_EQ(FrameTimes(out.File("out.mp4")), source_times);
+  EXPECT_EQ(testing::Capture("ffprobe -v error -select_streams v:0 -show_entries stream=sample_aspect_ratio "
+                             "-of csv=p=0 " + out.File("out.mp4")),
+            "4:3");
 }
 
 // An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as

@@ -168,6 +168,35 @@ TEST(VideoWriter, WriteAtKeepsTimestamps) {
   for (size_t k = 0; k < pts.size(); ++k) EXPECT_NEAR(got[k], pts[k] / 1000.0, 1e-3) << k;
 }
 
+// Anamorphic video: the pixel shape is written on the stream and read back, and a quarter-turn
+// rotation (the frames delivered turned) turns the pixel too.
+TEST(VideoWriter, KeepsThePixelShape) {
+  TempDir dir;
+  const std::string path = dir.File("anamorphic.mp4"), turned = dir.File("turned.mp4");
+  VideoWriterOptions options;
+  options.sample_aspect_ratio = {4, 3};
+  options.preset = "veryfast";
+  {
+    auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+    ASSERT_TRUE(writer.ok()) << writer.status().message();
+    for (int k = 0; k < 3; ++k) ASSERT_TRUE((*writer)->Write(SyntheticFrame(kWidth, kHeight, k)).ok());
+    ASSERT_TRUE((*writer)->Finish().ok());
+  }
+  EXPECT_EQ(testing::Capture("ffprobe -v error -select_streams v:0 -show_entries stream=sample_aspect_ratio -of csv=p=0 " + path),
+            "4:3");
+  auto source = OpenFrameSource(path);
+  ASSERT_TRUE(source.ok());
+  EXPECT_EQ((*source)->info().sample_aspect_ratio.num, 4);
+  EXPECT_EQ((*source)->info().sample_aspect_ratio.den, 3);
+  EXPECT_EQ(VideoWriterOptionsFor((*source)->info()).sample_aspect_ratio.num, 4);
+  ASSERT_TRUE(testing::Ffmpeg("-i " + path + " -c copy -metadata:s:v:0 rotate=90 " + turned));
+  auto rotated = OpenFrameSource(turned);
+  ASSERT_TRUE(rotated.ok());
+  ASSERT_EQ((*rotated)->info().rotation_deg % 180, 90);
+  EXPECT_EQ((*rotated)->info().sample_aspect_ratio.num, 3);
+  EXPECT_EQ((*rotated)->info().sample_aspect_ratio.den, 4);
+}
+
 TEST(VideoWriter, EmptySizeIsInvalidArgument) {
   TempDir dir;
   auto writer = VideoWriter::Open(dir.File("empty.mp4"), 0, 96, VideoWriterOptions{});
