@@ -1,5 +1,6 @@
 #include "cli/editing_session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -109,9 +110,16 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
                  "Tracked lattice (nrt-lattice v1); repeat for several patches");
   app.add_option("--texton", f->texton, "x0,y0,x1,y1,x2,y2: track first from texton (0, 0) in frame 0");
   app.add_option("--preset", f->preset, "Tracker preset for --texton (cloth, underwater, crowd, file)");
-  app.add_option("-o,--output", f->output, "Edited video (H.264 MP4)")->required();
+  app.add_option("-o,--output", f->output, "Edited video (H.264 MP4); -o, --exr or both");
   app.add_option("--exr", f->exr,
-                 "Also write EXR frames (DIR/out.####.exr): R,G,B,A, st.u, st.v, shading.*, matte.A");
+                 "EXR frames (DIR/out.####.exr): R,G,B,A, st.u, st.v, shading.*, matte.A");
+  app.add_option("--frames", f->frames,
+                 "Only these frames, by number: 1001-1100, 1-3,5,7-20:2, 1-100x5 (a farm chunk; the "
+                 "same pixels as a run over the whole shot)");
+  app.add_option("--start-number", f->start_number,
+                 "Number of the first frame (EXR names, --frames); default the sequence's first "
+                 "file number, 0 for video")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--crf", f->crf, "x264 CRF (0-51)")->check(CLI::Range(0, 51))->capture_default_str();
   app.add_option("--x264-preset", f->x264_preset, "x264 preset")->capture_default_str();
   app.add_option("--smooth-frames", f->smooth_frames,
@@ -160,6 +168,15 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   if (!flags.preset.empty() && flags.texton.empty()) {
     return Fail(tool, InvalidArgument("--preset configures tracking and needs --texton"));
   }
+  if (flags.output.empty() && flags.exr.empty()) {
+    return Fail(tool, InvalidArgument("give -o OUT.mp4, --exr DIR/out.####.exr or both"));
+  }
+  std::vector<int> selected;  // Frame numbers; empty = every frame.
+  if (!flags.frames.empty()) {
+    auto list = ParseFrameList(flags.frames, "--frames");
+    if (!list.ok()) return Fail(tool, list.status());
+    selected = std::move(*list);
+  }
   for (const std::string& path : {flags.output, flags.exr}) {
     if (path.empty()) continue;
     if (Status s = CheckWritableOutput(path); !s.ok()) return Fail(tool, AsIo(s));
@@ -174,8 +191,19 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (!probe.ok()) return Fail(tool, AsIo(probe.status()));
     info = (*probe)->info();
   }
+  const int first_number = flags.start_number >= 0 ? flags.start_number : info.first_frame_number;
+  // Frame indices of the selected frames, and their check against the shot.
+  std::vector<int> selected_index;
+  for (int number : selected) selected_index.push_back(number - first_number);
+  if (!selected_index.empty() && (selected_index.front() < 0 ||
+                                  (info.frame_count > 0 && selected_index.back() >= info.frame_count))) {
+    return Fail(tool, InvalidArgument("--frames " + flags.frames + ": " + flags.input + " has frames " +
+                                      std::to_string(first_number) + "-" +
+                                      std::to_string(first_number + std::max<int64_t>(info.frame_count, 1) - 1)));
+  }
   // Without a frame-number pattern every frame would be written to the one file.
-  if (!flags.exr.empty() && !IsSequencePattern(flags.exr) && info.frame_count != 1) {
+  if (!flags.exr.empty() && !IsSequencePattern(flags.exr) && info.frame_count != 1 &&
+      selected_index.size() != 1) {
     return Fail(tool, InvalidArgument("--exr " + flags.exr + ": " + flags.input +
                                       " has more than one frame; give the EXR path a frame-number "
                                       "pattern (####, %04d or @), e.g. exr/out.####.exr"));
@@ -231,10 +259,26 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   VideoWriterOptions vo = VideoWriterOptionsFor(info);  // Source times kept: audio stays in sync.
   vo.crf = flags.crf;
   vo.preset = flags.x264_preset;
-  if (info.has_audio) vo.audio_source = flags.input;
-  auto writer = VideoWriter::Open(flags.output, info.width, info.height, vo);
-  if (!writer.ok()) return Fail(tool, writer.status());
+  // A part of the shot has no audio of its own to copy.
+  if (info.has_audio && selected.empty()) vo.audio_source = flags.input;
+  std::unique_ptr<VideoWriter> writer;
+  if (!flags.output.empty()) {
+    auto opened_writer = VideoWriter::Open(flags.output, info.width, info.height, vo);
+    if (!opened_writer.ok()) return Fail(tool, opened_writer.status());
+    writer = std::move(*opened_writer);
+  }
   ExrSequence exr(flags.exr);
+  // With --frames: frame index f is rendered when selected, and observed when a selected frame
+  // lies within the lighting window of it; decoding stops past the last one's window.
+  auto is_selected = [&](int index) {
+    return selected_index.empty() || std::binary_search(selected_index.begin(), selected_index.end(), index);
+  };
+  auto is_needed = [&](int index) {
+    if (selected_index.empty()) return true;
+    auto it = std::lower_bound(selected_index.begin(), selected_index.end(), index - radius);
+    return it != selected_index.end() && *it <= index + radius;
+  };
+  const int64_t to_render = selected_index.empty() ? info.frame_count : static_cast<int64_t>(selected_index.size());
 
   struct Pending {
     Frame frame;
@@ -251,14 +295,11 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       Status s = editors[k]->Render(p.frame.index, p.linear, last_index, &layers);
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
     }
-    const cv::Mat encoded = LinearToSrgb(layers.rgb);
-    NRT_RETURN_IF_ERROR((*writer)->WriteAt(encoded, p.frame.pts));
-    if (exr.enabled()) {
-      NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + info.first_frame_number, layers));
-    }
+    if (writer) NRT_RETURN_IF_ERROR(writer->WriteAt(LinearToSrgb(layers.rgb), p.frame.pts));
+    if (exr.enabled()) NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + first_number, layers));
     window.pop_front();
     ++rendered;
-    progress.Update(rendered, info.frame_count);
+    progress.Update(rendered, to_render);
     return Status::Ok();
   };
   bool ended = false;
@@ -270,13 +311,20 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (!*more) {
       ended = true;
     } else {
-      p.linear = info.transfer == Transfer::kLinear ? p.frame.rgb : SrgbToLinear(p.frame.rgb);
-      for (size_t k = 0; k < editors.size(); ++k) {
-        Status s = editors[k]->Observe(p.frame.index, p.linear);
-        if (!s.ok()) return Fail(tool, AsData(Status(s.code(), names[k] + ": " + s.message())));
+      const int index = p.frame.index;
+      bool reference_missing = false;
+      for (const auto& e : editors) reference_missing |= !e->has_reference() && e->HasFrame(index);
+      if (is_needed(index) || reference_missing) {
+        p.linear = info.transfer == Transfer::kLinear ? p.frame.rgb : SrgbToLinear(p.frame.rgb);
+        for (size_t k = 0; k < editors.size(); ++k) {
+          Status s = editors[k]->Observe(index, p.linear);
+          if (!s.ok()) return Fail(tool, AsData(Status(s.code(), names[k] + ": " + s.message())));
+        }
       }
-      last_index = p.frame.index;
-      window.push_back(std::move(p));
+      last_index = index;
+      if (is_selected(index)) window.push_back(std::move(p));
+      // Past the last selected frame's window: nothing more to read.
+      if (!selected_index.empty() && window.empty() && index >= selected_index.back() + radius) ended = true;
     }
     // Render every frame whose lighting window is complete.
     while (!window.empty() && (ended || window.front().frame.index + radius <= last_index)) {
@@ -287,7 +335,9 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   }
   progress.Finish();
   if (rendered == 0) return Fail(tool, CorruptData(flags.input + ": no frames"));
-  if (Status s = (*writer)->Finish(); !s.ok()) return Fail(tool, s);
+  if (writer) {
+    if (Status s = writer->Finish(); !s.ok()) return Fail(tool, s);
+  }
   if (Status s = exr.Commit(); !s.ok()) return Fail(tool, s);
 
   PatchEditorStats total;

@@ -22,6 +22,8 @@ struct EditFlags {
   std::string preset;
   std::string output;
   std::string exr;
+  std::string frames;    // --frames: a frame list (ParseFrameList); empty = every frame.
+  int start_number = -1;  // --start-number: the first frame's number; -1 = the source's.
   int crf = 18;
   std::string x264_preset = "medium";
   double smooth_frames = 1.0;

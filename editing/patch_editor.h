@@ -64,6 +64,10 @@ class PatchEditor {
 
   int lighting_radius() const { return options_.lighting_smoothing.Radius(); }
   bool HasFrame(int frame_index) const { return lattice_of_.count(frame_index) > 0; }
+  // Whether the reference (median) texton has been taken: the first Observe of a frame with a
+  // lattice takes it, and every frame's lighting is relative to it, so a run that renders part
+  // of a shot observes that frame first to match a run over the whole shot.
+  bool has_reference() const { return !median_.empty(); }
   const PatchEditorStats& stats() const { return stats_; }
 
   // `frame_linear` is CV_32FC3 of the lattice's size.

@@ -2,8 +2,11 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <sstream>
 #include <vector>
 
@@ -62,6 +65,51 @@ StatusOr<std::pair<int, int>> ParseIntPair(const std::string& text, const std::s
     return InvalidArgument(flag + " expects two integers I,J");
   }
   return std::pair<int, int>(static_cast<int>(v[0]), static_cast<int>(v[1]));
+}
+
+StatusOr<std::vector<int>> ParseFrameList(const std::string& text, const std::string& flag) {
+  constexpr size_t kMaxFrames = 10'000'000;
+  const auto bad = [&](const std::string& why) {
+    return InvalidArgument(flag + " " + text + ": " + why + " (e.g. 1001-1100, 1-3,5,7-20:2, 1-100x5)");
+  };
+  // A non-negative integer at `*p`, advancing it; false if there is none.
+  const auto number = [](const char** p, long long* out) {
+    if (!std::isdigit(static_cast<unsigned char>(**p))) return false;
+    *out = 0;
+    while (std::isdigit(static_cast<unsigned char>(**p))) {
+      *out = *out * 10 + (**p - '0');
+      if (*out > std::numeric_limits<int>::max()) return false;
+      ++*p;
+    }
+    return true;
+  };
+  std::vector<int> frames;
+  const char* p = text.c_str();
+  if (*p == '\0') return bad("empty");
+  while (true) {
+    long long first = 0, last = 0, step = 1;
+    if (!number(&p, &first)) return bad("expected a frame number");
+    last = first;
+    if (*p == '-') {
+      ++p;
+      if (!number(&p, &last)) return bad("expected the range's last frame");
+      if (last < first) return bad("a range runs backwards");
+      if (*p == ':' || *p == 'x') {
+        ++p;
+        if (!number(&p, &step) || step < 1) return bad("expected a step of at least 1");
+      }
+    }
+    for (long long f = first; f <= last; f += step) {
+      if (frames.size() >= kMaxFrames) return bad("more than ten million frames");
+      frames.push_back(static_cast<int>(f));
+    }
+    if (*p == '\0') break;
+    if (*p != ',') return bad(std::string("unexpected '") + *p + "'");
+    ++p;
+  }
+  std::sort(frames.begin(), frames.end());
+  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  return frames;
 }
 
 ProgressReporter::ProgressReporter(std::string label, bool quiet)

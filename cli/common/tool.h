@@ -8,6 +8,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -34,6 +35,12 @@ std::string FormatTextonPoints(const std::array<cv::Point2d, 3>& points);
 
 // "I,J" -> pair of integers.
 StatusOr<std::pair<int, int>> ParseIntPair(const std::string& text, const std::string& flag);
+
+// A farm's frame list, "1001-1100", "1-3,5,7-20:2" or "1-100x5" (items separated by commas:
+// N, A-B, or A-B with a step after ':' or 'x'): the frame numbers, ascending, each once.
+// InvalidArgument naming `flag` on a malformed list, a range that runs backwards, a step < 1,
+// a negative number, or more than ten million frames.
+StatusOr<std::vector<int>> ParseFrameList(const std::string& text, const std::string& flag);
 
 // Progress on stderr: a redrawn bar on a terminal, "PROGRESS 37%" lines (at most one per
 // percent) otherwise, nothing when quiet.

@@ -7,6 +7,7 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -127,6 +128,35 @@ TEST_F(EditingTools, TextureAlphaLeavesTheSurfaceWhereTransparent) {
   }
   ASSERT_GT(matte_sum[0], 1000.0);
   EXPECT_NEAR(matte_sum[1] / matte_sum[0], 0.5, 0.05);
+}
+
+// A farm chunk: --frames renders part of the shot to EXR alone (no -o), numbered from
+// --start-number, with the same pixels in every channel as a run over the whole shot (its
+// lighting windows and reference texton are those of the whole shot).
+TEST_F(EditingTools, FrameChunkMatchesTheWholeShot) {
+  testing::TempDir out;
+  fs::create_directories(out.path() / "whole");
+  fs::create_directories(out.path() / "chunk");
+  const std::string common = Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                             " -q --start-number 1001 --exr ";
+  ASSERT_EQ(Shell(common + out.File("whole/o.####.exr") + " -o " + out.File("whole.mp4")), 0);
+  ASSERT_EQ(Shell(common + out.File("chunk/o.####.exr") + " --frames 1004-1005,1008"), 0);
+  std::vector<std::string> written;
+  for (const auto& e : fs::directory_iterator(out.path() / "chunk")) written.push_back(e.path().filename().string());
+  std::sort(written.begin(), written.end());
+  EXPECT_EQ(written, (std::vector<std::string>{"o.1004.exr", "o.1005.exr", "o.1008.exr"}));
+  for (const std::string& name : written) {
+    for (const char* channel : {"R", "G", "B", "matte.A", "shading.R", "st.u", "st.v"}) {
+      const cv::Mat whole = ExrChannel(out.File("whole/" + name), channel);
+      const cv::Mat chunk = ExrChannel(out.File("chunk/" + name), channel);
+      ASSERT_EQ(whole.size(), chunk.size());
+      EXPECT_EQ(cv::norm(whole, chunk, cv::NORM_INF), 0.0) << name << " " << channel;
+    }
+  }
+  // Frames past the shot: a usage error naming its range.
+  const std::string log = out.File("log.txt");
+  EXPECT_EQ(Shell(common + out.File("chunk/o.####.exr") + " --frames 1007-1020", log), 2);
+  EXPECT_NE(testing::Capture("cat " + log).find("1001-1008"), std::string::npos);
 }
 
 // Frame times of a video, as ffprobe reads them.
