@@ -259,8 +259,9 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   VideoWriterOptions vo = VideoWriterOptionsFor(info);  // Source times kept: audio stays in sync.
   vo.crf = flags.crf;
   vo.preset = flags.x264_preset;
-  // A part of the shot has no audio of its own to copy.
+  // A part of the shot has no audio of its own to copy, and starts at another timecode.
   if (info.has_audio && selected.empty()) vo.audio_source = flags.input;
+  if (!selected.empty()) vo.timecode.clear();
   std::unique_ptr<VideoWriter> writer;
   if (!flags.output.empty()) {
     auto opened_writer = VideoWriter::Open(flags.output, info.width, info.height, vo);

@@ -39,6 +39,9 @@ struct SourceInfo {
   int rotation_deg = 0;       // Clockwise rotation applied to the stored frames: 0/90/180/270.
   int first_frame_number = 0;  // Image sequences: the first file's number (1001...).
   bool has_audio = false;
+  // SMPTE timecode of the first frame ("01:00:10:05", ';' before the frames when drop-frame);
+  // "" when the source carries none. Editorial conforms by it.
+  std::string timecode;
   std::string description;  // Human-readable: "h264 yuv420p10le bt709/tv 1920x1080".
 };
 

@@ -81,6 +81,8 @@ struct VideoWriterOptions {
   Rational time_base{0, 1};
   // Pixel shape tagged on the stream (SourceInfo::sample_aspect_ratio); > 0.
   Rational sample_aspect_ratio{1, 1};
+  // Start timecode written as the MP4's timecode track (SourceInfo::timecode); "" = none.
+  std::string timecode;
   // x264 constant rate factor, 0 (lossless) to 51. 18 is visually lossless for most material.
   int crf = 18;
   // x264 preset: ultrafast ... veryslow.
@@ -94,7 +96,7 @@ struct VideoWriterOptions {
 };
 
 // Options that keep `source`'s frame rate, timestamps (frames then go in with WriteAt and
-// their Frame::pts) and pixel shape; 30 fps where the source has no rate.
+// their Frame::pts), pixel shape and start timecode; 30 fps where the source has no rate.
 VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source);
 
 // H.264 MP4 (libx264, yuv420p, BT.709 primaries/transfer/matrix tags, tv range, +faststart).

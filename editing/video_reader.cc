@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "core/frame_source.h"
 #include "editing/libav_util.h"
@@ -168,6 +169,16 @@ Status VideoFrameSource::Init() {
   info_.bit_depth = desc != nullptr ? desc->comp[0].depth : 8;
   info_.transfer = Transfer::kSrgb;
   info_.has_audio = av_find_best_stream(format_.get(), AVMEDIA_TYPE_AUDIO, -1, -1, nullptr, 0) >= 0;
+  // The start timecode: on the video stream, the container, or a timecode (tmcd) track.
+  std::vector<const AVDictionary*> tagged = {stream_->metadata, format_->metadata};
+  for (unsigned k = 0; k < format_->nb_streams; ++k) tagged.push_back(format_->streams[k]->metadata);
+  for (const AVDictionary* tags : tagged) {
+    const AVDictionaryEntry* tc = av_dict_get(tags, "timecode", nullptr, 0);
+    if (tc != nullptr && tc->value != nullptr && tc->value[0] != '\0') {
+      info_.timecode = tc->value;
+      break;
+    }
+  }
   const bool full_range = par->color_range == AVCOL_RANGE_JPEG || IsFullRangeFormat(format);
   const int cs = SwsColorspace(par->color_space, stored_width_, stored_height_);
   const char* cs_name = cs == SWS_CS_ITU709   ? "bt709"

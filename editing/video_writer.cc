@@ -166,6 +166,8 @@ Status LibavVideoWriter::Init() {
   if (err < 0) return Internal(path_ + ": " + libav::ErrorString(err));
   video_stream_->time_base = encoder_->time_base;
   video_stream_->sample_aspect_ratio = encoder_->sample_aspect_ratio;
+  // The MP4 muxer writes a timecode track from this tag.
+  if (!options_.timecode.empty()) av_dict_set(&video_stream_->metadata, "timecode", options_.timecode.c_str(), 0);
   video_stream_->avg_frame_rate = rate;
   video_stream_->r_frame_rate = rate;
 
@@ -364,6 +366,7 @@ VideoWriterOptions VideoWriterOptionsFor(const SourceInfo& source) {
   options.frame_rate = source.frame_rate.num > 0 && source.frame_rate.den > 0 ? source.frame_rate : Rational{30, 1};
   if (source.time_base.num > 0 && source.time_base.den > 0) options.time_base = source.time_base;
   options.sample_aspect_ratio = source.sample_aspect_ratio;
+  options.timecode = source.timecode;
   return options;
 }
 

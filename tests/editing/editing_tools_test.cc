@@ -166,13 +166,14 @@ std::string FrameTimes(const std::string& video) {
 }
 
 // A variable frame rate (phone footage; here a gap of half a second after frame 4) keeps its
-// frame times through nrt-replace, so the picture stays in sync with the source's audio, and an
-// anamorphic source keeps its pixel shape (players would show it squeezed otherwise).
+// frame times through nrt-replace, so the picture stays in sync with the source's audio, an
+// anamorphic source keeps its pixel shape (players would show it squeezed otherwise), and the
+// start timecode is kept for the conform.
 TEST_F(EditingTools, SourceTimingAndPixelShapeAreKept) {
   testing::TempDir out;
   const std::string vfr = out.File("vfr.mp4");
   ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf \"setpts='(N/30+gte(N\\,4)*0.5)/TB',setsar=4/3\" " +
-                              "-fps_mode vfr -c:v libx264 -crf 10 " + vfr));
+                              "-fps_mode vfr -c:v libx264 -crf 10 -timecode 01:00:10:05 " + vfr));
   const std::string source_times = FrameTimes(vfr);
   ASSERT_NE(source_times.find("0.633333"), std::string::npos) << source_times;  // Frame 4: 4/30 + 0.5.
   ASSERT_EQ(Shell(Tool("nrt-replace") + " " + vfr + " --lattice " + Gt() + " --texture " + texture_ + " -q -o " +
@@ -182,6 +183,9 @@ TEST_F(EditingTools, SourceTimingAndPixelShapeAreKept) {
   EXPECT_EQ(testing::Capture("ffprobe -v error -select_streams v:0 -show_entries stream=sample_aspect_ratio "
                              "-of csv=p=0 " + out.File("out.mp4")),
             "4:3");
+  EXPECT_EQ(testing::Capture("ffprobe -v error -select_streams v:0 -show_entries stream_tags=timecode "
+                             "-of csv=p=0 " + out.File("out.mp4")),
+            "01:00:10:05");
 }
 
 // An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as

@@ -197,6 +197,36 @@ TEST(VideoWriter, KeepsThePixelShape) {
   EXPECT_EQ((*rotated)->info().sample_aspect_ratio.den, 4);
 }
 
+// The start timecode goes onto the MP4 as its timecode track and is read back.
+TEST(VideoWriter, KeepsTheTimecode) {
+  TempDir dir;
+  const std::string path = dir.File("tc.mp4");
+  VideoWriterOptions options;
+  options.timecode = "01:00:10:05";
+  options.preset = "veryfast";
+  {
+    auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+    ASSERT_TRUE(writer.ok()) << writer.status().message();
+    for (int k = 0; k < 3; ++k) ASSERT_TRUE((*writer)->Write(SyntheticFrame(kWidth, kHeight, k)).ok());
+    ASSERT_TRUE((*writer)->Finish().ok());
+  }
+  auto source = OpenFrameSource(path);
+  ASSERT_TRUE(source.ok());
+  EXPECT_EQ((*source)->info().timecode, "01:00:10:05");
+  EXPECT_EQ(VideoWriterOptionsFor((*source)->info()).timecode, "01:00:10:05");
+  // Without one, none.
+  const std::string plain = dir.File("plain.mp4");
+  {
+    auto writer = VideoWriter::Open(plain, kWidth, kHeight, VideoWriterOptions{});
+    ASSERT_TRUE(writer.ok());
+    ASSERT_TRUE((*writer)->Write(SyntheticFrame(kWidth, kHeight, 0)).ok());
+    ASSERT_TRUE((*writer)->Finish().ok());
+  }
+  auto plain_source = OpenFrameSource(plain);
+  ASSERT_TRUE(plain_source.ok());
+  EXPECT_EQ((*plain_source)->info().timecode, "");
+}
+
 TEST(VideoWriter, EmptySizeIsInvalidArgument) {
   TempDir dir;
   auto writer = VideoWriter::Open(dir.File("empty.mp4"), 0, 96, VideoWriterOptions{});
