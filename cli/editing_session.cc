@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -70,10 +71,11 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
   return seq;
 }
 
-// An EXR sequence whose frames are committed only when the whole edit succeeded.
+// An EXR sequence whose frames are committed only when the whole edit succeeded, or each as
+// soon as it is written (`each_frame`: a resumable farm job).
 class ExrSequence {
  public:
-  explicit ExrSequence(std::string pattern) : pattern_(std::move(pattern)) {}
+  ExrSequence(std::string pattern, bool each_frame) : pattern_(std::move(pattern)), each_frame_(each_frame) {}
   bool enabled() const { return !pattern_.empty(); }
   Status Write(int frame_number, const CompositeLayers& layers) {
     PendingFile file(ExpandFramePattern(pattern_, frame_number));
@@ -88,6 +90,7 @@ class ExrSequence {
         {"shading.R", shading[0], true}, {"shading.G", shading[1], true},
         {"shading.B", shading[2], true}, {"st.u", st[0], false},   {"st.v", st[1], false}};
     NRT_RETURN_IF_ERROR(WriteExr(file.temp_path(), channels));
+    if (each_frame_) return file.Commit();
     pending_.push_back(std::move(file));
     return Status::Ok();
   }
@@ -99,6 +102,7 @@ class ExrSequence {
 
  private:
   std::string pattern_;
+  bool each_frame_ = false;
   std::vector<PendingFile> pending_;
 };
 
@@ -120,6 +124,9 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
                  "Number of the first frame (EXR names, --frames); default the sequence's first "
                  "file number, 0 for video")
       ->check(CLI::NonNegativeNumber);
+  app.add_flag("--skip-existing", f->skip_existing,
+               "Resume: skip frames whose EXR exists, and commit each EXR as it is done (with --exr, "
+               "without -o)");
   app.add_option("--crf", f->crf, "x264 CRF (0-51)")->check(CLI::Range(0, 51))->capture_default_str();
   app.add_option("--x264-preset", f->x264_preset, "x264 preset")->capture_default_str();
   app.add_option("--smooth-frames", f->smooth_frames,
@@ -171,6 +178,10 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   if (flags.output.empty() && flags.exr.empty()) {
     return Fail(tool, InvalidArgument("give -o OUT.mp4, --exr DIR/out.####.exr or both"));
   }
+  if (flags.skip_existing && (flags.exr.empty() || !flags.output.empty())) {
+    return Fail(tool, InvalidArgument("--skip-existing resumes an EXR sequence: give --exr and no -o "
+                                      "(an MP4 of the missing frames alone is no resumed video)"));
+  }
   std::vector<int> selected;  // Frame numbers; empty = every frame.
   if (!flags.frames.empty()) {
     auto list = ParseFrameList(flags.frames, "--frames");
@@ -207,6 +218,30 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     return Fail(tool, InvalidArgument("--exr " + flags.exr + ": " + flags.input +
                                       " has more than one frame; give the EXR path a frame-number "
                                       "pattern (####, %04d or @), e.g. exr/out.####.exr"));
+  }
+  // Resuming: the frames (selected, or all) whose EXR is not there yet.
+  int skipped = 0;
+  if (flags.skip_existing) {
+    if (info.frame_count <= 0) {
+      return Fail(tool, Unsupported(flags.input + ": --skip-existing needs the shot's frame count"));
+    }
+    if (selected_index.empty()) {
+      for (int index = 0; index < info.frame_count; ++index) selected_index.push_back(index);
+    }
+    std::vector<int> missing;
+    for (int index : selected_index) {
+      std::error_code ec;
+      if (std::filesystem::exists(ExpandFramePattern(flags.exr, index + first_number), ec)) {
+        ++skipped;
+      } else {
+        missing.push_back(index);
+      }
+    }
+    selected_index = std::move(missing);
+    if (selected_index.empty()) {
+      if (!quiet) std::fprintf(stderr, "%s: all %d frames are there already\n", tool.c_str(), skipped);
+      return kExitOk;
+    }
   }
   std::vector<LatticeSequence> patches;
   std::vector<std::string> names;
@@ -268,7 +303,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (!opened_writer.ok()) return Fail(tool, opened_writer.status());
     writer = std::move(*opened_writer);
   }
-  ExrSequence exr(flags.exr);
+  ExrSequence exr(flags.exr, flags.skip_existing);
   // With --frames: frame index f is rendered when selected, and observed when a selected frame
   // lies within the lighting window of it; decoding stops past the last one's window.
   auto is_selected = [&](int index) {
@@ -354,6 +389,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
                                 {"output", flags.output},
                                 {"exr", flags.exr},
                                 {"frames", rendered},
+                                {"skipped", skipped},
                                 {"patches", editors.size()},
                                 {"field_ms_per_frame", total.field_ms * per},
                                 {"lighting_ms_per_frame", total.lighting_ms * per},

@@ -24,6 +24,7 @@ struct EditFlags {
   std::string exr;
   std::string frames;    // --frames: a frame list (ParseFrameList); empty = every frame.
   int start_number = -1;  // --start-number: the first frame's number; -1 = the source's.
+  bool skip_existing = false;  // --skip-existing: resume, EXR frames committed one by one.
   int crf = 18;
   std::string x264_preset = "medium";
   double smooth_frames = 1.0;

@@ -159,6 +159,42 @@ TEST_F(EditingTools, FrameChunkMatchesTheWholeShot) {
   EXPECT_NE(testing::Capture("cat " + log).find("1001-1008"), std::string::npos);
 }
 
+// Resuming a farm job: --skip-existing renders the frames whose EXR is missing (each committed
+// as it is done) and leaves the others; the sequence then matches a run over the whole shot,
+// and a run with nothing missing does nothing.
+TEST_F(EditingTools, SkipExistingResumesTheSequence) {
+  testing::TempDir out;
+  fs::create_directories(out.path() / "whole");
+  fs::create_directories(out.path() / "resumed");
+  const std::string common = Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                             " -q --exr ";
+  ASSERT_EQ(Shell(common + out.File("whole/o.####.exr")), 0);
+  // An earlier run that stopped after frames 0-2 and 5.
+  for (const char* done : {"o.0000.exr", "o.0001.exr", "o.0002.exr", "o.0005.exr"}) {
+    fs::copy_file(out.File(std::string("whole/") + done), out.File(std::string("resumed/") + done));
+  }
+  const auto stamp = fs::last_write_time(out.File("resumed/o.0005.exr"));
+  ASSERT_EQ(Shell(common + out.File("resumed/o.####.exr") + " --skip-existing"), 0);
+  EXPECT_EQ(fs::last_write_time(out.File("resumed/o.0005.exr")), stamp);  // Left alone.
+  for (int k = 0; k < 8; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "o.%04d.exr", k);
+    ASSERT_TRUE(fs::exists(out.File(std::string("resumed/") + name))) << name;
+    EXPECT_EQ(cv::norm(ExrChannel(out.File(std::string("whole/") + name), "R"),
+                       ExrChannel(out.File(std::string("resumed/") + name), "R"), cv::NORM_INF),
+              0.0)
+        << name;
+  }
+  const std::string log = out.File("log.txt");
+  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
+                      " --exr " + out.File("resumed/o.####.exr") + " --skip-existing",
+                  log),
+            0);
+  EXPECT_NE(testing::Capture("cat " + log).find("all 8 frames"), std::string::npos);
+  // With an MP4 it would be no resumed video: a usage error.
+  EXPECT_EQ(Shell(common + out.File("resumed/o.####.exr") + " --skip-existing -o " + out.File("x.mp4")), 2);
+}
+
 // Frame times of a video, as ffprobe reads them.
 std::string FrameTimes(const std::string& video) {
   return testing::Capture("ffprobe -v error -select_streams v:0 -show_entries frame=pts_time -of csv=p=0 " + video +
