@@ -359,8 +359,6 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       }
       last_index = index;
       if (is_selected(index)) window.push_back(std::move(p));
-      // Past the last selected frame's window: nothing more to read.
-      if (!selected_index.empty() && window.empty() && index >= selected_index.back() + radius) ended = true;
     }
     // Render every frame whose lighting window is complete.
     while (!window.empty() && (ended || window.front().frame.index + radius <= last_index)) {
@@ -368,6 +366,8 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
         return Fail(tool, AsData(s));
       }
     }
+    // Past the last selected frame and its window: nothing more to read.
+    if (!selected_index.empty() && window.empty() && last_index >= selected_index.back()) break;
   }
   progress.Finish();
   if (rendered == 0) return Fail(tool, CorruptData(flags.input + ": no frames"));
