@@ -129,6 +129,11 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
                "without -o)");
   app.add_option("--crf", f->crf, "x264 CRF (0-51)")->check(CLI::Range(0, 51))->capture_default_str();
   app.add_option("--x264-preset", f->x264_preset, "x264 preset")->capture_default_str();
+  app.add_option("--bit-depth", f->bit_depth,
+                 "MP4 bits per component: 8, or 10 for a review copy of a 10-bit source without "
+                 "banding (High 10; fewer players decode it)")
+      ->check(CLI::IsMember({8, 10}))
+      ->capture_default_str();
   app.add_option("--smooth-frames", f->smooth_frames,
                  "Temporal smoothing of the geometry: Gaussian sigma, frames (0 = off)")
       ->check(CLI::Range(0.0, 10.0))
@@ -294,6 +299,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   VideoWriterOptions vo = VideoWriterOptionsFor(info);  // Source times kept: audio stays in sync.
   vo.crf = flags.crf;
   vo.preset = flags.x264_preset;
+  vo.bit_depth = flags.bit_depth;
   // A part of the shot has no audio of its own to copy, and starts at another timecode.
   if (info.has_audio && selected.empty()) vo.audio_source = flags.input;
   if (!selected.empty()) vo.timecode.clear();

@@ -26,6 +26,7 @@ struct EditFlags {
   int start_number = -1;  // --start-number: the first frame's number; -1 = the source's.
   bool skip_existing = false;  // --skip-existing: resume, EXR frames committed one by one.
   int crf = 18;
+  int bit_depth = 8;
   std::string x264_preset = "medium";
   double smooth_frames = 1.0;
   double spatial_smooth = 0.0;

@@ -83,6 +83,9 @@ struct VideoWriterOptions {
   Rational sample_aspect_ratio{1, 1};
   // Start timecode written as the MP4's timecode track (SourceInfo::timecode); "" = none.
   std::string timecode;
+  // Bits per component, 8 or 10. 10 (H.264 High 10 / High 4:4:4) keeps smooth gradients of a
+  // 10-bit source free of banding in a review copy; fewer players decode it.
+  int bit_depth = 8;
   // x264 constant rate factor, 0 (lossless) to 51. 18 is visually lossless for most material.
   int crf = 18;
   // x264 preset: ultrafast ... veryslow.

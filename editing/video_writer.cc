@@ -1,5 +1,5 @@
-// H.264 MP4 writer: RGB float -> yuv420p, or yuv444p for an odd width or height (BT.709, tv
-// range), with swscale, libx264, optional stream copy of a source file's audio, written to a
+// H.264 MP4 writer: RGB float -> yuv420p, or yuv444p for an odd width or height, 8 or 10 bits
+// (BT.709, tv range), with swscale, libx264, optional stream copy of a source file's audio, written to a
 // temporary name and renamed at Finish().
 #include <algorithm>
 #include <array>
@@ -121,7 +121,12 @@ Status LibavVideoWriter::Init() {
     return InvalidArgument(path_ + ": frame size " + std::to_string(width_) + "x" +
                            std::to_string(height_) + " must be positive");
   }
-  yuv_format_ = width_ % 2 == 0 && height_ % 2 == 0 ? AV_PIX_FMT_YUV420P : AV_PIX_FMT_YUV444P;
+  const bool subsampled = width_ % 2 == 0 && height_ % 2 == 0;
+  if (options_.bit_depth == 10) {
+    yuv_format_ = subsampled ? AV_PIX_FMT_YUV420P10LE : AV_PIX_FMT_YUV444P10LE;
+  } else {
+    yuv_format_ = subsampled ? AV_PIX_FMT_YUV420P : AV_PIX_FMT_YUV444P;
+  }
   NRT_RETURN_IF_ERROR(CheckWritableOutput(path_));
   const std::string& temp = pending_.temp_path();
 
@@ -349,6 +354,9 @@ Status VideoWriterOptions::Validate() const {
   if (sample_aspect_ratio.num <= 0 || sample_aspect_ratio.den <= 0) {
     return InvalidArgument("VideoWriterOptions.sample_aspect_ratio = " + std::to_string(sample_aspect_ratio.num) +
                            ":" + std::to_string(sample_aspect_ratio.den) + ", must be > 0");
+  }
+  if (bit_depth != 8 && bit_depth != 10) {
+    return InvalidArgument("VideoWriterOptions.bit_depth = " + std::to_string(bit_depth) + ", must be 8 or 10");
   }
   if (crf < 0 || crf > 51) {
     return InvalidArgument("VideoWriterOptions.crf = " + std::to_string(crf) +

@@ -227,6 +227,44 @@ TEST(VideoWriter, KeepsTheTimecode) {
   EXPECT_EQ((*plain_source)->info().timecode, "");
 }
 
+// 10 bits: on a smooth gradient, coded losslessly (crf 0), only quantisation is left, and a
+// quarter of 8 bits' step is worth 12 dB in principle (measured 51.5 -> 61.3 dB); at least 6
+// are asked. Read back as 10-bit.
+TEST(VideoWriter, TenBitsQuantiseFiner) {
+  TempDir dir;
+  cv::Mat gradient(kHeight, kWidth, CV_32FC3);
+  for (int y = 0; y < kHeight; ++y) {
+    for (int x = 0; x < kWidth; ++x) {
+      gradient.at<cv::Vec3f>(y, x) = cv::Vec3f(0.2f + 0.5f * x / kWidth, 0.3f + 0.4f * y / kHeight, 0.45f);
+    }
+  }
+  double psnr[2] = {0, 0};
+  const int depths[2] = {8, 10};
+  for (int k = 0; k < 2; ++k) {
+    const std::string path = dir.File("g" + std::to_string(depths[k]) + ".mp4");
+    VideoWriterOptions options;
+    options.bit_depth = depths[k];
+    options.crf = 0;
+    options.preset = "veryfast";
+    {
+      auto writer = VideoWriter::Open(path, kWidth, kHeight, options);
+      ASSERT_TRUE(writer.ok()) << writer.status().message();
+      for (int f = 0; f < 3; ++f) ASSERT_TRUE((*writer)->Write(gradient).ok());
+      ASSERT_TRUE((*writer)->Finish().ok());
+    }
+    auto source = OpenFrameSource(path);
+    ASSERT_TRUE(source.ok());
+    EXPECT_EQ((*source)->info().bit_depth, depths[k]);
+    Frame frame;
+    ASSERT_TRUE(*(*source)->Next(&frame));
+    psnr[k] = Psnr(gradient, frame.rgb);
+  }
+  EXPECT_GT(psnr[1], psnr[0] + 6.0) << psnr[0] << " " << psnr[1];
+  VideoWriterOptions bad;
+  bad.bit_depth = 12;
+  EXPECT_EQ(bad.Validate().code(), StatusCode::kInvalidArgument);
+}
+
 TEST(VideoWriter, EmptySizeIsInvalidArgument) {
   TempDir dir;
   auto writer = VideoWriter::Open(dir.File("empty.mp4"), 0, 96, VideoWriterOptions{});
