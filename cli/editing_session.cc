@@ -187,11 +187,11 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     return Fail(tool, InvalidArgument("--skip-existing resumes an EXR sequence: give --exr and no -o "
                                       "(an MP4 of the missing frames alone is no resumed video)"));
   }
-  std::vector<int> selected;  // Frame numbers; empty = every frame.
+  std::vector<int> frame_numbers;  // --frames; empty = every frame.
   if (!flags.frames.empty()) {
     auto list = ParseFrameList(flags.frames, "--frames");
     if (!list.ok()) return Fail(tool, list.status());
-    selected = std::move(*list);
+    frame_numbers = std::move(*list);
   }
   for (const std::string& path : {flags.output, flags.exr}) {
     if (path.empty()) continue;
@@ -208,9 +208,9 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     info = (*probe)->info();
   }
   const int first_number = flags.start_number >= 0 ? flags.start_number : info.first_frame_number;
-  // Frame indices of the selected frames, and their check against the shot.
+  // Frame indices of the frames to render (empty = every frame), checked against the shot.
   std::vector<int> selected_index;
-  for (int number : selected) selected_index.push_back(number - first_number);
+  for (int number : frame_numbers) selected_index.push_back(number - first_number);
   if (!selected_index.empty() && (selected_index.front() < 0 ||
                                   (info.frame_count > 0 && selected_index.back() >= info.frame_count))) {
     return Fail(tool, InvalidArgument("--frames " + flags.frames + ": " + flags.input + " has frames " +
@@ -301,8 +301,9 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   vo.preset = flags.x264_preset;
   vo.bit_depth = flags.bit_depth;
   // A part of the shot has no audio of its own to copy, and starts at another timecode.
-  if (info.has_audio && selected.empty()) vo.audio_source = flags.input;
-  if (!selected.empty()) vo.timecode.clear();
+  const bool whole_shot = selected_index.empty();
+  if (info.has_audio && whole_shot) vo.audio_source = flags.input;
+  if (!whole_shot) vo.timecode.clear();
   std::unique_ptr<VideoWriter> writer;
   if (!flags.output.empty()) {
     auto opened_writer = VideoWriter::Open(flags.output, info.width, info.height, vo);

@@ -123,17 +123,13 @@ StatusOr<cv::Mat> ReadTextureLinear(const std::string& path) {
   NRT_ASSIGN_OR_RETURN(Image image, ReadImage(path, /*keep_alpha=*/true));
   const bool display = image.transfer != Transfer::kLinear;
   if (image.pixels.channels() == 3) return display ? SrgbToLinear(image.pixels) : image.pixels;
+  if (!display) return image.pixels;
   std::vector<cv::Mat> planes;
   cv::split(image.pixels, planes);
   cv::Mat rgb;
-  cv::merge(std::vector<cv::Mat>(planes.begin(), planes.begin() + 3), rgb);
-  if (display) {
-    rgb = SrgbToLinear(rgb);
-    cv::Mat alpha3;
-    cv::merge(std::vector<cv::Mat>{planes[3], planes[3], planes[3]}, alpha3);
-    rgb = rgb.mul(alpha3);
-  }
-  cv::split(rgb, planes.data());  // Colour back into planes 0..2, alpha stays in 3.
+  cv::merge(planes.data(), 3, rgb);
+  cv::split(SrgbToLinear(rgb), planes.data());  // Colour back into planes 0..2; alpha stays.
+  for (int c = 0; c < 3; ++c) planes[c] = planes[c].mul(planes[3]);
   cv::Mat rgba;
   cv::merge(planes, rgba);
   return rgba;

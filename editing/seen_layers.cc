@@ -183,13 +183,11 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     }
     const LayerJudge judge(field->filled, layer_of);
     const std::vector<float> residual = judge.Residuals(evidence);
-    std::vector<char> release(m);
-    for (int k = 0; k < m; ++k) release[k] = !(residual[k] < seen_below);
     std::vector<cv::Point> kept;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int k = 0; k < m; ++k) {
       const cv::Point p = field->filled[k];
-      if (!release[k]) {
+      if (residual[k] < seen_below) {
         kept.push_back(p);
         continue;
       }

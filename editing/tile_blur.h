@@ -13,8 +13,6 @@ class TileBlur8 {
   // The kernel of 2 radius + 1 taps, cv::getGaussianKernel's (sigma > 0, radius in [1, 24]).
   TileBlur8(double sigma, int radius);
 
-  int radius() const { return radius_; }
-
   // dst = the blur of src, both width x height pixels of 8 floats, rows packed; `scratch` holds
   // the horizontal pass (grown as needed). src and dst must not overlap.
   void Apply(const float* src, int width, int height, float* dst, std::vector<float>* scratch) const;

@@ -69,6 +69,10 @@ class EditingTools : public ::testing::Test {
   }
   static std::string Video() { return shot_ + "/video.mp4"; }
   static std::string Gt() { return shot_ + "/gt.json"; }
+  // nrt-replace on the shot with its ground-truth lattice and the texture; outputs to add.
+  static std::string ReplaceShot() {
+    return Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_;
+  }
 
   static testing::TempDir* dir_;
   static std::string texture_;
@@ -81,9 +85,7 @@ std::string EditingTools::shot_;
 TEST_F(EditingTools, ReplaceWritesMp4AndExrLayers) {
   testing::TempDir out;
   fs::create_directories(out.path() / "exr");
-  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                  " -q -o " + out.File("out.mp4") + " --exr " + out.File("exr/out.####.exr")),
-            0);
+  ASSERT_EQ(Shell(ReplaceShot() + " -q -o " + out.File("out.mp4") + " --exr " + out.File("exr/out.####.exr")), 0);
   const auto frames = testing::ReadAllFrames(out.File("out.mp4"));
   EXPECT_EQ(frames.size(), 8u);
   const std::string exr = out.File("exr/out.0003.exr");
@@ -135,10 +137,8 @@ TEST_F(EditingTools, TextureAlphaLeavesTheSurfaceWhereTransparent) {
 // lighting windows and reference texton are those of the whole shot).
 TEST_F(EditingTools, FrameChunkMatchesTheWholeShot) {
   testing::TempDir out;
-  fs::create_directories(out.path() / "whole");
-  fs::create_directories(out.path() / "chunk");
-  const std::string common = Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                             " -q --start-number 1001 --exr ";
+  for (const char* dir : {"whole", "chunk"}) fs::create_directories(out.path() / dir);
+  const std::string common = ReplaceShot() + " -q --start-number 1001 --exr ";
   ASSERT_EQ(Shell(common + out.File("whole/o.####.exr") + " -o " + out.File("whole.mp4")), 0);
   ASSERT_EQ(Shell(common + out.File("chunk/o.####.exr") + " --frames 1004-1005,1008"), 0);
   std::vector<std::string> written;
@@ -164,10 +164,8 @@ TEST_F(EditingTools, FrameChunkMatchesTheWholeShot) {
 // and a run with nothing missing does nothing.
 TEST_F(EditingTools, SkipExistingResumesTheSequence) {
   testing::TempDir out;
-  fs::create_directories(out.path() / "whole");
-  fs::create_directories(out.path() / "resumed");
-  const std::string common = Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                             " -q --exr ";
+  for (const char* dir : {"whole", "resumed"}) fs::create_directories(out.path() / dir);
+  const std::string common = ReplaceShot() + " -q --exr ";
   ASSERT_EQ(Shell(common + out.File("whole/o.####.exr")), 0);
   // An earlier run that stopped after frames 0-2 and 5.
   for (const char* done : {"o.0000.exr", "o.0001.exr", "o.0002.exr", "o.0005.exr"}) {
@@ -186,10 +184,7 @@ TEST_F(EditingTools, SkipExistingResumesTheSequence) {
         << name;
   }
   const std::string log = out.File("log.txt");
-  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                      " --exr " + out.File("resumed/o.####.exr") + " --skip-existing",
-                  log),
-            0);
+  EXPECT_EQ(Shell(ReplaceShot() + " --exr " + out.File("resumed/o.####.exr") + " --skip-existing", log), 0);
   EXPECT_NE(testing::Capture("cat " + log).find("all 8 frames"), std::string::npos);
   // With an MP4 it would be no resumed video: a usage error.
   EXPECT_EQ(Shell(common + out.File("resumed/o.####.exr") + " --skip-existing -o " + out.File("x.mp4")), 2);
@@ -255,8 +250,7 @@ TEST_F(EditingTools, OddSizedSourceKeepsItsSize) {
 TEST_F(EditingTools, StMapReproducesGeometryWithOiioStWarp) {
   testing::TempDir out;
   fs::create_directories(out.path() / "exr");
-  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                  " --no-lighting --no-occluders -q -o " + out.File("out.mp4") + " --exr " +
+  ASSERT_EQ(Shell(ReplaceShot() + " --no-lighting --no-occluders -q -o " + out.File("out.mp4") + " --exr " +
                   out.File("exr/out.####.exr")),
             0);
   const std::string exr = out.File("exr/out.0004.exr");
@@ -377,10 +371,7 @@ TEST_F(EditingToolErrors, TextWithNoGlyphs) {
 TEST_F(EditingToolErrors, UnwritableOutputDirectory) {
   testing::TempDir d;
   const std::string log = d.File("log.txt");
-  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ +
-                      " -o /nonexistent-dir/out.mp4",
-                  log),
-            1);
+  EXPECT_EQ(Shell(ReplaceShot() + " -o /nonexistent-dir/out.mp4", log), 1);
   EXPECT_NE(testing::Capture("cat " + log).find("/nonexistent-dir"), std::string::npos);
   EXPECT_FALSE(fs::exists("/nonexistent-dir"));
 }
@@ -389,10 +380,7 @@ TEST_F(EditingToolErrors, UnwritableOutputDirectory) {
 TEST_F(EditingToolErrors, ExrPathWithoutFramePattern) {
   testing::TempDir out;
   const std::string log = out.File("log.txt");
-  EXPECT_EQ(Shell(Tool("nrt-replace") + " " + Video() + " --lattice " + Gt() + " --texture " + texture_ + " -o " +
-                      out.File("out.mp4") + " --exr " + out.File("single.exr"),
-                  log),
-            2);
+  EXPECT_EQ(Shell(ReplaceShot() + " -o " + out.File("out.mp4") + " --exr " + out.File("single.exr"), log), 2);
   EXPECT_NE(testing::Capture("cat " + log).find("single.exr"), std::string::npos);
   EXPECT_FALSE(fs::exists(out.File("single.exr")));
   EXPECT_FALSE(fs::exists(out.File("out.mp4")));
