@@ -176,25 +176,90 @@ __attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
   return _mm_cvtss_f32(s);
 }
 
-// FlushChunk with eight-wide dot products, kept in the vector code (mixing it with SSE code
-// made this function twice as slow).
+// The chunk's normal-equation entries, row by row of the lower triangle: row a holds
+// J_a . r, then J_a . J_b for b = 0..a. 65 entries, padded to whole groups of eight.
+constexpr int kEntries = kCellParams + kCellParams * (kCellParams + 1) / 2;
+constexpr int kPaddedEntries = (kEntries + kGroup - 1) / kGroup * kGroup;
+
+// Eight vectors' element sums, as one vector.
+__attribute__((target("avx2,fma"))) __m256 SumEach(const __m256* v) {
+  const __m256 s01 = _mm256_hadd_ps(v[0], v[1]);
+  const __m256 s23 = _mm256_hadd_ps(v[2], v[3]);
+  const __m256 s45 = _mm256_hadd_ps(v[4], v[5]);
+  const __m256 s67 = _mm256_hadd_ps(v[6], v[7]);
+  // Each 128-bit half: the sums of four of the vectors over that half's lanes.
+  const __m256 s0123 = _mm256_hadd_ps(s01, s23);
+  const __m256 s4567 = _mm256_hadd_ps(s45, s67);
+  return _mm256_add_ps(_mm256_permute2f128_ps(s0123, s4567, 0x20),
+                       _mm256_permute2f128_ps(s0123, s4567, 0x31));
+}
+
+// Lane sums of row a's entries from `first` (-1 = the residual, else b), `N` of them, over the
+// chunk's first n columns. N independent accumulators: one chain of dependent FMAs per entry
+// stalls on the FMA's latency.
+template <int N>
+__attribute__((target("avx2,fma"))) inline void RowLanes(
+    const ChunkJacobian& chunk, int n, int a, int first, __m256* lanes) {
+  __m256 acc[N];
+  const float* other[N];
+#pragma GCC unroll 8
+  for (int e = 0; e < N; ++e) {
+    acc[e] = _mm256_setzero_ps();
+    other[e] = first + e < 0 ? chunk.r : chunk.j[first + e];
+  }
+  for (int m = 0; m < n; m += kGroup) {
+    const __m256 ja = _mm256_load_ps(&chunk.j[a][m]);
+#pragma GCC unroll 8
+    for (int e = 0; e < N; ++e) acc[e] = _mm256_fmadd_ps(ja, _mm256_load_ps(other[e] + m), acc[e]);
+  }
+#pragma GCC unroll 8
+  for (int e = 0; e < N; ++e) lanes[e] = acc[e];
+}
+
+// Adds the first `n` (a multiple of kGroup) columns' normal equations to `totals` (entry order
+// above). Sums of a chunk are in float, their totals in double.
 __attribute__((target("avx2,fma"))) void FlushChunkAvx2(const ChunkJacobian& chunk,
                                                         int n,
-                                                        double weight,
-                                                        CellSystem* out) {
+                                                        double* totals) {
+  alignas(32) __m256 lanes[kPaddedEntries];
+  int e = 0;
   for (int a = 0; a < kCellParams; ++a) {
-    __m256 g = _mm256_setzero_ps();
-    for (int m = 0; m < n; m += kGroup) {
-      g = _mm256_fmadd_ps(_mm256_load_ps(&chunk.j[a][m]), _mm256_load_ps(&chunk.r[m]), g);
-    }
-    out->gradient[a] += weight * HorizontalSum(g);
-    for (int b = 0; b <= a; ++b) {
-      __m256 h = _mm256_setzero_ps();
-      for (int m = 0; m < n; m += kGroup) {
-        h = _mm256_fmadd_ps(_mm256_load_ps(&chunk.j[a][m]), _mm256_load_ps(&chunk.j[b][m]), h);
+    // Row a: entries -1 (the residual) .. a, in blocks of at most eight.
+    int first = -1;
+    int left = a + 2;
+    while (left > 0) {
+      const int take = std::min(left, kGroup);
+      switch (take) {
+        case 8: RowLanes<8>(chunk, n, a, first, lanes + e); break;
+        case 7: RowLanes<7>(chunk, n, a, first, lanes + e); break;
+        case 6: RowLanes<6>(chunk, n, a, first, lanes + e); break;
+        case 5: RowLanes<5>(chunk, n, a, first, lanes + e); break;
+        case 4: RowLanes<4>(chunk, n, a, first, lanes + e); break;
+        case 3: RowLanes<3>(chunk, n, a, first, lanes + e); break;
+        case 2: RowLanes<2>(chunk, n, a, first, lanes + e); break;
+        default: RowLanes<1>(chunk, n, a, first, lanes + e); break;
       }
-      out->hessian(a, b) += weight * HorizontalSum(h);
+      e += take;
+      first += take;
+      left -= take;
     }
+  }
+  for (; e < kPaddedEntries; ++e) lanes[e] = _mm256_setzero_ps();
+  for (int g = 0; g < kPaddedEntries; g += kGroup) {
+    const __m256 sums = SumEach(lanes + g);
+    const __m256d low = _mm256_cvtps_pd(_mm256_castps256_ps128(sums));
+    const __m256d high = _mm256_cvtps_pd(_mm256_extractf128_ps(sums, 1));
+    _mm256_storeu_pd(totals + g, _mm256_add_pd(_mm256_loadu_pd(totals + g), low));
+    _mm256_storeu_pd(totals + g + 4, _mm256_add_pd(_mm256_loadu_pd(totals + g + 4), high));
+  }
+}
+
+// The cell system from the entry totals, times `weight`.
+void UnpackTotals(const double* totals, double weight, CellSystem* out) {
+  int e = 0;
+  for (int a = 0; a < kCellParams; ++a) {
+    out->gradient[a] = weight * totals[e++];
+    for (int b = 0; b <= a; ++b) out->hessian(a, b) = weight * totals[e++];
   }
 }
 
@@ -227,6 +292,7 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
   double cost = 0.0, sum_sq = 0.0;
   int valid = 0;
   ChunkJacobian chunk;
+  alignas(32) double totals[kPaddedEntries] = {};
   for (int first = 0; first < weights.count; first += kChunk) {
     const int end = std::min(weights.padded, first + kChunk);
     __m256 chunk_cost = zero, chunk_sum_sq = zero;
@@ -327,8 +393,9 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
     }
     cost += HorizontalSum(chunk_cost);
     sum_sq += HorizontalSum(chunk_sum_sq);
-    FlushChunkAvx2(chunk, end - first, at.weight, out);
+    FlushChunkAvx2(chunk, end - first, totals);
   }
+  UnpackTotals(totals, at.weight, out);
   Finish(cost, sum_sq, valid, weights.count, at, out);
 }
 
