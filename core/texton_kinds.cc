@@ -439,6 +439,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
     }
     if (median_first) kind.templ = NormalisedMedianTexton(textons, masks, kind.templ);
     TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    mesh.reference_shape.assign(kind.members.size(), marked);
     AlignMesh(pyramid, TemplateBank::Build(std::vector<cv::Mat>(kind.members.size(), kind.templ),
                                            align.num_levels),
               align, &mesh);
@@ -485,6 +486,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
       lattice.textons.push_back(t);
     }
     TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kLoose);
+    mesh.reference_shape.assign(kind.members.size(), marked);
     AlignMesh(pyramid,
               TemplateBank::Build(std::vector<cv::Mat>(kind.members.size(), kept[0].templ), outline.num_levels),
               outline, &mesh);

@@ -13,14 +13,17 @@
 //  4. kinds with too few members are dropped (the background around the pattern does not
 //     repeat);
 //  5. each kind's members are aligned to their kind's median texton (turning and scaling
-//     freely, their outline held up to a similarity);
+//     freely, their outline held to a similarity of the marked texton's: every kind's first
+//     template was cut wherever its first member sat, and a sheared cut otherwise stays in
+//     all its members);
 //  6. a new kind's template starts wherever its first member happened to sit, so the whole
 //     kind is off by one similarity: taken off first by the kind's median pose relative to the
 //     lattice (the jitter averaging out), then by aligning its members to the marked kind's
 //     template under a redescending loss (their insides differ, their outlines do not).
 // On the crowd scene's first frame: recall 0.99 of the textons wholly seen, none outside the
-// pattern, vertex rmse 0.74 px (the marked kind's own 0.2 px; each other kind keeps a bias of
-// about a degree and a few tenths of a pixel). The marked texton is taken as clicked: a click a
+// pattern, vertex rmse 0.67 px (0.78 with each member's outline held to its own start; the
+// marked kind's own 0.2 px; each other kind keeps a bias of one to three degrees and a few
+// tenths of a pixel). The marked texton is taken as clicked: a click a
 // few pixels off moves the whole marked kind with it, and the lattice's phase.
 #pragma once
 
