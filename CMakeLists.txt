@@ -22,6 +22,7 @@ find_package(OpenCV 4.5 REQUIRED COMPONENTS core imgproc video)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenImageIO 2.4 REQUIRED)
+find_package(OpenEXR 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET
   libavformat>=59 libavcodec>=59 libavutil>=57 libswscale>=6)

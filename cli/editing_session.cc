@@ -72,12 +72,21 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
 }
 
 // An EXR sequence whose frames are committed only when the whole edit succeeded, or each as
-// soon as it is written (`each_frame`: a resumable farm job).
+// soon as it is written (`each_frame`: a resumable farm job). Each frame carries the source's
+// rate, pixel shape and its own timecode (the source's start timecode counted on by the
+// frame's index), so a chunk rendered on its own conforms like the whole shot.
 class ExrSequence {
  public:
-  ExrSequence(std::string pattern, bool each_frame) : pattern_(std::move(pattern)), each_frame_(each_frame) {}
+  ExrSequence(std::string pattern, bool each_frame, const SourceInfo& source)
+      : pattern_(std::move(pattern)), each_frame_(each_frame), source_(source) {
+    options_.frames_per_second = source.frame_rate;
+    if (source.sample_aspect_ratio.num > 0 && source.sample_aspect_ratio.den > 0) {
+      options_.pixel_aspect_ratio = source.sample_aspect_ratio.ToDouble();
+    }
+  }
   bool enabled() const { return !pattern_.empty(); }
-  Status Write(int frame_number, const CompositeLayers& layers) {
+  Status Write(int frame_number, int source_index, const CompositeLayers& layers) {
+    options_.timecode = TimecodeAfter(source_.timecode, source_.frame_rate, source_index);
     PendingFile file(ExpandFramePattern(pattern_, frame_number));
     std::vector<cv::Mat> rgb, shading, st;
     cv::split(layers.rgb, rgb);
@@ -89,7 +98,7 @@ class ExrSequence {
         {"A", ones, true},           {"matte.A", layers.matte, true},
         {"shading.R", shading[0], true}, {"shading.G", shading[1], true},
         {"shading.B", shading[2], true}, {"st.u", st[0], false},   {"st.v", st[1], false}};
-    NRT_RETURN_IF_ERROR(WriteExr(file.temp_path(), channels));
+    NRT_RETURN_IF_ERROR(WriteExr(file.temp_path(), channels, options_));
     if (each_frame_) return file.Commit();
     pending_.push_back(std::move(file));
     return Status::Ok();
@@ -103,6 +112,8 @@ class ExrSequence {
  private:
   std::string pattern_;
   bool each_frame_ = false;
+  SourceInfo source_;
+  ExrWriteOptions options_;
   std::vector<PendingFile> pending_;
 };
 
@@ -310,7 +321,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (!opened_writer.ok()) return Fail(tool, opened_writer.status());
     writer = std::move(*opened_writer);
   }
-  ExrSequence exr(flags.exr, flags.skip_existing);
+  ExrSequence exr(flags.exr, flags.skip_existing, info);
   // With --frames: frame index f is rendered when selected, and observed when a selected frame
   // lies within the lighting window of it; decoding stops past the last one's window.
   auto is_selected = [&](int index) {
@@ -339,7 +350,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
     }
     if (writer) NRT_RETURN_IF_ERROR(writer->WriteAt(LinearToSrgb(layers.rgb), p.frame.pts));
-    if (exr.enabled()) NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + first_number, layers));
+    if (exr.enabled()) NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + first_number, p.frame.index, layers));
     window.pop_front();
     ++rendered;
     progress.Update(rendered, to_render);

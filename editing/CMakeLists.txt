@@ -15,6 +15,7 @@ add_library(nrt_editing
   libav_util.cc
   open_frame_source.cc
   text_render.cc
+  timecode.cc
   tile_blur.cc
   video_reader.cc
   video_writer.cc
@@ -23,4 +24,4 @@ add_library(nrt::editing ALIAS nrt_editing)
 target_include_directories(nrt_editing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nrt_editing
   PUBLIC nrt::core
-  PRIVATE OpenImageIO::OpenImageIO PkgConfig::LIBAV nrt_warnings)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LIBAV nrt_warnings)

@@ -1,6 +1,8 @@
 // Multi-channel EXR through OpenImageIO, with a pixel type per channel (half or float).
+#include <OpenEXR/ImfTimeCode.h>
 #include <OpenImageIO/imageio.h>
 
+#include <cstdio>
 #include <set>
 #include <string>
 #include <vector>
@@ -9,6 +11,29 @@
 #include "editing/media.h"
 
 namespace nrt {
+namespace {
+
+// "hh:mm:ss:ff" (or ';' before the frames: drop-frame) packed as EXR's timeCode attribute holds
+// it (SMPTE 12M, OpenEXR's TV60 packing), as OIIO's smpte:TimeCode takes it.
+bool PackTimecode(const std::string& text, unsigned int packed[2]) {
+  int hours = 0, minutes = 0, seconds = 0, frames = 0;
+  char separator = 0;
+  char rest = 0;
+  if (std::sscanf(text.c_str(), "%d:%d:%d%c%d%c", &hours, &minutes, &seconds, &separator, &frames, &rest) != 5 ||
+      (separator != ':' && separator != ';' && separator != '.')) {
+    return false;
+  }
+  try {
+    const Imf::TimeCode tc(hours, minutes, seconds, frames, /*dropFrame=*/separator != ':');
+    packed[0] = tc.timeAndFlags();
+    packed[1] = tc.userData();
+  } catch (const std::exception&) {  // A field out of range.
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 Status WriteExr(const std::string& path,
                 const std::vector<ExrChannel>& channels,
@@ -28,6 +53,11 @@ Status WriteExr(const std::string& path,
                              std::to_string(size.width) + "x" + std::to_string(size.height));
     }
   }
+  unsigned int timecode[2] = {0, 0};
+  if (!options.timecode.empty() && !PackTimecode(options.timecode, timecode)) {
+    return InvalidArgument(path + ": timecode " + options.timecode + " is not hh:mm:ss:ff");
+  }
+  if (!(options.pixel_aspect_ratio > 0)) return InvalidArgument(path + ": pixel aspect ratio must be > 0");
   NRT_RETURN_IF_ERROR(CheckWritableOutput(path));
 
   const int n = static_cast<int>(channels.size());
@@ -47,6 +77,13 @@ Status WriteExr(const std::string& path,
     if (channels[c].name == "A") spec.alpha_channel = c;
   }
   spec.attribute("compression", options.compression);
+  if (options.frames_per_second.num > 0 && options.frames_per_second.den > 0) {
+    const int rate[2] = {options.frames_per_second.num, options.frames_per_second.den};
+    // OpenEXR's standard name (OIIO 2.4 writes its own "FramesPerSecond" verbatim).
+    spec.attribute("framesPerSecond", OIIO::TypeRational, rate);
+  }
+  if (!options.timecode.empty()) spec.attribute("smpte:TimeCode", OIIO::TypeTimeCode, timecode);
+  spec.attribute("PixelAspectRatio", static_cast<float>(options.pixel_aspect_ratio));
 
   // Interleave the planes: OIIO converts each channel to its own format on write.
   cv::Mat interleaved;

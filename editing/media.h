@@ -134,12 +134,24 @@ struct ExrChannel {
 
 struct ExrWriteOptions {
   std::string compression = "zip";  // OIIO names: "zip", "piz", "dwab:45", "none"...
+  // Frame metadata, as the EXR standard attributes that compositing and conform tools read:
+  // the shot's rate (framesPerSecond; {0, 1} = none), this frame's SMPTE timecode (timeCode;
+  // "hh:mm:ss:ff", ';' before the frames when drop-frame; "" = none) and the pixel shape
+  // (pixelAspectRatio, width : height; > 0).
+  Rational frames_per_second{0, 1};
+  std::string timecode;
+  double pixel_aspect_ratio = 1.0;
 };
 
 // Writes one EXR with the given channels (in that order; R,G,B,A first is conventional). Atomic.
 Status WriteExr(const std::string& path,
                 const std::vector<ExrChannel>& channels,
                 const ExrWriteOptions& options = {});
+
+// The timecode `frames` (>= 0) frames after `start` at `rate`, in start's form ("01:00:10:05",
+// or "01:00:10;05" drop-frame); hours wrap at 24. "" when `start` is not a timecode at that
+// rate (drop-frame is defined for 29.97 and 59.94 fps only) or the rate is unset.
+std::string TimecodeAfter(const std::string& start, Rational rate, int frames);
 
 // Expands a sequence pattern for one frame number: ("out.####.exr", 7) -> "out.0007.exr";
 // "%04d" and "@" forms too. A path without a pattern is returned unchanged.

@@ -9,7 +9,7 @@ nrt_add_test(editing_tests
     text_render_test.cc
     video_reader_test.cc
     video_writer_test.cc
-  LIBS nrt::editing OpenImageIO::OpenImageIO
+  LIBS nrt::editing OpenImageIO::OpenImageIO OpenEXR::OpenEXR
   LABELS unit)
 
 # The editing stage: deformation fields, lighting, smoothing, compositing, text.

@@ -219,6 +219,36 @@ TEST_F(EditingTools, SourceTimingAndPixelShapeAreKept) {
             "01:00:10:05");
 }
 
+// Each EXR frame carries the source's rate and pixel shape and its own timecode, counted from
+// the source's start timecode by the frame's place in the shot: frames of a chunk rendered on
+// its own conform as the whole shot's would.
+TEST_F(EditingTools, ExrFramesCarryRatePixelShapeAndTheirTimecode) {
+  testing::TempDir out;
+  const std::string source = out.File("tc.mp4");
+  ASSERT_TRUE(testing::Ffmpeg("-i " + Video() + " -vf setsar=4/3 -c:v libx264 -crf 10 -timecode 01:00:10:05 " +
+                              source));
+  fs::create_directories(out.path() / "exr");
+  ASSERT_EQ(Shell(Tool("nrt-replace") + " " + source + " --lattice " + Gt() + " --texture " + texture_ +
+                  " -q --frames 3-5 --exr " + out.File("exr/o.####.exr")),
+            0);
+  for (int k = 3; k <= 5; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "exr/o.%04d.exr", k);
+    auto input = OIIO::ImageInput::open(out.File(name));
+    ASSERT_TRUE(input) << name;
+    const OIIO::ImageSpec& spec = input->spec();
+    const OIIO::ParamValue* tc = spec.find_attribute("smpte:TimeCode", OIIO::TypeTimeCode);
+    ASSERT_NE(tc, nullptr) << name;
+    char expected[16];
+    std::snprintf(expected, sizeof(expected), "01:00:10:%02d", 5 + k);
+    EXPECT_EQ(tc->get_string(), expected) << name;
+    const OIIO::ParamValue* rate = spec.find_attribute("framesPerSecond", OIIO::TypeRational);
+    ASSERT_NE(rate, nullptr) << name;
+    EXPECT_EQ(rate->get_string(), "30/1") << name;
+    EXPECT_NEAR(spec.get_float_attribute("PixelAspectRatio"), 4.0f / 3.0f, 1e-6f) << name;
+  }
+}
+
 // An odd-sized source (which 4:2:0 cannot hold) keeps its size in every output: the MP4 as
 // 4:4:4 and the EXRs, nothing cropped, and the MP4 is the EXR composite to coding error.
 TEST_F(EditingTools, OddSizedSourceKeepsItsSize) {

@@ -1,3 +1,8 @@
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfRationalAttribute.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfTimeCodeAttribute.h>
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
@@ -81,6 +86,73 @@ TEST(ExrWriter, CompressionOption) {
   auto input = OIIO::ImageInput::open(dir.File("p.exr"));
   ASSERT_TRUE(input);
   EXPECT_EQ(input->spec().get_string_attribute("compression"), "piz");
+}
+
+// Read back with OpenEXR itself, as Nuke and conform tools read them: the standard
+// framesPerSecond, timeCode and pixelAspectRatio attributes.
+TEST(ExrWriter, FrameMetadataIsWrittenAsStandardAttributes) {
+  TempDir dir;
+  ExrWriteOptions options;
+  options.frames_per_second = {30000, 1001};
+  options.timecode = "01:00:10;05";
+  options.pixel_aspect_ratio = 4.0 / 3.0;
+  const std::string path = dir.File("tc.exr");
+  ASSERT_TRUE(WriteExr(path, {{"Y", Plane(0.5f, 0.0f), true}}, options).ok());
+  Imf::InputFile file(path.c_str());
+  const Imf::Header& header = file.header();
+  ASSERT_TRUE(Imf::hasFramesPerSecond(header));
+  EXPECT_EQ(Imf::framesPerSecond(header).n, 30000);
+  EXPECT_EQ(Imf::framesPerSecond(header).d, 1001u);
+  ASSERT_TRUE(Imf::hasTimeCode(header));
+  const Imf::TimeCode& tc = Imf::timeCode(header);
+  EXPECT_EQ(tc.hours(), 1);
+  EXPECT_EQ(tc.minutes(), 0);
+  EXPECT_EQ(tc.seconds(), 10);
+  EXPECT_EQ(tc.frame(), 5);
+  EXPECT_TRUE(tc.dropFrame());
+  EXPECT_NEAR(header.pixelAspectRatio(), 4.0 / 3.0, 1e-6);
+
+  // Without them: no rate, no timecode, square pixels.
+  ASSERT_TRUE(WriteExr(dir.File("plain.exr"), {{"Y", Plane(0.5f, 0.0f), true}}).ok());
+  Imf::InputFile plain(dir.File("plain.exr").c_str());
+  EXPECT_FALSE(Imf::hasFramesPerSecond(plain.header()));
+  EXPECT_FALSE(Imf::hasTimeCode(plain.header()));
+  EXPECT_FLOAT_EQ(plain.header().pixelAspectRatio(), 1.0f);
+}
+
+TEST(ExrWriter, RejectsBadFrameMetadata) {
+  TempDir dir;
+  ExrWriteOptions bad_timecode;
+  bad_timecode.timecode = "01:00:61:00";
+  EXPECT_EQ(WriteExr(dir.File("a.exr"), {{"Y", Plane(0, 0), true}}, bad_timecode).code(),
+            StatusCode::kInvalidArgument);
+  bad_timecode.timecode = "one o'clock";
+  EXPECT_EQ(WriteExr(dir.File("a.exr"), {{"Y", Plane(0, 0), true}}, bad_timecode).code(),
+            StatusCode::kInvalidArgument);
+  ExrWriteOptions bad_aspect;
+  bad_aspect.pixel_aspect_ratio = 0.0;
+  EXPECT_EQ(WriteExr(dir.File("a.exr"), {{"Y", Plane(0, 0), true}}, bad_aspect).code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(Timecode, CountsFramesFromTheStart) {
+  EXPECT_EQ(TimecodeAfter("01:00:00:00", {25, 1}, 0), "01:00:00:00");
+  EXPECT_EQ(TimecodeAfter("00:59:59:24", {25, 1}, 1), "01:00:00:00");
+  EXPECT_EQ(TimecodeAfter("10:00:00:00", {24, 1}, 24 * 61 + 3), "10:01:01:03");
+  // Drop-frame 29.97: frame numbers 00 and 01 are skipped at every minute but each tenth.
+  EXPECT_EQ(TimecodeAfter("00:00:59;29", {30000, 1001}, 1), "00:01:00;02");
+  EXPECT_EQ(TimecodeAfter("00:09:59;29", {30000, 1001}, 1), "00:10:00;00");
+  // A day wraps.
+  EXPECT_EQ(TimecodeAfter("23:59:59:23", {24, 1}, 1), "00:00:00:00");
+}
+
+TEST(Timecode, NoTimecodeWhereItIsUndefined) {
+  EXPECT_EQ(TimecodeAfter("", {25, 1}, 3), "");
+  EXPECT_EQ(TimecodeAfter("soon", {25, 1}, 3), "");
+  EXPECT_EQ(TimecodeAfter("01:00:00;00", {25, 1}, 3), "");  // Drop-frame at 25 fps.
+  EXPECT_EQ(TimecodeAfter("01:00:00:00", {0, 1}, 3), "");
+  EXPECT_EQ(TimecodeAfter("01:00:00:00", {25, 1}, -1), "");
 }
 
 TEST(ExrWriter, RejectsBadChannels) {
