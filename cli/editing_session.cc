@@ -165,6 +165,11 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
                  "Relative residual from which a pixel counts as an occluder (kept)")
       ->check(CLI::Range(0.01, 10.0))
       ->capture_default_str();
+  app.add_option("--min-occluder-radius", f->min_occluder_radius,
+                 "Mismatches holding no (2r+1)-px square are pattern resampling noise, not occluders "
+                 "(0 = every mismatching pixel is kept)")
+      ->check(CLI::Range(0, 8))
+      ->capture_default_str();
   app.add_flag("--no-lighting", f->no_lighting, "Composite the insert unlit");
   app.add_flag("--no-occluders", f->no_occluders, "Replace every covered pixel (no occluder test)");
   app.add_option("--threads", f->threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
@@ -287,6 +292,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   options.compositor.keep_occluders = !flags.no_occluders;
   options.compositor.mismatch_low = flags.mismatch;
   options.compositor.mismatch_high = 2 * flags.mismatch;
+  options.compositor.min_occluder_radius_px = flags.min_occluder_radius;
   GeometrySmoothingOptions smoothing;
   smoothing.temporal_sigma_frames = flags.smooth_frames;
   smoothing.spatial_strength = flags.spatial_smooth;

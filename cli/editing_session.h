@@ -35,6 +35,7 @@ struct EditFlags {
   bool no_lighting = false;
   bool no_occluders = false;
   double mismatch = 0.3;
+  int min_occluder_radius = 1;  // CompositorOptions::min_occluder_radius_px.
   int threads = 0;
   bool json = false;
   bool quiet = false;

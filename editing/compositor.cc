@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <opencv2/core/hal/intrin.hpp>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
 
@@ -212,8 +213,8 @@ struct MatchInputs {
   bool keep_occluders = true;
 };
 
-// alpha = coverage x match for one row of n pixels (0 where the pattern does not cover the
-// pixel). e[r][c]: plane c of the expected colour on the rows above (r = 0), at (1) and below
+// The occluder test's match in [0, 1] for one row of n pixels (1 where the pattern does not
+// cover the pixel: neutral for the closing of the match map). e[r][c]: plane c of the expected colour on the rows above (r = 0), at (1) and below
 // (2); o[c]: the frame's; gain, cov and facet: the row's. All start at the row's first pixel;
 // e[1] is read one pixel beyond either end (the planes' padding). Four pixels side by side
 // (the planes make that plain loads), the row's last n mod 4 one by one with the same
@@ -225,7 +226,7 @@ void MatchRow(const MatchInputs& in,
               const float* cov,
               const int* facet,
               int n,
-              float* alpha) {
+              float* match_out) {
   // The residual is the smallest over the expected colours of the pixel and its four
   // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it is
   // relative to the local light level (L times the texton's mean colour), so dark pattern parts
@@ -255,7 +256,7 @@ void MatchRow(const MatchInputs& in,
     const v_float32x4 t = cv::v_min(cv::v_max((best / den - start) * scale, zero), one);
     const v_float32x4 match = in.keep_occluders ? one - t * t * (three - two * t) : one;
     const v_float32x4 c = cv::v_load(cov + x);
-    cv::v_store(alpha + x, cv::v_select(c > zero, c * match, zero));
+    cv::v_store(match_out + x, cv::v_select(c > zero, match, one));
   }
   for (; x < n; ++x) {
     float match = 1.0f;
@@ -273,7 +274,7 @@ void MatchRow(const MatchInputs& in,
       const float t = std::min(std::max((best / den - in.ramp_start[f]) * in.ramp_scale[f], 0.0f), 1.0f);
       match = 1.0f - t * t * (3 - 2 * t);
     }
-    alpha[x] = cov[x] > 0 ? cov[x] * match : 0.0f;
+    match_out[x] = cov[x] > 0 ? match : 1.0f;
   }
 }
 
@@ -348,6 +349,10 @@ Status CompositorOptions::Validate() const {
   }
   if (!(mismatch_blur_px >= 0 && mismatch_blur_px <= 8)) {
     return InvalidArgument("CompositorOptions.mismatch_blur_px = " + Num(mismatch_blur_px) +
+                           ", must be in [0, 8]");
+  }
+  if (min_occluder_radius_px < 0 || min_occluder_radius_px > 8) {
+    return InvalidArgument("CompositorOptions.min_occluder_radius_px = " + std::to_string(min_occluder_radius_px) +
                            ", must be in [0, 8]");
   }
   if (!(clip_level > 0)) {
@@ -461,9 +466,15 @@ Status Composite(const cv::Mat& frame_linear,
   // that halo (within the frame). A tile is computed alike wherever it lies, so the result
   // does not depend on the tiling: the blur's border (replicated) is reached only by halo
   // pixels the test does not read, except at the frame's edges, which are the frame's border.
+  // The closing of the match map reads the match up to twice its radius away: the match is
+  // computed over the tile grown by that (`reach`), from planes one pixel wider still.
   const double blur_sigma = options.keep_occluders ? options.mismatch_blur_px : 0.0;
   const int blur_radius = blur_sigma > 0 ? static_cast<int>(std::ceil(3 * blur_sigma)) : 0;
-  const int halo = blur_radius + 1;
+  const int close_radius = options.keep_occluders ? options.min_occluder_radius_px : 0;
+  const int reach = 2 * close_radius;
+  const cv::Mat close_kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * close_radius + 1, 2 * close_radius + 1));
+  const int halo = blur_radius + reach + 1;
   const bool blur = blur_radius > 0;
   std::optional<TileBlur8> tile_blur;
   if (blur) tile_blur.emplace(blur_sigma, blur_radius);
@@ -480,6 +491,7 @@ Status Composite(const cv::Mat& frame_linear,
   match_inputs.keep_occluders = options.keep_occluders;
   auto composite_tiles = [&](const cv::Range& range) {
     static thread_local TileBuffers buffers;
+    static thread_local std::vector<float> match_buffer, closed_buffer;
     float row_alpha[kTileCols];
     int hit_x[kTileCols];
     float hit_alpha[kTileCols], hit_a[kTileCols], hit_b[kTileCols], hit_lod[kTileCols];
@@ -515,7 +527,10 @@ Status Composite(const cv::Mat& frame_linear,
       // the fully covered pixels. The expected colour is resampled twice (frame to median
       // texton to frame), which softens the pattern's thin lines; blurring both sides alike
       // keeps a 1 px line of a plaid from reading as an occluder.
-      const cv::Rect ring = cv::Rect(t.x - 1, t.y - 1, t.width + 2, t.height + 2) & ext;
+      // The match is computed over `grown` (the tile and `reach` around it, within the frame),
+      // its inputs over `ring`, one pixel wider.
+      const cv::Rect grown = cv::Rect(t.x - reach, t.y - reach, t.width + 2 * reach, t.height + 2 * reach) & frame_rect;
+      const cv::Rect ring = cv::Rect(grown.x - 1, grown.y - 1, grown.width + 2, grown.height + 2) & ext;
       if (blur) tile_blur->Apply(in, ew, ext.height, cmp, &buffers.blur_scratch);
       const int ps = TileBuffers::PlaneStride(ew);
       const size_t plane_size = static_cast<size_t>(ext.height) * ps;
@@ -530,20 +545,43 @@ Status Composite(const cv::Mat& frame_linear,
         CompareRow(cmp + 8 * i, expected + i, frame_linear.ptr<cv::Vec3f>(y) + ring.x, ring.width, blur, row_planes);
         // At the frame's edge the pixel is its own neighbour.
         for (int c = 0; c < 6; ++c) {
-          if (ring.x == t.x) row_planes[c][-1] = row_planes[c][0];
-          if (ring.x + ring.width == t.x + t.width) row_planes[c][ring.width] = row_planes[c][ring.width - 1];
+          if (ring.x == grown.x) row_planes[c][-1] = row_planes[c][0];
+          if (ring.x + ring.width == grown.x + grown.width) row_planes[c][ring.width] = row_planes[c][ring.width - 1];
         }
       }
 
-      // Pass 2: the occluder test and the composite, over the tile.
-      for (int y = t.y; y < t.y + t.height; ++y) {
+      // The occluder test over `grown`, then the closing of its match map (off the frame the
+      // structuring element sees nothing: OpenCV's neutral border).
+      const size_t grown_pixels = static_cast<size_t>(grown.area());
+      if (match_buffer.size() < grown_pixels) {
+        match_buffer.resize(grown_pixels);
+        closed_buffer.resize(grown_pixels);
+      }
+      for (int y = grown.y; y < grown.y + grown.height; ++y) {
         const int yy = y - ext.y;
         // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
         const int above = ext.y + std::max(yy - 1, 0), below = ext.y + std::min(yy + 1, ext.height - 1);
-        const float* const e[3][3] = {{plane_at(0, t.x, above), plane_at(1, t.x, above), plane_at(2, t.x, above)},
-                                      {plane_at(0, t.x, y), plane_at(1, t.x, y), plane_at(2, t.x, y)},
-                                      {plane_at(0, t.x, below), plane_at(1, t.x, below), plane_at(2, t.x, below)}};
-        const float* const o[3] = {plane_at(3, t.x, y), plane_at(4, t.x, y), plane_at(5, t.x, y)};
+        const float* const e[3][3] = {
+            {plane_at(0, grown.x, above), plane_at(1, grown.x, above), plane_at(2, grown.x, above)},
+            {plane_at(0, grown.x, y), plane_at(1, grown.x, y), plane_at(2, grown.x, y)},
+            {plane_at(0, grown.x, below), plane_at(1, grown.x, below), plane_at(2, grown.x, below)}};
+        const float* const o[3] = {plane_at(3, grown.x, y), plane_at(4, grown.x, y), plane_at(5, grown.x, y)};
+        MatchRow(match_inputs, e, o, gain + yy * ew + (grown.x - ext.x), field.coverage.ptr<float>(y) + grown.x,
+                 field.facet.ptr<int>(y) + grown.x, grown.width,
+                 match_buffer.data() + static_cast<size_t>(y - grown.y) * grown.width);
+      }
+      cv::Mat match(grown.height, grown.width, CV_32FC1, match_buffer.data());
+      double least_match = 1.0;
+      if (close_radius > 0) cv::minMaxLoc(match, &least_match, nullptr);
+      if (least_match < 1.0) {  // A tile that matches everywhere (most do) stays as it is.
+        cv::Mat closed(grown.height, grown.width, CV_32FC1, closed_buffer.data());
+        cv::morphologyEx(match, closed, cv::MORPH_CLOSE, close_kernel);
+        match = closed;
+      }
+
+      // Pass 2: the composite, over the tile.
+      for (int y = t.y; y < t.y + t.height; ++y) {
+        const int yy = y - ext.y;
         const cv::Vec4f* g = gain + yy * ew;
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
         const float* cov = field.coverage.ptr<float>(y);
@@ -552,7 +590,11 @@ Status Composite(const cv::Mat& frame_linear,
         float* matte = layers->matte.ptr<float>(y);
         cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
         cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
-        MatchRow(match_inputs, e, o, g + (t.x - ext.x), cov + t.x, fc + t.x, t.width, row_alpha);
+        const float* row_match = match.ptr<float>(y - grown.y) + (t.x - grown.x);
+        for (int k = 0; k < t.width; ++k) {
+          const float c = cov[t.x + k];
+          row_alpha[k] = c > 0 ? c * row_match[k] : 0.0f;
+        }
         int hits = 0;  // Pixels of the row that take the insert.
         for (int k = 0; k < t.width; ++k) {
           const float alpha = row_alpha[k];

@@ -6,7 +6,8 @@
 //   expected pattern  E = L(u) * M(u)        (M: the median texton, periodic)
 //   residual          r = sum_c |G*I - G*E| / sum_c (L * mean(M) + epsilon), with I and E
 //                     blurred alike (G) over the pixels the pattern covers wholly
-//   match             m = 1 - smoothstep(mismatch_low, mismatch_high, r)
+//   match             m = 1 - smoothstep(mismatch_low, mismatch_high, r), closed (a max then
+//                     a min filter over a square) so that specks of mismatch are not occluders
 //   matte             alpha = coverage(x) * m
 //   output            O = (1 - alpha n) O_prev + alpha L N
 // so pixels of an occluding object, of the sheet folded over itself, or of anything else that
@@ -39,6 +40,13 @@ struct CompositorOptions {
   // of a plaid is not taken for an occluder, while solid occluders stay. 0 = compare pixels
   // as they are. Range [0, 8].
   double mismatch_blur_px = 1.0;
+  // The occluder test's match map is closed (dilated, then eroded) with a square of this
+  // radius: mismatching specks that hold no (2r+1)-px square are not occluders. The crossings
+  // of a plaid's 1 px lines still read as 1-2 px mismatches after the blur above (the expected
+  // pattern's double resampling softens them most), and would let the original pattern show
+  // through as dots; any occluder at least 2r+1 px across in both directions keeps its shape.
+  // 0 = off. Range [0, 8].
+  int min_occluder_radius_px = 1;
   // Linear value at which the camera clipped (decoded display-encoded video tops out at 1): the
   // expected pattern is clipped there too, so clipped highlights still match. Raise it for
   // scene-linear input that was not clipped. Range (0, inf).

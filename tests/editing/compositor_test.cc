@@ -182,6 +182,40 @@ TEST(Composite, WithoutOccluderTestReplacesEveryCoveredPixel) {
   EXPECT_NEAR(layers.st.at<cv::Vec2f>(40, 70)[0], (70 - 15.5) / 16 - std::floor((70 - 15.5) / 16), 1e-4);
 }
 
+// Mismatching specks of a pixel or two are resampling noise of a pattern's thin lines, not
+// occluders: the match map's closing (min_occluder_radius_px) gives them the insert, while a
+// mismatch holding a 3 x 3 square stays. Without the blur the mismatch is the specks' own pixels.
+TEST(Composite, SpecksAreNotOccluders) {
+  Scene s = Make();
+  // On the pattern, clear of the occluder and of the pattern's edge: a 2 x 1 speck and a
+  // 4 x 4 patch of white.
+  const cv::Rect speck(100, 40, 2, 1), patch(120, 60, 4, 4);
+  s.frame(speck).setTo(cv::Scalar(1, 1, 1));
+  s.frame(patch).setTo(cv::Scalar(1, 1, 1));
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(layers.matte(r), &lo, &hi);
+    return std::make_pair(lo, hi);
+  };
+  CompositorOptions options;
+  options.mismatch_blur_px = 0;
+  for (int radius : {0, 1}) {
+    options.min_occluder_radius_px = radius;
+    CompositeLayers layers = CompositeLayers::Start(s.frame);
+    ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
+    if (radius == 0) {
+      EXPECT_LT(matte_over(layers, speck).second, 0.01) << "every mismatching pixel is kept";
+    } else {
+      EXPECT_GT(matte_over(layers, speck).first, 0.99) << "the speck takes the insert";
+    }
+    EXPECT_LT(matte_over(layers, patch).second, 0.01) << "radius " << radius;
+    EXPECT_LT(matte_over(layers, cv::Rect(s.occluder.x + 2, s.occluder.y + 2, 16, 16)).second, 0.01)
+        << "radius " << radius;
+  }
+}
+
 // Layers reused for the next frame hold exactly what fresh ones would: the previous frame's
 // composite leaves nothing behind, also where the next frame's pattern does not reach.
 TEST(CompositeLayers, RestartEqualsStart) {

@@ -142,7 +142,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes,
                                            SceneCase{"occluder", 27.0, 28.3},
                                            // Known gap: textons folded within themselves (see
                                            // the deformation field's notes); below target.
-                                           SceneCase{"fold", 27.0, 21.0}),
+                                           SceneCase{"fold", 27.0, 22.5}),
                          [](const auto& info) { return std::string(info.param.scene); });
 
 }  // namespace
