@@ -214,11 +214,11 @@ struct MatchInputs {
 };
 
 // The occluder test's match in [0, 1] for one row of n pixels (1 where the pattern does not
-// cover the pixel: neutral for the closing of the match map). e[r][c]: plane c of the expected colour on the rows above (r = 0), at (1) and below
-// (2); o[c]: the frame's; gain, cov and facet: the row's. All start at the row's first pixel;
-// e[1] is read one pixel beyond either end (the planes' padding). Four pixels side by side
-// (the planes make that plain loads), the row's last n mod 4 one by one with the same
-// arithmetic.
+// cover the pixel: neutral for the closing of the match map). e[r][c]: plane c of the expected
+// colour on the rows above (r = 0), at (1) and below (2); o[c]: the frame's; gain, cov and
+// facet: the row's. All start at the row's first pixel; e[1] is read one pixel beyond either
+// end (the planes' padding). Four pixels side by side (the planes make that plain loads), the
+// row's last n mod 4 one by one with the same arithmetic.
 void MatchRow(const MatchInputs& in,
               const float* const e[3][3],
               const float* const o[3],
