@@ -189,7 +189,7 @@ TEST(Composite, SpecksAreNotOccluders) {
   Scene s = Make();
   // On the pattern, clear of the occluder and of the pattern's edge: a 2 x 1 speck and a
   // 4 x 4 patch of white.
-  const cv::Rect speck(100, 40, 2, 1), patch(120, 60, 4, 4);
+  const cv::Rect speck(100, 40, 2, 1), patch(88, 56, 4, 4);
   s.frame(speck).setTo(cv::Scalar(1, 1, 1));
   s.frame(patch).setTo(cv::Scalar(1, 1, 1));
   auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
