@@ -78,15 +78,13 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
 class ExrSequence {
  public:
   ExrSequence(std::string pattern, bool each_frame, const SourceInfo& source)
-      : pattern_(std::move(pattern)), each_frame_(each_frame), source_(source) {
+      : pattern_(std::move(pattern)), each_frame_(each_frame), start_timecode_(source.timecode) {
     options_.frames_per_second = source.frame_rate;
-    if (source.sample_aspect_ratio.num > 0 && source.sample_aspect_ratio.den > 0) {
-      options_.pixel_aspect_ratio = source.sample_aspect_ratio.ToDouble();
-    }
+    options_.pixel_aspect_ratio = source.sample_aspect_ratio.ToDouble();
   }
   bool enabled() const { return !pattern_.empty(); }
   Status Write(int frame_number, int source_index, const CompositeLayers& layers) {
-    options_.timecode = TimecodeAfter(source_.timecode, source_.frame_rate, source_index);
+    options_.timecode = TimecodeAfter(start_timecode_, options_.frames_per_second, source_index);
     PendingFile file(ExpandFramePattern(pattern_, frame_number));
     std::vector<cv::Mat> rgb, shading, st;
     cv::split(layers.rgb, rgb);
@@ -112,8 +110,8 @@ class ExrSequence {
  private:
   std::string pattern_;
   bool each_frame_ = false;
-  SourceInfo source_;
-  ExrWriteOptions options_;
+  std::string start_timecode_;  // The source's (SourceInfo::timecode).
+  ExrWriteOptions options_;     // The frame's timecode set per frame.
   std::vector<PendingFile> pending_;
 };
 

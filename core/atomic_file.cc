@@ -152,12 +152,10 @@ Status PendingFile::Commit() {
 }
 
 void PendingFile::Discard() {
-  if (committed_ || temp_path_.empty()) {
-    ReleaseSignalSlot(&signal_slot_);
-    return;
+  if (!committed_ && !temp_path_.empty()) {
+    std::error_code ec;
+    fs::remove(temp_path_, ec);
   }
-  std::error_code ec;
-  fs::remove(temp_path_, ec);
   ReleaseSignalSlot(&signal_slot_);
 }
 
