@@ -8,7 +8,9 @@
 // 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
 // (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms,
 // the amortised geometry smoothing and set-up; cpu_ms_per_frame, the process's CPU time per
-// frame over all threads (steadier than wall time on a shared machine).
+// frame over all threads (steadier than wall time on a shared machine). exr_layers:0 composites
+// the RGB layer alone (nrt-replace writing an MP4), exr_layers:1 also the matte, shading and ST
+// layers (EXR output).
 //
 //   build/bin/editing_benchmark --benchmark_filter=BM_EditFrame1080p
 #include <benchmark/benchmark.h>
@@ -104,6 +106,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
     if (!editor.ok()) state.SkipWithError("create");
     smoothing_ms += ms(start, Clock::now());
     CompositeLayers layers;  // Reused across frames, as nrt-replace does.
+    layers.aux = state.range(0) != 0;
     auto render = [&](int f) {
       const auto t0 = Clock::now();
       layers.Restart(shot.frames[f]);
@@ -137,7 +140,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   state.counters["smoothing_ms"] = smoothing_ms / frames;
   state.counters["edit_ms_per_frame"] = (field_ms + lighting_ms + composite_ms) / frames;
 }
-BENCHMARK(BM_EditFrame1080p)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(5);
+BENCHMARK(BM_EditFrame1080p)->ArgName("exr_layers")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(5);
 
 // Fresh layers (a copy of the frame and four neutral layers), and the same reused in place
 // after a composite touched most of the frame, as nrt-replace does per frame.

@@ -346,6 +346,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   ProgressReporter progress(tool, quiet);
   int rendered = 0;
   CompositeLayers layers;  // One set of frame-sized layers for the whole shot.
+  layers.aux = exr.enabled();  // An MP4 reads the composite alone.
   auto render_front = [&](int last_index) -> Status {
     Pending& p = window.front();
     layers.Restart(p.linear);

@@ -368,11 +368,13 @@ Status CompositorOptions::Validate() const {
   return Status::Ok();
 }
 
-CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
+CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear, bool aux) {
   CompositeLayers l;
+  l.aux = aux;
   const cv::Size size = frame_linear.size();
   l.rgb = ZeroLayer(size, frame_linear.type());
   frame_linear.copyTo(l.rgb);
+  if (!aux) return l;
   l.matte = ZeroLayer(size, CV_32FC1);
   l.shading = ZeroLayer(size, CV_32FC3);
   l.shading.setTo(cv::Scalar::all(1));
@@ -382,9 +384,10 @@ CompositeLayers CompositeLayers::Start(const cv::Mat& frame_linear) {
 
 void CompositeLayers::Restart(const cv::Mat& frame_linear) {
   const cv::Size size = frame_linear.size();
-  if (rgb.size() != size || rgb.type() != frame_linear.type() || matte.size() != size ||
-      shading.size() != size || st.size() != size) {
-    *this = Start(frame_linear);
+  const bool aux_matches = aux ? matte.size() == size && shading.size() == size && st.size() == size
+                              : matte.empty() && shading.empty() && st.empty();
+  if (rgb.size() != size || rgb.type() != frame_linear.type() || !aux_matches) {
+    *this = Start(frame_linear, aux);
     return;
   }
   // In bands side by side: one core's stores do not saturate the memory bus.
@@ -395,7 +398,7 @@ void CompositeLayers::Restart(const cv::Mat& frame_linear) {
       const int y0 = size.height * k / bands, y1 = size.height * (k + 1) / bands;
       frame_linear.rowRange(y0, y1).copyTo(rgb.rowRange(y0, y1));
       const cv::Rect band = r & cv::Rect(0, y0, size.width, y1 - y0);
-      if (band.empty()) continue;
+      if (band.empty() || !aux) continue;
       matte(band).setTo(cv::Scalar::all(0));
       shading(band).setTo(cv::Scalar::all(1));
       st(band).setTo(cv::Scalar::all(0));
@@ -415,13 +418,16 @@ Status Composite(const cv::Mat& frame_linear,
   const cv::Size size = frame_linear.size();
   if (frame_linear.type() != CV_32FC3 || field.ab.size() != size || layers == nullptr ||
       layers->rgb.size() != size || lighting.empty() || median_texton.type() != CV_32FC3 ||
-      median_texton.empty()) {
+      median_texton.empty() ||
+      (layers->aux && (layers->matte.size() != size || layers->shading.size() != size ||
+                       layers->st.size() != size))) {
     return InvalidArgument("Composite: frame, field, lighting and layers must match (" +
                            std::to_string(size.width) + "x" + std::to_string(size.height) + ")");
   }
   const cv::Rect roi = field.bounds & cv::Rect(0, 0, size.width, size.height);
   if (roi.empty()) return Status::Ok();
   layers->touched |= roi;
+  const bool aux = layers->aux;
   const float eps = static_cast<float>(options.epsilon);
   const cv::Scalar mean_m = cv::mean(median_texton);
   const cv::Vec3f median_mean{float(mean_m[0]), float(mean_m[1]), float(mean_m[2])};
@@ -587,9 +593,9 @@ Status Composite(const cv::Mat& frame_linear,
         const float* cov = field.coverage.ptr<float>(y);
         const int* fc = field.facet.ptr<int>(y);
         cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
-        float* matte = layers->matte.ptr<float>(y);
-        cv::Vec3f* shading = layers->shading.ptr<cv::Vec3f>(y);
-        cv::Vec2f* st = layers->st.ptr<cv::Vec2f>(y);
+        float* matte = aux ? layers->matte.ptr<float>(y) : nullptr;
+        cv::Vec3f* shading = aux ? layers->shading.ptr<cv::Vec3f>(y) : nullptr;
+        cv::Vec2f* st = aux ? layers->st.ptr<cv::Vec2f>(y) : nullptr;
         const float* row_match = match.ptr<float>(y - grown.y) + (t.x - grown.x);
         for (int k = 0; k < t.width; ++k) {
           const float c = cov[t.x + k];
@@ -625,6 +631,7 @@ Status Composite(const cv::Mat& frame_linear,
             const float L = options.apply_lighting ? gx[c] : 1.0f;
             out[x][c] = out[x][c] * keep + alpha * L * n[c];
           }
+          if (!aux) continue;
           matte[x] = 1.0f - (1.0f - matte[x]) * keep;
           if (n[3] > 0) {
             shading[x] = cv::Vec3f(gx[0], gx[1], gx[2]);

@@ -67,12 +67,17 @@ struct CompositeLayers {
   cv::Mat st;       // CV_32FC2 Nuke ST coordinates into the insert (0 outside the pattern).
   // Where Composite may have changed matte, shading and st since they were neutral.
   cv::Rect touched;
+  // Whether matte, shading and st are kept. false leaves them empty and Composite writes rgb
+  // alone: for output that reads nothing else (an MP4), it saves two thirds of the per-frame
+  // layer memory traffic (they are 6 of the 9 floats a pixel holds, and Restart rewrites them).
+  bool aux = true;
 
-  // Starts from `frame_linear`: rgb a copy, other layers neutral.
-  static CompositeLayers Start(const cv::Mat& frame_linear);
-  // The same as Start, in place: the buffers are kept when the size and type match (the
-  // per-frame path; frame-sized layers cost page faults to allocate), and only `touched` is
-  // made neutral again. Layers changed by anything other than Composite must use Start.
+  // Starts from `frame_linear`: rgb a copy, other layers neutral (or empty without `aux`).
+  static CompositeLayers Start(const cv::Mat& frame_linear, bool aux = true);
+  // The same as Start with this `aux`, in place: the buffers are kept when the size and type
+  // match (the per-frame path; frame-sized layers cost page faults to allocate), and only
+  // `touched` is made neutral again. Layers changed by anything other than Composite must use
+  // Start.
   void Restart(const cv::Mat& frame_linear);
 };
 

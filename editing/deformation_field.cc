@@ -491,6 +491,48 @@ void ComputeDeformationField(const LatticeSurface& surface,
                             static_cast<float>(0.5 * (std::abs(bx) + std::abs(by))));
   }
 
+  // The coverage a pixel takes from the facet that owns it where it does not depend on the
+  // pixel: 1 for a continuation's pixels (they lie between tracked textons); for a tight cell
+  // whose 3 x 3 neighbourhood is all tracked (or all not), 1 (0), as every sample of a pixel
+  // footprint under a cell lands in that neighbourhood; for a loose facet whose lattice
+  // coordinates stay inside its own cell by more than the footprint, 1. Otherwise
+  // kCoverageAtPixel: the pass below samples the pixel. The same values the samples give, without
+  // sampling the pixels inside the pattern.
+  constexpr float kCoverageAtPixel = -1.0f;
+  std::vector<float> owner_coverage(triangles.size(), kCoverageAtPixel);
+  {
+    std::vector<signed char> neighbourhood(cells.size(), -1);  // 1 all tracked, 0 none, -1 mixed.
+    if (!loose) {
+      for (size_t c = 0; c < cells.size(); ++c) {
+        int tracked = 0;
+        for (int dj = -1; dj <= 1; ++dj) {
+          for (int di = -1; di <= 1; ++di) tracked += surface.FindTracked(cells[c].i + di, cells[c].j + dj) >= 0;
+        }
+        neighbourhood[c] = tracked == 9 ? 1 : tracked == 0 ? 0 : -1;
+      }
+    }
+    // Lattice coordinates of a pixel are rounded from its facet's vertices': a margin for that.
+    constexpr float kRounding = 1e-4f;
+    for (size_t t = 0; t < triangles.size(); ++t) {
+      const Triangle& tri = triangles[t];
+      const DeformationField::Facet& f = field.facets[t];
+      if (tri.continuation) {
+        owner_coverage[t] = 1.0f;
+      } else if (!loose) {
+        if (f.footprint[0] < 0.9f && f.footprint[1] < 0.9f && neighbourhood[tri.cell] >= 0) {
+          owner_coverage[t] = static_cast<float>(neighbourhood[tri.cell]);
+        }
+      } else {
+        const LatticeSurface::Cell& own = cells[tri.cell];
+        const float a_lo = std::min({tri.v[0].a, tri.v[1].a, tri.v[2].a}) - f.footprint[0] - kRounding;
+        const float a_hi = std::max({tri.v[0].a, tri.v[1].a, tri.v[2].a}) + f.footprint[0] + kRounding;
+        const float b_lo = std::min({tri.v[0].b, tri.v[1].b, tri.v[2].b}) - f.footprint[1] - kRounding;
+        const float b_hi = std::max({tri.v[0].b, tri.v[1].b, tri.v[2].b}) + f.footprint[1] + kRounding;
+        if (a_lo >= own.i && a_hi < own.i + 1 && b_lo >= own.j && b_hi < own.j + 1) owner_coverage[t] = 1.0f;
+      }
+    }
+  }
+
   // Bin the triangles into bands of rows; each band is rasterised by one worker in drawing
   // order, so the result does not depend on the number of threads.
   const int num_bands = (size.height + kBandRows - 1) / kBandRows;
@@ -569,15 +611,21 @@ void ComputeDeformationField(const LatticeSurface& surface,
         for (int y = y0; y <= y1; ++y) {
           cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
           int* fc = field.facet.ptr<int>(y);
+          float* cov = field.coverage.ptr<float>(y);
           const double p1 = -A.x * q1 - (y - A.y) * double(C.x - A.x) * inv;
           const double p2 = -A.x * q2 + (y - A.y) * double(B.x - A.x) * inv;
           double lo = x0, hi = x1;
           bool empty = false;
+          // Whether every pixel centre well inside [lo, hi] is surely inside the triangle: not
+          // when a weight is nearly constant along the row (its bound is then no measure of it).
+          bool sure = true;
           auto clip = [&](double p, double q, double r) {  // p + q x >= kEps; r = 1 / q.
             if (std::abs(q) < 1e-12) {
               empty |= p < kEps - 1e-6;
+              sure &= p >= kEps + 1e-9;
               return;
             }
+            sure &= std::abs(q) >= 1e-6;
             const double bound = (kEps - p) * r;
             if (q > 0) {
               lo = std::max(lo, bound);
@@ -591,13 +639,20 @@ void ComputeDeformationField(const LatticeSurface& surface,
           if (empty || !(lo <= hi + 2)) continue;
           const int xs = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
           const int xe = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
+          // Pixel centres more than kSurePx inside the span pass the weights' test: their
+          // weights clear kEps by at least 1e-6 kSurePx, far above the rounding of p + q x.
+          constexpr double kSurePx = 1e-3;
+          const int sure_lo = sure ? static_cast<int>(std::ceil(lo + kSurePx)) : std::numeric_limits<int>::max();
+          const int sure_hi = sure ? static_cast<int>(std::floor(hi - kSurePx)) : std::numeric_limits<int>::min();
           // (a, b) is affine in x along the row too.
           const double pa = A.a + p1 * (B.a - A.a) + p2 * (C.a - A.a), qa = q1 * (B.a - A.a) + q2 * (C.a - A.a);
           const double pb = A.b + p1 * (B.b - A.b) + p2 * (C.b - A.b), qb = q1 * (B.b - A.b) + q2 * (C.b - A.b);
           for (int x = xs; x <= xe; ++x) {
             // Barycentric weights of B and C; inside when all three are >= 0.
-            const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
-            if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
+            if (x < sure_lo || x > sure_hi) {
+              const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
+              if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
+            }
             const cv::Vec2f here(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
             if (tri.continuation) {
               const bool tracked_owner = fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0;
@@ -624,6 +679,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
             }
             fc[x] = t;
             ab[x] = here;
+            cov[x] = owner_coverage[t];
             x_lo = std::min(x_lo, x);
             x_hi = std::max(x_hi, x);
           }
@@ -632,18 +688,15 @@ void ComputeDeformationField(const LatticeSurface& surface,
       band_x_lo[band] = x_lo;
       band_x_hi[band] = x_hi;
       if (x_lo > x_hi) continue;
-      // Coverage: 4 x 4 stratified samples of the pixel square, through the local Jacobian.
+      // Coverage of the pixels their owner left to them: 4 x 4 stratified samples of the pixel
+      // square, through the local Jacobian.
       for (int y = row0; y < row1; ++y) {
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
         const int* fc = field.facet.ptr<int>(y);
         float* cov = field.coverage.ptr<float>(y);
         for (int x = x_lo; x <= x_hi; ++x) {
-          if (fc[x] < 0) continue;
-          // A hole's pixel lies between tracked textons: wholly on the pattern.
-          if (triangles[fc[x]].continuation) {
-            cov[x] = 1.0f;
-            continue;
-          }
+          // Pixels without an owner hold 0, those whose owner gave their coverage hold it.
+          if (cov[x] != kCoverageAtPixel) continue;
           const DeformationField::Facet& f = facets[fc[x]];
           const cv::Vec2f& fp = f.footprint;
           const cv::Vec4f& jac = f.jacobian;

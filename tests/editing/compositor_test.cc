@@ -249,6 +249,36 @@ TEST(CompositeLayers, RestartEqualsStart) {
   EXPECT_EQ(cv::norm(reused.shading, cv::Mat(10, 12, CV_32FC3, cv::Scalar::all(1)), cv::NORM_INF), 0.0);
 }
 
+// Without the auxiliary layers (an MP4's composite) the RGB layer is the same bit for bit, the
+// others stay empty, and reused layers keep that choice.
+TEST(CompositeLayers, RgbAloneIsTheSameComposite) {
+  const Scene s = Make();
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  CompositeLayers all = CompositeLayers::Start(s.frame);
+  CompositeLayers rgb_only = CompositeLayers::Start(s.frame, /*aux=*/false);
+  for (CompositeLayers* l : {&all, &rgb_only}) {
+    ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, CompositorOptions(), l).ok());
+  }
+  EXPECT_EQ(cv::norm(all.rgb, rgb_only.rgb, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(all.rgb, s.frame, cv::NORM_INF), 0.1);  // The insert is there.
+  EXPECT_TRUE(rgb_only.matte.empty() && rgb_only.shading.empty() && rgb_only.st.empty());
+  rgb_only.Restart(s.frame);
+  EXPECT_FALSE(rgb_only.aux);
+  EXPECT_TRUE(rgb_only.matte.empty());
+  EXPECT_EQ(cv::norm(rgb_only.rgb, s.frame, cv::NORM_INF), 0.0);
+  // Default-constructed layers, given aux, start with them on the first Restart.
+  CompositeLayers later;
+  later.aux = false;
+  later.Restart(s.frame);
+  EXPECT_TRUE(later.matte.empty());
+  EXPECT_EQ(later.rgb.size(), s.frame.size());
+  // Layers that claim aux but lack them are refused, not written out of bounds.
+  CompositeLayers broken = CompositeLayers::Start(s.frame, false);
+  broken.aux = true;
+  EXPECT_FALSE(Composite(s.frame, s.field, s.lighting, s.median, *insert, CompositorOptions(), &broken).ok());
+}
+
 TEST(Composite, RejectsMismatchedSizes) {
   const Scene s = Make();
   auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar::all(0.5)), TexturePlacement());

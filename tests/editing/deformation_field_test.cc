@@ -207,6 +207,67 @@ TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
   EXPECT_GT(hole, 200);
 }
 
+// Every pixel's coverage is the fraction of its 4 x 4 stratified samples, mapped through its
+// facet's Jacobian, that land in a tracked cell (loose: in the facet's own cell), whether the
+// field sampled the pixel or took the value its facet gives all its pixels. A curved tight sheet
+// with a ragged outline and a missing texton inside, and a loose lattice of turned quads.
+TEST(DeformationField, CoverageIsTheFractionOfSamplesOnTrackedCells) {
+  Lattice tight = testing::LatticeFromMap(7, 5, Curved);
+  std::erase_if(tight.textons, [](const Texton& t) {
+    return (t.i == 3 && t.j == 2) || (t.i == 6 && t.j < 2) || (t.i == 0 && t.j == 4);
+  });
+  Lattice loose = testing::LatticeFromMap(5, 4, testing::AffineMap({12.3, 9.6}, {17.0, 2.5}, {-2.5, 17.0}));
+  for (Texton& t : loose.textons) {
+    // Each texton shrunk about its centre and turned a little: a gap between textons.
+    const cv::Point2d c = 0.25 * (t.quad[0] + t.quad[1] + t.quad[2] + t.quad[3]);
+    const double turn = 0.05 * (t.i - t.j), cs = std::cos(turn), sn = std::sin(turn);
+    for (cv::Point2d& q : t.quad) {
+      const cv::Point2d d = 0.8 * (q - c);
+      q = c + cv::Point2d(cs * d.x - sn * d.y, sn * d.x + cs * d.y);
+    }
+  }
+  for (const auto& [lattice, coupling] : {std::pair{tight, Coupling::kTight}, std::pair{loose, Coupling::kLoose}}) {
+    DeformationFieldOptions options;
+    auto surface = LatticeSurface::Create(lattice, coupling, options);
+    ASSERT_TRUE(surface.ok());
+    const DeformationField field = ComputeDeformationField(*surface, cv::Size(140, 110), options);
+    const std::set<cv::Point, bool (*)(const cv::Point&, const cv::Point&)> filled(
+        field.filled.begin(), field.filled.end(),
+        [](const cv::Point& p, const cv::Point& q) { return p.y != q.y ? p.y < q.y : p.x < q.x; });
+    int sampled = 0, whole = 0;
+    for (int y = 0; y < 110; ++y) {
+      for (int x = 0; x < 140; ++x) {
+        const int f = field.facet.at<int>(y, x);
+        const float got = field.coverage.at<float>(y, x);
+        if (f < 0) {
+          EXPECT_EQ(got, 0.0f) << x << "," << y;
+          continue;
+        }
+        if (filled.count(cv::Point(x, y))) continue;  // A hole's pixel: 1 (the test above).
+        const DeformationField::Facet& facet = field.facets[f];
+        const LatticeSurface::Cell& own = surface->cells()[facet.cell];
+        const cv::Vec2f ab = field.ab.at<cv::Vec2f>(y, x);
+        int hits = 0;
+        for (int ky = 0; ky < 4; ++ky) {
+          for (int kx = 0; kx < 4; ++kx) {
+            const double dx = (kx + 0.5) / 4 - 0.5, dy = (ky + 0.5) / 4 - 0.5;
+            const cv::Vec4f& j = facet.jacobian;
+            const int ci = static_cast<int>(std::floor(ab[0] + j[0] * dx + j[1] * dy));
+            const int cj = static_cast<int>(std::floor(ab[1] + j[2] * dx + j[3] * dy));
+            hits += coupling == Coupling::kLoose ? ci == own.i && cj == own.j
+                                                 : surface->FindTracked(ci, cj) >= 0;
+          }
+        }
+        EXPECT_EQ(got, hits / 16.0f) << x << "," << y;
+        sampled += hits > 0 && hits < 16;
+        whole += hits == 16;
+      }
+    }
+    EXPECT_GT(sampled, 100);  // The edges are there,
+    EXPECT_GT(whole, 3000);   // and so is the inside.
+  }
+}
+
 TEST(DeformationField, ReusedBuffersMatchAFreshField) {
   // A large sheet, then a small one elsewhere into the same buffers: nothing of the first may
   // remain, and the bounds must hold every covered pixel.
