@@ -18,6 +18,7 @@
 #include "core/color.h"
 #include "core/lattice_io.h"
 #include "core/lattice_tracker.h"
+#include "core/tracking_image.h"
 #include "editing/field_smoothing.h"
 #include "editing/media.h"
 
@@ -48,8 +49,8 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
   Frame frame;
   NRT_ASSIGN_OR_RETURN(const bool got, source.Next(&frame));
   if (!got) return InvalidArgument(flags.input + ": no frames");
-  NRT_ASSIGN_OR_RETURN(auto tracker,
-                       LatticeTracker::Create(RgbToGrayFloat(frame.rgb, info.transfer), points, options));
+  TrackingChannel channel = TrackingChannel::kLuma;
+  NRT_ASSIGN_OR_RETURN(auto tracker, StartTracker(frame.rgb, info.transfer, points, options, &channel));
   LatticeSequence seq;
   seq.width = info.width;
   seq.height = info.height;
@@ -62,7 +63,7 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
   while (true) {
     NRT_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
     if (!more) break;
-    NRT_ASSIGN_OR_RETURN(Lattice lattice, tracker->Track(RgbToGrayFloat(frame.rgb, info.transfer)));
+    NRT_ASSIGN_OR_RETURN(Lattice lattice, tracker->Track(TrackingImage(frame.rgb, info.transfer, channel)));
     lattice.frame_index = frame.index;
     seq.frames.push_back(std::move(lattice));
     progress.Update(static_cast<int64_t>(seq.frames.size()), info.frame_count);

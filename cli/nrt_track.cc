@@ -16,6 +16,7 @@
 #include "core/lattice_io.h"
 #include "core/lattice_overlay.h"
 #include "core/lattice_tracker.h"
+#include "core/tracking_image.h"
 #include "editing/media.h"
 
 namespace nrt::cli {
@@ -149,9 +150,9 @@ int Main(int argc, char** argv) {
                                    std::to_string(start_size.height) + ", the video is " +
                                    std::to_string(info.width) + "x" + std::to_string(info.height)));
   }
-  const cv::Mat first_gray = RgbToGrayFloat(frame.rgb, info.transfer);
-  auto tracker = start ? LatticeTracker::Create(first_gray, *start, options)
-                       : LatticeTracker::Create(first_gray, points, options);
+  TrackingChannel channel = TrackingChannel::kLuma;
+  auto tracker = start ? StartTracker(frame.rgb, info.transfer, *start, options, &channel)
+                       : StartTracker(frame.rgb, info.transfer, points, options, &channel);
   if (!tracker.ok()) {
     // A lattice file that cannot start a track is bad data (exit 1); bad points are bad usage.
     if (start) return Fail(kTool, CorruptData(lattice_path + ": " + tracker.status().message()));
@@ -203,7 +204,7 @@ int Main(int argc, char** argv) {
     if (!more.ok()) return Fail(kTool, Status(StatusCode::kIoError, more.status().message()));
     if (!*more) break;
     TrackFrameStats fs;
-    auto lattice = (*tracker)->Track(RgbToGrayFloat(frame.rgb, info.transfer), &fs);
+    auto lattice = (*tracker)->Track(TrackingImage(frame.rgb, info.transfer, channel), &fs);
     if (!lattice.ok()) return Fail(kTool, lattice.status());
     lattice->frame_index = frame.index;
     track_ms += fs.ms;
@@ -242,6 +243,7 @@ int Main(int argc, char** argv) {
                                 {"frames", sequence.frames.size()},
                                 {"textons_first", first.textons.size()},
                                 {"textons_last", last.textons.size()},
+                                {"channel", TrackingChannelName(channel)},
                                 {"mean_occluded", mean_occluded},
                                 {"mean_residual", mean_residual},
                                 {"ms_per_frame", ms_per_frame},

@@ -28,6 +28,7 @@ add_library(nrt_core
   lattice_tracker.cc
   status.cc
   template_pca.cc
+  tracking_image.cc
 )
 add_library(nrt::core ALIAS nrt_core)
 target_include_directories(nrt_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -29,6 +29,15 @@ cv::Mat RgbToLuma(const cv::Mat& rgb);
 // textures have the same contrast whatever file they came from.
 cv::Mat RgbToGrayFloat(const cv::Mat& rgb, Transfer transfer);
 
+// The single channel a tracker follows (core/tracking_image.h makes it from a frame).
+enum class TrackingChannel {
+  kLuma,           // Display-encoded luma (RgbToGrayFloat).
+  kChromaticity,   // The R, G or B chromaticity with the most contrast over the marked texton.
+  kChromaticityR,  // R / (R + G + B + floor), linear light: unchanged by a shadow.
+  kChromaticityG,
+  kChromaticityB,
+};
+
 // Display-encoded 8-bit grey for trackers: linear input is encoded first. CV_8UC1.
 cv::Mat RgbToGray8(const cv::Mat& rgb, Transfer transfer);
 

@@ -27,6 +27,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/belief_propagation.h"
+#include "core/color.h"
 #include "core/global_motion.h"
 #include "core/lattice.h"
 #include "core/lattice_detector.h"
@@ -102,6 +103,10 @@ struct OcclusionOptions {
 
 struct TrackerOptions {
   Coupling coupling = Coupling::kTight;
+  // The image the tools track (core/tracking_image.h; Create and Track take it made already):
+  // luma, or a chromaticity channel for a pattern under moving cast shadows. Detection runs on
+  // luma either way.
+  TrackingChannel channel = TrackingChannel::kLuma;
   DetectOptions detect;          // Frame-0 detection and entering textons.
   // Coupled refinement against the current templates; its sample stride 2 quarters the cost,
   // and the drift-correcting pass after it uses every sample at full resolution.

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/atomic_file.h"
+#include "core/tracking_image.h"
 
 #ifndef NRT_SOURCE_PRESET_DIR
 #define NRT_SOURCE_PRESET_DIR ""
@@ -220,6 +221,15 @@ Status ApplyTrackerOptions(const Json& object,
     auto parsed = ParseCoupling(coupling);
     if (!parsed) return InvalidValue(f, "coupling", "tight or loose");
     o->coupling = *parsed;
+  }
+  std::string channel;
+  NRT_RETURN_IF_ERROR(f.Read("channel", &channel));
+  if (!channel.empty()) {
+    auto parsed = ParseTrackingChannel(channel);
+    if (!parsed) {
+      return InvalidValue(f, "channel", "luma, chromaticity, chromaticity-r, chromaticity-g or chromaticity-b");
+    }
+    o->channel = *parsed;
   }
   NRT_RETURN_IF_ERROR(ReadNested(f, "detect", [&](const Json& j, const std::string& p) {
     return ApplyDetectOptions(j, source, p, &o->detect);

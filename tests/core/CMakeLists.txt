@@ -22,5 +22,6 @@ nrt_add_test(core_tests
     template_pca_test.cc
     texton_geometry_test.cc
     texton_kinds_test.cc
+    tracking_image_test.cc
   LIBS nrt::core
   LABELS unit)

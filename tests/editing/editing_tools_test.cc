@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -478,6 +479,10 @@ TEST_F(EditingTools, TrackFromABadLatticeFileFailsWithOneLine) {
   expect_failure("--lattice " + Gt() + " --frame 500", 1, "no frame 500");
   expect_failure("--lattice " + d.File("other/gt.json"), 1, "128x64");
   expect_failure("--lattice " + d.File("missing.json"), 1, "missing.json");
+  // A preset naming a channel the tracker does not know: bad usage, the choices listed.
+  std::ofstream(d.File("bad_channel.json")) << R"({"channel": "chroma"})";
+  expect_failure("--lattice " + Gt() + " --preset " + d.File("bad_channel.json"), 2,
+                 "channel: expected luma, chromaticity");
 }
 
 }  // namespace
