@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -246,6 +247,120 @@ Quad Applied(const Quad& q, const Similarity& s) {
     out[i] = c + s.shift + cv::Point2d(ca * d.x - sa * d.y, sa * d.x + ca * d.y);
   }
   return out;
+}
+
+// The outline comparison of kinds' frames (below): the image over a quad grown about its centre
+// by kContextGrowth, sampled in the quad's own cell coordinates on a kContextSamples square
+// grid, so that a band across the texton's edge, inside and out, is in it. NaN off the frame.
+constexpr int kContextSamples = 48;
+constexpr double kContextGrowth = 1.4;
+// The band compared: cell coordinates whose larger distance from the centre lies in
+// [0.5 - kOutlineBand, 0.5 + kOutlineBand] (the edge at 0.5).
+constexpr double kOutlineBand = 0.12;
+
+cv::Mat ContextPatch(const cv::Mat& gray, const Quad& q) {
+  cv::Mat map_x(kContextSamples, kContextSamples, CV_32FC1), map_y(kContextSamples, kContextSamples, CV_32FC1);
+  for (int y = 0; y < kContextSamples; ++y) {
+    const double v = 0.5 + ((y + 0.5) / kContextSamples - 0.5) * kContextGrowth;
+    for (int x = 0; x < kContextSamples; ++x) {
+      const double u = 0.5 + ((x + 0.5) / kContextSamples - 0.5) * kContextGrowth;
+      const cv::Point2d p = (1 - u) * (1 - v) * q[0] + u * (1 - v) * q[1] + (1 - u) * v * q[2] + u * v * q[3];
+      map_x.at<float>(y, x) = static_cast<float>(p.x);
+      map_y.at<float>(y, x) = static_cast<float>(p.y);
+    }
+  }
+  cv::Mat out;
+  cv::remap(gray, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar::all(std::numeric_limits<double>::quiet_NaN()));
+  return out;
+}
+
+// Per sample, the median of the patches' finite values (NaN where none is).
+cv::Mat MedianPatch(const std::vector<cv::Mat>& patches) {
+  cv::Mat out(kContextSamples, kContextSamples, CV_32FC1);
+  std::vector<float> v;
+  for (int y = 0; y < kContextSamples; ++y) {
+    for (int x = 0; x < kContextSamples; ++x) {
+      v.clear();
+      for (const cv::Mat& p : patches) {
+        const float f = p.at<float>(y, x);
+        if (std::isfinite(f)) v.push_back(f);
+      }
+      if (v.empty()) {
+        out.at<float>(y, x) = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      out.at<float>(y, x) = v[v.size() / 2];
+    }
+  }
+  return out;
+}
+
+// The turn and scale about the centre, within +-5 degrees and +-6 %, at which `patch` best
+// matches `ref` over the outline band (mean-removed squared difference), coarse then fine: the
+// similarity to apply to the quads `patch` was sampled at to bring them onto `ref`'s outline.
+// (A shift searched as well made the crowd's kinds worse: their insides, which differ, move
+// the band's balance more than a tenth of a pixel.)
+Similarity OutlineOffset(const cv::Mat& patch, const cv::Mat& ref) {
+  const double c = kContextSamples / 2.0 - 0.5;  // The centre, in sample coordinates.
+  cv::Mat band(kContextSamples, kContextSamples, CV_8UC1);
+  for (int y = 0; y < kContextSamples; ++y) {
+    for (int x = 0; x < kContextSamples; ++x) {
+      const double du = ((x + 0.5) / kContextSamples - 0.5) * kContextGrowth;
+      const double dv = ((y + 0.5) / kContextSamples - 0.5) * kContextGrowth;
+      const double d = std::max(std::abs(du), std::abs(dv));
+      band.at<uchar>(y, x) = std::abs(d - 0.5) <= kOutlineBand && std::isfinite(ref.at<float>(y, x));
+    }
+  }
+  cv::Mat warped;
+  auto cost = [&](double angle, double log_scale) {
+    // `patch` sampled at centre + s R(angle) (x - centre): the patch of quads turned and scaled so.
+    const double k = std::exp(log_scale), ca = k * std::cos(angle), sa = k * std::sin(angle);
+    const cv::Matx23d m(ca, -sa, c - ca * c + sa * c, sa, ca, c - sa * c - ca * c);
+    cv::warpAffine(patch, warped, m, patch.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                   cv::BORDER_CONSTANT, cv::Scalar::all(std::numeric_limits<double>::quiet_NaN()));
+    double sw = 0, sr = 0, sww = 0, srr = 0, swr = 0;
+    int n = 0;
+    for (int y = 0; y < kContextSamples; ++y) {
+      const uchar* b = band.ptr<uchar>(y);
+      const float* w = warped.ptr<float>(y);
+      const float* r = ref.ptr<float>(y);
+      for (int x = 0; x < kContextSamples; ++x) {
+        if (!b[x] || !std::isfinite(w[x])) continue;
+        sw += w[x];
+        sr += r[x];
+        sww += double(w[x]) * w[x];
+        srr += double(r[x]) * r[x];
+        swr += double(w[x]) * r[x];
+        ++n;
+      }
+    }
+    if (n < 16) return std::numeric_limits<double>::infinity();
+    // Mean squared difference after each side's mean is taken off (the kinds' grounds differ).
+    return (sww - sw * sw / n) / n + (srr - sr * sr / n) / n - 2 * (swr - sw * sr / n) / n;
+  };
+  const double deg = CV_PI / 180;
+  double best_angle = 0, best_scale = 0, best = cost(0, 0);
+  auto search = [&](double a_half, double a_step, double s_half, double s_step) {
+    const double a0 = best_angle, s0 = best_scale;
+    for (double a = a0 - a_half; a <= a0 + a_half + 1e-9; a += a_step) {
+      for (double s = s0 - s_half; s <= s0 + s_half + 1e-9; s += s_step) {
+        const double e = cost(a, s);
+        if (e < best) {
+          best = e;
+          best_angle = a;
+          best_scale = s;
+        }
+      }
+    }
+  };
+  search(5 * deg, 0.5 * deg, 0.06, 0.01);
+  search(0.5 * deg, 0.1 * deg, 0.01, 0.0025);
+  Similarity s;
+  s.angle = best_angle;
+  s.log_scale = best_scale;
+  return s;
 }
 
 }  // namespace
@@ -501,6 +616,20 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   // Twice: the first pass starts a pixel or two off, where the loss's narrow basin is coarse.
   for (int pass = 0; pass < 2; ++pass) {
     for (size_t k = 1; k < kept.size(); ++k) correct_by_outline(kept[k]);
+  }
+  // Third: a template holds only the texton's inside, so its edge barely shows, and each
+  // alignment above still leaves a kind a degree or two off. The image around the members,
+  // edge and surroundings, shows it: each kind's median over its members of that context, turned
+  // and scaled onto the marked kind's along a band across the edge, gives its frame's error.
+  auto kind_context = [&](const Kind& kind) {
+    std::vector<cv::Mat> patches;
+    for (const Member& m : kind.members) patches.push_back(ContextPatch(gray, m.quad));
+    return MedianPatch(patches);
+  };
+  const cv::Mat marked_context = kind_context(kept[0]);
+  for (size_t k = 1; k < kept.size(); ++k) {
+    const Similarity off = OutlineOffset(kind_context(kept[k]), marked_context);
+    for (Member& m : kept[k].members) m.quad = Applied(m.quad, off);
   }
 
   // Validation: inside the frame, convex, about the marked texton's area, still near its

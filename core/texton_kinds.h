@@ -19,12 +19,15 @@
 //  6. a new kind's template starts wherever its first member happened to sit, so the whole
 //     kind is off by one similarity: taken off first by the kind's median pose relative to the
 //     lattice (the jitter averaging out), then by aligning its members to the marked kind's
-//     template under a redescending loss (their insides differ, their outlines do not).
+//     template under a redescending loss (their insides differ, their outlines do not), and
+//     last by the outline itself: a template holds only a texton's inside, where its edge
+//     barely shows, so each kind's median of the image around its members (the quad grown by
+//     40 %) is turned and scaled onto the marked kind's along a band across the edge.
 // On the crowd scene's first frame: recall 0.99 of the textons wholly seen, none outside the
-// pattern, vertex rmse 0.67 px (0.78 with each member's outline held to its own start; the
-// marked kind's own 0.2 px; each other kind keeps a bias of one to three degrees and a few
-// tenths of a pixel). The marked texton is taken as clicked: a click a
-// few pixels off moves the whole marked kind with it, and the lattice's phase.
+// pattern, vertex rmse 0.42 px (0.67 before the last step, which took the three other kinds'
+// biases of 1.0, 1.8 and 1.8 degrees to 0.7, 0.1 and 0.6; the marked kind's own 0.16 px). The
+// marked texton is taken as clicked: a click a few pixels off moves the whole marked kind with
+// it, and the lattice's phase.
 #pragma once
 
 #include <opencv2/core.hpp>

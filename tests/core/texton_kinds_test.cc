@@ -115,10 +115,11 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   // Every tile of the 9 x 7 lattice lies inside the frame.
   EXPECT_EQ(found, static_cast<int>(s.truth.size()));
   // The marked kind is placed by the true template; the others by their own medians, whose
-  // frames the shared outline fixes to about a degree and a few tenths of a pixel (0.87 px rmse
-  // measured). A slip to a neighbour costs 28 px.
+  // frames the shared outline fixes: 0.25 px rmse measured (0.87 px from the templates alone,
+  // before the kinds' surroundings were compared across their edges). A slip to a neighbour
+  // costs 28 px.
   const double rmse = std::sqrt(sum_sq / (4.0 * std::max(found, 1)));
-  EXPECT_LT(rmse, 1.2) << result->BriefReport();
+  EXPECT_LT(rmse, 0.5) << result->BriefReport();
   // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind...
   options.texton_kinds = false;
   options.texton_kinds_fallback_below = 0;
