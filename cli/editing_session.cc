@@ -63,7 +63,7 @@ StatusOr<LatticeSequence> TrackShot(const EditFlags& flags, bool quiet) {
   while (true) {
     NRT_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
     if (!more) break;
-    NRT_ASSIGN_OR_RETURN(Lattice lattice, tracker->Track(TrackingImage(frame.rgb, info.transfer, channel)));
+    NRT_ASSIGN_OR_RETURN(Lattice lattice, TrackNextFrame(*tracker, frame.rgb, info.transfer, channel));
     lattice.frame_index = frame.index;
     seq.frames.push_back(std::move(lattice));
     progress.Update(static_cast<int64_t>(seq.frames.size()), info.frame_count);

@@ -204,7 +204,7 @@ int Main(int argc, char** argv) {
     if (!more.ok()) return Fail(kTool, Status(StatusCode::kIoError, more.status().message()));
     if (!*more) break;
     TrackFrameStats fs;
-    auto lattice = (*tracker)->Track(TrackingImage(frame.rgb, info.transfer, channel), &fs);
+    auto lattice = TrackNextFrame(**tracker, frame.rgb, info.transfer, channel, &fs);
     if (!lattice.ok()) return Fail(kTool, lattice.status());
     lattice->frame_index = frame.index;
     track_ms += fs.ms;

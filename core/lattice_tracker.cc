@@ -272,6 +272,7 @@ struct LatticeTracker::State {
   std::vector<TextonTrack> textons;
   cv::Size template_size;
   cv::Mat median_template;  // For entering textons and the single-template mode.
+  cv::Mat growth_template;  // The growth image's, when Track is given one.
   // Loose lattices followed by their lattice points: the neighbourhoods they are matched with,
   // cut around the marked texton's detected c1; empty when the textons are aligned as quads.
   cv::Mat point_patch;
@@ -374,7 +375,12 @@ std::unique_ptr<LatticeTracker> LatticeTracker::Start(const cv::Mat& gray, Detec
   return tracker;
 }
 
-StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats) {
+void LatticeTracker::SetGrowthTemplate(const cv::Mat& growth_template) {
+  state_->growth_template = GrayToFloat(growth_template).clone();
+}
+
+StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats,
+                                        const cv::Mat& growth_gray) {
   const auto start = Clock::now();
   auto lap_start = start;
   auto lap = [&lap_start]() {
@@ -855,9 +861,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       x.quad = t.quad;
       visible_lattice.textons.push_back(x);
     }
+    const bool own_growth_image = !growth_gray.empty() && !s.growth_template.empty();
+    const cv::Mat grow_on = own_growth_image ? GrayToFloat(growth_gray) : gray;
+    const GrayPyramid grow_pyramid = own_growth_image ? BuildGrayPyramid(grow_on, s.pyramid_levels) : pyramid;
     const std::vector<Texton> added =
-        GrowLattice(gray, pyramid, visible_lattice, s.median_template, excluded, o.detect,
-                    /*max_rings=*/grow_frame ? 2 : 1, grow_frame ? nullptr : &occluded_cells);
+        GrowLattice(grow_on, grow_pyramid, visible_lattice, own_growth_image ? s.growth_template : s.median_template,
+                    excluded, o.detect, /*max_rings=*/grow_frame ? 2 : 1, grow_frame ? nullptr : &occluded_cells);
     // Templates of the entering textons, warped with their tracked neighbours around them.
     std::vector<cv::Mat> added_textons;
     if (!added.empty() && o.update.mode != TemplateMode::kSingle) {

@@ -209,7 +209,13 @@ class LatticeTracker {
   const DetectResult& detection() const { return detection_; }
 
   // Tracks the next frame; returns its lattice (frame_index counts from 0 at the first frame).
-  StatusOr<Lattice> Track(const cv::Mat& gray, TrackFrameStats* stats = nullptr);
+  // `growth_gray`, when given, is the image entering and occluded textons are looked for in
+  // (against the template SetGrowthTemplate gave): luma while the tracker follows a chromaticity
+  // channel, where the pattern's own contrast, which validation needs, is lower.
+  StatusOr<Lattice> Track(const cv::Mat& gray, TrackFrameStats* stats = nullptr,
+                          const cv::Mat& growth_gray = cv::Mat());
+  // The median texton of the growth image's first frame (DetectResult::template_image).
+  void SetGrowthTemplate(const cv::Mat& growth_template);
 
   ~LatticeTracker();
 

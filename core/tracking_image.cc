@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
+#include "core/lattice_detector.h"
 
 namespace nrt {
 namespace {
@@ -57,7 +58,17 @@ StatusOr<std::unique_ptr<LatticeTracker>> StartOnChromaticity(const cv::Mat& fir
   if (marked == nullptr && !first.textons.empty()) marked = &first.textons.front();
   if (marked == nullptr) return InvalidArgument("the lattice has no textons");
   *resolved = ResolveTrackingChannel(options.channel, first_rgb, transfer, marked->quad);
-  return LatticeTracker::Create(TrackingImage(first_rgb, transfer, *resolved), first, options);
+  NRT_ASSIGN_OR_RETURN(auto tracker,
+                       LatticeTracker::Create(TrackingImage(first_rgb, transfer, *resolved), first, options));
+  // Entering and occluded textons are looked for on luma (TrackNextFrame), against luma's
+  // median texton: validating a candidate needs the pattern's full contrast, as detection does
+  // (fold, five seeds: re-acquired within 3 frames 0.77 -> 0.85 on average, as luma's 0.83).
+  DetectOptions detect = options.detect;
+  detect.coupling = options.coupling;
+  NRT_ASSIGN_OR_RETURN(const DetectResult on_luma,
+                       DescribeLattice(RgbToGrayFloat(first_rgb, transfer), first, detect));
+  tracker->SetGrowthTemplate(on_luma.template_image);
+  return tracker;
 }
 
 }  // namespace
@@ -79,6 +90,12 @@ std::optional<TrackingChannel> ParseTrackingChannel(const std::string& name) {
     if (name == TrackingChannelName(c)) return c;
   }
   return std::nullopt;
+}
+
+StatusOr<Lattice> TrackNextFrame(LatticeTracker& tracker, const cv::Mat& rgb, Transfer transfer,
+                                 TrackingChannel channel, TrackFrameStats* stats) {
+  if (channel == TrackingChannel::kLuma) return tracker.Track(RgbToGrayFloat(rgb, transfer), stats);
+  return tracker.Track(TrackingImage(rgb, transfer, channel), stats, RgbToGrayFloat(rgb, transfer));
 }
 
 cv::Mat TrackingImage(const cv::Mat& rgb, Transfer transfer, TrackingChannel channel) {

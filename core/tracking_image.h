@@ -6,7 +6,8 @@
 // frame. Chromaticity, one channel of linear light over the sum of the three, does not change
 // when all three scale alike (a shadow, the light level), so such shadows are not in it. It is
 // noisier in dark parts and, from 4:2:0 video, of half the resolution, so detection still runs
-// on luma and the tracker starts from that detection on the chromaticity image.
+// on luma and the tracker starts from that detection on the chromaticity image; entering and
+// occluded textons are looked for on luma too.
 #pragma once
 
 #include <memory>
@@ -55,5 +56,10 @@ StatusOr<std::unique_ptr<LatticeTracker>> StartTracker(const cv::Mat& first_rgb,
                                                        const Lattice& start,
                                                        const TrackerOptions& options,
                                                        TrackingChannel* resolved);
+
+// Tracks the next frame `rgb` in `channel` (the resolved one), looking for entering and
+// occluded textons on luma where the channel is a chromaticity.
+StatusOr<Lattice> TrackNextFrame(LatticeTracker& tracker, const cv::Mat& rgb, Transfer transfer,
+                                 TrackingChannel channel, TrackFrameStats* stats = nullptr);
 
 }  // namespace nrt

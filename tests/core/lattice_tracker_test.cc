@@ -92,6 +92,51 @@ TEST(LatticeTracker, StartsFromAGivenLatticeAsItIs) {
             StatusCode::kInvalidArgument);
 }
 
+// Entering textons are looked for in the growth image when Track is given one (luma, while the
+// tracker follows chromaticity): here the tracked image has the pattern beyond the given part
+// flattened away, so growth finds the rest only in the growth image.
+TEST(LatticeTracker, GrowsFromTheGrowthImageWhenGivenOne) {
+  const std::vector<Scene> shot = SlidingShot(4);
+  Lattice start;
+  for (int j = -1; j < 2; ++j) {
+    for (int i = -2; i < 2; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {shot[0].Point(i, j), shot[0].Point(i + 1, j), shot[0].Point(i, j + 1),
+                shot[0].Point(i + 1, j + 1)};
+      start.textons.push_back(t);
+    }
+  }
+  // The given part of every frame (cells [-2, 2) x [-1, 2), a texton's margin around), the rest
+  // a flat grey.
+  auto flattened = [&](const Scene& scene) {
+    cv::Mat mask = cv::Mat::zeros(scene.gray.size(), CV_8U);
+    const cv::Point2d c[4] = {scene.Point(-2.5, -1.5), scene.Point(2.5, -1.5), scene.Point(2.5, 2.5),
+                              scene.Point(-2.5, 2.5)};
+    const cv::Point corners[4] = {c[0], c[1], c[2], c[3]};
+    cv::fillConvexPoly(mask, corners, 4, 255);
+    cv::Mat out(scene.gray.size(), CV_32FC1, cv::Scalar(0.5));
+    scene.gray.copyTo(out, mask);
+    return out;
+  };
+  size_t alone = 0, with_growth_image = 0;
+  for (bool use_growth_image : {false, true}) {
+    auto tracker = LatticeTracker::Create(flattened(shot[0]), start, TrackerOptions());
+    ASSERT_TRUE(tracker.ok()) << tracker.status().message();
+    if (use_growth_image) (*tracker)->SetGrowthTemplate((*tracker)->detection().template_image);
+    Lattice last;
+    for (size_t t = 1; t < shot.size(); ++t) {
+      auto lattice = (*tracker)->Track(flattened(shot[t]), nullptr, use_growth_image ? shot[t].gray : cv::Mat());
+      ASSERT_TRUE(lattice.ok());
+      last = *lattice;
+    }
+    (use_growth_image ? with_growth_image : alone) = last.textons.size();
+  }
+  EXPECT_EQ(alone, start.textons.size());
+  EXPECT_GT(with_growth_image, alone + 8);
+}
+
 TEST(LatticeTracker, EveryTemplateModeFollowsTheSlidingLattice) {
   const std::vector<Scene> shot = SlidingShot(5);
   const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};

@@ -80,7 +80,8 @@ TEST(TrackingChannel, NamesRoundTrip) {
 }
 
 // A blue-and-yellow checkerboard sliding under a shadow band that sweeps across it. Started on
-// chromaticity, the tracker detects on luma, then follows every frame to a fraction of a pixel.
+// chromaticity, the tracker detects on luma, then follows every frame to a fraction of a pixel
+// (looking for entering textons on luma).
 TEST(StartTracker, FollowsAColouredLatticeUnderASweepingShadowOnChromaticity) {
   std::vector<testing::Scene> shot;
   std::vector<cv::Mat> frames;
@@ -109,7 +110,7 @@ TEST(StartTracker, FollowsAColouredLatticeUnderASweepingShadowOnChromaticity) {
               channel == TrackingChannel::kChromaticityB);
   EXPECT_GT((*tracker)->first().textons.size(), 40u);
   for (size_t t = 1; t < frames.size(); ++t) {
-    auto lattice = (*tracker)->Track(TrackingImage(frames[t], Transfer::kSrgb, channel));
+    auto lattice = TrackNextFrame(**tracker, frames[t], Transfer::kSrgb, channel);
     ASSERT_TRUE(lattice.ok());
     double sum = 0;
     int n = 0;
