@@ -298,7 +298,7 @@ cv::Mat MedianPatch(const std::vector<cv::Mat>& patches) {
 }
 
 // The turn and scale about the centre, within +-5 degrees and +-6 %, at which `patch` best
-// matches `ref` over the outline band (mean-removed squared difference), coarse then fine: the
+// matches `ref` over the outline band (zero-mean correlation), coarse then fine: the
 // similarity to apply to the quads `patch` was sampled at to bring them onto `ref`'s outline.
 // (A shift searched as well made the crowd's kinds worse: their insides, which differ, move
 // the band's balance more than a tenth of a pixel.)
@@ -310,7 +310,7 @@ Similarity OutlineOffset(const cv::Mat& patch, const cv::Mat& ref) {
       const double du = ((x + 0.5) / kContextSamples - 0.5) * kContextGrowth;
       const double dv = ((y + 0.5) / kContextSamples - 0.5) * kContextGrowth;
       const double d = std::max(std::abs(du), std::abs(dv));
-      band.at<uchar>(y, x) = std::abs(d - 0.5) <= kOutlineBand && std::isfinite(ref.at<float>(y, x));
+      band.at<uchar>(y, x) = std::abs(d - 0.5) <= kOutlineBand && std::isfinite(ref.at<float>(y, x)) ? 255 : 0;
     }
   }
   cv::Mat warped;
@@ -320,25 +320,11 @@ Similarity OutlineOffset(const cv::Mat& patch, const cv::Mat& ref) {
     const cv::Matx23d m(ca, -sa, c - ca * c + sa * c, sa, ca, c - sa * c - ca * c);
     cv::warpAffine(patch, warped, m, patch.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                    cv::BORDER_CONSTANT, cv::Scalar::all(std::numeric_limits<double>::quiet_NaN()));
-    double sw = 0, sr = 0, sww = 0, srr = 0, swr = 0;
-    int n = 0;
-    for (int y = 0; y < kContextSamples; ++y) {
-      const uchar* b = band.ptr<uchar>(y);
-      const float* w = warped.ptr<float>(y);
-      const float* r = ref.ptr<float>(y);
-      for (int x = 0; x < kContextSamples; ++x) {
-        if (!b[x] || !std::isfinite(w[x])) continue;
-        sw += w[x];
-        sr += r[x];
-        sww += double(w[x]) * w[x];
-        srr += double(r[x]) * r[x];
-        swr += double(w[x]) * r[x];
-        ++n;
-      }
-    }
-    if (n < 16) return std::numeric_limits<double>::infinity();
-    // Mean squared difference after each side's mean is taken off (the kinds' grounds differ).
-    return (sww - sw * sw / n) / n + (srr - sr * sr / n) / n - 2 * (swr - sw * sr / n) / n;
+    // Over the band where the turned patch has samples; the kinds' grounds differ in level and
+    // contrast, which the correlation leaves out.
+    const cv::Mat use = band & (warped == warped);
+    if (cv::countNonZero(use) < 16) return std::numeric_limits<double>::infinity();
+    return -ZeroMeanNcc(warped, ref, use);
   };
   const double deg = CV_PI / 180;
   double best_angle = 0, best_scale = 0, best = cost(0, 0);
