@@ -21,6 +21,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "core/color.h"
 #include "core/lattice.h"
 #include "editing/deformation_field.h"
 #include "editing/field_smoothing.h"
@@ -199,6 +200,22 @@ void BM_ObserveLighting1080p(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_ObserveLighting1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// nrt-replace's per-frame colour conversions at 1080p: the decoded frame to linear light, and
+// the composite back to display encoding for the MP4.
+void BM_SrgbToLinear1080p(benchmark::State& state) {
+  cv::Mat encoded(kHeight, kWidth, CV_32FC3);
+  cv::randu(encoded, 0.0, 1.0);
+  for (auto _ : state) benchmark::DoNotOptimize(SrgbToLinear(encoded).data);
+}
+BENCHMARK(BM_SrgbToLinear1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_LinearToSrgb1080p(benchmark::State& state) {
+  cv::Mat linear(kHeight, kWidth, CV_32FC3);
+  cv::randu(linear, 0.0, 1.0);
+  for (auto _ : state) benchmark::DoNotOptimize(LinearToSrgb(linear).data);
+}
+BENCHMARK(BM_LinearToSrgb1080p)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_GeometrySmoothing(benchmark::State& state) {
   static const Shot shot = MakeShot();
