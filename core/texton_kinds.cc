@@ -613,8 +613,13 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
     return MedianPatch(patches);
   };
   const cv::Mat marked_context = kind_context(kept[0]);
+  // A turn in the quads' own coordinates is one the same way in the frame when c1 -> c2 -> c3
+  // turn as the image's x -> y do, and the other way when the points were marked mirrored.
+  const cv::Point2d t1 = marked[1] - marked[0], t2 = marked[2] - marked[0];
+  const double handedness = t1.x * t2.y - t1.y * t2.x >= 0 ? 1.0 : -1.0;
   for (size_t k = 1; k < kept.size(); ++k) {
-    const Similarity off = OutlineOffset(kind_context(kept[k]), marked_context);
+    Similarity off = OutlineOffset(kind_context(kept[k]), marked_context);
+    off.angle *= handedness;
     for (Member& m : kept[k].members) m.quad = Applied(m.quad, off);
   }
 

@@ -120,6 +120,21 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   // costs 28 px.
   const double rmse = std::sqrt(sum_sq / (4.0 * std::max(found, 1)));
   EXPECT_LT(rmse, 0.5) << result->BriefReport();
+  // Marked mirrored (c1, then the texton's c3 as its second point): the lattice is transposed,
+  // (i, j) -> (j, i) with c2 and c3 swapped, and the kinds' frames come out as well.
+  auto mirrored = DetectLattice(s.gray, {marked[0], marked[2], marked[1]}, options);
+  ASSERT_TRUE(mirrored.ok()) << mirrored.status().message();
+  double mirrored_sq = 0.0;
+  int mirrored_found = 0;
+  for (const Texton& t : mirrored->lattice.textons) {
+    auto truth = s.truth.find({t.j, t.i});
+    ASSERT_NE(truth, s.truth.end()) << "texton outside the pattern at " << t.i << "," << t.j;
+    ++mirrored_found;
+    const int corner[4] = {0, 2, 1, 3};
+    for (int k = 0; k < 4; ++k) mirrored_sq += std::pow(cv::norm(t.quad[k] - truth->second[corner[k]]), 2);
+  }
+  EXPECT_EQ(mirrored_found, static_cast<int>(s.truth.size()));
+  EXPECT_LT(std::sqrt(mirrored_sq / (4.0 * std::max(mirrored_found, 1))), 0.5) << mirrored->BriefReport();
   // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind...
   options.texton_kinds = false;
   options.texton_kinds_fallback_below = 0;
