@@ -123,7 +123,7 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
   app.add_option("--lattice", f->lattices,
                  "Tracked lattice (nrt-lattice v1); repeat for several patches");
   app.add_option("--texton", f->texton, "x0,y0,x1,y1,x2,y2: track first from texton (0, 0) in frame 0");
-  app.add_option("--preset", f->preset, "Tracker preset for --texton (cloth, underwater, crowd, file)");
+  app.add_option("--preset", f->preset, "Tracker preset for --texton (cloth, fold, underwater, crowd, file)");
   app.add_option("-o,--output", f->output, "Edited video (H.264 MP4); -o, --exr or both");
   app.add_option("--exr", f->exr,
                  "EXR frames (DIR/out.####.exr): R,G,B,A, st.u, st.v, shading.*, matte.A");

@@ -147,7 +147,7 @@ SuiteRow RunNrtTrack(const std::string& nrt_track,
                                    track_path,
                                    "--json",
                                    "--quiet"};
-  // The scene's own preset where there is one (presets/cloth, underwater, crowd): what a user
+  // The scene's own preset where there is one (presets/cloth, fold, underwater, crowd): what a user
   // tracking such a shot would pick.
   if (LoadPreset(scene).ok()) {
     args.push_back("--preset");

@@ -79,7 +79,7 @@ int Main(int argc, char** argv) {
       ->excludes(texton_option);
   app.add_option("--frame", frame_index, "Frame the texton is marked in (0-based)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--preset", preset_name, "Preset name (cloth, underwater, crowd) or JSON file");
+  app.add_option("--preset", preset_name, "Preset name (cloth, fold, underwater, crowd) or JSON file");
   app.add_option("--coupling", coupling_name, "tight or loose (overrides the preset)")
       ->check(CLI::IsMember({"tight", "loose"}));
   app.add_option("-o,--output", output, "Lattice file to write (nrt-lattice v1)")->required();
