@@ -84,6 +84,14 @@ cv::Mat SrgbToLinear(const cv::Mat& encoded) {
   });
 }
 
+cv::Mat SrgbToLinearExact(const cv::Mat& encoded) {
+  return ApplyPerElement(encoded, [](float v) { return SrgbToLinear(v); });
+}
+
+cv::Mat LinearToSrgbExact(const cv::Mat& linear) {
+  return ApplyPerElement(linear, [](float v) { return LinearToSrgb(v); });
+}
+
 cv::Mat LinearToSrgb(const cv::Mat& linear) {
   const float* table = Tables().to_srgb_of_root.data();
   return ApplyPerElement(linear, [table](float v) {

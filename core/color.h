@@ -17,9 +17,15 @@ enum class Transfer {
 float SrgbToLinear(float encoded);
 float LinearToSrgb(float linear);
 
-// Per element, any number of channels, CV_32F in and out.
+// Per element, any number of channels, CV_32F in and out. Over [0, 1] these interpolate tables of
+// the curves (the per-frame path: within 1e-6 of the formulas above, four times as fast);
+// outside it they are the formulas.
 cv::Mat SrgbToLinear(const cv::Mat& encoded);
 cv::Mat LinearToSrgb(const cv::Mat& linear);
+// The formulas above on every element: for a renderer of ground truth (nrt-synth), whose shots
+// must not change with the speed of the tools that read them.
+cv::Mat SrgbToLinearExact(const cv::Mat& encoded);
+cv::Mat LinearToSrgbExact(const cv::Mat& linear);
 
 // Rec. 709 luma of a CV_32FC3 RGB image (R, G, B channel order), as CV_32FC1. On display-encoded
 // input this is luma Y', on linear input luminance Y.

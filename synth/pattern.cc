@@ -28,7 +28,7 @@ cv::Mat CanvasToLinearTile(const cv::Mat& canvas_bgr8, int tile_px) {
   cv::Mat rgb8, rgbf;
   cv::cvtColor(canvas_bgr8, rgb8, cv::COLOR_BGR2RGB);
   rgb8.convertTo(rgbf, CV_32F, 1.0 / 255.0);
-  cv::Mat linear = SrgbToLinear(rgbf), tile;
+  cv::Mat linear = SrgbToLinearExact(rgbf), tile;
   cv::resize(linear, tile, cv::Size(tile_px, tile_px), 0, 0, cv::INTER_AREA);
   return tile;
 }
@@ -324,7 +324,7 @@ cv::Mat RenderFlatTexton(const Pattern& pattern, int i, int j, int w, int h, int
       linear.at<cv::Vec3f>(y, x) = sum * (1.0f / (s * s));
     }
   }
-  return LinearToSrgb(linear);
+  return LinearToSrgbExact(linear);
 }
 
 cv::Mat MakeBackground(int width, int height, uint64_t seed) {
@@ -350,7 +350,7 @@ cv::Mat MakeBackground(int width, int height, uint64_t seed) {
   cv::max(encoded, 0.0, encoded);
   cv::min(encoded, 1.0, encoded);
   encoded.convertTo(encoded, CV_32F, 0.6, 0.15);
-  return SrgbToLinear(encoded);
+  return SrgbToLinearExact(encoded);
 }
 
 }  // namespace nrt::synth

@@ -309,12 +309,12 @@ StatusOr<SynthFrame> SynthRenderer::RenderImpl(int index, bool shade) const {
     cv::multiply(lin, factor, lin);
     if (blur > 0) cv::GaussianBlur(lin, lin, cv::Size(0, 0), blur, blur, cv::BORDER_REFLECT);
     cv::max(lin, 0.0, lin);
-    cv::Mat enc = LinearToSrgb(lin);
+    cv::Mat enc = LinearToSrgbExact(lin);
     if (!noise.empty()) enc += noise;
     if (linear_out) {
       cv::Mat pos;
       cv::max(enc, 0.0, pos);
-      *linear_out = SrgbToLinear(pos);
+      *linear_out = SrgbToLinearExact(pos);
     }
     cv::max(enc, 0.0, enc);
     cv::min(enc, 1.0, enc);
