@@ -43,6 +43,12 @@ TEST(Color, ImageConversionsFollowTheExactCurves) {
     EXPECT_EQ(enc.at<float>(0, k), LinearToSrgb(x)) << x;
   }
   EXPECT_TRUE(std::isnan(lin.at<float>(0, n + 3)) && std::isnan(enc.at<float>(0, n + 3)));
+  // The renderer's variants are the formulas on every element.
+  const cv::Mat lin_exact = SrgbToLinearExact(v), enc_exact = LinearToSrgbExact(v);
+  for (int k = 0; k < n + 3; k += 997) {
+    EXPECT_EQ(lin_exact.at<float>(0, k), SrgbToLinear(v.at<float>(0, k)));
+    EXPECT_EQ(enc_exact.at<float>(0, k), LinearToSrgb(v.at<float>(0, k)));
+  }
   // Exact at black and white, where pipelines check their levels.
   EXPECT_EQ(lin.at<float>(0, 0), 0.0f);
   EXPECT_EQ(enc.at<float>(0, 0), 0.0f);
