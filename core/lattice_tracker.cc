@@ -393,6 +393,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   const TrackerOptions& o = options_;
   const cv::Mat gray = GrayToFloat(gray_in);
   if (gray.type() != CV_32FC1) return InvalidArgument("LatticeTracker::Track needs a grey frame");
+  if (!growth_gray.empty() && growth_gray.size() != gray.size()) {
+    return InvalidArgument("LatticeTracker::Track: the growth image is not the frame's size");
+  }
   ++s.frame_index;
   const GrayPyramid pyramid = BuildGrayPyramid(gray, s.pyramid_levels);
   const int n = static_cast<int>(s.textons.size());

@@ -104,8 +104,8 @@ struct OcclusionOptions {
 struct TrackerOptions {
   Coupling coupling = Coupling::kTight;
   // The image the tools track (core/tracking_image.h; Create and Track take it made already):
-  // luma, or a chromaticity channel for a pattern under moving cast shadows. Detection runs on
-  // luma either way.
+  // luma, or a chromaticity channel for a pattern under moving cast shadows or shaded across
+  // folds. Detection runs on luma either way.
   TrackingChannel channel = TrackingChannel::kLuma;
   DetectOptions detect;          // Frame-0 detection and entering textons.
   // Coupled refinement against the current templates; its sample stride 2 quarters the cost,
@@ -209,9 +209,10 @@ class LatticeTracker {
   const DetectResult& detection() const { return detection_; }
 
   // Tracks the next frame; returns its lattice (frame_index counts from 0 at the first frame).
-  // `growth_gray`, when given, is the image entering and occluded textons are looked for in
-  // (against the template SetGrowthTemplate gave): luma while the tracker follows a chromaticity
-  // channel, where the pattern's own contrast, which validation needs, is lower.
+  // `growth_gray`, when given, is the image entering and occluded textons are looked for in,
+  // against the template SetGrowthTemplate gave (without one it is not used): luma while the
+  // tracker follows a chromaticity channel, where the pattern's own contrast, which validation
+  // needs, is lower. Same size as `gray`.
   StatusOr<Lattice> Track(const cv::Mat& gray, TrackFrameStats* stats = nullptr,
                           const cv::Mat& growth_gray = cv::Mat());
   // The median texton of the growth image's first frame (DetectResult::template_image).

@@ -130,6 +130,11 @@ TEST(LatticeTracker, GrowsFromTheGrowthImageWhenGivenOne) {
   }
   EXPECT_EQ(alone, start.textons.size());
   EXPECT_GT(with_growth_image, alone + 8);
+  // A growth image of another size is refused.
+  auto tracker = LatticeTracker::Create(flattened(shot[0]), start, TrackerOptions());
+  ASSERT_TRUE(tracker.ok());
+  EXPECT_EQ((*tracker)->Track(flattened(shot[1]), nullptr, cv::Mat(10, 10, CV_32FC1, cv::Scalar(0.5))).status().code(),
+            StatusCode::kInvalidArgument);
 }
 
 TEST(LatticeTracker, EveryTemplateModeFollowsTheSlidingLattice) {
