@@ -45,24 +45,22 @@ cv::Mat Chromaticity(const cv::Mat& lin, int c) {
 }
 
 // A chromaticity track starts from `first` (a luma detection or the start lattice), with the
-// channel resolved over its texton (0, 0).
+// channel resolved over its texton (0, 0). Entering and occluded textons are looked for on luma
+// (TrackNextFrame), against luma's median texton of `first` (DescribeLattice's, which is not the
+// detection's refined template: the tracks were measured with this one): validating a
+// candidate needs the pattern's full contrast, as detection does (fold, five seeds:
+// re-acquired within 3 frames 0.77 -> 0.85 on average, as luma's 0.83).
 StatusOr<std::unique_ptr<LatticeTracker>> StartOnChromaticity(const cv::Mat& first_rgb,
                                                               Transfer transfer,
                                                               const Lattice& first,
                                                               const TrackerOptions& options,
                                                               TrackingChannel* resolved) {
-  const Texton* marked = nullptr;
-  for (const Texton& t : first.textons) {
-    if (t.i == 0 && t.j == 0) marked = &t;
-  }
+  const Texton* marked = first.Find(0, 0);
   if (marked == nullptr && !first.textons.empty()) marked = &first.textons.front();
   if (marked == nullptr) return InvalidArgument("the lattice has no textons");
   *resolved = ResolveTrackingChannel(options.channel, first_rgb, transfer, marked->quad);
   NRT_ASSIGN_OR_RETURN(auto tracker,
                        LatticeTracker::Create(TrackingImage(first_rgb, transfer, *resolved), first, options));
-  // Entering and occluded textons are looked for on luma (TrackNextFrame), against luma's
-  // median texton: validating a candidate needs the pattern's full contrast, as detection does
-  // (fold, five seeds: re-acquired within 3 frames 0.77 -> 0.85 on average, as luma's 0.83).
   DetectOptions detect = options.detect;
   detect.coupling = options.coupling;
   NRT_ASSIGN_OR_RETURN(const DetectResult on_luma,
@@ -107,12 +105,15 @@ cv::Mat TrackingImage(const cv::Mat& rgb, Transfer transfer, TrackingChannel cha
 TrackingChannel ResolveTrackingChannel(TrackingChannel channel, const cv::Mat& rgb, Transfer transfer,
                                        const Quad& quad) {
   if (channel != TrackingChannel::kChromaticity) return channel;
-  // The quad's pixels: its outline filled (c1, c2, c4, c3 in order round it).
-  cv::Mat mask(rgb.size(), CV_8UC1, cv::Scalar(0));
+  // The quad's pixels, within its bounding box: its outline filled (c1, c2, c4, c3 round it).
   std::vector<cv::Point> outline;
   for (int k : {0, 1, 3, 2}) outline.emplace_back(cvRound(quad[k].x), cvRound(quad[k].y));
+  const cv::Rect box = cv::boundingRect(outline) & cv::Rect(0, 0, rgb.cols, rgb.rows);
+  if (box.empty()) return TrackingChannel::kChromaticityG;
+  cv::Mat mask(box.size(), CV_8UC1, cv::Scalar(0));
+  for (cv::Point& p : outline) p -= box.tl();
   cv::fillConvexPoly(mask, outline, cv::Scalar(255));
-  const cv::Mat lin = Linear(rgb, transfer);
+  const cv::Mat lin = Linear(rgb(box), transfer);
   TrackingChannel best = TrackingChannel::kChromaticityG;
   double best_sd = -1;
   for (TrackingChannel c : {TrackingChannel::kChromaticityR, TrackingChannel::kChromaticityG,

@@ -70,4 +70,19 @@ inline Scene RenderDotsScene(const cv::Matx33d& h, int i0, int i1, int j0, int j
   });
 }
 
+// The true lattice of a scene's cells [i0, i1) x [j0, j1).
+inline Lattice TrueLattice(const Scene& s, int i0, int i1, int j0, int j1) {
+  Lattice lattice;
+  for (int j = j0; j < j1; ++j) {
+    for (int i = i0; i < i1; ++i) {
+      Texton t;
+      t.i = i;
+      t.j = j;
+      t.quad = {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1), s.Point(i + 1, j + 1)};
+      lattice.textons.push_back(t);
+    }
+  }
+  return lattice;
+}
+
 }  // namespace nrt::testing

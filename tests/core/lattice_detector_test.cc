@@ -16,6 +16,7 @@ namespace {
 using testing::RenderCheckerScene;
 using testing::RenderDotsScene;
 using testing::Scene;
+using testing::TrueLattice;
 
 struct Score {
   int found = 0;
@@ -284,21 +285,6 @@ TEST(LatticeDetector, RejectsBadPoints) {
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
   r = DetectLattice(gray, {cv::Point2d(10, 10), {20, 10}, {30, 10}}, DetectOptions());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
-}
-
-// The true lattice of a scene's cells [i0, i1) x [j0, j1).
-Lattice TrueLattice(const Scene& s, int i0, int i1, int j0, int j1) {
-  Lattice lattice;
-  for (int j = j0; j < j1; ++j) {
-    for (int i = i0; i < i1; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      t.quad = {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1), s.Point(i + 1, j + 1)};
-      lattice.textons.push_back(t);
-    }
-  }
-  return lattice;
 }
 
 TEST(DescribeLattice, KeepsTheGivenTextonsInsideTheFrameAndTheirMedianIsTheTemplate) {

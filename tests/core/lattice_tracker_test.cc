@@ -11,6 +11,7 @@ namespace {
 
 using testing::RenderCheckerScene;
 using testing::Scene;
+using testing::TrueLattice;
 
 // A checkerboard in perspective sliding by a known, accelerating sub-texton step per frame.
 std::vector<Scene> SlidingShot(int frames) {
@@ -39,21 +40,6 @@ double Rmse(const Scene& s, const Lattice& lattice) {
   return n > 0 ? std::sqrt(sum / n) : 1e9;
 }
 
-// The true textons of cells [i0, i1) x [j0, j1) of `scene`.
-Lattice TrueTextons(const Scene& scene, int i0, int i1, int j0, int j1) {
-  Lattice out;
-  for (int j = j0; j < j1; ++j) {
-    for (int i = i0; i < i1; ++i) {
-      Texton t;
-      t.i = i;
-      t.j = j;
-      t.quad = {scene.Point(i, j), scene.Point(i + 1, j), scene.Point(i, j + 1), scene.Point(i + 1, j + 1)};
-      out.textons.push_back(t);
-    }
-  }
-  return out;
-}
-
 TEST(LatticeTracker, FollowsASlidingLatticeWithoutSlipping) {
   const std::vector<Scene> shot = SlidingShot(6);
   const TextonPoints marked = {shot[0].Point(0, 0), shot[0].Point(1, 0), shot[0].Point(0, 1)};
@@ -73,7 +59,7 @@ TEST(LatticeTracker, StartsFromAGivenLatticeAsItIs) {
   const std::vector<Scene> shot = SlidingShot(5);
   // A part of the true lattice, as a hand-corrected file would give it: the tracker keeps
   // exactly those textons in the first frame and follows them (growth may add more).
-  const Lattice start = TrueTextons(shot[0], -3, 3, -2, 2);
+  const Lattice start = TrueLattice(shot[0], -3, 3, -2, 2);
   auto tracker = LatticeTracker::Create(shot[0].gray, start, TrackerOptions());
   ASSERT_TRUE(tracker.ok()) << tracker.status().message();
   ASSERT_EQ((*tracker)->first().textons.size(), start.textons.size());
@@ -102,7 +88,7 @@ TEST(LatticeTracker, StartsFromAGivenLatticeAsItIs) {
 // flattened away, so growth finds the rest only in the growth image.
 TEST(LatticeTracker, GrowsFromTheGrowthImageWhenGivenOne) {
   const std::vector<Scene> shot = SlidingShot(4);
-  const Lattice start = TrueTextons(shot[0], -2, 2, -1, 2);
+  const Lattice start = TrueLattice(shot[0], -2, 2, -1, 2);
   // The given part of every frame (cells [-2, 2) x [-1, 2), a texton's margin around), the rest
   // a flat grey.
   auto flattened = [&](const Scene& scene) {

@@ -100,41 +100,44 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   // here takes in the background's texture beside a tile's corner).
   options.snap_points_to_corners = false;
   options.snap_to_symmetry_centre = false;
+  // Every detected texton against the truth: the cell and corner it claims to be, (i, j) and k,
+  // are the truth's `cell(i, j)` and `corner[k]`. The count found and the vertex rmse.
+  struct Score {
+    int found = 0;
+    double rmse = 0.0;
+  };
+  auto score = [&](const Lattice& lattice, bool transposed) {
+    const int same[4] = {0, 1, 2, 3}, swapped[4] = {0, 2, 1, 3};
+    const int* corner = transposed ? swapped : same;
+    Score out;
+    double sum_sq = 0.0;
+    for (const Texton& t : lattice.textons) {
+      auto truth = s.truth.find(transposed ? std::make_pair(t.j, t.i) : std::make_pair(t.i, t.j));
+      EXPECT_NE(truth, s.truth.end()) << "texton outside the pattern at " << t.i << "," << t.j;
+      if (truth == s.truth.end()) continue;
+      ++out.found;
+      for (int k = 0; k < 4; ++k) sum_sq += std::pow(cv::norm(t.quad[k] - truth->second[corner[k]]), 2);
+    }
+    out.rmse = std::sqrt(sum_sq / (4.0 * std::max(out.found, 1)));
+    return out;
+  };
   auto result = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
   ASSERT_TRUE(result.ok()) << result.status().message();
-  int found = 0;
-  double sum_sq = 0.0;
-  for (const Texton& t : result->lattice.textons) {
-    auto truth = s.truth.find({t.i, t.j});
-    ASSERT_NE(truth, s.truth.end()) << "texton outside the pattern at " << t.i << "," << t.j;
-    ++found;
-    double e2 = 0;
-    for (int k = 0; k < 4; ++k) e2 += std::pow(cv::norm(t.quad[k] - truth->second[k]), 2);
-    sum_sq += e2;
-  }
+  const Score as_marked = score(result->lattice, false);
   // Every tile of the 9 x 7 lattice lies inside the frame.
-  EXPECT_EQ(found, static_cast<int>(s.truth.size()));
+  EXPECT_EQ(as_marked.found, static_cast<int>(s.truth.size()));
   // The marked kind is placed by the true template; the others by their own medians, whose
   // frames the shared outline fixes: 0.25 px rmse measured (0.87 px from the templates alone,
   // before the kinds' surroundings were compared across their edges). A slip to a neighbour
   // costs 28 px.
-  const double rmse = std::sqrt(sum_sq / (4.0 * std::max(found, 1)));
-  EXPECT_LT(rmse, 0.5) << result->BriefReport();
+  EXPECT_LT(as_marked.rmse, 0.5) << result->BriefReport();
   // Marked mirrored (c1, then the texton's c3 as its second point): the lattice is transposed,
   // (i, j) -> (j, i) with c2 and c3 swapped, and the kinds' frames come out as well.
   auto mirrored = DetectLattice(s.gray, {marked[0], marked[2], marked[1]}, options);
   ASSERT_TRUE(mirrored.ok()) << mirrored.status().message();
-  double mirrored_sq = 0.0;
-  int mirrored_found = 0;
-  for (const Texton& t : mirrored->lattice.textons) {
-    auto truth = s.truth.find({t.j, t.i});
-    ASSERT_NE(truth, s.truth.end()) << "texton outside the pattern at " << t.i << "," << t.j;
-    ++mirrored_found;
-    const int corner[4] = {0, 2, 1, 3};
-    for (int k = 0; k < 4; ++k) mirrored_sq += std::pow(cv::norm(t.quad[k] - truth->second[corner[k]]), 2);
-  }
-  EXPECT_EQ(mirrored_found, static_cast<int>(s.truth.size()));
-  EXPECT_LT(std::sqrt(mirrored_sq / (4.0 * std::max(mirrored_found, 1))), 0.5) << mirrored->BriefReport();
+  const Score as_mirrored = score(mirrored->lattice, true);
+  EXPECT_EQ(as_mirrored.found, static_cast<int>(s.truth.size()));
+  EXPECT_LT(as_mirrored.rmse, 0.5) << mirrored->BriefReport();
   // One template cannot grow such a lattice: ring-by-ring growth stops at the marked kind...
   options.texton_kinds = false;
   options.texton_kinds_fallback_below = 0;
