@@ -295,10 +295,12 @@ cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
   double wu[4], wv[4];
   CatmullRomWeights(u, wu);
   CatmullRomWeights(v, wv);
+  cv::Point2d control[4][4];
+  ControlPoints(cell, control);
   cv::Point2d p(0, 0);
   for (int l = 0; l < 4; ++l) {
     cv::Point2d row(0, 0);
-    for (int k = 0; k < 4; ++k) row += wu[k] * Point(c.i - 1 + k, c.j - 1 + l);
+    for (int k = 0; k < 4; ++k) row += wu[k] * control[l][k];
     p += wv[l] * row;
   }
   return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
@@ -308,6 +310,34 @@ void LatticeSurface::ControlPoints(int cell, cv::Point2d p[4][4]) const {
   const Cell& c = cells_[cell];
   for (int l = 0; l < 4; ++l) {
     for (int k = 0; k < 4; ++k) p[l][k] = Point(c.i - 1 + k, c.j - 1 + l);
+  }
+  // Where the lattice kinks (a fold's crease, the edge of a strip turned under), the points
+  // beyond the kink belong to another piece of surface, and a spline through them bends the
+  // textons on this side. An edge's curve depends on its two corners and the points one step
+  // beyond each: a point beyond that is off the edge's flat continuation by more than
+  // kFoldedNeighbourFraction of the edge is replaced by that continuation. The test is on the
+  // edge alone, so the two cells that share it draw it alike (no crack opens between them).
+  auto straighten = [](const cv::Point2d& a, const cv::Point2d& b, cv::Point2d* beyond) {
+    const cv::Point2d flat = 2 * b - a;
+    if (cv::norm(*beyond - flat) > kFoldedNeighbourFraction * cv::norm(b - a)) *beyond = flat;
+  };
+  const cv::Point2d grid[4][4] = {{p[0][0], p[0][1], p[0][2], p[0][3]}, {p[1][0], p[1][1], p[1][2], p[1][3]},
+                                  {p[2][0], p[2][1], p[2][2], p[2][3]}, {p[3][0], p[3][1], p[3][2], p[3][3]}};
+  for (int e = 1; e <= 2; ++e) {
+    straighten(p[e][2], p[e][1], &p[e][0]);  // Rows: the cell's top (1) and bottom (2) edges.
+    straighten(p[e][1], p[e][2], &p[e][3]);
+    straighten(p[2][e], p[1][e], &p[0][e]);  // Columns: its left (1) and right (2) edges.
+    straighten(p[1][e], p[2][e], &p[3][e]);
+  }
+  // The outer corners shape only the cell's inside: one next to a straightened point is
+  // completed as a parallelogram with its neighbours.
+  for (int l : {0, 3}) {
+    for (int k : {0, 3}) {
+      const int l_in = l == 0 ? 1 : 2, k_in = k == 0 ? 1 : 2;
+      if (p[l][k_in] != grid[l][k_in] || p[l_in][k] != grid[l_in][k]) {
+        p[l][k] = p[l][k_in] + p[l_in][k] - p[l_in][k_in];
+      }
+    }
   }
 }
 

@@ -10,7 +10,10 @@
 // patch through the 4 x 4 lattice points around each cell: it passes exactly through every
 // tracked vertex and is C1 across cells, which removes the up-to-a-pixel error the paper's
 // piecewise-affine texton leaves on curved cloth. Lattice points the lattice lacks (its outside,
-// holes) are extrapolated linearly from their neighbours. Loose textons are each their own quad
+// holes) are extrapolated linearly from their neighbours. Where the lattice kinks (a fold's
+// crease: a point beyond a cell's edge lies off that edge's flat continuation by more than a
+// quarter of the edge), the spline takes the flat continuation instead of that point, so the
+// textons beside a crease are not bent towards the other layer (the map stays C0 there). Loose textons are each their own quad
 // with a bilinear map. The inverse map is rasterised: each cell is cut into subdiv x subdiv
 // sub-quads of the forward map, two triangles each, and every pixel centre inside a triangle gets
 // the barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher

@@ -45,6 +45,41 @@ TEST(LatticeSurface, CatmullRomPassesThroughVerticesAndBeatsBilinear) {
   EXPECT_LT(err_smooth, 0.05);
 }
 
+TEST(LatticeSurface, TextonsBesideAKinkKeepTheirSidesFlatMap) {
+  // An affine sheet whose lattice points from column 4 on are pushed 9 px along the rows (a
+  // crease between columns 3 and 4). The textons on either side of the crease map as their own
+  // side's affine sheet, not bent towards the points across it; shared edges stay shared.
+  const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
+  const cv::Point2d push(9.0, 0.0);
+  const Lattice lattice = testing::LatticeFromMap(8, 4, [&](double a, double b) {
+    return map(a, b) + (a > 3.5 ? push : cv::Point2d(0.0, 0.0));
+  });
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  double worst_side = 0, worst_edge = 0;
+  for (int c = 0; c < surface->num_tracked(); ++c) {
+    const auto& cell = surface->cells()[c];
+    const int right = surface->FindTracked(cell.i + 1, cell.j), below = surface->FindTracked(cell.i, cell.j + 1);
+    for (double u = 0; u <= 1.0; u += 0.125) {
+      for (double v = 0; v <= 1.0; v += 0.125) {
+        // Cell 3 is crossed by the crease; the others lie on one side.
+        if (cell.i == 3) continue;
+        const cv::Point2d truth = map(cell.i + u, cell.j + v) + (cell.i >= 4 ? push : cv::Point2d(0.0, 0.0));
+        worst_side = std::max(worst_side, cv::norm(cv::Point2d(surface->Map(c, u, v)) - truth));
+      }
+      if (right >= 0) {
+        worst_edge = std::max(worst_edge, cv::norm(cv::Point2d(surface->Map(c, 1, u) - surface->Map(right, 0, u))));
+      }
+      if (below >= 0) {
+        worst_edge = std::max(worst_edge, cv::norm(cv::Point2d(surface->Map(c, u, 1) - surface->Map(below, u, 0))));
+      }
+    }
+  }
+  // A spline through the pushed points would bend the neighbouring textons by up to 9/16 px.
+  EXPECT_LT(worst_side, 1e-3);
+  EXPECT_LT(worst_edge, 1e-3);
+}
+
 TEST(DeformationField, InvertsAnAffineLatticeAtPixelCentres) {
   const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
   const Lattice lattice = testing::LatticeFromMap(5, 4, map);
