@@ -49,9 +49,10 @@ struct Triangle {
   int cell;
   // A seen texton's flat continuation over a neighbour (below): it offers itself as another
   // layer of the pixels others own (DeformationField::overlaps), and owns only pixels no
-  // tracked texton covers, where the neighbour is missing from the lattice (`fills_hole`).
+  // tracked texton covers (DeformationField::filled): where the neighbour is missing from the
+  // lattice (a hole), or, `across_fold`, the strip a folded neighbour's own patch misses.
   bool continuation = false;
-  bool fills_hole = false;
+  bool across_fold = false;
   int layer = -1;  // DeformationField::Facet::layer; -1 for a texton's own: its cell.
 };
 
@@ -66,11 +67,12 @@ constexpr double kFoldedNeighbourFraction = 0.25;
 // Where a tight lattice folds (a neighbour of a seen texton is hidden, missing, or off the seen
 // texton's flat continuation), the seen side of the fold may reach past its last whole texton:
 // the textons at a crease are folded within themselves, so their patches miss the strip the
-// fold turns, and the layer under it owns those pixels. Appends, for each such neighbour, the
-// seen texton's parallelogram continuation over it: two triangles at the neighbour's lattice
-// coordinates, offered as another layer of the pixels others own (for ChooseSeenLayers to pick
-// where the frame shows it), and owning the pixels no tracked texton covers where the
-// neighbour is missing and the lattice resumes beyond it (a hole).
+// fold turns, and the layer under it owns those pixels, or none does (where one layer reaches
+// past the other's edge). Appends, for each such neighbour, the seen texton's parallelogram
+// continuation over it: two triangles at the neighbour's lattice coordinates, offered as
+// another layer of the pixels others own (for ChooseSeenLayers to pick where the frame shows
+// it), and owning, provisionally, the pixels no tracked texton covers: those of a hole (the
+// neighbour is missing and the lattice resumes beyond it) and the strip past a folded one.
 void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle>* triangles) {
   const auto& cells = surface.cells();
   int next_layer = static_cast<int>(cells.size());  // Continuations' own layer ids.
@@ -116,8 +118,8 @@ void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle
       // strictness there), or to the seen texton where that cell is missing.
       const int owner_cell = nb >= 0 ? nb : c;
       const int layer = next_layer++;
-      triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, hole, layer});
-      triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, hole, layer});
+      triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, !hole, layer});
+      triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, !hole, layer});
     }
   }
 }
@@ -506,6 +508,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     f.cell = tri.cell;
     f.priority = tri.priority;
     f.layer = tri.layer >= 0 ? tri.layer : tri.cell;
+    f.across_fold = tri.across_fold;
     if (std::abs(det) < 1e-9) continue;
     const double inv = 1.0 / det;
     setup[t] = {inv, false};
@@ -686,13 +689,13 @@ void ComputeDeformationField(const LatticeSurface& surface,
             const cv::Vec2f here(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
             if (tri.continuation) {
               const bool tracked_owner = fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0;
-              if (tracked_owner || !tri.fills_hole) {
+              if (tracked_owner) {
                 if (fc[x] >= 0 && LatticeDistance(here, ab[x]) > kContinuationApart) {
                   overlaps.push_back({x, y, t, here});
                 }
                 continue;
               }
-              // A hole's pixel: the first continuation over it owns it.
+              // A pixel no tracked texton covers: the first continuation over it owns it.
               if (fc[x] >= 0 && triangles[fc[x]].continuation) continue;
               filled.emplace_back(x, y);
             }

@@ -20,8 +20,10 @@
 // visibility owns the pixel, and the others are listed as its other layers (`overlaps`), for
 // the compositor to give the pixel to the layer the frame shows. Where a tight lattice folds (a
 // seen texton's neighbour is hidden, missing, or off its flat continuation), the seen texton's
-// flat continuation over that neighbour is offered as another layer too, and fills holes the
-// lattice has between seen textons (a strip at a crease that detection did not cover): a
+// flat continuation over that neighbour is offered as another layer too, and fills the pixels
+// no tracked texton covers: holes the lattice has between seen textons (a strip at a crease
+// that detection did not cover) and the strip past a folded neighbour's own patch (one layer
+// reaching past the edge of the other): a
 // texton that a fold line crosses is one smooth patch through its four corners, right for
 // neither part, and the seen side's continuation is right for the part on its side. Known
 // limit: on the fold's rounded edge the surface turns away, and its texture is compressed into
@@ -136,6 +138,9 @@ struct DeformationField {
     // which is another piece over that neighbour's cell than the neighbour itself or the
     // continuation from its other side.
     int layer = -1;
+    // A flat continuation over a neighbour the lattice has but that folds away (not a hole):
+    // the pixels it fills lie past the fold's edge, where there may be no surface at all.
+    bool across_fold = false;
   };
 
   // CV_32FC2 (a, b) per pixel; NaN where no surface covers the pixel centre.
@@ -163,9 +168,11 @@ struct DeformationField {
     cv::Vec2f ab;
   };
   std::vector<Overlap> overlaps;
-  // Pixels of holes in a tight lattice that a seen texton's flat continuation covers (see
-  // above). Provisional: the hole may reach past the pattern where the lattice's outline steps
-  // at a fold, and ChooseSeenLayers releases the pixels the frame does not clearly show.
+  // Pixels no tracked texton covers that a seen texton's flat continuation does (see above):
+  // a hole in a tight lattice, or the strip past a folded neighbour. Provisional: they may
+  // reach past the pattern (the lattice's outline steps at a fold, a continuation runs a
+  // texton past the fold's edge), and ChooseSeenLayers releases the pixels the frame does not
+  // clearly show.
   std::vector<cv::Point> filled;
   // Every pixel with a facet lies inside this rectangle (empty when none does); outside it ab
   // is NaN, facet -1 and coverage 0. Per-pixel passes need only visit it.

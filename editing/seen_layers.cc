@@ -15,6 +15,12 @@
 namespace nrt {
 namespace {
 
+// A continuation past a folded neighbour runs up to a texton into whatever lies beyond the
+// fold's edge (background, the other layer's ground); the fold shot's background kept a few
+// blobs of insert at the occluder test's own threshold and none at half of it, while the
+// strip the fold turns, which the frame shows clearly, is kept.
+constexpr float kAcrossFoldStrictness = 0.5f;
+
 // What the frame and a layer's expected pattern show at one pixel.
 struct PixelEvidence {
   cv::Vec3f observed, expected;
@@ -187,7 +193,8 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int k = 0; k < m; ++k) {
       const cv::Point p = field->filled[k];
-      if (residual[k] < seen_below) {
+      const bool across = field->facets[field->facet.at<int>(p)].across_fold;
+      if (residual[k] < (across ? kAcrossFoldStrictness : 1.0f) * seen_below) {
         kept.push_back(p);
         continue;
       }

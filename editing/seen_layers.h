@@ -25,8 +25,10 @@ namespace nrt {
 // residual below mismatch_low and below the owner's. Afterwards `overlaps` lists the other
 // layers of the pixels weighed, the old owner in place of a new one.
 //
-// Pixels of holes the field filled (DeformationField::filled) are kept only where the frame
-// clearly shows the continuation the same way, and released otherwise. Coverage is kept. Run
+// Pixels the field filled (DeformationField::filled) are kept only where the frame clearly
+// shows the continuation the same way, and released otherwise; past a folded neighbour
+// (Facet::across_fold), where a continuation runs up to a texton into whatever lies beyond the
+// fold's edge, only where it shows it at half the residual. Coverage is kept. Run
 // between ComputeDeformationField and Composite, with Composite's inputs.
 void ChooseSeenLayers(const cv::Mat& frame_linear,
                       const LightingField& lighting,

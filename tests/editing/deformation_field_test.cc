@@ -208,7 +208,8 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
   EXPECT_GT(from_left, 100);
   // The pushed continuation lies 9 px (three quarters of a texton) right of the window.
   EXPECT_GT(from_right, 40);
-  EXPECT_TRUE(field.filled.empty());  // No cell is missing.
+  // No cell is missing: whatever the continuations fill lies past a folded neighbour.
+  for (const cv::Point& p : field.filled) EXPECT_TRUE(field.facets[field.facet.at<int>(p)].across_fold);
 }
 
 TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
@@ -240,6 +241,44 @@ TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
     }
   }
   EXPECT_GT(hole, 200);
+}
+
+TEST(DeformationField, FlatContinuationFillsTheStripPastAFoldedNeighbour) {
+  // Columns from 4 on are the front layer of a fold, 6 px higher than the back layer, and
+  // column 3 is folded away (hidden): the front layer reaches above the back layer's top edge,
+  // a strip no tracked texton covers. The front textons' flat continuation over column 3 fills
+  // it, provisionally (marked across_fold), at the front layer's own coordinates.
+  const auto map = testing::AffineMap({10.3, 14.7}, {12.0, 1.5}, {-2.0, 11.0});
+  const cv::Point2d lift(0.0, -6.0);
+  Lattice lattice = testing::LatticeFromMap(7, 3, [&](double a, double b) {
+    return map(a, b) + (a > 3.5 ? lift : cv::Point2d(0.0, 0.0));
+  });
+  for (Texton& t : lattice.textons) {
+    if (t.i == 3) t.visibility = 0.0;
+  }
+  DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  ASSERT_TRUE(surface.ok());
+  const DeformationField field = ComputeDeformationField(*surface, cv::Size(110, 60), options);
+  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  int above_back = 0;
+  for (const cv::Point& p : field.filled) {
+    const int f = field.facet.at<int>(p);
+    ASSERT_GE(f, 0);
+    EXPECT_TRUE(field.facets[f].across_fold);
+    const cv::Vec2f got = field.ab.at<cv::Vec2f>(p);
+    const cv::Vec2d front = inv * cv::Vec2d(p.x - 10.3 - lift.x, p.y - 14.7 - lift.y);
+    const cv::Vec2d back = inv * cv::Vec2d(p.x - 10.3, p.y - 14.7);
+    // The back layer's seen textons continue over column 3 too (its strip below the front
+    // layer's bottom edge): each filled pixel is on one layer's flat map.
+    const auto near = [&](const cv::Vec2d& ab) {
+      return std::abs(got[0] - ab[0]) < 1e-3 && std::abs(got[1] - ab[1]) < 1e-3;
+    };
+    EXPECT_TRUE(near(front) || near(back)) << p << ": " << got[0] << "," << got[1];
+    above_back += near(front) && back[1] < 0 && front[0] > 3.05 && front[0] < 3.95;
+  }
+  // Above the back layer the strip is a triangle of about 12 x 6 / 2 px over column 3.
+  EXPECT_GT(above_back, 15);
 }
 
 // Every pixel's coverage is the fraction of its 4 x 4 stratified samples, mapped through its
