@@ -13,21 +13,23 @@
 // holes) are extrapolated linearly from their neighbours. Where the lattice kinks (a fold's
 // crease: a point beyond a cell's edge lies off that edge's flat continuation by more than a
 // quarter of the edge), the spline takes the flat continuation instead of that point, so the
-// textons beside a crease are not bent towards the other layer (the map stays C0 there). Loose textons are each their own quad
-// with a bilinear map. The inverse map is rasterised: each cell is cut into subdiv x subdiv
-// sub-quads of the forward map, two triangles each, and every pixel centre inside a triangle gets
-// the barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher
+// textons beside a crease are not bent towards the other layer (the map stays C0 there).
+// Loose textons are each their own quad with a bilinear map.
+//
+// The inverse map is rasterised: each cell is cut into subdiv x subdiv sub-quads of the
+// forward map, two triangles each, and every pixel centre inside a triangle gets the
+// barycentric (a, b). Where the surface overlaps itself (a fold), the texton with the higher
 // visibility owns the pixel, and the others are listed as its other layers (`overlaps`), for
 // the compositor to give the pixel to the layer the frame shows. Where a tight lattice folds (a
 // seen texton's neighbour is hidden, missing, or off its flat continuation), the seen texton's
-// flat continuation over that neighbour is offered as another layer too, and fills the pixels
-// no tracked texton covers: holes the lattice has between seen textons (a strip at a crease
-// that detection did not cover) and the strip past a folded neighbour's own patch (one layer
-// reaching past the edge of the other): a
-// texton that a fold line crosses is one smooth patch through its four corners, right for
-// neither part, and the seen side's continuation is right for the part on its side. Known
-// limit: on the fold's rounded edge the surface turns away, and its texture is compressed into
-// a few pixels that the flat continuation places up to that edge's radius off.
+// flat continuation over that neighbour is offered as another layer too: a texton that a fold
+// line crosses is one smooth patch through its four corners, right for neither part, and the
+// seen side's continuation is right for the part on its side. The continuation also fills the
+// pixels no tracked texton covers: holes the lattice has between seen textons (a strip at a
+// crease that detection did not cover), and the strip past a folded neighbour's own patch
+// (where one layer reaches past the other's edge). Known limit: on the fold's rounded edge the
+// surface turns away, and its texture is compressed into a few pixels that the flat
+// continuation places up to that edge's radius off.
 #pragma once
 
 #include <array>
