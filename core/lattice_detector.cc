@@ -13,6 +13,7 @@
 #include "core/curved_warp.h"
 #include "core/image_pyramid.h"
 #include "core/lattice_prediction.h"
+#include "core/order_statistics.h"
 #include "core/patch_match.h"
 #include "core/texton_kinds.h"
 #include "core/texton_mesh.h"
@@ -1249,16 +1250,7 @@ cv::Mat NormalisedMedianTexton(const std::vector<cv::Mat>& textons,
     aligned.push_back((t - m[0]) * (ref_std[0] / sd[0]) + ref_mean[0]);
   }
   if (aligned.size() < 3) return reference;
-  cv::Mat median(reference.size(), CV_32FC1);
-  std::vector<float> values(aligned.size());
-  for (int y = 0; y < median.rows; ++y) {
-    for (int x = 0; x < median.cols; ++x) {
-      for (size_t k = 0; k < aligned.size(); ++k) values[k] = aligned[k].at<float>(y, x);
-      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-      median.at<float>(y, x) = values[values.size() / 2];
-    }
-  }
-  return median;
+  return PixelwiseMedian(aligned);
 }
 
 }  // namespace nrt

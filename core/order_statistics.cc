@@ -1,8 +1,11 @@
 #include "core/order_statistics.h"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include "core/check.h"
 
@@ -53,6 +56,32 @@ float KthSmallestNonNegative(const float* values, size_t n, size_t k) {
   float v;
   std::memcpy(&v, &u, sizeof(v));
   return v;
+}
+
+cv::Mat PixelwiseMedian(const std::vector<cv::Mat>& images) {
+  NRT_CHECK(!images.empty());
+  const cv::Size size = images.front().size();
+  for (const cv::Mat& m : images) NRT_CHECK(m.type() == CV_32FC1 && m.size() == size);
+  cv::Mat out(size, CV_32FC1);
+  std::vector<float> v;
+  v.reserve(images.size());
+  for (int y = 0; y < size.height; ++y) {
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < size.width; ++x) {
+      v.clear();
+      for (const cv::Mat& m : images) {
+        const float f = m.ptr<float>(y)[x];
+        if (std::isfinite(f)) v.push_back(f);
+      }
+      if (v.empty()) {
+        o[x] = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      o[x] = v[v.size() / 2];
+    }
+  }
+  return out;
 }
 
 }  // namespace nrt

@@ -1,7 +1,11 @@
-// Exact order statistics of non-negative floats without reordering them.
+// Exact order statistics: of non-negative floats without reordering them, and per pixel over
+// a stack of images.
 #pragma once
 
 #include <cstddef>
+#include <vector>
+
+#include <opencv2/core.hpp>
 
 namespace nrt {
 
@@ -11,5 +15,9 @@ namespace nrt {
 // as it is. The tracker takes the robust residual scale of every texton with it, twice a
 // frame; nth_element on a copy was most of that measurement's time.
 float KthSmallestNonNegative(const float* values, size_t n, size_t k);
+
+// Per pixel, the upper median (the (n / 2)-th smallest, 0-based) of the finite values the
+// CV_32FC1 `images` (all one size, at least one) hold there; NaN where none is finite.
+cv::Mat PixelwiseMedian(const std::vector<cv::Mat>& images);
 
 }  // namespace nrt

@@ -8,6 +8,7 @@
 
 #include "core/image_pyramid.h"
 #include "core/mesh_align.h"
+#include "core/order_statistics.h"
 #include "core/patch_match.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
@@ -272,28 +273,6 @@ cv::Mat ContextPatch(const cv::Mat& gray, const Quad& q) {
   cv::Mat out;
   cv::remap(gray, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
             cv::Scalar::all(std::numeric_limits<double>::quiet_NaN()));
-  return out;
-}
-
-// Per sample, the median of the patches' finite values (NaN where none is).
-cv::Mat MedianPatch(const std::vector<cv::Mat>& patches) {
-  cv::Mat out(kContextSamples, kContextSamples, CV_32FC1);
-  std::vector<float> v;
-  for (int y = 0; y < kContextSamples; ++y) {
-    for (int x = 0; x < kContextSamples; ++x) {
-      v.clear();
-      for (const cv::Mat& p : patches) {
-        const float f = p.at<float>(y, x);
-        if (std::isfinite(f)) v.push_back(f);
-      }
-      if (v.empty()) {
-        out.at<float>(y, x) = std::numeric_limits<float>::quiet_NaN();
-        continue;
-      }
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      out.at<float>(y, x) = v[v.size() / 2];
-    }
-  }
   return out;
 }
 
@@ -610,7 +589,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   auto kind_context = [&](const Kind& kind) {
     std::vector<cv::Mat> patches;
     for (const Member& m : kind.members) patches.push_back(ContextPatch(gray, m.quad));
-    return MedianPatch(patches);
+    return PixelwiseMedian(patches);
   };
   const cv::Mat marked_context = kind_context(kept[0]);
   // A turn in the quads' own coordinates is one the same way in the frame when c1 -> c2 -> c3

@@ -319,26 +319,27 @@ void LatticeSurface::ControlPoints(int cell, cv::Point2d p[4][4]) const {
   // beyond each: a point beyond that is off the edge's flat continuation by more than
   // kFoldedNeighbourFraction of the edge is replaced by that continuation. The test is on the
   // edge alone, so the two cells that share it draw it alike (no crack opens between them).
+  // Returns whether it replaced `beyond`.
   auto straighten = [](const cv::Point2d& a, const cv::Point2d& b, cv::Point2d* beyond) {
     const cv::Point2d flat = 2 * b - a;
-    if (cv::norm(*beyond - flat) > kFoldedNeighbourFraction * cv::norm(b - a)) *beyond = flat;
+    if (!(cv::norm(*beyond - flat) > kFoldedNeighbourFraction * cv::norm(b - a))) return false;
+    *beyond = flat;
+    return true;
   };
-  const cv::Point2d grid[4][4] = {{p[0][0], p[0][1], p[0][2], p[0][3]}, {p[1][0], p[1][1], p[1][2], p[1][3]},
-                                  {p[2][0], p[2][1], p[2][2], p[2][3]}, {p[3][0], p[3][1], p[3][2], p[3][3]}};
+  bool straightened[4][4] = {};
   for (int e = 1; e <= 2; ++e) {
-    straighten(p[e][2], p[e][1], &p[e][0]);  // Rows: the cell's top (1) and bottom (2) edges.
-    straighten(p[e][1], p[e][2], &p[e][3]);
-    straighten(p[2][e], p[1][e], &p[0][e]);  // Columns: its left (1) and right (2) edges.
-    straighten(p[1][e], p[2][e], &p[3][e]);
+    // Rows: the cell's top (1) and bottom (2) edges; columns: its left (1) and right (2) ones.
+    straightened[e][0] = straighten(p[e][2], p[e][1], &p[e][0]);
+    straightened[e][3] = straighten(p[e][1], p[e][2], &p[e][3]);
+    straightened[0][e] = straighten(p[2][e], p[1][e], &p[0][e]);
+    straightened[3][e] = straighten(p[1][e], p[2][e], &p[3][e]);
   }
   // The outer corners shape only the cell's inside: one next to a straightened point is
   // completed as a parallelogram with its neighbours.
   for (int l : {0, 3}) {
     for (int k : {0, 3}) {
       const int l_in = l == 0 ? 1 : 2, k_in = k == 0 ? 1 : 2;
-      if (p[l][k_in] != grid[l][k_in] || p[l_in][k] != grid[l_in][k]) {
-        p[l][k] = p[l][k_in] + p[l_in][k] - p[l_in][k_in];
-      }
+      if (straightened[l][k_in] || straightened[l_in][k]) p[l][k] = p[l][k_in] + p[l_in][k] - p[l_in][k_in];
     }
   }
 }
@@ -525,7 +526,8 @@ void ComputeDeformationField(const LatticeSurface& surface,
   }
 
   // The coverage a pixel takes from the facet that owns it where it does not depend on the
-  // pixel: 1 for a continuation's pixels (they lie between tracked textons); for a tight cell
+  // pixel: 1 for a continuation's pixels (a hole lies between tracked textons, and the strip
+  // past a folded neighbour is kept only where the frame shows the pattern); for a tight cell
   // whose 3 x 3 neighbourhood is all tracked (or all not), 1 (0), as every sample of a pixel
   // footprint under a cell lands in that neighbourhood; for a loose facet whose lattice
   // coordinates stay inside its own cell by more than the footprint, 1. Otherwise

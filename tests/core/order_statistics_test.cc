@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
@@ -48,6 +49,20 @@ TEST(OrderStatistics, HandlesZerosDenormalsAndInfinity) {
   EXPECT_EQ(KthSmallestNonNegative(v.data(), v.size(), 2), denormal);
   EXPECT_EQ(KthSmallestNonNegative(v.data(), v.size(), 3), 3.0f);
   EXPECT_EQ(KthSmallestNonNegative(v.data(), v.size(), 5), inf);
+}
+
+TEST(PixelwiseMedian, UpperMedianOfTheFiniteValuesPerPixel) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  // Pixel 0: {3, 1, 2, 5} -> upper median 3; pixel 1: {NaN, 4, NaN, 7} -> {4, 7} -> 7;
+  // pixel 2: all NaN -> NaN.
+  const float a[3] = {3, nan, nan}, b[3] = {1, 4, nan}, c[3] = {2, nan, nan}, d[3] = {5, 7, nan};
+  std::vector<cv::Mat> images;
+  for (const float* v : {a, b, c, d}) images.push_back(cv::Mat(1, 3, CV_32FC1, const_cast<float*>(v)).clone());
+  const cv::Mat m = PixelwiseMedian(images);
+  ASSERT_EQ(m.size(), cv::Size(3, 1));
+  EXPECT_EQ(m.at<float>(0, 0), 3.0f);
+  EXPECT_EQ(m.at<float>(0, 1), 7.0f);
+  EXPECT_TRUE(std::isnan(m.at<float>(0, 2)));
 }
 
 }  // namespace

@@ -16,6 +16,11 @@ cv::Point2d Curved(double a, double b) {
   return cv::Point2d(20 + 16 * a + 3 * std::sin(0.6 * b), 15 + 16 * b + 3 * std::sin(0.5 * a));
 }
 
+// Whether a field's lattice coordinates are `expected` (float rounding of the rasteriser).
+bool SameLatticeCoordinates(const cv::Vec2f& got, const cv::Vec2d& expected) {
+  return std::abs(got[0] - expected[0]) < 1e-3 && std::abs(got[1] - expected[1]) < 1e-3;
+}
+
 TEST(LatticeSurface, CatmullRomPassesThroughVerticesAndBeatsBilinear) {
   const Lattice lattice = testing::LatticeFromMap(8, 6, Curved);
   DeformationFieldOptions smooth, flat;
@@ -187,9 +192,7 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
   for (const DeformationField::Overlap& o : field.overlaps) {
     const cv::Vec2d left = inv * cv::Vec2d(o.x - 10.3, o.y - 8.7);
     const cv::Vec2d right = inv * cv::Vec2d(o.x - 10.3 - 9.0, o.y - 8.7);
-    const auto near = [&](const cv::Vec2d& ab) {
-      return std::abs(o.ab[0] - ab[0]) < 1e-3 && std::abs(o.ab[1] - ab[1]) < 1e-3;
-    };
+    const auto near = [&](const cv::Vec2d& ab) { return SameLatticeCoordinates(o.ab, ab); };
     // Over column 2's place on the unpushed sheet. (The stretched column 2 offers its own
     // continuation over its neighbours too: the test cannot tell which side is distorted, and
     // the frame decides between them.)
@@ -271,9 +274,7 @@ TEST(DeformationField, FlatContinuationFillsTheStripPastAFoldedNeighbour) {
     const cv::Vec2d back = inv * cv::Vec2d(p.x - 10.3, p.y - 14.7);
     // The back layer's seen textons continue over column 3 too (its strip below the front
     // layer's bottom edge): each filled pixel is on one layer's flat map.
-    const auto near = [&](const cv::Vec2d& ab) {
-      return std::abs(got[0] - ab[0]) < 1e-3 && std::abs(got[1] - ab[1]) < 1e-3;
-    };
+    const auto near = [&](const cv::Vec2d& ab) { return SameLatticeCoordinates(got, ab); };
     EXPECT_TRUE(near(front) || near(back)) << p << ": " << got[0] << "," << got[1];
     above_back += near(front) && back[1] < 0 && front[0] > 3.05 && front[0] < 3.95;
   }
