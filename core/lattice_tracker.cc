@@ -762,8 +762,14 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         for (int c = 0; c < 4; ++c) moved[c] = ApplyMotion(motion[k], s.textons[k].quad[c]);
         lost = max_corner_distance(quads[k], moved) > o.local_motion.max_deviation_fraction * side;
       } else {
-        lost = max_corner_distance(quads[k], placed[k]) >
-               o.local_motion.max_reentry_deviation_fraction * side;
+        const double tolerance = o.local_motion.max_reentry_deviation_fraction * side;
+        lost = max_corner_distance(quads[k], placed[k]) > tolerance;
+        const double side_tolerance = o.local_motion.max_side_reentry_deviation_fraction * side;
+        if (lost && side_tolerance > 0) {
+          for (const Quad& q : FitOneSidedLattices(cells, quads, reliable, o.local_motion, k)) {
+            lost &= max_corner_distance(quads[k], q) > side_tolerance;
+          }
+        }
         reentering[k] = lost;
       }
       if (lost) {

@@ -1,6 +1,7 @@
 #include "core/local_motion.h"
 
 #include <cmath>
+#include <map>
 
 #include <Eigen/Dense>
 
@@ -13,6 +14,9 @@ Status LocalMotionOptions::Validate() const {
   }
   if (!(max_reentry_deviation_fraction > 0)) {
     return InvalidArgument("LocalMotionOptions.max_reentry_deviation_fraction must be > 0");
+  }
+  if (!(max_side_reentry_deviation_fraction >= 0)) {
+    return InvalidArgument("LocalMotionOptions.max_side_reentry_deviation_fraction must be >= 0");
   }
   if (!(max_deviation_fraction > 0)) {
     return InvalidArgument("LocalMotionOptions.max_deviation_fraction must be > 0");
@@ -70,48 +74,86 @@ std::vector<cv::Matx23d> FitLocalMotions(const std::vector<cv::Point>& cells,
   return motion;
 }
 
-std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
-                                  const std::vector<Quad>& quads,
-                                  const std::vector<bool>& reliable,
-                                  const LocalMotionOptions& options) {
+namespace {
+
+// The quadratic lattice fit of FitLocalLattice for texton k over the reliable textons m != k
+// that `use(di, dj)` admits ((di, dj) = m's cell less k's); false with none.
+template <typename Admit>
+bool FitLatticeAt(const std::vector<cv::Point>& cells,
+                  const std::vector<Quad>& quads,
+                  const std::vector<bool>& reliable,
+                  const LocalMotionOptions& options,
+                  size_t k,
+                  Admit use,
+                  Quad* out) {
   using Features = Eigen::Matrix<double, 6, 1>;
   auto features = [](double u, double v) {
     Features f;
     f << 1.0, u, v, u * u, u * v, v * v;
     return f;
   };
-  const size_t n = cells.size();
-  std::vector<Quad> out = quads;
   const double inv_two_sigma_sq =
       1.0 / (2.0 * options.lattice_sigma_cells * options.lattice_sigma_cells);
-  for (size_t k = 0; k < n; ++k) {
-    // x = Q(u - u_k) over lattice points u, Q quadratic.
-    Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 2> rhs = Eigen::Matrix<double, 6, 2>::Zero();
-    double total = 0.0;
-    for (size_t m = 0; m < n; ++m) {
-      if (m == k || !reliable[m]) continue;
-      const double di = cells[m].x - cells[k].x, dj = cells[m].y - cells[k].y;
-      const double w = std::exp(-(di * di + dj * dj) * inv_two_sigma_sq);
-      if (w < 1e-12) continue;
-      for (int c = 0; c < 4; ++c) {
-        const Features f = features(di + kCornerDi[c], dj + kCornerDj[c]);
-        normal += w * f * f.transpose();
-        rhs += w * f * Eigen::RowVector2d(quads[m][c].x, quads[m][c].y);
-      }
-      total += w;
-    }
-    if (total == 0.0) continue;
-    // A ridge on the curvature terms: with neighbours on one side only (a single texton, an
-    // edge row) they are not determined, and the fit falls back towards an affine one.
-    for (int r = 3; r < 6; ++r) normal(r, r) += 1e-2 * total;
-    const Eigen::Matrix<double, 6, 2> coefficients = normal.ldlt().solve(rhs);
+  // x = Q(u - u_k) over lattice points u, Q quadratic.
+  Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 2> rhs = Eigen::Matrix<double, 6, 2>::Zero();
+  double total = 0.0;
+  for (size_t m = 0; m < cells.size(); ++m) {
+    if (m == k || !reliable[m]) continue;
+    const int di = cells[m].x - cells[k].x, dj = cells[m].y - cells[k].y;
+    if (!use(di, dj)) continue;
+    const double w = std::exp(-double(di * di + dj * dj) * inv_two_sigma_sq);
+    if (w < 1e-12) continue;
     for (int c = 0; c < 4; ++c) {
-      const Eigen::RowVector2d p = features(kCornerDi[c], kCornerDj[c]).transpose() * coefficients;
-      out[k][c] = {p[0], p[1]};
+      const Features f = features(di + kCornerDi[c], dj + kCornerDj[c]);
+      normal += w * f * f.transpose();
+      rhs += w * f * Eigen::RowVector2d(quads[m][c].x, quads[m][c].y);
     }
+    total += w;
+  }
+  if (total == 0.0) return false;
+  // A ridge on the curvature terms: with neighbours on one side only (a single texton, an
+  // edge row) they are not determined, and the fit falls back towards an affine one.
+  for (int r = 3; r < 6; ++r) normal(r, r) += 1e-2 * total;
+  const Eigen::Matrix<double, 6, 2> coefficients = normal.ldlt().solve(rhs);
+  for (int c = 0; c < 4; ++c) {
+    const Eigen::RowVector2d p = features(kCornerDi[c], kCornerDj[c]).transpose() * coefficients;
+    (*out)[c] = {p[0], p[1]};
+  }
+  return true;
+}
+
+}  // namespace
+
+std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
+                                  const std::vector<Quad>& quads,
+                                  const std::vector<bool>& reliable,
+                                  const LocalMotionOptions& options) {
+  std::vector<Quad> out = quads;
+  for (size_t k = 0; k < cells.size(); ++k) {
+    FitLatticeAt(cells, quads, reliable, options, k, [](int, int) { return true; }, &out[k]);
   }
   return out;
+}
+
+std::vector<Quad> FitOneSidedLattices(const std::vector<cv::Point>& cells,
+                                      const std::vector<Quad>& quads,
+                                      const std::vector<bool>& reliable,
+                                      const LocalMotionOptions& options,
+                                      size_t k) {
+  std::map<std::pair<int, int>, size_t> index;
+  for (size_t m = 0; m < cells.size(); ++m) index[{cells[m].x, cells[m].y}] = m;
+  std::vector<Quad> sides;
+  constexpr int kDirections[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  for (const auto& d : kDirections) {
+    auto adjacent = index.find({cells[k].x + d[0], cells[k].y + d[1]});
+    if (adjacent == index.end() || !reliable[adjacent->second]) continue;
+    Quad q;
+    const bool fitted = FitLatticeAt(cells, quads, reliable, options, k,
+                                     [&](int di, int dj) { return di * d[0] + dj * d[1] >= 1; }, &q);
+    if (fitted) sides.push_back(q);
+  }
+  return sides;
 }
 
 }  // namespace nrt

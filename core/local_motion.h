@@ -30,6 +30,11 @@ struct LocalMotionOptions {
   // A texton coming back from occlusion is accepted only within this fraction of a side of the
   // place the lattice fit gives it; otherwise it came back onto a neighbouring texton.
   double max_reentry_deviation_fraction = 0.25;
+  // A texton coming back is also accepted within this fraction of a side of the fit of one
+  // side of it alone (FitOneSidedLattices; 0 = not): the whole fit of a texton at a fold's edge
+  // mixes the fold's layers and places it between them. Tighter than the whole fit's test, as
+  // one side extrapolates.
+  double max_side_reentry_deviation_fraction = 0.1;
 
   Status Validate() const;
 };
@@ -55,6 +60,17 @@ std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
                                   const std::vector<Quad>& quads,
                                   const std::vector<bool>& reliable,
                                   const LocalMotionOptions& options);
+
+// Texton k's corners as the lattice on each side of it places them: the fit of
+// FitLocalLattice over only the reliable textons m with (m - k) . d >= 1, for each of the four
+// lattice directions d (+-i, +-j) whose adjacent texton k + d is reliable. A fold or a crease
+// breaks the lattice between its layers; a texton coming out from under it belongs to the side
+// it joins, which these fits see without the other layer's pull. Zero to four quads.
+std::vector<Quad> FitOneSidedLattices(const std::vector<cv::Point>& cells,
+                                      const std::vector<Quad>& quads,
+                                      const std::vector<bool>& reliable,
+                                      const LocalMotionOptions& options,
+                                      size_t k);
 
 inline cv::Point2d ApplyMotion(const cv::Matx23d& m, const cv::Point2d& p) {
   return {m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2), m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2)};

@@ -307,6 +307,8 @@ Status ApplyTrackerOptions(const Json& object,
     NRT_RETURN_IF_ERROR(g.Read("lattice_sigma_cells", &o->local_motion.lattice_sigma_cells));
     NRT_RETURN_IF_ERROR(g.Read("max_reentry_deviation_fraction",
                                &o->local_motion.max_reentry_deviation_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("max_side_reentry_deviation_fraction",
+                               &o->local_motion.max_side_reentry_deviation_fraction));
     return g.Finish();
   }));
   NRT_RETURN_IF_ERROR(ReadNested(f, "lattice_points", [&](const Json& j, const std::string& p) {

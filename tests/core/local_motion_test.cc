@@ -119,5 +119,47 @@ TEST(LocalLattice, TellsATextonOnTheNeighbouringPlace) {
   EXPECT_LT(cv::norm(quads[k][0] - right[k][0]), 0.2 * tolerance);
 }
 
+TEST(LocalLattice, OneSideOfAFoldPlacesATextonComingOutFromUnderIt) {
+  // A flat 20 px lattice folded over itself: column 3 lies under the fold (unreliable) and the
+  // columns from 4 on, the layer pulled over, sit 30 px to the left of their flat place.
+  // Texton (2, 2), at the fold's edge, comes back where its own side of the lattice has it.
+  std::vector<cv::Point> cells;
+  std::vector<Quad> quads;
+  std::vector<bool> reliable;
+  auto flat = [](int i, int j) { return cv::Point2d(100 + 20 * i, 100 + 20 * j); };
+  for (int j = 0; j < 5; ++j) {
+    for (int i = 0; i < 9; ++i) {
+      const cv::Point2d shift = i >= 4 ? cv::Point2d(-30, 0) : cv::Point2d(0, 0);
+      cells.push_back({i, j});
+      quads.push_back({flat(i, j) + shift, flat(i + 1, j) + shift, flat(i, j + 1) + shift,
+                       flat(i + 1, j + 1) + shift});
+      reliable.push_back(i != 3);
+    }
+  }
+  const size_t k = 2 * 9 + 2;
+  const LocalMotionOptions options;
+  const double tolerance = options.max_reentry_deviation_fraction * 20.0;
+  const double side_tolerance = options.max_side_reentry_deviation_fraction * 20.0;
+  auto max_corner_distance = [](const Quad& a, const Quad& b) {
+    double d = 0.0;
+    for (int c = 0; c < 4; ++c) d = std::max(d, cv::norm(a[c] - b[c]));
+    return d;
+  };
+  // The whole fit mixes the layers and places it between them, beyond the re-entry tolerance.
+  EXPECT_GT(max_corner_distance(FitLocalLattice(cells, quads, reliable, options)[k], quads[k]), tolerance);
+  // Its sides with a reliable neighbour next to it: -i, +j and -j (the cell at +i is under the
+  // fold). The -i side alone is the flat layer it belongs to: exact, as the lattice there is
+  // affine and the ridge only holds the curvature terms at zero.
+  const std::vector<Quad> sides = FitOneSidedLattices(cells, quads, reliable, options, k);
+  ASSERT_EQ(sides.size(), 3u);
+  EXPECT_LT(max_corner_distance(sides[0], quads[k]), 1e-6);
+  // A texton slipped onto its neighbour's place agrees with none of them.
+  std::vector<Quad> slipped = quads;
+  slipped[k] = quads[k - 1];
+  for (const Quad& q : FitOneSidedLattices(cells, slipped, reliable, options, k)) {
+    EXPECT_GT(max_corner_distance(q, slipped[k]), 3 * side_tolerance);
+  }
+}
+
 }  // namespace
 }  // namespace nrt
