@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -177,30 +178,69 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
 
   // A hole's pixels stay the pattern's only where the frame clearly shows it: the window over
   // the hole's pixels of the same layer around each is where the occluder test accepts it
-  // wholly. The rest are released (no surface there).
+  // wholly. Where its owner fails, another continuation offered there (the other side of a
+  // strip a fold hides, which reaches past the crease into this side's) takes it if the frame
+  // clearly shows that one, the best if several do. The rest are released (no surface there).
   if (!field->filled.empty()) {
     const int m = static_cast<int>(field->filled.size());
-    std::vector<PixelEvidence> evidence(m);
-    std::vector<int> layer_of(m);
+    // The points judged: the filled pixels with their owners, then the layers offered at them.
+    // Only continuations are offered at a filled pixel (no tracked texton covers it).
+    std::vector<cv::Point> points(field->filled);
+    std::vector<int> facet_of(m), overlap_of;
+    std::vector<cv::Vec2f> ab_of(m);
+    std::unordered_map<int64_t, int> filled_at;
+    const int64_t width = field->ab.cols;
     for (int k = 0; k < m; ++k) {
-      const cv::Point p = field->filled[k];
-      evidence[k] = evidence_at(p, field->ab.at<cv::Vec2f>(p));
-      layer_of[k] = field->facets[field->facet.at<int>(p)].layer;
+      facet_of[k] = field->facet.at<int>(points[k]);
+      ab_of[k] = field->ab.at<cv::Vec2f>(points[k]);
+      filled_at[points[k].y * width + points[k].x] = k;
     }
-    const LayerJudge judge(field->filled, layer_of);
+    for (size_t o = 0; o < overlaps.size(); ++o) {
+      const DeformationField::Overlap& a = overlaps[o];
+      if (!filled_at.count(a.y * width + a.x)) continue;
+      points.emplace_back(a.x, a.y);
+      facet_of.push_back(a.facet);
+      ab_of.push_back(a.ab);
+      overlap_of.push_back(static_cast<int>(o));
+    }
+    const int total = static_cast<int>(points.size());
+    std::vector<PixelEvidence> evidence(total);
+    std::vector<int> layer_of(total);
+    for (int k = 0; k < total; ++k) {
+      evidence[k] = evidence_at(points[k], ab_of[k]);
+      layer_of[k] = field->facets[facet_of[k]].layer;
+    }
+    const LayerJudge judge(points, layer_of);
     const std::vector<float> residual = judge.Residuals(evidence);
+    auto seen = [&](int k) {
+      const bool across = field->facets[facet_of[k]].across_fold;
+      return residual[k] < (across ? kAcrossFoldStrictness : 1.0f) * seen_below;
+    };
     std::vector<cv::Point> kept;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int k = 0; k < m; ++k) {
-      const cv::Point p = field->filled[k];
-      const bool across = field->facets[field->facet.at<int>(p)].across_fold;
-      if (residual[k] < (across ? kAcrossFoldStrictness : 1.0f) * seen_below) {
-        kept.push_back(p);
+      const cv::Point p = points[k];
+      int chosen = seen(k) ? k : -1;
+      if (chosen < 0) {  // The layers offered at p: its points past the owners'.
+        for (int b = judge.First(p); b >= 0; b = judge.Next(b)) {
+          if (b >= m && seen(b) && (chosen < 0 || residual[b] < residual[chosen])) chosen = b;
+        }
+      }
+      if (chosen < 0) {
+        field->facet.at<int>(p) = -1;
+        field->ab.at<cv::Vec2f>(p) = cv::Vec2f(nan, nan);
+        field->coverage.at<float>(p) = 0.0f;
         continue;
       }
-      field->facet.at<int>(p) = -1;
-      field->ab.at<cv::Vec2f>(p) = cv::Vec2f(nan, nan);
-      field->coverage.at<float>(p) = 0.0f;
+      kept.push_back(p);
+      if (chosen != k) {
+        // The chosen layer owns the pixel, and the old owner is offered in its place.
+        field->facet.at<int>(p) = facet_of[chosen];
+        field->ab.at<cv::Vec2f>(p) = ab_of[chosen];
+        DeformationField::Overlap& offered = overlaps[overlap_of[chosen - m]];
+        offered.facet = facet_of[k];
+        offered.ab = ab_of[k];
+      }
     }
     field->filled = std::move(kept);
     // Other layers offered at released pixels go with them.

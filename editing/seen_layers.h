@@ -26,9 +26,13 @@ namespace nrt {
 // layers of the pixels weighed, the old owner in place of a new one.
 //
 // Pixels the field filled (DeformationField::filled) are kept only where the frame clearly
-// shows the continuation the same way, and released otherwise; past a folded neighbour
-// (Facet::across_fold), where a continuation runs up to a texton into whatever lies beyond the
-// fold's edge, only where it shows it at half the residual. Coverage is kept. Run
+// shows the continuation the same way; past a folded neighbour (Facet::across_fold), where a
+// continuation runs up to a texton into whatever lies beyond the fold's edge, only where it
+// shows it at half the residual. Where the owner fails, another continuation offered at the
+// pixel (`overlaps`: the other side of a strip a fold hid from detection, whose continuation
+// the near side's overruns past the crease) takes it when the frame shows that one so, the
+// lowest residual of those that pass; the old owner is then offered in its place. The rest are
+// released. Coverage is kept. Run
 // between ComputeDeformationField and Composite, with Composite's inputs.
 void ChooseSeenLayers(const cv::Mat& frame_linear,
                       const LightingField& lighting,

@@ -168,6 +168,50 @@ TEST(ChooseSeenLayers, KeepsAFilledHoleOnlyWhereTheFrameShowsThePattern) {
   EXPECT_GT(released, 100);
 }
 
+TEST(ChooseSeenLayers, GivesAFilledPixelToTheOtherSideOfTheHoleWhereTheFrameShowsIt) {
+  // A fold hid columns 4 and 5 from detection: columns 6 on lie 24 px (a texton and a half, so
+  // the checker is inverted) left of their flat place and the frame shows the near layer up to a
+  // crease at x = 80.5, the far layer from there, its column 5 partly. Both sides continue over the hole, and the
+  // near side's continuation, drawn first, reaches past the crease: the pixels between the
+  // crease and column 6 go to the far side's continuation, which the frame shows.
+  Scene s = Make();
+  auto checker = [](double a, double b) {
+    const bool dark = (int(std::floor(2 * a)) + int(std::floor(2 * b))) % 2 == 0;
+    return dark ? cv::Vec3f(0.05f, 0.05f, 0.1f) : cv::Vec3f(0.7f, 0.7f, 0.6f);
+  };
+  constexpr double kShift = -24, kCrease = 80.5;
+  Lattice lattice = testing::LatticeFromMap(9, 4, [&](double a, double b) {
+    return cv::Point2d(15.5 + 16 * a + (a > 4.5 ? kShift : 0.0), 11.5 + 16 * b);
+  });
+  std::erase_if(lattice.textons, [](const Texton& t) { return t.i == 4 || t.i == 5; });
+  cv::Mat frame(96, 176, CV_32FC3, cv::Scalar(0.3, 0.3, 0.3));
+  for (int y = 0; y < frame.rows; ++y) {
+    for (int x = 0; x < frame.cols; ++x) {
+      const double b = (y - 11.5) / 16;
+      const double a = x < kCrease ? (x - 15.5) / 16 : (x - 15.5 - kShift) / 16;
+      if (a >= 0 && b >= 0 && a < 9 && b < 4) frame.at<cv::Vec3f>(y, x) = checker(a, b);
+    }
+  }
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  DeformationField field = ComputeDeformationField(*surface, frame.size(), DeformationFieldOptions());
+  ChooseSeenLayers(frame, s.lighting, s.median, CompositorOptions(), &field);
+  int far = 0, strip = 0;
+  for (int y = 0; y < frame.rows; ++y) {
+    const double b = (y - 11.5) / 16;
+    if (b < 0.2 || b > 3.8) continue;
+    for (int x = 83; x <= 85; ++x) {  // Clear of the crease and of column 6 (x = 87.5) by 2 px.
+      ++strip;
+      const cv::Vec2f ab = field.ab.at<cv::Vec2f>(y, x);
+      const bool on_far = std::abs(ab[0] - (x - 15.5 - kShift) / 16) < 1e-3 && std::abs(ab[1] - b) < 1e-3;
+      far += on_far;
+      EXPECT_FALSE(std::abs(ab[0] - (x - 15.5) / 16) < 1e-3) << x << "," << y << ": the near side";
+    }
+  }
+  // The judge's window mixes the evidence next to the checker's horizontal edges.
+  EXPECT_GT(far, 0.8 * strip) << far << " of " << strip;
+}
+
 TEST(Composite, WithoutOccluderTestReplacesEveryCoveredPixel) {
   const Scene s = Make();
   auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());

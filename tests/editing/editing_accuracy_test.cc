@@ -143,7 +143,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes,
                                            // The reduced shot's fold is tighter (20 px
                                            // textons) and costs more; see the deformation
                                            // field's notes on a fold's rounded edge.
-                                           SceneCase{"fold", 27.0, 23.1}),
+                                           SceneCase{"fold", 27.0, 23.3}),
                          [](const auto& info) { return std::string(info.param.scene); });
 
 }  // namespace
