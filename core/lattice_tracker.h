@@ -101,6 +101,11 @@ struct OcclusionOptions {
   Status Validate() const;
 };
 
+// The tracker's alignments end once the mesh's RMS step is under this (MeshAlignOptions::
+// min_rms_step_px): on the suite's tight scenes the drift-correcting pass then takes about a
+// third fewer iterations, and rmse moves by under 0.004 px.
+inline constexpr double kTrackerRmsStepPx = 0.005;
+
 struct TrackerOptions {
   Coupling coupling = Coupling::kTight;
   // The image the tools track (core/tracking_image.h; Create and Track take it made already):
@@ -110,14 +115,19 @@ struct TrackerOptions {
   DetectOptions detect;          // Frame-0 detection and entering textons.
   // Coupled refinement against the current templates; its sample stride 2 quarters the cost,
   // and the drift-correcting pass after it uses every sample at full resolution.
-  MeshAlignOptions align = {
-      .num_levels = 2, .max_iterations = 15, .huber_threshold = 0.08, .sample_stride = 2};
-  MeshAlignOptions global_align = {.num_levels = 4, .finest_level = 1, .max_iterations = 10};
+  MeshAlignOptions align = {.num_levels = 2,
+                            .max_iterations = 15,
+                            .min_rms_step_px = kTrackerRmsStepPx,
+                            .huber_threshold = 0.08,
+                            .sample_stride = 2};
+  MeshAlignOptions global_align = {
+      .num_levels = 4, .finest_level = 1, .max_iterations = 10, .min_rms_step_px = kTrackerRmsStepPx};
   // The drift-correcting pass against the first frame's templates (eqs. 21-22): it gives the
   // result, so it works at full resolution on every sample, and refreshes the curved warp's
   // correction once from where it converged (waving cloth: 0.091 -> 0.085 px).
   MeshAlignOptions drift_align = {.num_levels = 1,
                                   .max_iterations = 15,
+                                  .min_rms_step_px = kTrackerRmsStepPx,
                                   .huber_threshold = 0.08,
                                   .sample_stride = 1,
                                   .curved_refreshes = 1};

@@ -59,6 +59,7 @@ Status MeshAlignOptions::Validate() const {
   if (!(initial_damping >= 0)) {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
+  if (!(min_rms_step_px >= 0)) return InvalidArgument("MeshAlignOptions.min_rms_step_px must be >= 0");
   if (!(min_relative_decrease >= 0)) {
     return InvalidArgument("MeshAlignOptions.min_relative_decrease must be >= 0");
   }
@@ -467,13 +468,17 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           continue;
         }
         const Eigen::VectorXd delta = solver.solve(-gradient);
-        double max_step = 0.0;
+        double max_step = 0.0, sum_sq_step = 0.0;
+        int judged_count = 0;
         for (int v = 0; v < num_vertices; ++v) {
           x_new[v].x = x[v].x + delta[2 * v];
           x_new[v].y = x[v].y + delta[2 * v + 1];
           if (!judged[v]) continue;
           max_step = std::max({max_step, std::abs(delta[2 * v]), std::abs(delta[2 * v + 1])});
+          sum_sq_step += delta[2 * v] * delta[2 * v] + delta[2 * v + 1] * delta[2 * v + 1];
+          ++judged_count;
         }
+        const double rms_step = judged_count > 0 ? std::sqrt(sum_sq_step / judged_count) : 0.0;
         for (int c = 0; c < num_cells; ++c) {
           gain_new[c] = gain[c];
           bias_new[c] = bias[c];
@@ -495,7 +500,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           // Converged when the judged vertices stop moving, or when a step gains next to nothing
           // (a vertex sliding slowly along a weakly determined direction).
           if (max_step / scale < options.min_step_px ||
-              old_cost - new_cost < options.min_relative_decrease * old_cost) {
+              old_cost - new_cost < options.min_relative_decrease * old_cost ||
+              rms_step / scale < options.min_rms_step_px) {
             level_converged = true;
           }
         } else {

@@ -40,6 +40,11 @@ struct MeshAlignOptions {
   // a vertex that slides along a weakly determined direction (the edge of an occluder) by a
   // tenth of a pixel an iteration would otherwise hold the whole mesh to max_iterations.
   double min_relative_decrease = 1e-5;
+  // A level also ends when the judged vertices' root-mean-square step falls below this (px of
+  // level 0; 0 = not): the mesh has settled, and what still moves by more than min_step_px is
+  // a vertex or two sliding along a weakly determined direction, a pull on the whole mesh's
+  // cost too small for the criterion above on a mesh of a hundred textons.
+  double min_rms_step_px = 0.0;
   // Only vertices of a cell with at least this weight decide convergence (min_step_px). A
   // vertex held only by occluded cells has little more than the anchor to fix it and slides on
   // the occluder's texture; the tracker places such textons from their neighbours.

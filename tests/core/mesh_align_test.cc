@@ -280,13 +280,22 @@ cv::Mat RenderPiecewiseAffine(const cv::Mat& flat,
   return out;
 }
 
-TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
+// A smooth deformation of a regular 6 x 4 grid of 24 px textons (a bend plus a shear, several
+// px in amplitude), rendered exactly piecewise affine, and a tight mesh started 1.5 px off it.
+struct BentMeshCase {
+  cv::Mat frame;
+  std::vector<cv::Mat> templates;
+  TextonMesh mesh;
+  std::vector<cv::Point2d> truth_by_vertex;  // The truth, in the mesh's vertex order.
+};
+
+BentMeshCase MakeBentMesh() {
   constexpr int kNx = 6;
   constexpr int kNy = 4;
   constexpr double kSide = 24.0;
+  BentMeshCase out;
   const cv::Point2d flat_origin(30, 30);
   const cv::Mat flat = RandomTexture(cv::Size(200, 150), 11);
-  // A smooth deformation of the regular grid: a bend plus a shear, several px in amplitude.
   auto deformed = [](double u, double v) {
     return cv::Point2d(40 + u * 1.05 + 0.15 * v + 4.0 * std::sin(v / 40.0),
                        35 + v * 0.95 + 5.0 * std::sin(u / 55.0) + 0.03 * u);
@@ -301,10 +310,8 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   for (int j = -1; j <= kNy + 1; ++j) {
     for (int i = -1; i <= kNx + 1; ++i) rendered.push_back(deformed(i * kSide, j * kSide));
   }
-  const cv::Size frame_size(260, 200);
-  const cv::Mat frame = RenderPiecewiseAffine(
-      flat, rendered, kNx + 2, kNy + 2, kSide, flat_origin - cv::Point2d(kSide, kSide), frame_size);
-
+  out.frame = RenderPiecewiseAffine(flat, rendered, kNx + 2, kNy + 2, kSide,
+                                    flat_origin - cv::Point2d(kSide, kSide), cv::Size(260, 200));
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> jitter(-1.5, 1.5);
   std::vector<cv::Point2d> start = truth;
@@ -312,19 +319,25 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   const Lattice lattice = testing::LatticeFromMap(kNx, kNy, [&](double i, double j) {
     return start[static_cast<int>(j) * (kNx + 1) + static_cast<int>(i)];
   });
-  const std::vector<cv::Mat> templates = FlatTemplates(flat, flat_origin, kNx, kNy, kSide);
-  TextonMesh mesh = TextonMesh::FromLattice(lattice, Coupling::kTight);
-  ASSERT_EQ(mesh.vertices.size(), truth.size());  // Shared corners: one vertex per point.
+  out.templates = FlatTemplates(flat, flat_origin, kNx, kNy, kSide);
+  out.mesh = TextonMesh::FromLattice(lattice, Coupling::kTight);
+  EXPECT_EQ(out.mesh.vertices.size(), truth.size());  // Shared corners: one vertex per point.
   // FromLattice numbers vertices in first-seen order; map them back to grid order.
-  std::vector<cv::Point2d> truth_by_vertex(mesh.vertices.size());
-  for (size_t c = 0; c < mesh.cells.size(); ++c) {
-    const auto& cell = mesh.cells[c];
+  out.truth_by_vertex.resize(out.mesh.vertices.size());
+  for (const auto& cell : out.mesh.cells) {
     const int di[4] = {0, 1, 0, 1};
     const int dj[4] = {0, 0, 1, 1};
     for (int k = 0; k < 4; ++k) {
-      truth_by_vertex[cell.corner[k]] = truth[(cell.j + dj[k]) * (kNx + 1) + cell.i + di[k]];
+      out.truth_by_vertex[cell.corner[k]] = truth[(cell.j + dj[k]) * (kNx + 1) + cell.i + di[k]];
     }
   }
+  return out;
+}
+
+TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
+  BentMeshCase c = MakeBentMesh();
+  TextonMesh& mesh = c.mesh;
+  const std::vector<cv::Point2d>& truth_by_vertex = c.truth_by_vertex;
   const double start_error = MaxVertexError(mesh, truth_by_vertex);
   ASSERT_GT(start_error, 1.0);
 
@@ -332,7 +345,7 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   MeshAlignOptions options;
   options.curved_warp = false;
   const MeshAlignResult result = AlignMesh(
-      BuildGrayPyramid(frame, 3), TemplateBank::Build(templates, 3), options, &mesh);
+      BuildGrayPyramid(c.frame, 3), TemplateBank::Build(c.templates, 3), options, &mesh);
   EXPECT_TRUE(result.Converged());
   // The frame is itself a bilinear resampling of the texture (smoothing that depends on the
   // sub-pixel phase), so the least-squares optimum sits a few hundredths of a pixel from the
@@ -345,6 +358,29 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
     sum_sq += e * e;
   }
   EXPECT_LT(std::sqrt(sum_sq / truth_by_vertex.size()), kAffineTolPx);
+}
+
+// The RMS-step criterion ends a level at the first accepted step whose RMS over the judged
+// vertices is below it: above every step, each of the three levels takes one iteration; at
+// the tracker's 0.005 px the result is that of the max-step criterion to a hundredth of a pixel.
+TEST(MeshAlign, RmsStepCriterionEndsALevelAtTheFirstStepBelowIt) {
+  auto align = [](double min_rms_step_px, BentMeshCase* c) {
+    MeshAlignOptions options;
+    options.curved_warp = false;
+    options.min_relative_decrease = 0.0;  // Only the step criteria.
+    options.min_rms_step_px = min_rms_step_px;
+    return AlignMesh(BuildGrayPyramid(c->frame, 3), TemplateBank::Build(c->templates, 3), options, &c->mesh);
+  };
+  BentMeshCase by_max = MakeBentMesh(), by_rms = MakeBentMesh(), at_once = MakeBentMesh();
+  const MeshAlignResult max_result = align(0.0, &by_max);
+  const MeshAlignResult rms_result = align(0.005, &by_rms);
+  const MeshAlignResult once = align(1e9, &at_once);
+  EXPECT_EQ(once.iterations, 3);
+  EXPECT_GT(max_result.iterations, 3);
+  EXPECT_TRUE(rms_result.Converged());
+  EXPECT_LE(rms_result.evaluations, max_result.evaluations);
+  EXPECT_LT(MaxVertexError(by_rms.mesh, by_max.mesh.vertices), 0.01);
+  EXPECT_LT(MaxVertexError(by_rms.mesh, by_rms.truth_by_vertex), 0.05);
 }
 
 TEST(MeshAlign, CurvedWarpRemovesTheTwoTriangleBiasOnASmoothlyBentSurface) {
