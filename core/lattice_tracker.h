@@ -102,8 +102,8 @@ struct OcclusionOptions {
 };
 
 // The tracker's alignments end once the mesh's RMS step is under this (MeshAlignOptions::
-// min_rms_step_px): on the suite's tight scenes the drift-correcting pass then takes about a
-// third fewer iterations, and rmse moves by under 0.004 px.
+// min_rms_step_px): on the suite's tight scenes 3-17 % fewer sample evaluations, most of them
+// in the drift-correcting pass, with rmse within 0.004 px of running to min_step_px.
 inline constexpr double kTrackerRmsStepPx = 0.005;
 
 struct TrackerOptions {
