@@ -702,12 +702,27 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       });
     }
   }
+  // The reference shape of eq. 8: a texton's last quad, but for one hidden in the last frame,
+  // whose quad was a guess (a neighbour's motion, shared corners), the quad the lattice seen
+  // then gives it; one coming out from under a fold was otherwise held hidden for frames by
+  // its guess's shape (fold seeds 1-10: re-acquired within 3 frames 0.84 -> 0.90).
+  std::vector<Quad> geometry_reference(n);
+  {
+    std::vector<cv::Point> cells(n);
+    std::vector<bool> seen(n);
+    for (int k = 0; k < n; ++k) {
+      cells[k] = {s.textons[k].i, s.textons[k].j};
+      geometry_reference[k] = s.textons[k].quad;
+      seen[k] = s.textons[k].visibility >= kVisibleThreshold;
+    }
+    geometry_reference = SeenLatticeShapes(cells, geometry_reference, seen, o.local_motion);
+  }
   for (int k = 0; k < n; ++k) {
     TextonTrack& t = s.textons[k];
     const Appearance& a = appearance[k];
     inside[k] = a.inside_fraction;
     double v = std::min(a.inlier_fraction, a.inside_fraction);
-    const double v_geom = GeometricVisibility(refined.textons[k].quad, t.quad, o.visibility);
+    const double v_geom = GeometricVisibility(refined.textons[k].quad, geometry_reference[k], o.visibility);
     if (v_geom < kVisibleThreshold) v = std::min(v, v_geom);
     visibility[k] = v;
     if (a.inlier_fraction > kWellSeenFraction) {

@@ -1,5 +1,6 @@
 #include "core/local_motion.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -154,6 +155,18 @@ std::vector<Quad> FitOneSidedLattices(const std::vector<cv::Point>& cells,
     if (fitted) sides.push_back(q);
   }
   return sides;
+}
+
+std::vector<Quad> SeenLatticeShapes(const std::vector<cv::Point>& cells,
+                                    const std::vector<Quad>& quads,
+                                    const std::vector<bool>& seen,
+                                    const LocalMotionOptions& options) {
+  if (std::find(seen.begin(), seen.end(), false) == seen.end()) return quads;
+  std::vector<Quad> out = FitLocalLattice(cells, quads, seen, options);
+  for (size_t k = 0; k < cells.size(); ++k) {
+    if (seen[k]) out[k] = quads[k];
+  }
+  return out;
 }
 
 }  // namespace nrt

@@ -72,6 +72,14 @@ std::vector<Quad> FitOneSidedLattices(const std::vector<cv::Point>& cells,
                                       const LocalMotionOptions& options,
                                       size_t k);
 
+// The quads of the `seen` textons as they are, and for each other one its place in the lattice
+// of the seen ones (FitLocalLattice): a hidden texton's own quad is a guess, no reference for
+// the shape it is found with when it comes back. Unchanged when none or all are seen.
+std::vector<Quad> SeenLatticeShapes(const std::vector<cv::Point>& cells,
+                                    const std::vector<Quad>& quads,
+                                    const std::vector<bool>& seen,
+                                    const LocalMotionOptions& options);
+
 inline cv::Point2d ApplyMotion(const cv::Matx23d& m, const cv::Point2d& p) {
   return {m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2), m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2)};
 }

@@ -161,5 +161,30 @@ TEST(LocalLattice, OneSideOfAFoldPlacesATextonComingOutFromUnderIt) {
   }
 }
 
+TEST(LocalLattice, SeenLatticeShapesReplaceOnlyTheHiddenTextonsGuesses) {
+  std::vector<cv::Point> cells;
+  std::vector<Quad> quads;
+  BentLattice(7, 6, &cells, &quads);
+  const size_t hidden = 2 * 7 + 3;
+  std::vector<Quad> guessed = quads;
+  guessed[hidden] = {cv::Point2d(0, 0), cv::Point2d(50, 0), cv::Point2d(0, 9), cv::Point2d(50, 9)};
+  std::vector<bool> seen(cells.size(), true);
+  // All seen: every quad is its own reference.
+  const std::vector<Quad> all = SeenLatticeShapes(cells, guessed, seen, LocalMotionOptions());
+  EXPECT_EQ(all[hidden][3], guessed[hidden][3]);
+  seen[hidden] = false;
+  const std::vector<Quad> shapes = SeenLatticeShapes(cells, guessed, seen, LocalMotionOptions());
+  for (size_t k = 0; k < cells.size(); ++k) {
+    for (int c = 0; c < 4; ++c) {
+      if (k == hidden) {
+        // The lattice around it, to the fit's curvature ridge (see PlacesAnOccludedTexton...).
+        EXPECT_LT(cv::norm(shapes[k][c] - quads[k][c]), 0.5) << c;
+      } else {
+        EXPECT_EQ(shapes[k][c], guessed[k][c]) << k;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace nrt
