@@ -706,9 +706,10 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   // whose quad was a guess (a neighbour's motion, shared corners), the quad the lattice seen
   // then gives it; one coming out from under a fold was otherwise held hidden for frames by
   // its guess's shape (fold seeds 1-10: re-acquired within 3 frames 0.84 -> 0.90).
+  // The textons' cells, in track order (also for the local motions below).
+  std::vector<cv::Point> cells(n);
   std::vector<Quad> geometry_reference(n);
   {
-    std::vector<cv::Point> cells(n);
     std::vector<bool> seen(n);
     for (int k = 0; k < n; ++k) {
       cells[k] = {s.textons[k].i, s.textons[k].j};
@@ -737,12 +738,10 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   // has come back onto a neighbouring texton. Either is lost this frame: the first placed like
   // an occluded texton, the second at the lattice's place, from which it is re-acquired.
   {
-    std::vector<cv::Point> cells(n);
     std::vector<cv::Point2d> from(n), to(n);
     std::vector<Quad> quads(n);
     std::vector<bool> reliable(n), reentering(n, false);
     for (int k = 0; k < n; ++k) {
-      cells[k] = {s.textons[k].i, s.textons[k].j};
       from[k] = QuadCentre(s.textons[k].quad);
       to[k] = QuadCentre(refined.textons[k].quad);
       quads[k] = refined.textons[k].quad;

@@ -1,6 +1,5 @@
 #include "core/local_motion.h"
 
-#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -161,10 +160,9 @@ std::vector<Quad> SeenLatticeShapes(const std::vector<cv::Point>& cells,
                                     const std::vector<Quad>& quads,
                                     const std::vector<bool>& seen,
                                     const LocalMotionOptions& options) {
-  if (std::find(seen.begin(), seen.end(), false) == seen.end()) return quads;
-  std::vector<Quad> out = FitLocalLattice(cells, quads, seen, options);
+  std::vector<Quad> out = quads;
   for (size_t k = 0; k < cells.size(); ++k) {
-    if (seen[k]) out[k] = quads[k];
+    if (!seen[k]) FitLatticeAt(cells, quads, seen, options, k, [](int, int) { return true; }, &out[k]);
   }
   return out;
 }

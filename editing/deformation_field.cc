@@ -690,15 +690,14 @@ void ComputeDeformationField(const LatticeSurface& surface,
             }
             const cv::Vec2f here(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
             if (tri.continuation) {
-              const bool tracked_owner = fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0;
-              if (tracked_owner) {
-                if (fc[x] >= 0 && LatticeDistance(here, ab[x]) > kContinuationApart) {
-                  overlaps.push_back({x, y, t, here});
-                }
+              // Over a pixel a tracked cell's facet owns (a texton's own, or an earlier
+              // continuation, which belongs to its seen texton or its folded neighbour) it is
+              // offered as another layer; the first continuation over a pixel no tracked texton
+              // covers owns it.
+              if (fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0) {
+                if (LatticeDistance(here, ab[x]) > kContinuationApart) overlaps.push_back({x, y, t, here});
                 continue;
               }
-              // A pixel no tracked texton covers: the first continuation over it owns it.
-              if (fc[x] >= 0 && triangles[fc[x]].continuation) continue;
               filled.emplace_back(x, y);
             }
             if (fc[x] >= 0) {

@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
-#include <unordered_map>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -188,12 +188,12 @@ void ChooseSeenLayers(const cv::Mat& frame_linear,
     std::vector<cv::Point> points(field->filled);
     std::vector<int> facet_of(m), overlap_of;
     std::vector<cv::Vec2f> ab_of(m);
-    std::unordered_map<int64_t, int> filled_at;
+    std::unordered_set<int64_t> filled_at;  // y * width + x of the filled pixels.
     const int64_t width = field->ab.cols;
     for (int k = 0; k < m; ++k) {
       facet_of[k] = field->facet.at<int>(points[k]);
       ab_of[k] = field->ab.at<cv::Vec2f>(points[k]);
-      filled_at[points[k].y * width + points[k].x] = k;
+      filled_at.insert(points[k].y * width + points[k].x);
     }
     for (size_t o = 0; o < overlaps.size(); ++o) {
       const DeformationField::Overlap& a = overlaps[o];

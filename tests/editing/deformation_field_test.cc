@@ -21,6 +21,18 @@ bool SameLatticeCoordinates(const cv::Vec2f& got, const cv::Vec2d& expected) {
   return std::abs(got[0] - expected[0]) < 1e-3 && std::abs(got[1] - expected[1]) < 1e-3;
 }
 
+// The field of a tight lattice with the default options, in a frame of `size`.
+DeformationField TightField(const Lattice& lattice, cv::Size size) {
+  const DeformationFieldOptions options;
+  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
+  EXPECT_TRUE(surface.ok());
+  return surface.ok() ? ComputeDeformationField(*surface, size, options) : DeformationField();
+}
+
+// The affine sheets below step (12, 1.5) px along a and (-2, 11) along b: pixel offsets from
+// the sheet's origin to lattice coordinates.
+const cv::Matx22d kSheetInverse = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+
 TEST(LatticeSurface, CatmullRomPassesThroughVerticesAndBeatsBilinear) {
   const Lattice lattice = testing::LatticeFromMap(8, 6, Curved);
   DeformationFieldOptions smooth, flat;
@@ -88,17 +100,11 @@ TEST(LatticeSurface, TextonsBesideAKinkKeepTheirSidesFlatMap) {
 TEST(DeformationField, InvertsAnAffineLatticeAtPixelCentres) {
   const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
   const Lattice lattice = testing::LatticeFromMap(5, 4, map);
-  DeformationFieldOptions options;
-  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
-  ASSERT_TRUE(surface.ok());
-  const DeformationField field = ComputeDeformationField(*surface, cv::Size(96, 64), options);
-  // Inverse of the affine map.
-  const cv::Matx22d m(12.0, -2.0, 1.5, 11.0);
-  const cv::Matx22d inv = m.inv();
+  const DeformationField field = TightField(lattice, cv::Size(96, 64));
   int interior = 0;
   for (int y = 0; y < 64; ++y) {
     for (int x = 0; x < 96; ++x) {
-      const cv::Vec2d ab = inv * cv::Vec2d(x - 10.3, y - 8.7);
+      const cv::Vec2d ab = kSheetInverse * cv::Vec2d(x - 10.3, y - 8.7);
       const bool inside = ab[0] > 0.2 && ab[0] < 4.8 && ab[1] > 0.2 && ab[1] < 3.8;
       const bool outside = ab[0] < -0.2 || ab[0] > 5.2 || ab[1] < -0.2 || ab[1] > 4.2;
       const float cov = field.coverage.at<float>(y, x);
@@ -122,10 +128,7 @@ TEST(DeformationField, EdgeCoverageIsThePixelFraction) {
   // Axis-aligned lattice whose left edge is at x = 20.25: pixel 20 (covering [19.5, 20.5]) is a
   // quarter covered (4 x 4 samples: exactly 1 column of 4), pixel 21 fully.
   const Lattice lattice = testing::LatticeFromMap(3, 3, testing::AffineMap({20.25, 10}, {10, 0}, {0, 10}));
-  DeformationFieldOptions options;
-  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
-  ASSERT_TRUE(surface.ok());
-  const DeformationField field = ComputeDeformationField(*surface, cv::Size(64, 48), options);
+  const DeformationField field = TightField(lattice, cv::Size(64, 48));
   EXPECT_NEAR(field.coverage.at<float>(20, 20), 0.25f, 1e-6);
   EXPECT_EQ(field.coverage.at<float>(20, 21), 1.0f);
   EXPECT_EQ(field.coverage.at<float>(20, 19), 0.0f);
@@ -177,11 +180,7 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
   Lattice lattice = testing::LatticeFromMap(6, 3, [&](double a, double b) {
     return map(a, b) + (a > 2.5 ? cv::Point2d(9.0, 0.0) : cv::Point2d(0.0, 0.0));
   });
-  DeformationFieldOptions options;
-  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
-  ASSERT_TRUE(surface.ok());
-  const DeformationField field = ComputeDeformationField(*surface, cv::Size(110, 56), options);
-  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  const DeformationField field = TightField(lattice, cv::Size(110, 56));
   int from_left = 0, from_right = 0;
   std::set<int> left_layers, right_layers;
   for (const DeformationField::Facet& f : field.facets) {
@@ -190,8 +189,8 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
     }
   }
   for (const DeformationField::Overlap& o : field.overlaps) {
-    const cv::Vec2d left = inv * cv::Vec2d(o.x - 10.3, o.y - 8.7);
-    const cv::Vec2d right = inv * cv::Vec2d(o.x - 10.3 - 9.0, o.y - 8.7);
+    const cv::Vec2d left = kSheetInverse * cv::Vec2d(o.x - 10.3, o.y - 8.7);
+    const cv::Vec2d right = kSheetInverse * cv::Vec2d(o.x - 10.3 - 9.0, o.y - 8.7);
     const auto near = [&](const cv::Vec2d& ab) { return SameLatticeCoordinates(o.ab, ab); };
     // Over column 2's place on the unpushed sheet. (The stretched column 2 offers its own
     // continuation over its neighbours too: the test cannot tell which side is distorted, and
@@ -203,7 +202,7 @@ TEST(DeformationField, OffersASeenTextonsFlatContinuationWhereTheLatticeFolds) {
     (near(left) ? left_layers : right_layers).insert(field.facets[o.facet].layer);
   }
   // Each continuation is a layer of its own, apart from the cells' and from each other.
-  const int num_cells = static_cast<int>(surface->cells().size());
+  const int num_cells = static_cast<int>(field.cell_visibility.size());  // One per cell.
   for (int layer : left_layers) {
     EXPECT_GE(layer, num_cells);
     EXPECT_EQ(right_layers.count(layer), 0u);
@@ -222,15 +221,11 @@ TEST(DeformationField, HoleInATightLatticeIsFilledByTheFlatContinuation) {
   const auto map = testing::AffineMap({10.3, 8.7}, {12.0, 1.5}, {-2.0, 11.0});
   Lattice lattice = testing::LatticeFromMap(6, 3, map);
   std::erase_if(lattice.textons, [](const Texton& t) { return t.i == 2; });
-  DeformationFieldOptions options;
-  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
-  ASSERT_TRUE(surface.ok());
-  const DeformationField field = ComputeDeformationField(*surface, cv::Size(100, 56), options);
-  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  const DeformationField field = TightField(lattice, cv::Size(100, 56));
   int hole = 0;
   for (int y = 0; y < 56; ++y) {
     for (int x = 0; x < 100; ++x) {
-      const cv::Vec2d ab = inv * cv::Vec2d(x - 10.3, y - 8.7);
+      const cv::Vec2d ab = kSheetInverse * cv::Vec2d(x - 10.3, y - 8.7);
       if (ab[1] < 0.1 || ab[1] > 2.9) continue;
       if (ab[0] > 2.1 && ab[0] < 2.9) {
         ++hole;
@@ -259,19 +254,15 @@ TEST(DeformationField, FlatContinuationFillsTheStripPastAFoldedNeighbour) {
   for (Texton& t : lattice.textons) {
     if (t.i == 3) t.visibility = 0.0;
   }
-  DeformationFieldOptions options;
-  auto surface = LatticeSurface::Create(lattice, Coupling::kTight, options);
-  ASSERT_TRUE(surface.ok());
-  const DeformationField field = ComputeDeformationField(*surface, cv::Size(110, 60), options);
-  const cv::Matx22d inv = cv::Matx22d(12.0, -2.0, 1.5, 11.0).inv();
+  const DeformationField field = TightField(lattice, cv::Size(110, 60));
   int above_back = 0;
   for (const cv::Point& p : field.filled) {
     const int f = field.facet.at<int>(p);
     ASSERT_GE(f, 0);
     EXPECT_TRUE(field.facets[f].across_fold);
     const cv::Vec2f got = field.ab.at<cv::Vec2f>(p);
-    const cv::Vec2d front = inv * cv::Vec2d(p.x - 10.3 - lift.x, p.y - 14.7 - lift.y);
-    const cv::Vec2d back = inv * cv::Vec2d(p.x - 10.3, p.y - 14.7);
+    const cv::Vec2d front = kSheetInverse * cv::Vec2d(p.x - 10.3 - lift.x, p.y - 14.7 - lift.y);
+    const cv::Vec2d back = kSheetInverse * cv::Vec2d(p.x - 10.3, p.y - 14.7);
     // The back layer's seen textons continue over column 3 too (its strip below the front
     // layer's bottom edge): each filled pixel is on one layer's flat map.
     const auto near = [&](const cv::Vec2d& ab) { return SameLatticeCoordinates(got, ab); };
