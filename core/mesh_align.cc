@@ -21,9 +21,9 @@ constexpr double kSimilarityScaleBand = 0.15;
 // Cost of a template sample that falls outside the image (intensity units squared), so that
 // moving a texton off the image is not a way to lower the cost.
 constexpr double kOutsidePenalty = 0.05;
-// Levenberg-Marquardt after a rejected step: the least damping tried, and the step size
-// (in units of min_step_px) below which a rejected step ends the level.
-constexpr double kMinRejectedDamping = 1e-2;
+// Levenberg-Marquardt after a rejected step: the least damping tried, and the step size (in
+// units of min_step_px or min_rms_step_px) below which a rejected step ends the level.
+constexpr double kMinRejectedDamping = 1.0;
 constexpr double kRejectedStepFactor = 3.0;
 
 // Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position, from the
@@ -487,6 +487,18 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             bias_new[c] += delta[2 * num_vertices + 2 * c + 1];
           }
         }
+        // A step under the RMS criterion ends the level whether or not it lowers the cost (a
+        // step that small changes it by the bilinear interpolation's noise): taken without the
+        // evaluation that would only judge it, so the result's statistics are those of the
+        // position one such step before.
+        if (rms_step / scale < options.min_rms_step_px) {
+          x.swap(x_new);
+          gain.swap(gain_new);
+          bias.swap(bias_new);
+          accepted = true;
+          level_converged = true;
+          break;
+        }
         const double new_cost = evaluate(x_new, gain_new, bias_new, &trial);
         if (new_cost <= cost) {
           accepted = true;
@@ -500,18 +512,22 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           // Converged when the judged vertices stop moving, or when a step gains next to nothing
           // (a vertex sliding slowly along a weakly determined direction).
           if (max_step / scale < options.min_step_px ||
-              old_cost - new_cost < options.min_relative_decrease * old_cost ||
-              rms_step / scale < options.min_rms_step_px) {
+              old_cost - new_cost < options.min_relative_decrease * old_cost) {
             level_converged = true;
           }
         } else {
-          // Damping relative to the Hessian diagonal changes the step only from about 1e-2 on:
-          // start there rather than spend evaluations on damping that changes nothing.
+          // Damping relative to the Hessian diagonal changes the step only from about 1e-2 on,
+          // and a rejected step near the optimum is mostly one that overshoots it (the bilinear
+          // cost is rougher than its quadratic model there): damping 1, about half the step, is
+          // where such steps were taken (the tracker's passes on the suite's perspective shot
+          // went on to accept at 1 rather than at 1e-2 or 1e-1 about three times in four), so
+          // start there rather than spend evaluations on damping that changes little.
           damping = std::max(damping * 10.0, kMinRejectedDamping);
           // No descent direction left at any damping, or the step that fails to descend is
-          // within a few times the tolerance: the cost's bilinear-interpolation noise floor,
-          // where a step of 0.02 px no longer lowers it.
-          if (damping > 1e8 || max_step / scale < kRejectedStepFactor * options.min_step_px) {
+          // within a few times a tolerance (the largest step's, or the RMS step's): the cost's
+          // bilinear-interpolation noise floor, where a step of 0.02 px no longer lowers it.
+          if (damping > 1e8 || max_step / scale < kRejectedStepFactor * options.min_step_px ||
+              rms_step / scale < kRejectedStepFactor * options.min_rms_step_px) {
             level_converged = true;
             break;
           }

@@ -43,7 +43,9 @@ struct MeshAlignOptions {
   // A level also ends when the judged vertices' root-mean-square step falls below this (px of
   // level 0; 0 = not): the mesh has settled, and what still moves by more than min_step_px is
   // a vertex or two sliding along a weakly determined direction, a pull on the whole mesh's
-  // cost too small for the criterion above on a mesh of a hundred textons.
+  // cost too small for the criterion above on a mesh of a hundred textons. That last step is
+  // taken without evaluating it, and a rejected step under 3 times this ends the level too
+  // (the cost's noise floor).
   double min_rms_step_px = 0.0;
   // Only vertices of a cell with at least this weight decide convergence (min_step_px). A
   // vertex held only by occluded cells has little more than the anchor to fix it and slides on

@@ -376,6 +376,8 @@ TEST(MeshAlign, RmsStepCriterionEndsALevelAtTheFirstStepBelowIt) {
   const MeshAlignResult rms_result = align(0.005, &by_rms);
   const MeshAlignResult once = align(1e9, &at_once);
   EXPECT_EQ(once.iterations, 3);
+  // Each level evaluates where it starts and takes its one step under the criterion unjudged.
+  EXPECT_EQ(once.evaluations, 3);
   EXPECT_GT(max_result.iterations, 3);
   EXPECT_TRUE(rms_result.Converged());
   EXPECT_LE(rms_result.evaluations, max_result.evaluations);
