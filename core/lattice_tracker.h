@@ -129,10 +129,13 @@ struct TrackerOptions {
       .num_levels = 4, .finest_level = 1, .max_iterations = 10, .min_rms_step_px = 0.1};
   // The drift-correcting pass against the first frame's templates (eqs. 21-22): it gives the
   // result, so it works at full resolution on every sample, and refreshes the curved warp's
-  // correction once from where it converged (waving cloth: 0.091 -> 0.085 px).
+  // correction once from where it converged (waving cloth: 0.091 -> 0.085 px); the run before
+  // the refresh ends at 0.04 px RMS steps (waving cloth: 7.2 -> 5.3 evaluations a frame, rmse
+  // 0.0850 -> 0.0851).
   MeshAlignOptions drift_align = {.num_levels = 1,
                                   .max_iterations = 15,
                                   .min_rms_step_px = kTrackerRmsStepPx,
+                                  .pre_refresh_min_rms_step_px = 0.04,
                                   .huber_threshold = 0.08,
                                   .sample_stride = 1,
                                   .curved_refreshes = 1};

@@ -60,6 +60,9 @@ Status MeshAlignOptions::Validate() const {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
   if (!(min_rms_step_px >= 0)) return InvalidArgument("MeshAlignOptions.min_rms_step_px must be >= 0");
+  if (!(pre_refresh_min_rms_step_px >= 0)) {
+    return InvalidArgument("MeshAlignOptions.pre_refresh_min_rms_step_px must be >= 0");
+  }
   if (!(min_relative_decrease >= 0)) {
     return InvalidArgument("MeshAlignOptions.min_relative_decrease must be >= 0");
   }
@@ -491,7 +494,12 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
         // step that small changes it by the bilinear interpolation's noise): taken without the
         // evaluation that would only judge it, so the result's statistics are those of the
         // position one such step before.
-        if (rms_step / scale < options.min_rms_step_px) {
+        // A run that a curved refresh follows only needs to come near: the refresh runs the
+        // level again from where it ends.
+        const double rms_tolerance = refreshes_left > 0 && l == finest
+                                         ? std::max(options.min_rms_step_px, options.pre_refresh_min_rms_step_px)
+                                         : options.min_rms_step_px;
+        if (rms_step / scale < rms_tolerance) {
           x.swap(x_new);
           gain.swap(gain_new);
           bias.swap(bias_new);
@@ -527,7 +535,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           // within a few times a tolerance (the largest step's, or the RMS step's): the cost's
           // bilinear-interpolation noise floor, where a step of 0.02 px no longer lowers it.
           if (damping > 1e8 || max_step / scale < kRejectedStepFactor * options.min_step_px ||
-              rms_step / scale < kRejectedStepFactor * options.min_rms_step_px) {
+              rms_step / scale < kRejectedStepFactor * rms_tolerance) {
             level_converged = true;
             break;
           }

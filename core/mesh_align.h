@@ -47,6 +47,10 @@ struct MeshAlignOptions {
   // taken without evaluating it, and a rejected step under 3 times this ends the level too
   // (the cost's noise floor).
   double min_rms_step_px = 0.0;
+  // The finest level's runs that a curved refresh follows (curved_refreshes) end at this RMS
+  // step when it is the larger: the refresh runs the level again from where they end, and
+  // only the last run needs to settle to min_rms_step_px. 0 = min_rms_step_px throughout.
+  double pre_refresh_min_rms_step_px = 0.0;
   // Only vertices of a cell with at least this weight decide convergence (min_step_px). A
   // vertex held only by occluded cells has little more than the anchor to fix it and slides on
   // the occluder's texture; the tracker places such textons from their neighbours.

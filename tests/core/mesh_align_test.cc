@@ -385,6 +385,26 @@ TEST(MeshAlign, RmsStepCriterionEndsALevelAtTheFirstStepBelowIt) {
   EXPECT_LT(MaxVertexError(by_rms.mesh, by_rms.truth_by_vertex), 0.05);
 }
 
+// Before a curved refresh the finest level's run may stop far from settled: the refreshed run
+// starts from where it ends and settles to the same place, for fewer evaluations.
+TEST(MeshAlign, RunBeforeACurvedRefreshStopsAtItsOwnRmsStep) {
+  auto align = [](double pre_refresh, BentMeshCase* c) {
+    MeshAlignOptions options;
+    options.curved_refreshes = 1;
+    options.min_relative_decrease = 0.0;  // Only the step criteria.
+    options.min_rms_step_px = 0.005;
+    options.pre_refresh_min_rms_step_px = pre_refresh;
+    return AlignMesh(BuildGrayPyramid(c->frame, 3), TemplateBank::Build(c->templates, 3), options, &c->mesh);
+  };
+  BentMeshCase settled = MakeBentMesh(), early = MakeBentMesh();
+  const MeshAlignResult settled_result = align(0.0, &settled);
+  const MeshAlignResult early_result = align(0.05, &early);
+  EXPECT_TRUE(settled_result.Converged());
+  EXPECT_TRUE(early_result.Converged());
+  EXPECT_LT(early_result.evaluations, settled_result.evaluations);
+  EXPECT_LT(MaxVertexError(early.mesh, settled.mesh.vertices), 0.01);
+}
+
 TEST(MeshAlign, CurvedWarpRemovesTheTwoTriangleBiasOnASmoothlyBentSurface) {
   // A texture seen through a smooth, strongly bent map (not piecewise affine): the frame is
   // rendered exactly, each pixel sampling the flat texture at the inverse of the map.
