@@ -887,9 +887,18 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const bool own_growth_image = !growth_gray.empty() && !s.growth_template.empty();
     const cv::Mat grow_on = own_growth_image ? GrayToFloat(growth_gray) : gray;
     const GrayPyramid grow_pyramid = own_growth_image ? BuildGrayPyramid(grow_on, s.pyramid_levels) : pyramid;
+    // Entering and returning textons start where the lattice puts them, close, as the
+    // tracker's own passes do: their alignments retry rejected steps as those do. (Fold seeds
+    // 1-8 with the detector's damping instead: mean rmse 0.882 against 0.879 px, re-acquired
+    // within 3 frames 0.891 against 0.870, alike within the seeds' spread; seed 1, the
+    // preset's, 1.08 against 0.90 px.)
+    DetectOptions growth = o.detect;
+    for (MeshAlignOptions* a : {&growth.align, &growth.loose_align, &growth.seed_align, &growth.candidate_align}) {
+      a->min_rejected_damping = kTrackerRejectedDamping;
+    }
     const std::vector<Texton> added =
         GrowLattice(grow_on, grow_pyramid, visible_lattice, own_growth_image ? s.growth_template : s.median_template,
-                    excluded, o.detect, /*max_rings=*/grow_frame ? 2 : 1, grow_frame ? nullptr : &occluded_cells);
+                    excluded, growth, /*max_rings=*/grow_frame ? 2 : 1, grow_frame ? nullptr : &occluded_cells);
     // Templates of the entering textons, warped with their tracked neighbours around them.
     std::vector<cv::Mat> added_textons;
     if (!added.empty() && o.update.mode != TemplateMode::kSingle) {

@@ -105,6 +105,11 @@ struct OcclusionOptions {
 // min_rms_step_px): on the suite's tight scenes 3-17 % fewer sample evaluations, with rmse
 // within 0.004 px of running to min_step_px.
 inline constexpr double kTrackerRmsStepPx = 0.005;
+// Where the tracker's passes retry a rejected step (MeshAlignOptions::min_rejected_damping):
+// the suite's perspective shot 340M -> 240M align sample evaluations, rmse within 0.001 px.
+// Detection keeps the default: its passes start further off, and the crowd's kinds came out
+// 0.02 px worse with it.
+inline constexpr double kTrackerRejectedDamping = 1.0;
 
 struct TrackerOptions {
   Coupling coupling = Coupling::kTight;
@@ -112,7 +117,9 @@ struct TrackerOptions {
   // luma, or a chromaticity channel for a pattern under moving cast shadows or shaded across
   // folds. Detection runs on luma either way.
   TrackingChannel channel = TrackingChannel::kLuma;
-  DetectOptions detect;          // Frame-0 detection and entering textons.
+  // Frame-0 detection and entering textons (whose alignments retry a rejected step at
+  // kTrackerRejectedDamping, as the passes below do).
+  DetectOptions detect;
   // Coupled refinement against the current templates; its sample stride 2 quarters the cost,
   // and the drift-correcting pass after it uses every sample at full resolution. That pass
   // starts about 0.15 px (RMS) from where this one ends and gives the result, so this one
@@ -121,12 +128,16 @@ struct TrackerOptions {
   MeshAlignOptions align = {.num_levels = 2,
                             .max_iterations = 15,
                             .min_rms_step_px = 0.04,
+                            .min_rejected_damping = kTrackerRejectedDamping,
                             .huber_threshold = 0.08,
                             .sample_stride = 2};
   // The coarse pass of the whole lattice after the prediction: only the start of the passes
   // above, so it ends at a 0.1 px RMS step.
-  MeshAlignOptions global_align = {
-      .num_levels = 4, .finest_level = 1, .max_iterations = 10, .min_rms_step_px = 0.1};
+  MeshAlignOptions global_align = {.num_levels = 4,
+                                   .finest_level = 1,
+                                   .max_iterations = 10,
+                                   .min_rms_step_px = 0.1,
+                                   .min_rejected_damping = kTrackerRejectedDamping};
   // The drift-correcting pass against the first frame's templates (eqs. 21-22): it gives the
   // result, so it works at full resolution on every sample, and refreshes the curved warp's
   // correction once from where it converged (waving cloth: 0.091 -> 0.085 px); the run before
@@ -136,6 +147,7 @@ struct TrackerOptions {
                                   .max_iterations = 15,
                                   .min_rms_step_px = kTrackerRmsStepPx,
                                   .pre_refresh_min_rms_step_px = 0.04,
+                                  .min_rejected_damping = kTrackerRejectedDamping,
                                   .huber_threshold = 0.08,
                                   .sample_stride = 1,
                                   .curved_refreshes = 1};

@@ -21,9 +21,8 @@ constexpr double kSimilarityScaleBand = 0.15;
 // Cost of a template sample that falls outside the image (intensity units squared), so that
 // moving a texton off the image is not a way to lower the cost.
 constexpr double kOutsidePenalty = 0.05;
-// Levenberg-Marquardt after a rejected step: the least damping tried, and the step size (in
-// units of min_step_px or min_rms_step_px) below which a rejected step ends the level.
-constexpr double kMinRejectedDamping = 1.0;
+// Levenberg-Marquardt after a rejected step: the step size (in units of min_step_px or
+// min_rms_step_px) below which a rejected step ends the level.
 constexpr double kRejectedStepFactor = 3.0;
 
 // Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position, from the
@@ -60,6 +59,7 @@ Status MeshAlignOptions::Validate() const {
     return InvalidArgument("MeshAlignOptions.initial_damping must be >= 0");
   }
   if (!(min_rms_step_px >= 0)) return InvalidArgument("MeshAlignOptions.min_rms_step_px must be >= 0");
+  if (!(min_rejected_damping > 0)) return InvalidArgument("MeshAlignOptions.min_rejected_damping must be > 0");
   if (!(pre_refresh_min_rms_step_px >= 0)) {
     return InvalidArgument("MeshAlignOptions.pre_refresh_min_rms_step_px must be >= 0");
   }
@@ -524,13 +524,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             level_converged = true;
           }
         } else {
-          // Damping relative to the Hessian diagonal changes the step only from about 1e-2 on,
-          // and a rejected step near the optimum is mostly one that overshoots it (the bilinear
-          // cost is rougher than its quadratic model there): damping 1, about half the step, is
-          // where such steps were taken (the tracker's passes on the suite's perspective shot
-          // went on to accept at 1 rather than at 1e-2 or 1e-1 about three times in four), so
-          // start there rather than spend evaluations on damping that changes little.
-          damping = std::max(damping * 10.0, kMinRejectedDamping);
+          damping = std::max(damping * 10.0, options.min_rejected_damping);
           // No descent direction left at any damping, or the step that fails to descend is
           // within a few times a tolerance (the largest step's, or the RMS step's): the cost's
           // bilinear-interpolation noise floor, where a step of 0.02 px no longer lowers it.

@@ -57,6 +57,12 @@ struct MeshAlignOptions {
   double convergence_min_weight = 0.3;
   // Initial Levenberg-Marquardt damping, relative to the Hessian diagonal. Notes C: 1e-3.
   double initial_damping = 1e-3;
+  // The least damping a step is retried at after a rejected one (relative to the Hessian's
+  // diagonal, which changes the step only from about 1e-2 on). Near the optimum a rejected
+  // step mostly overshoots it (the bilinear cost is rougher than its quadratic model there),
+  // and about half the step, damping 1, is where the tracker's passes went on to accept it
+  // (on the suite's perspective shot about three times in four rather than at 1e-2 or 1e-1).
+  double min_rejected_damping = 1e-2;
   // Estimate per-texton gain and bias (robust to lighting change); false fixes g = 1, b = 0.
   bool estimate_gain_bias = true;
   // Weak pull of each vertex towards its starting position (per px^2, relative to the mean

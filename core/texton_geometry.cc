@@ -3,6 +3,7 @@
 #include "core/image_pyramid.h"
 
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 namespace nrt {
@@ -118,25 +119,89 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
   return samples;
 }
 
+namespace {
+
+// The NCC from the five sums over n samples.
+double NccFromSums(double st, double si, double stt, double sii, double sti, int n) {
+  const double vt = stt - st * st / n;
+  const double vi = sii - si * si / n;
+  return vt <= 1e-12 || vi <= 1e-12 ? 0.0 : (sti - st * si / n) / std::sqrt(vt * vi);
+}
+
+// Bilinear sample of `image` at (x, y) already known to have its 2x2 neighbourhood inside:
+// SampleBilinear's arithmetic without its test.
+inline float SampleInside(const cv::Mat& image, double x, double y) {
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0);
+  const float fy = static_cast<float>(y - y0);
+  const float* r0 = image.ptr<float>(y0) + x0;
+  const float* r1 = image.ptr<float>(y0 + 1) + x0;
+  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+}
+
+}  // namespace
+
 std::vector<double> SampledNccAtShifts(const cv::Mat& image,
                                        const cv::Mat& templ,
                                        const std::vector<TemplateSample>& samples,
                                        const std::array<cv::Point2d, 4>& quad,
                                        const std::vector<cv::Point2d>& shifts) {
   const size_t count = samples.size();
-  std::vector<cv::Point2d> at(count);
-  std::vector<double> t(count);
+  std::vector<double> ax(count), ay(count), t(count);
+  double min_x = std::numeric_limits<double>::infinity(), max_x = -min_x, min_y = min_x, max_y = -min_x;
+  double st_all = 0, stt_all = 0;  // The template's sums over every sample, in sample order.
   for (size_t k = 0; k < count; ++k) {
-    at[k] = WarpSample(samples[k], quad);
+    const cv::Point2d at = WarpSample(samples[k], quad);
+    ax[k] = at.x;
+    ay[k] = at.y;
     t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
+    min_x = std::min(min_x, at.x);
+    max_x = std::max(max_x, at.x);
+    min_y = std::min(min_y, at.y);
+    max_y = std::max(max_y, at.y);
+    st_all += t[k];
+    stt_all += t[k] * t[k];
   }
+  // Whether every sample moved by `shift` has its neighbourhood inside the image (SampleBilinear's
+  // test; rounded addition is monotonic, so the extremes decide it).
+  auto wholly_inside = [&](const cv::Point2d& shift) {
+    return count > 0 && min_x + shift.x >= 0.0 && min_y + shift.y >= 0.0 && max_x + shift.x < image.cols - 1 &&
+           max_y + shift.y < image.rows - 1;
+  };
   std::vector<double> ncc(shifts.size());
-  for (size_t p = 0; p < shifts.size(); ++p) {
+  size_t p = 0;
+  // Four shifts wholly inside at a time: each with its own sums, in sample order as below (the
+  // same values), the four chains of additions side by side.
+  constexpr int kBatch = 4;
+  std::vector<size_t> batch;
+  std::vector<size_t> rest;
+  for (size_t q = 0; q < shifts.size(); ++q) (wholly_inside(shifts[q]) ? batch : rest).push_back(q);
+  for (; p + kBatch <= batch.size(); p += kBatch) {
+    double sx[kBatch], sy[kBatch], si[kBatch] = {}, sii[kBatch] = {}, sti[kBatch] = {};
+    for (int b = 0; b < kBatch; ++b) {
+      sx[b] = shifts[batch[p + b]].x;
+      sy[b] = shifts[batch[p + b]].y;
+    }
+    for (size_t k = 0; k < count; ++k) {
+      for (int b = 0; b < kBatch; ++b) {
+        const double v = SampleInside(image, ax[k] + sx[b], ay[k] + sy[b]);
+        si[b] += v;
+        sii[b] += v * v;
+        sti[b] += t[k] * v;
+      }
+    }
+    for (int b = 0; b < kBatch; ++b) {
+      ncc[batch[p + b]] = NccFromSums(st_all, si[b], stt_all, sii[b], sti[b], static_cast<int>(count));
+    }
+  }
+  for (; p < batch.size(); ++p) rest.push_back(batch[p]);
+  for (size_t q : rest) {
     double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
     int n = 0;
     for (size_t k = 0; k < count; ++k) {
       float value = 0.0f;
-      if (!SampleBilinear(image, at[k].x + shifts[p].x, at[k].y + shifts[p].y, &value)) continue;
+      if (!SampleBilinear(image, ax[k] + shifts[q].x, ay[k] + shifts[q].y, &value)) continue;
       const double v = value;
       st += t[k];
       si += v;
@@ -146,12 +211,10 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
       ++n;
     }
     if (n < 0.5 * count) {  // Mostly off the image: as bad as it gets.
-      ncc[p] = -1.0;
+      ncc[q] = -1.0;
       continue;
     }
-    const double vt = stt - st * st / n;
-    const double vi = sii - si * si / n;
-    ncc[p] = vt <= 1e-12 || vi <= 1e-12 ? 0.0 : (sti - st * si / n) / std::sqrt(vt * vi);
+    ncc[q] = NccFromSums(st, si, stt, sii, sti, n);
   }
   return ncc;
 }

@@ -97,6 +97,7 @@ Status ApplyMeshAlignOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("pre_refresh_min_rms_step_px", &o->pre_refresh_min_rms_step_px));
   NRT_RETURN_IF_ERROR(f.Read("convergence_min_weight", &o->convergence_min_weight));
   NRT_RETURN_IF_ERROR(f.Read("initial_damping", &o->initial_damping));
+  NRT_RETURN_IF_ERROR(f.Read("min_rejected_damping", &o->min_rejected_damping));
   NRT_RETURN_IF_ERROR(f.Read("estimate_gain_bias", &o->estimate_gain_bias));
   NRT_RETURN_IF_ERROR(f.Read("anchor_weight", &o->anchor_weight));
   NRT_RETURN_IF_ERROR(f.Read("shape_weight", &o->shape_weight));

@@ -394,6 +394,7 @@ TEST(MeshAlign, RunBeforeACurvedRefreshStopsAtItsOwnRmsStep) {
     options.min_relative_decrease = 0.0;  // Only the step criteria.
     options.min_rms_step_px = 0.005;
     options.pre_refresh_min_rms_step_px = pre_refresh;
+    options.min_rejected_damping = 1.0;  // As the tracker's passes.
     return AlignMesh(BuildGrayPyramid(c->frame, 3), TemplateBank::Build(c->templates, 3), options, &c->mesh);
   };
   BentMeshCase settled = MakeBentMesh(), early = MakeBentMesh();
