@@ -30,6 +30,17 @@ cv::Mat GrayToFloat(const cv::Mat& gray);
 // than 16 px on a side. Fills every member.
 GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);
 
+// SampleBilinear's arithmetic for a point already known to have its 2x2 neighbourhood inside.
+inline float SampleBilinearInside(const cv::Mat& img, double x, double y) {
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0);
+  const float fy = static_cast<float>(y - y0);
+  const float* r0 = img.ptr<float>(y0) + x0;
+  const float* r1 = img.ptr<float>(y0 + 1) + x0;
+  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+}
+
 // Bilinear sample of a CV_32FC1 image at (x, y); false (and *value untouched) if the 2x2
 // neighbourhood is not inside the image.
 // The bounds test comes first, in floating point (false for NaN and for values too large for
@@ -37,13 +48,7 @@ GrayPyramid BuildGrayPyramid(const cv::Mat& gray, int num_levels);
 // targets without SSE4.1.
 inline bool SampleBilinear(const cv::Mat& img, double x, double y, float* value) {
   if (!(x >= 0.0 && y >= 0.0 && x < img.cols - 1 && y < img.rows - 1)) return false;
-  const int x0 = static_cast<int>(x);
-  const int y0 = static_cast<int>(y);
-  const float fx = static_cast<float>(x - x0);
-  const float fy = static_cast<float>(y - y0);
-  const float* r0 = img.ptr<float>(y0) + x0;
-  const float* r1 = img.ptr<float>(y0 + 1) + x0;
-  *value = (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+  *value = SampleBilinearInside(img, x, y);
   return true;
 }
 

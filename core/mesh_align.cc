@@ -490,15 +490,15 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
             bias_new[c] += delta[2 * num_vertices + 2 * c + 1];
           }
         }
-        // A step under the RMS criterion ends the level whether or not it lowers the cost (a
-        // step that small changes it by the bilinear interpolation's noise): taken without the
-        // evaluation that would only judge it, so the result's statistics are those of the
-        // position one such step before.
-        // A run that a curved refresh follows only needs to come near: the refresh runs the
-        // level again from where it ends.
+        // The RMS criterion; a run that a curved refresh follows only needs to come near, as
+        // the refresh runs the level again from where it ends.
         const double rms_tolerance = refreshes_left > 0 && l == finest
                                          ? std::max(options.min_rms_step_px, options.pre_refresh_min_rms_step_px)
                                          : options.min_rms_step_px;
+        // A step under it ends the level whether or not it lowers the cost (a step that small
+        // changes it by the bilinear interpolation's noise): taken without the evaluation that
+        // would only judge it, so the result's statistics are those of the position one such
+        // step before.
         if (rms_step / scale < rms_tolerance) {
           x.swap(x_new);
           gain.swap(gain_new);

@@ -128,18 +128,6 @@ double NccFromSums(double st, double si, double stt, double sii, double sti, int
   return vt <= 1e-12 || vi <= 1e-12 ? 0.0 : (sti - st * si / n) / std::sqrt(vt * vi);
 }
 
-// Bilinear sample of `image` at (x, y) already known to have its 2x2 neighbourhood inside:
-// SampleBilinear's arithmetic without its test.
-inline float SampleInside(const cv::Mat& image, double x, double y) {
-  const int x0 = static_cast<int>(x);
-  const int y0 = static_cast<int>(y);
-  const float fx = static_cast<float>(x - x0);
-  const float fy = static_cast<float>(y - y0);
-  const float* r0 = image.ptr<float>(y0) + x0;
-  const float* r1 = image.ptr<float>(y0 + 1) + x0;
-  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
-}
-
 }  // namespace
 
 std::vector<double> SampledNccAtShifts(const cv::Mat& image,
@@ -151,11 +139,13 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
   std::vector<double> ax(count), ay(count), t(count);
   double min_x = std::numeric_limits<double>::infinity(), max_x = -min_x, min_y = min_x, max_y = -min_x;
   double st_all = 0, stt_all = 0;  // The template's sums over every sample, in sample order.
+  bool finite = count > 0;          // A NaN position fails SampleBilinear's test alone.
   for (size_t k = 0; k < count; ++k) {
     const cv::Point2d at = WarpSample(samples[k], quad);
     ax[k] = at.x;
     ay[k] = at.y;
     t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
+    finite &= std::isfinite(at.x) && std::isfinite(at.y);
     min_x = std::min(min_x, at.x);
     max_x = std::max(max_x, at.x);
     min_y = std::min(min_y, at.y);
@@ -166,7 +156,7 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
   // Whether every sample moved by `shift` has its neighbourhood inside the image (SampleBilinear's
   // test; rounded addition is monotonic, so the extremes decide it).
   auto wholly_inside = [&](const cv::Point2d& shift) {
-    return count > 0 && min_x + shift.x >= 0.0 && min_y + shift.y >= 0.0 && max_x + shift.x < image.cols - 1 &&
+    return finite && min_x + shift.x >= 0.0 && min_y + shift.y >= 0.0 && max_x + shift.x < image.cols - 1 &&
            max_y + shift.y < image.rows - 1;
   };
   std::vector<double> ncc(shifts.size());
@@ -185,7 +175,7 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
     }
     for (size_t k = 0; k < count; ++k) {
       for (int b = 0; b < kBatch; ++b) {
-        const double v = SampleInside(image, ax[k] + sx[b], ay[k] + sy[b]);
+        const double v = SampleBilinearInside(image, ax[k] + sx[b], ay[k] + sy[b]);
         si[b] += v;
         sii[b] += v * v;
         sti[b] += t[k] * v;

@@ -93,8 +93,10 @@ TEST(TextonGeometry, NccAtShiftsIsTheNccOfTheShiftedQuad) {
   const cv::Size size(16, 16);
   const cv::Mat templ = ExtractAlignedTexton(image, quad, size);
   const std::vector<TemplateSample> samples = TemplateSamples(size);
-  // Unshifted, sub-pixel, and far enough left that most samples leave the image.
-  const std::vector<cv::Point2d> shifts = {{0, 0}, {1.3, -0.7}, {-2.25, 3.5}, {-40, 0}};
+  // Unshifted, sub-pixel, and far enough left that most samples leave the image; then more
+  // wholly inside (scored four at a time) and one with a few samples off the left edge.
+  const std::vector<cv::Point2d> shifts = {{0, 0},       {1.3, -0.7},  {-2.25, 3.5}, {-40, 0},
+                                           {0.4, 0.9},   {2.0, -1.5},  {-0.6, -1.1}, {-29.5, 0.3}};
   const std::vector<double> ncc = SampledNccAtShifts(image, templ, samples, quad, shifts);
   ASSERT_EQ(ncc.size(), shifts.size());
   // The template comes from cv::remap, whose weights are quantised to 1/32 px.
