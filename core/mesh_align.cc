@@ -213,6 +213,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   const int finest = std::min(options.finest_level, levels - 1);
   int refreshes_left =
       options.curved_warp && !mesh->neighbourhood.empty() ? options.curved_refreshes : 0;
+  bool refreshing = false;  // This run of the finest level follows a curved refresh.
   for (int l = levels - 1; l >= finest; --l) {
     const double scale = 1.0 / (1 << l);
     cv::Mat packed_here;
@@ -314,7 +315,9 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       return cost;
     };
 
-    if (options.estimate_gain_bias) {
+    // A refreshed run starts from the gain and bias the run before converged to at this level,
+    // under the robust loss; refitting them without it would only move them off.
+    if (options.estimate_gain_bias && !refreshing) {
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         for (int c = range.start; c < range.end; ++c) {
           FitGainBias(packed, weights, cell_samples(c), quad_of(x, c), &gain[c], &bias[c]);
@@ -562,6 +565,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
       if (refreshes_left > 0) {
         --refreshes_left;
         ++l;
+        refreshing = true;
       }
     }
   }
