@@ -123,17 +123,28 @@ bool FitLatticeAt(const std::vector<cv::Point>& cells,
   return true;
 }
 
+// `quads` with each texton k for which fit(k) holds placed by the whole lattice's fit (kept
+// where there is nothing to fit).
+template <typename Which>
+std::vector<Quad> FitWholeLatticeWhere(const std::vector<cv::Point>& cells,
+                                       const std::vector<Quad>& quads,
+                                       const std::vector<bool>& reliable,
+                                       const LocalMotionOptions& options,
+                                       Which fit) {
+  std::vector<Quad> out = quads;
+  for (size_t k = 0; k < cells.size(); ++k) {
+    if (fit(k)) FitLatticeAt(cells, quads, reliable, options, k, [](int, int) { return true; }, &out[k]);
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<Quad> FitLocalLattice(const std::vector<cv::Point>& cells,
                                   const std::vector<Quad>& quads,
                                   const std::vector<bool>& reliable,
                                   const LocalMotionOptions& options) {
-  std::vector<Quad> out = quads;
-  for (size_t k = 0; k < cells.size(); ++k) {
-    FitLatticeAt(cells, quads, reliable, options, k, [](int, int) { return true; }, &out[k]);
-  }
-  return out;
+  return FitWholeLatticeWhere(cells, quads, reliable, options, [](size_t) { return true; });
 }
 
 std::vector<Quad> FitOneSidedLattices(const std::vector<cv::Point>& cells,
@@ -160,11 +171,7 @@ std::vector<Quad> SeenLatticeShapes(const std::vector<cv::Point>& cells,
                                     const std::vector<Quad>& quads,
                                     const std::vector<bool>& seen,
                                     const LocalMotionOptions& options) {
-  std::vector<Quad> out = quads;
-  for (size_t k = 0; k < cells.size(); ++k) {
-    if (!seen[k]) FitLatticeAt(cells, quads, seen, options, k, [](int, int) { return true; }, &out[k]);
-  }
-  return out;
+  return FitWholeLatticeWhere(cells, quads, seen, options, [&](size_t k) { return !seen[k]; });
 }
 
 }  // namespace nrt
