@@ -21,52 +21,6 @@ Status GlobalMotionOptions::Validate() const {
   return Status::Ok();
 }
 
-namespace {
-
-
-// Zero-mean NCC of `templ` at every placement inside `search` (a rectangle of `image` that may
-// reach outside it), over the pixels that fall inside `image` only: with V the validity of the
-// padded search image, every sum is one correlation (sum T I V, sum T V, sum T^2 V, sum I V,
-// sum I^2 V, sum V). Placements with less than half the template inside get -1.
-cv::Mat MaskedZeroMeanNcc(const cv::Mat& image, const cv::Rect& search, const cv::Mat& templ) {
-  cv::Mat padded(search.size(), CV_32FC1, cv::Scalar(0));
-  cv::Mat valid(search.size(), CV_32FC1, cv::Scalar(0));
-  const cv::Rect inside = search & cv::Rect(0, 0, image.cols, image.rows);
-  if (!inside.empty()) {
-    const cv::Rect local(inside.x - search.x, inside.y - search.y, inside.width, inside.height);
-    image(inside).copyTo(padded(local));
-    valid(local).setTo(1.0f);
-  }
-  const cv::Mat ones(templ.size(), CV_32FC1, cv::Scalar(1));
-  const cv::Mat templ_sq = templ.mul(templ);
-  const cv::Mat padded_sq = padded.mul(padded);
-  cv::Mat s_ti, s_t, s_tt, s_i, s_ii, s_n;
-  cv::matchTemplate(padded, templ, s_ti, cv::TM_CCORR);
-  cv::matchTemplate(valid, templ, s_t, cv::TM_CCORR);
-  cv::matchTemplate(valid, templ_sq, s_tt, cv::TM_CCORR);
-  cv::matchTemplate(padded, ones, s_i, cv::TM_CCORR);
-  cv::matchTemplate(padded_sq, ones, s_ii, cv::TM_CCORR);
-  cv::matchTemplate(valid, ones, s_n, cv::TM_CCORR);
-  cv::Mat response(s_ti.size(), CV_32FC1);
-  const double min_count = 0.5 * templ.total();
-  for (int y = 0; y < response.rows; ++y) {
-    for (int x = 0; x < response.cols; ++x) {
-      const double count = s_n.at<float>(y, x);
-      float& out = response.at<float>(y, x);
-      out = -1.0f;
-      if (count < min_count) continue;
-      const double mt = s_t.at<float>(y, x) / count, mi = s_i.at<float>(y, x) / count;
-      const double cov = s_ti.at<float>(y, x) / count - mt * mi;
-      const double vt = s_tt.at<float>(y, x) / count - mt * mt;
-      const double vi = s_ii.at<float>(y, x) / count - mi * mi;
-      if (vt > 1e-12 && vi > 1e-12) out = static_cast<float>(cov / std::sqrt(vt * vi));
-    }
-  }
-  return response;
-}
-
-}  // namespace
-
 int GlobalMotionLevel(double texton_px, int num_levels, const GlobalMotionOptions& options) {
   int level = 0;
   while (level < options.max_level && level + 1 < num_levels &&

@@ -1,14 +1,29 @@
 #include "core/lattice_prediction.h"
 
+#include <cmath>
+
 #include <opencv2/imgproc.hpp>
 
 namespace nrt {
 
 cv::Matx33d CellHomography(const Quad& quad) {
+  // Closed form (Heckbert's square-to-quad mapping), with the corners in ring order
+  // p0 = c1 (0,0), p1 = c2 (1,0), p2 = c4 (1,1), p3 = c3 (0,1).
+  const cv::Point2d p0 = quad[0], p1 = quad[1], p2 = quad[3], p3 = quad[2];
+  const cv::Point2d s = p0 - p1 + p2 - p3;  // Zero for a parallelogram (an affine cell).
+  const cv::Point2d d1 = p1 - p2, d2 = p3 - p2;
+  const double den = d1.x * d2.y - d2.x * d1.y;
+  if (std::abs(den) > 1e-9 * (d1.dot(d1) + d2.dot(d2))) {
+    const double g = (s.x * d2.y - d2.x * s.y) / den;
+    const double h = (d1.x * s.y - s.x * d1.y) / den;
+    return cv::Matx33d(p1.x - p0.x + g * p1.x, p3.x - p0.x + h * p3.x, p0.x,
+                       p1.y - p0.y + g * p1.y, p3.y - p0.y + h * p3.y, p0.y,
+                       g, h, 1.0);
+  }
+  // c2, c4 and c3 (nearly) on a line: no homography maps the cell there; the least-squares
+  // solution is as good a prediction as any, and the aligner or the validation sorts it out.
   const cv::Point2f unit[4] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
   const cv::Point2f dst[4] = {quad[0], quad[1], quad[2], quad[3]};
-  // getPerspectiveTransform solves in double internally; float corners are enough for a
-  // prediction that the aligner refines afterwards.
   return cv::Matx33d(cv::getPerspectiveTransform(unit, dst, cv::DECOMP_SVD));
 }
 

@@ -16,6 +16,14 @@ double ParabolicPeakOffset(double left, double centre, double right);
 // where `best` is on the border or the response is flat.
 cv::Point2d SubpixelPeakOffset(const cv::Mat& response, const cv::Point& best);
 
+// Zero-mean NCC of `templ` (CV_32FC1) at every placement of it inside `search`, a rectangle of
+// `image` (CV_32FC1) that may reach outside it, over the pixels that fall inside `image` only.
+// The response is (search - templ + 1) in size, placement (0, 0) at search's corner;
+// placements with less than half the template inside the image get -1, as do flat ones. One
+// correlation does it (sum T I over the image's pixels, by DFT); every other sum is a box sum
+// of an integral image, since the image's pixels form a rectangle of the search.
+cv::Mat MaskedZeroMeanNcc(const cv::Mat& image, const cv::Rect& search, const cv::Mat& templ);
+
 // Where `patch` (CV_32FC1, odd size) best matches `gray` (CV_32FC1) with its centre within
 // `radius` px (per axis) of `centre`: the offset from `centre`. `score` gets the NCC, or -1 when
 // the maximum lies on the window's border (no peak: the match is beyond the search).

@@ -217,7 +217,14 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   CV_Assert(image.type() == CV_32FC1);
   cv::Mat map_x(size, CV_32FC1);
   cv::Mat map_y(size, CV_32FC1);
-  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  // A tracker extracts every texton at one size, frame after frame: the samples of the last
+  // size are kept per thread.
+  thread_local cv::Size samples_size(-1, -1);
+  thread_local std::vector<TemplateSample> samples;
+  if (size != samples_size) {
+    samples = TemplateSamples(size);
+    samples_size = size;
+  }
   for (size_t k = 0; k < samples.size(); ++k) {
     const TemplateSample& s = samples[k];
     cv::Point2d at = WarpSample(s, quad);

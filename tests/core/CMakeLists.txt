@@ -19,6 +19,7 @@ nrt_add_test(core_tests
     normal_equations_test.cc
     order_statistics_test.cc
     particle_filter_test.cc
+    patch_match_test.cc
     template_pca_test.cc
     texton_geometry_test.cc
     texton_kinds_test.cc

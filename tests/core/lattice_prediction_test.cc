@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace nrt {
 namespace {
 
@@ -15,6 +17,22 @@ double MaxCornerError(const Quad& a, const Quad& b) {
   double e = 0;
   for (int k = 0; k < 4; ++k) e = std::max(e, cv::norm(a[k] - b[k]));
   return e;
+}
+
+TEST(CellHomography, MapsTheUnitCellOntoTheQuad) {
+  const Quad perspective = PerspectiveCell(2, 1);
+  EXPECT_LT(MaxCornerError(QuadFromHomography(CellHomography(perspective)), perspective), 1e-9);
+  const Quad parallelogram = {cv::Point2d(10, 10), cv::Point2d(30, 14), cv::Point2d(6, 31),
+                              cv::Point2d(26, 35)};
+  const cv::Matx33d affine = CellHomography(parallelogram);
+  EXPECT_NEAR(affine(2, 0), 0.0, 1e-12);
+  EXPECT_NEAR(affine(2, 1), 0.0, 1e-12);
+  EXPECT_LT(MaxCornerError(QuadFromHomography(affine), parallelogram), 1e-9);
+  // c2, c4 and c3 on one line: no homography, but a finite matrix all the same.
+  const Quad degenerate = {cv::Point2d(0, 0), cv::Point2d(20, 0), cv::Point2d(0, 20),
+                           cv::Point2d(10, 10)};
+  const cv::Matx33d h = CellHomography(degenerate);
+  for (int k = 0; k < 9; ++k) EXPECT_TRUE(std::isfinite(h.val[k]));
 }
 
 TEST(LatticePrediction, ExtrapolatesPerspectiveLatticeExactly) {
