@@ -84,13 +84,24 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
     slots.push_back({e, edge.b, edge.a});
   }
   const int num_slots = static_cast<int>(slots.size());
-  // Messages start uniform (log 0 after normalisation up to a constant).
-  std::vector<std::vector<double>> message(num_slots), next(num_slots);
+  // Flat buffers, slot after slot: each message (log space, and as probabilities for the
+  // convergence test) at msg_at[s], sized by the receiving node's states; each message's input
+  // (the sending node's unary and other incoming messages) at pre_at[s], sized by the sender's.
+  // A range of slots is then one contiguous stretch of each, and its exponentials and logarithms
+  // are one vectorised call (cv::exp, cv::log) instead of one libm call per entry.
+  std::vector<size_t> msg_at(num_slots + 1, 0), pre_at(num_slots + 1, 0);
+  for (int s = 0; s < num_slots; ++s) {
+    msg_at[s + 1] = msg_at[s] + mrf.num_states[slots[s].to];
+    pre_at[s + 1] = pre_at[s] + mrf.num_states[slots[s].from];
+  }
+  // Messages start uniform.
+  std::vector<double> message(msg_at[num_slots]), message_p(msg_at[num_slots]);
   for (int s = 0; s < num_slots; ++s) {
     const int states = mrf.num_states[slots[s].to];
-    message[s].assign(states, -std::log(static_cast<double>(states)));
-    next[s] = message[s];
+    std::fill(message.begin() + msg_at[s], message.begin() + msg_at[s + 1], -std::log(double(states)));
+    std::fill(message_p.begin() + msg_at[s], message_p.begin() + msg_at[s + 1], 1.0 / states);
   }
+  std::vector<double> next(message.size()), next_p(message.size()), pre(pre_at[num_slots]);
   // Pairwise potentials as probabilities, each scaled by its maximum (messages are normalised,
   // so the scale drops out): a message is then one matrix-vector product, not a log-sum-exp
   // per entry.
@@ -100,66 +111,131 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       const auto& lp = mrf.edges[e].log_potential;
       const double top = *std::max_element(lp.begin(), lp.end());
       potential[e].resize(lp.size());
-      for (size_t k = 0; k < lp.size(); ++k) {
-        potential[e][k] = std::isfinite(top) ? std::exp(lp[k] - top) : 1.0;
+      if (!std::isfinite(top)) {
+        std::fill(potential[e].begin(), potential[e].end(), 1.0);
+        continue;
       }
+      for (size_t k = 0; k < lp.size(); ++k) potential[e][k] = lp[k] - top;
+      cv::Mat values(1, static_cast<int>(lp.size()), CV_64F, potential[e].data());
+      cv::exp(values, values);
     }
   });
+  // exp or log, in place, of the entries [begin, end) of `v`.
+  auto exp_of = [](std::vector<double>& v, size_t begin, size_t end) {
+    if (end <= begin) return;
+    cv::Mat m(1, static_cast<int>(end - begin), CV_64F, v.data() + begin);
+    cv::exp(m, m);
+  };
+  auto log_of = [](std::vector<double>& v, size_t begin, size_t end) {
+    if (end <= begin) return;
+    cv::Mat m(1, static_cast<int>(end - begin), CV_64F, v.data() + begin);
+    cv::log(m, m);
+  };
+  constexpr double kInf = std::numeric_limits<double>::infinity();
 
   BeliefPropagationResult result;
+  const double keep = options.damping;
   for (int it = 0; it < options.max_iterations; ++it) {
     ++result.iterations;
     std::vector<double> change(num_slots, 0.0);
     cv::parallel_for_(cv::Range(0, num_slots), [&](const cv::Range& range) {
-      std::vector<double> pre;  // log psi_i + sum of messages into i except from j.
+      // The inputs: log psi_i + the messages into i except from j, less their maximum (all 0
+      // when every state is impossible, so that the message is uniform rather than NaN).
+      for (int s = range.start; s < range.end; ++s) {
+        const Directed& d = slots[s];
+        const int si = mrf.num_states[d.from];
+        double* h = pre.data() + pre_at[s];
+        std::copy(mrf.log_unary[d.from].begin(), mrf.log_unary[d.from].end(), h);
+        for (int in : incoming[d.from]) {
+          if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
+          const double* m = message.data() + msg_at[in];
+          for (int x = 0; x < si; ++x) h[x] += m[x];
+        }
+        const double top = *std::max_element(h, h + si);
+        for (int x = 0; x < si; ++x) h[x] = std::isfinite(top) ? h[x] - top : 0.0;
+      }
+      exp_of(pre, pre_at[range.start], pre_at[range.end]);
+      // Each message: the potential times the input, normalised in the probability domain.
       for (int s = range.start; s < range.end; ++s) {
         const Directed& d = slots[s];
         const auto& edge = mrf.edges[d.edge];
         const int si = mrf.num_states[d.from];
         const int sj = mrf.num_states[d.to];
-        pre = mrf.log_unary[d.from];
-        for (int in : incoming[d.from]) {
-          if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
-          for (int x = 0; x < si; ++x) pre[x] += message[in][x];
-        }
-        const double top = *std::max_element(pre.begin(), pre.end());
-        for (int x = 0; x < si; ++x) pre[x] = std::isfinite(top) ? std::exp(pre[x] - top) : 1.0;
-        const bool from_is_a = edge.a == d.from;
+        const double* h = pre.data() + pre_at[s];
         const std::vector<double>& p = potential[d.edge];
-        std::vector<double>& out = next[s];
-        std::fill(out.begin(), out.end(), 0.0);
-        if (from_is_a) {
+        double* out_p = next_p.data() + msg_at[s];
+        std::fill(out_p, out_p + sj, 0.0);
+        if (edge.a == d.from) {
           for (int xi = 0; xi < si; ++xi) {
-            const double h = pre[xi];
             const double* row = &p[size_t(xi) * sj];
-            for (int xj = 0; xj < sj; ++xj) out[xj] += h * row[xj];
+            for (int xj = 0; xj < sj; ++xj) out_p[xj] += h[xi] * row[xj];
           }
         } else {
           for (int xj = 0; xj < sj; ++xj) {
             const double* row = &p[size_t(xj) * si];
             double sum = 0.0;
-            for (int xi = 0; xi < si; ++xi) sum += row[xi] * pre[xi];
-            out[xj] = sum;
+            for (int xi = 0; xi < si; ++xi) sum += row[xi] * h[xi];
+            out_p[xj] = sum;
           }
         }
-        for (int xj = 0; xj < sj; ++xj) {
-          out[xj] = out[xj] > 0.0 ? std::log(out[xj]) : -std::numeric_limits<double>::infinity();
+        double total = 0.0;
+        for (int xj = 0; xj < sj; ++xj) total += out_p[xj];
+        if (!(total > 0.0 && std::isfinite(total))) {
+          std::fill(out_p, out_p + sj, 1.0);  // Every state impossible: uniform, not NaN.
+          total = sj;
         }
-        NormaliseLog(&out);
-        if (options.damping > 0.0) {
+        double* out = next.data() + msg_at[s];
+        for (int xj = 0; xj < sj; ++xj) out[xj] = (out_p[xj] /= total);
+      }
+      // To log space (the log of 0 is -inf).
+      log_of(next, msg_at[range.start], msg_at[range.end]);
+      for (size_t k = msg_at[range.start]; k < msg_at[range.end]; ++k) {
+        if (!(next_p[k] > 0.0)) next[k] = -kInf;
+      }
+      if (keep > 0.0) {
+        // Damped in log space, then renormalised: the exponentials of the damped message less
+        // its maximum give both its normaliser and its probabilities.
+        std::vector<double> top(range.end - range.start);
+        for (int s = range.start; s < range.end; ++s) {
+          double* out = next.data() + msg_at[s];
+          const double* old = message.data() + msg_at[s];
+          const int sj = mrf.num_states[slots[s].to];
+          double m = -kInf;
+          for (int xj = 0; xj < sj; ++xj) m = std::max(m, out[xj] = (1.0 - keep) * out[xj] + keep * old[xj]);
+          top[s - range.start] = m;
+          double* e = next_p.data() + msg_at[s];
+          for (int xj = 0; xj < sj; ++xj) e[xj] = std::isfinite(m) ? out[xj] - m : 0.0;
+        }
+        exp_of(next_p, msg_at[range.start], msg_at[range.end]);
+        for (int s = range.start; s < range.end; ++s) {
+          double* out = next.data() + msg_at[s];
+          double* e = next_p.data() + msg_at[s];
+          const int sj = mrf.num_states[slots[s].to];
+          const double m = top[s - range.start];
+          double z = 0.0;
+          for (int xj = 0; xj < sj; ++xj) z += e[xj];
+          if (!std::isfinite(m)) {  // Every state impossible: uniform.
+            for (int xj = 0; xj < sj; ++xj) {
+              e[xj] = 1.0 / sj;
+              out[xj] = -std::log(double(sj));
+            }
+            continue;
+          }
+          const double log_z = m + std::log(z);
           for (int xj = 0; xj < sj; ++xj) {
-            out[xj] = (1.0 - options.damping) * out[xj] + options.damping * message[s][xj];
+            out[xj] -= log_z;
+            e[xj] /= z;
           }
-          NormaliseLog(&out);
         }
+      }
+      for (int s = range.start; s < range.end; ++s) {
         double c = 0.0;
-        for (int xj = 0; xj < sj; ++xj) {
-          c = std::max(c, std::abs(std::exp(out[xj]) - std::exp(message[s][xj])));
-        }
+        for (size_t k = msg_at[s]; k < msg_at[s + 1]; ++k) c = std::max(c, std::abs(next_p[k] - message_p[k]));
         change[s] = c;
       }
     });
     message.swap(next);
+    message_p.swap(next_p);
     result.max_message_change = num_slots ? *std::max_element(change.begin(), change.end()) : 0.0;
     if (result.max_message_change < options.tolerance) {
       result.converged = true;
@@ -170,7 +246,7 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
   for (int i = 0; i < n; ++i) {
     std::vector<double> b = mrf.log_unary[i];
     for (int in : incoming[i]) {
-      for (size_t x = 0; x < b.size(); ++x) b[x] += message[in][x];
+      for (size_t x = 0; x < b.size(); ++x) b[x] += message[msg_at[in] + x];
     }
     NormaliseLog(&b);
     for (double& v : b) v = std::exp(v);
