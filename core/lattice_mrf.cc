@@ -53,6 +53,28 @@ double SpringNetwork::LogPotential(const Spring& s,
   return -options_.weight * stretch * stretch * visibility_a * visibility_b;
 }
 
+void SpringNetwork::LogPotentials(const Spring& s,
+                                  const std::vector<cv::Point2d>& centres_a,
+                                  const std::vector<cv::Point2d>& centres_b,
+                                  double visibility_a,
+                                  double visibility_b,
+                                  double* out) const {
+  // LogPotential's arithmetic, in a loop over b that the compiler vectorises.
+  // Operation for operation the same, so the same values.
+  const double l = std::max(s.rest_length, 1e-6);
+  const double w = -options_.weight;
+  const size_t nb = centres_b.size();
+  for (size_t x = 0; x < centres_a.size(); ++x) {
+    const double ax = centres_a[x].x, ay = centres_a[x].y;
+    double* row = out + x * nb;
+    for (size_t y = 0; y < nb; ++y) {
+      const double dx = ax - centres_b[y].x, dy = ay - centres_b[y].y;
+      const double stretch = (std::sqrt(dx * dx + dy * dy) - l) / l;
+      row[y] = w * stretch * stretch * visibility_a * visibility_b;
+    }
+  }
+}
+
 void SpringNetwork::UpdateRestLengths(const std::vector<cv::Point2d>& centres,
                                       const std::vector<bool>& visible) {
   const double keep = std::exp(-options_.rest_decay_per_frame);

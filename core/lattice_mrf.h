@@ -59,6 +59,15 @@ class SpringNetwork {
                       double visibility_a,
                       double visibility_b) const;
 
+  // LogPotential for every pair of `centres_a` (rows) and `centres_b` (columns), row-major into
+  // `out` (centres_a.size() x centres_b.size()): an edge's table of particle pairs.
+  void LogPotentials(const Spring& s,
+                     const std::vector<cv::Point2d>& centres_a,
+                     const std::vector<cv::Point2d>& centres_b,
+                     double visibility_a,
+                     double visibility_b,
+                     double* out) const;
+
   // Eq. (14) in recursive form: l_{t+1} = (1 - e^-gamma) d_t + e^-gamma l_t, the exponentially
   // weighted mean of the measured lengths d of past frames. Only springs between two visible
   // textons learn (an occluded texton's position is a guess). `centres` and `visible` are per

@@ -142,27 +142,32 @@ struct Moments {
   int count = 0;
   double mean_t = 0, mean_i = 0, var_t = 0, var_i = 0, cov = 0;
 };
-Moments MomentsOver(const std::vector<float>& t, const std::vector<float>& i, const std::vector<char>& use) {
+// Sums of the template values t and image values i over some of the samples, in sample order.
+struct MomentSums {
+  int count = 0;
   double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
-  Moments m;
-  for (size_t k = 0; k < t.size(); ++k) {
-    if (!use[k]) continue;
-    st += t[k];
-    si += i[k];
-    stt += double(t[k]) * t[k];
-    sii += double(i[k]) * i[k];
-    sti += double(t[k]) * i[k];
-    ++m.count;
+
+  void Add(float t, float i) {
+    st += t;
+    si += i;
+    stt += double(t) * t;
+    sii += double(i) * i;
+    sti += double(t) * i;
+    ++count;
   }
-  if (m.count == 0) return m;
-  const double n = m.count;
-  m.mean_t = st / n;
-  m.mean_i = si / n;
-  m.var_t = stt / n - m.mean_t * m.mean_t;
-  m.var_i = sii / n - m.mean_i * m.mean_i;
-  m.cov = sti / n - m.mean_t * m.mean_i;
-  return m;
-}
+  Moments Finish() const {
+    Moments m;
+    m.count = count;
+    if (count == 0) return m;
+    const double n = count;
+    m.mean_t = st / n;
+    m.mean_i = si / n;
+    m.var_t = stt / n - m.mean_t * m.mean_t;
+    m.var_i = sii / n - m.mean_i * m.mean_i;
+    m.cov = sti / n - m.mean_t * m.mean_i;
+    return m;
+  }
+};
 
 Appearance MeasureAppearance(const cv::Mat& image,
                              const cv::Mat& templ,
@@ -175,10 +180,31 @@ Appearance MeasureAppearance(const cv::Mat& image,
   thread_local std::vector<char> use;
   t_values.clear();
   i_values.clear();
-  VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
-    t_values.push_back(static_cast<float>(t));
-    i_values.push_back(static_cast<float>(v));
-  });
+  // A warped sample is a convex combination of the corners: with the corners' bounding box
+  // inside the image, so is every sample's bilinear neighbourhood, and the test per sample
+  // (VisitWarpedSamples') can go. The same values either way.
+  double x_lo = quad[0].x, x_hi = quad[0].x, y_lo = quad[0].y, y_hi = quad[0].y;
+  for (const cv::Point2d& c : quad) {
+    x_lo = std::min(x_lo, c.x);
+    x_hi = std::max(x_hi, c.x);
+    y_lo = std::min(y_lo, c.y);
+    y_hi = std::max(y_hi, c.y);
+  }
+  if (x_lo >= 0.0 && y_lo >= 0.0 && x_hi < image.cols - 1 && y_hi < image.rows - 1) {
+    t_values.resize(samples.size());
+    i_values.resize(samples.size());
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const TemplateSample& sm = samples[k];
+      const cv::Point2d at = WarpSample(sm, quad);
+      t_values[k] = templ.at<float>(static_cast<int>(sm.v), static_cast<int>(sm.u));
+      i_values[k] = SampleBilinearInside(image, at.x, at.y);
+    }
+  } else {
+    VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
+      t_values.push_back(static_cast<float>(t));
+      i_values.push_back(static_cast<float>(v));
+    });
+  }
   Appearance a;
   const size_t n = t_values.size();
   a.inside_fraction = samples.empty() ? 0.0 : double(n) / samples.size();
@@ -186,26 +212,31 @@ Appearance MeasureAppearance(const cv::Mat& image,
   use.assign(n, 1);
   abs_r.resize(n);
   double gain = 1.0, bias = 0.0;
+  // The moments over the samples `use` marks; each round's are summed as it marks them.
+  MomentSums sums;
+  for (size_t k = 0; k < n; ++k) sums.Add(t_values[k], i_values[k]);
+  Moments mo = sums.Finish();
   for (int round = 0; round < 3; ++round) {
-    const Moments mo = MomentsOver(t_values, i_values, use);
     if (mo.count < 4) break;
     gain = mo.var_t > 1e-9 ? std::clamp(mo.cov / mo.var_t, 0.05, 20.0) : 1.0;
     bias = mo.mean_i - gain * mo.mean_t;
     for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
     // Keep the better half for the next fit: robust to up to half the texton occluded.
     const float median = KthSmallestNonNegative(abs_r.data(), n, n / 2);
-    for (size_t k = 0; k < n; ++k) use[k] = abs_r[k] <= median ? 1 : 0;
+    sums = MomentSums();
+    for (size_t k = 0; k < n; ++k) {
+      use[k] = abs_r[k] <= median ? 1 : 0;
+      if (use[k]) sums.Add(t_values[k], i_values[k]);
+    }
+    mo = sums.Finish();
     a.scale = 1.4826 * median;
   }
   // A smooth occluder "explains" any template with a near-zero gain and its mean: the residual
   // test alone would call it seen. The template's structure must be there: the correlation of
   // template and image over the better half of the samples (the seen part of a partly occluded
-  // texton) must reach min_correlation.
-  {
-    const Moments mo = MomentsOver(t_values, i_values, use);
-    a.correlation = mo.var_t > 1e-12 && mo.var_i > 1e-12 ? mo.cov / std::sqrt(mo.var_t * mo.var_i) : 0.0;
-    if (a.correlation < options.min_correlation) return a;  // Nothing of the texton is seen.
-  }
+  // texton) must reach min_correlation. `mo` is over that half.
+  a.correlation = mo.var_t > 1e-12 && mo.var_i > 1e-12 ? mo.cov / std::sqrt(mo.var_t * mo.var_i) : 0.0;
+  if (a.correlation < options.min_correlation) return a;  // Nothing of the texton is seen.
   const double scale = std::clamp(a.scale, options.min_residual_scale,
                                   std::max(options.min_residual_scale, scale_cap));
   const double threshold = options.inlier_sigmas * scale;
@@ -561,12 +592,8 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
         edge.log_potential.resize(size_t(np) * np);
         const double va = s.textons[sp.a].visibility;
         const double vb = s.textons[sp.b].visibility;
-        for (int x = 0; x < np; ++x) {
-          for (int y = 0; y < np; ++y) {
-            edge.log_potential[size_t(x) * np + y] = springs.LogPotential(
-                sp, particle_centre[sp.a][x], particle_centre[sp.b][y], va, vb);
-          }
-        }
+        springs.LogPotentials(sp, particle_centre[sp.a], particle_centre[sp.b], va, vb,
+                              edge.log_potential.data());
       }
     });
     if (n > 0) {

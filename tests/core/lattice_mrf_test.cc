@@ -59,6 +59,21 @@ TEST(LatticeMrf, SpringPotentialIsZeroAtRestAndWeightedByVisibility) {
   EXPECT_NEAR(net.LogPotential(s, {5, 5}, {20, 5}, 0.5, 1), -2.0 * 0.25 * 0.5, 1e-12);
 }
 
+TEST(LatticeMrf, PotentialTableIsThePotentialOfEveryPair) {
+  const Lattice lattice = GridLattice(2, 1, 10);
+  SpringNetwork net(lattice, SpringOptions());
+  const auto& s = net.springs()[0];
+  const std::vector<cv::Point2d> a = {{5, 5}, {4, 7}, {6.5, 3}};
+  const std::vector<cv::Point2d> b = {{15, 5}, {21, 5}, {14, 9}, {9, 4}};
+  std::vector<double> table(a.size() * b.size());
+  net.LogPotentials(s, a, b, 0.7, 0.9, table.data());
+  for (size_t x = 0; x < a.size(); ++x) {
+    for (size_t y = 0; y < b.size(); ++y) {
+      EXPECT_NEAR(table[x * b.size() + y], net.LogPotential(s, a[x], b[y], 0.7, 0.9), 1e-12);
+    }
+  }
+}
+
 TEST(LatticeMrf, VisibilityFollowsEq8) {
   const Quad ref = {cv::Point2d(0, 0), {10, 0}, {0, 10}, {10, 10}};
   EXPECT_DOUBLE_EQ(GeometricVisibility(ref, ref, VisibilityOptions()), 1.0);
