@@ -2,9 +2,36 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/bilinear_avx2.h"
 #include "core/check.h"
 
 namespace nrt {
+
+#ifdef NRT_HAVE_AVX2_BILINEAR
+namespace {
+
+__attribute__((target("avx2"))) size_t SampleBilinearInsideAvx2(const cv::Mat& img, const double* x,
+                                                                const double* y, size_t n, float* out) {
+  const float* base = img.ptr<float>(0);
+  const int stride = static_cast<int>(img.step1());
+  size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    _mm_storeu_ps(out + k, BilinearInside4(base, stride, _mm256_loadu_pd(x + k), _mm256_loadu_pd(y + k)));
+  }
+  return k;
+}
+
+}  // namespace
+#endif
+
+void SampleBilinearInsideMany(const cv::Mat& img, const double* x, const double* y, size_t n, float* out) {
+  size_t k = 0;
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  // Offsets into the image as 32-bit lanes.
+  if (ProcessorHasAvx2() && img.total() < (size_t(1) << 30)) k = SampleBilinearInsideAvx2(img, x, y, n, out);
+#endif
+  for (; k < n; ++k) out[k] = SampleBilinearInside(img, x[k], y[k]);
+}
 
 cv::Mat GrayToFloat(const cv::Mat& gray) {
   if (gray.depth() != CV_8U) return gray;

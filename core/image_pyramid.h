@@ -41,6 +41,10 @@ inline float SampleBilinearInside(const cv::Mat& img, double x, double y) {
   return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
 }
 
+// SampleBilinearInside at n points (x[k], y[k]) into out[k], the same values; four at a time
+// where the processor has AVX2.
+void SampleBilinearInsideMany(const cv::Mat& img, const double* x, const double* y, size_t n, float* out);
+
 // Bilinear sample of a CV_32FC1 image at (x, y); false (and *value untouched) if the 2x2
 // neighbourhood is not inside the image.
 // The bounds test comes first, in floating point (false for NaN and for values too large for

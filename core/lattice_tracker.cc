@@ -147,13 +147,18 @@ struct MomentSums {
   int count = 0;
   double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
 
-  void Add(float t, float i) {
-    st += t;
-    si += i;
-    stt += double(t) * t;
-    sii += double(i) * i;
-    sti += double(t) * i;
-    ++count;
+  void Add(float t, float i) { AddIf(true, t, i); }
+  void AddIf(bool keep, float t, float i) {
+    // A product, not a select, so that the compiler does not branch on a coin toss. (A sum
+    // plus a zero of either sign is the sum.)
+    const double m = keep;
+    const double td = t * m, id = i * m;
+    st += td;
+    si += id;
+    stt += td * td;
+    sii += id * id;
+    sti += td * id;
+    count += keep;
   }
   Moments Finish() const {
     Moments m;
@@ -177,7 +182,6 @@ Appearance MeasureAppearance(const cv::Mat& image,
                              const OcclusionOptions& options) {
   // Scratch reused across calls on the same thread (this runs for every texton, twice a frame).
   thread_local std::vector<float> t_values, i_values, abs_r;
-  thread_local std::vector<char> use;
   t_values.clear();
   i_values.clear();
   // A warped sample is a convex combination of the corners: with the corners' bounding box
@@ -191,14 +195,19 @@ Appearance MeasureAppearance(const cv::Mat& image,
     y_hi = std::max(y_hi, c.y);
   }
   if (x_lo >= 0.0 && y_lo >= 0.0 && x_hi < image.cols - 1 && y_hi < image.rows - 1) {
+    thread_local std::vector<double> xs, ys;
     t_values.resize(samples.size());
     i_values.resize(samples.size());
+    xs.resize(samples.size());
+    ys.resize(samples.size());
     for (size_t k = 0; k < samples.size(); ++k) {
       const TemplateSample& sm = samples[k];
       const cv::Point2d at = WarpSample(sm, quad);
       t_values[k] = templ.at<float>(static_cast<int>(sm.v), static_cast<int>(sm.u));
-      i_values[k] = SampleBilinearInside(image, at.x, at.y);
+      xs[k] = at.x;
+      ys[k] = at.y;
     }
+    SampleBilinearInsideMany(image, xs.data(), ys.data(), samples.size(), i_values.data());
   } else {
     VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
       t_values.push_back(static_cast<float>(t));
@@ -209,24 +218,28 @@ Appearance MeasureAppearance(const cv::Mat& image,
   const size_t n = t_values.size();
   a.inside_fraction = samples.empty() ? 0.0 : double(n) / samples.size();
   if (n < 8) return a;
-  use.assign(n, 1);
   abs_r.resize(n);
+  // Plain pointers: stores through them cannot alias the vectors themselves.
+  const float* tv = t_values.data();
+  const float* iv = i_values.data();
+  float* r = abs_r.data();
   double gain = 1.0, bias = 0.0;
-  // The moments over the samples `use` marks; each round's are summed as it marks them.
+  // The moments over the samples the last round kept (all at first), summed as it marks them:
+  // a sample not kept adds zeros, which leaves the sums as they were, without a branch.
   MomentSums sums;
-  for (size_t k = 0; k < n; ++k) sums.Add(t_values[k], i_values[k]);
+  for (size_t k = 0; k < n; ++k) sums.Add(tv[k], iv[k]);
   Moments mo = sums.Finish();
   for (int round = 0; round < 3; ++round) {
     if (mo.count < 4) break;
     gain = mo.var_t > 1e-9 ? std::clamp(mo.cov / mo.var_t, 0.05, 20.0) : 1.0;
     bias = mo.mean_i - gain * mo.mean_t;
-    for (size_t k = 0; k < n; ++k) abs_r[k] = std::abs(gain * t_values[k] + bias - i_values[k]);
+    for (size_t k = 0; k < n; ++k) r[k] = static_cast<float>(std::abs(gain * tv[k] + bias - iv[k]));
     // Keep the better half for the next fit: robust to up to half the texton occluded.
-    const float median = KthSmallestNonNegative(abs_r.data(), n, n / 2);
+    const float median = KthSmallestNonNegative(r, n, n / 2);
     sums = MomentSums();
     for (size_t k = 0; k < n; ++k) {
-      use[k] = abs_r[k] <= median ? 1 : 0;
-      if (use[k]) sums.Add(t_values[k], i_values[k]);
+      const bool keep = r[k] <= median;
+      sums.AddIf(keep, tv[k], iv[k]);
     }
     mo = sums.Finish();
     a.scale = 1.4826 * median;

@@ -6,10 +6,7 @@
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define NRT_HAVE_AVX2_NCC 1
-#include <immintrin.h>
-#endif
+#include "core/bilinear_avx2.h"
 
 namespace nrt {
 
@@ -148,43 +145,21 @@ void ShiftedSumsScalar(const cv::Mat& image, const double* ax, const double* ay,
   }
 }
 
-#ifdef NRT_HAVE_AVX2_NCC
-// The same with the four shifts in the lanes of a vector: the same operations in the same order
-// (no FMA), so the same sums bit for bit.
+#ifdef NRT_HAVE_AVX2_BILINEAR
+// The same with the four shifts in the lanes of a vector (BilinearInside4): the same sums bit
+// for bit.
 __attribute__((target("avx2"))) void ShiftedSumsAvx2(const cv::Mat& image, const double* ax,
                                                      const double* ay, const double* t, size_t count,
                                                      const double sx[4], const double sy[4],
                                                      double si[4], double sii[4], double sti[4]) {
   const float* base = image.ptr<float>(0);
   const int stride = static_cast<int>(image.step1());
-  const __m128i vstride = _mm_set1_epi32(stride);
   const __m256d shift_x = _mm256_loadu_pd(sx), shift_y = _mm256_loadu_pd(sy);
-  const __m128 one = _mm_set1_ps(1.0f);
   __m256d s_i = _mm256_loadu_pd(si), s_ii = _mm256_loadu_pd(sii), s_ti = _mm256_loadu_pd(sti);
   for (size_t k = 0; k < count; ++k) {
     const __m256d x = _mm256_add_pd(_mm256_set1_pd(ax[k]), shift_x);
     const __m256d y = _mm256_add_pd(_mm256_set1_pd(ay[k]), shift_y);
-    const __m128i x0 = _mm256_cvttpd_epi32(x), y0 = _mm256_cvttpd_epi32(y);
-    const __m128 fx = _mm256_cvtpd_ps(_mm256_sub_pd(x, _mm256_cvtepi32_pd(x0)));
-    const __m128 fy = _mm256_cvtpd_ps(_mm256_sub_pd(y, _mm256_cvtepi32_pd(y0)));
-    alignas(16) int at[4];
-    _mm_store_si128(reinterpret_cast<__m128i*>(at), _mm_add_epi32(_mm_mullo_epi32(y0, vstride), x0));
-    // Each lane's two texels of a row are one 8-byte load; two lanes' pairs then make a vector,
-    // unzipped into the left and right texels (cheaper here than four gathers).
-    auto pairs = [&](int row, int a, int b) {
-      const __m128 lo = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(base + at[a] + row));
-      return _mm_loadh_pi(lo, reinterpret_cast<const __m64*>(base + at[b] + row));
-    };
-    const __m128 row0_01 = pairs(0, 0, 1), row0_23 = pairs(0, 2, 3);
-    const __m128 row1_01 = pairs(stride, 0, 1), row1_23 = pairs(stride, 2, 3);
-    const __m128 r00 = _mm_shuffle_ps(row0_01, row0_23, _MM_SHUFFLE(2, 0, 2, 0));
-    const __m128 r01 = _mm_shuffle_ps(row0_01, row0_23, _MM_SHUFFLE(3, 1, 3, 1));
-    const __m128 r10 = _mm_shuffle_ps(row1_01, row1_23, _MM_SHUFFLE(2, 0, 2, 0));
-    const __m128 r11 = _mm_shuffle_ps(row1_01, row1_23, _MM_SHUFFLE(3, 1, 3, 1));
-    const __m128 gx = _mm_sub_ps(one, fx), gy = _mm_sub_ps(one, fy);
-    const __m128 top = _mm_add_ps(_mm_mul_ps(gx, r00), _mm_mul_ps(fx, r01));
-    const __m128 bottom = _mm_add_ps(_mm_mul_ps(gx, r10), _mm_mul_ps(fx, r11));
-    const __m256d v = _mm256_cvtps_pd(_mm_add_ps(_mm_mul_ps(gy, top), _mm_mul_ps(fy, bottom)));
+    const __m256d v = _mm256_cvtps_pd(BilinearInside4(base, stride, x, y));
     s_i = _mm256_add_pd(s_i, v);
     s_ii = _mm256_add_pd(s_ii, _mm256_mul_pd(v, v));
     s_ti = _mm256_add_pd(s_ti, _mm256_mul_pd(_mm256_set1_pd(t[k]), v));
@@ -193,19 +168,14 @@ __attribute__((target("avx2"))) void ShiftedSumsAvx2(const cv::Mat& image, const
   _mm256_storeu_pd(sii, s_ii);
   _mm256_storeu_pd(sti, s_ti);
 }
-
-bool CpuHasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has;
-}
 #endif
 
 void ShiftedSums(const cv::Mat& image, const double* ax, const double* ay, const double* t,
                  size_t count, const double sx[4], const double sy[4], double si[4], double sii[4],
                  double sti[4]) {
-#ifdef NRT_HAVE_AVX2_NCC
+#ifdef NRT_HAVE_AVX2_BILINEAR
   // Offsets into the image as 32-bit lanes.
-  if (CpuHasAvx2() && image.total() < (size_t(1) << 30)) {
+  if (ProcessorHasAvx2() && image.total() < (size_t(1) << 30)) {
     ShiftedSumsAvx2(image, ax, ay, t, count, sx, sy, si, sii, sti);
     return;
   }

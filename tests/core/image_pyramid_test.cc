@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <vector>
 
 namespace nrt {
 namespace {
@@ -33,6 +34,24 @@ TEST(ImagePyramid, SampleBilinearInterpolatesInsideAndRefusesTheRest) {
   EXPECT_FALSE(SampleWithGradient(img, zero, zero, nan, 1.0, &v, &gx, &gy));
   ASSERT_TRUE(SampleWithGradient(img, img, img, 1.25, 2.5, &v, &gx, &gy));
   EXPECT_FLOAT_EQ(gx, 262.5f);
+}
+
+TEST(ImagePyramid, SampleBilinearInsideManyGivesSampleBilinearInsidesValues) {
+  cv::Mat img(30, 41, CV_32FC1);
+  cv::RNG rng(3);
+  rng.fill(img, cv::RNG::UNIFORM, 0.0, 1.0);
+  // A region of interest: rows that are not contiguous with their neighbours' ends.
+  const cv::Mat roi = img(cv::Rect(3, 2, 35, 25));
+  std::vector<double> x, y;
+  for (int k = 0; k < 103; ++k) {  // Not a multiple of four: the last ones one by one.
+    x.push_back(rng.uniform(0.0, roi.cols - 1.0 - 1e-9));
+    y.push_back(rng.uniform(0.0, roi.rows - 1.0 - 1e-9));
+  }
+  x[5] = 0.0;
+  y[5] = roi.rows - 1.0 - 1e-12;
+  std::vector<float> out(x.size(), -1.0f);
+  SampleBilinearInsideMany(roi, x.data(), y.data(), x.size(), out.data());
+  for (size_t k = 0; k < x.size(); ++k) EXPECT_EQ(out[k], SampleBilinearInside(roi, x[k], y[k])) << k;
 }
 
 }  // namespace
