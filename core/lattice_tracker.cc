@@ -766,7 +766,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const double v_geom = GeometricVisibility(refined.textons[k].quad, geometry_reference[k], o.visibility);
     if (v_geom < kVisibleThreshold) v = std::min(v, v_geom);
     visibility[k] = v;
-    if (a.inlier_fraction > kWellSeenFraction) {
+    // The references of a well-seen texton, seen in this frame or the last. One hidden in both
+    // can fit an occluder's edge with all its samples, at the occluder's gain, half out from
+    // under it (occluder, texton (7, -3) at frame 47: inliers 1.0, gain 0.37, visibility 0.42
+    // and 0.498); taking that gain held it hidden for the next five frames as a gain jump.
+    if (a.inlier_fraction > kWellSeenFraction &&
+        (v >= kVisibleThreshold || t.visibility >= kVisibleThreshold)) {
       t.typical_scale = 0.9 * t.typical_scale + 0.1 * std::max(a.scale, o.occlusion.min_residual_scale);
       t.reference_gain = a.gain;
     }
