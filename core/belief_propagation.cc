@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <opencv2/core.hpp>
 
@@ -120,119 +121,131 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       cv::exp(values, values);
     }
   });
-  // exp or log, in place, of the entries [begin, end) of `v`.
-  auto exp_of = [](std::vector<double>& v, size_t begin, size_t end) {
-    if (end <= begin) return;
-    cv::Mat m(1, static_cast<int>(end - begin), CV_64F, v.data() + begin);
-    cv::exp(m, m);
+  // exp or log, in place, of every entry of `v`, in fixed blocks: OpenCV's vector code and its
+  // scalar tail round differently, so each entry must fall in the same call whatever the
+  // number of threads, for the result not to depend on it.
+  auto in_blocks = [](std::vector<double>& v, bool exp) {
+    constexpr size_t kBlock = 1024;
+    const int blocks = static_cast<int>((v.size() + kBlock - 1) / kBlock);
+    cv::parallel_for_(cv::Range(0, blocks), [&](const cv::Range& r) {
+      for (int k = r.start; k < r.end; ++k) {
+        const size_t begin = k * kBlock, end = std::min(v.size(), begin + kBlock);
+        cv::Mat m(1, static_cast<int>(end - begin), CV_64F, v.data() + begin);
+        if (exp) {
+          cv::exp(m, m);
+        } else {
+          cv::log(m, m);
+        }
+      }
+    });
   };
-  auto log_of = [](std::vector<double>& v, size_t begin, size_t end) {
-    if (end <= begin) return;
-    cv::Mat m(1, static_cast<int>(end - begin), CV_64F, v.data() + begin);
-    cv::log(m, m);
+  auto each_slot = [&](const std::function<void(int)>& f) {
+    cv::parallel_for_(cv::Range(0, num_slots), [&](const cv::Range& r) {
+      for (int s = r.start; s < r.end; ++s) f(s);
+    });
   };
   constexpr double kInf = std::numeric_limits<double>::infinity();
 
   BeliefPropagationResult result;
   const double keep = options.damping;
+  std::vector<double> change(num_slots), top(num_slots);
   for (int it = 0; it < options.max_iterations; ++it) {
     ++result.iterations;
-    std::vector<double> change(num_slots, 0.0);
-    cv::parallel_for_(cv::Range(0, num_slots), [&](const cv::Range& range) {
-      // The inputs: log psi_i + the messages into i except from j, less their maximum (all 0
-      // when every state is impossible, so that the message is uniform rather than NaN).
-      for (int s = range.start; s < range.end; ++s) {
-        const Directed& d = slots[s];
-        const int si = mrf.num_states[d.from];
-        double* h = pre.data() + pre_at[s];
-        std::copy(mrf.log_unary[d.from].begin(), mrf.log_unary[d.from].end(), h);
-        for (int in : incoming[d.from]) {
-          if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
-          const double* m = message.data() + msg_at[in];
-          for (int x = 0; x < si; ++x) h[x] += m[x];
-        }
-        const double top = *std::max_element(h, h + si);
-        for (int x = 0; x < si; ++x) h[x] = std::isfinite(top) ? h[x] - top : 0.0;
+    // The inputs: log psi_i + the messages into i except from j, less their maximum (all 0
+    // when every state is impossible, so that the message is uniform rather than NaN).
+    each_slot([&](int s) {
+      const Directed& d = slots[s];
+      const int si = mrf.num_states[d.from];
+      double* h = pre.data() + pre_at[s];
+      std::copy(mrf.log_unary[d.from].begin(), mrf.log_unary[d.from].end(), h);
+      for (int in : incoming[d.from]) {
+        if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
+        const double* m = message.data() + msg_at[in];
+        for (int x = 0; x < si; ++x) h[x] += m[x];
       }
-      exp_of(pre, pre_at[range.start], pre_at[range.end]);
-      // Each message: the potential times the input, normalised in the probability domain.
-      for (int s = range.start; s < range.end; ++s) {
-        const Directed& d = slots[s];
-        const auto& edge = mrf.edges[d.edge];
-        const int si = mrf.num_states[d.from];
-        const int sj = mrf.num_states[d.to];
-        const double* h = pre.data() + pre_at[s];
-        const std::vector<double>& p = potential[d.edge];
-        double* out_p = next_p.data() + msg_at[s];
-        std::fill(out_p, out_p + sj, 0.0);
-        if (edge.a == d.from) {
-          for (int xi = 0; xi < si; ++xi) {
-            const double* row = &p[size_t(xi) * sj];
-            for (int xj = 0; xj < sj; ++xj) out_p[xj] += h[xi] * row[xj];
-          }
-        } else {
-          for (int xj = 0; xj < sj; ++xj) {
-            const double* row = &p[size_t(xj) * si];
-            double sum = 0.0;
-            for (int xi = 0; xi < si; ++xi) sum += row[xi] * h[xi];
-            out_p[xj] = sum;
-          }
+      const double m = *std::max_element(h, h + si);
+      for (int x = 0; x < si; ++x) h[x] = std::isfinite(m) ? h[x] - m : 0.0;
+    });
+    in_blocks(pre, true);
+    // Each message: the potential times the input, normalised in the probability domain.
+    each_slot([&](int s) {
+      const Directed& d = slots[s];
+      const auto& edge = mrf.edges[d.edge];
+      const int si = mrf.num_states[d.from];
+      const int sj = mrf.num_states[d.to];
+      const double* h = pre.data() + pre_at[s];
+      const std::vector<double>& p = potential[d.edge];
+      double* out_p = next_p.data() + msg_at[s];
+      std::fill(out_p, out_p + sj, 0.0);
+      if (edge.a == d.from) {
+        for (int xi = 0; xi < si; ++xi) {
+          const double* row = &p[size_t(xi) * sj];
+          for (int xj = 0; xj < sj; ++xj) out_p[xj] += h[xi] * row[xj];
         }
-        double total = 0.0;
-        for (int xj = 0; xj < sj; ++xj) total += out_p[xj];
-        if (!(total > 0.0 && std::isfinite(total))) {
-          std::fill(out_p, out_p + sj, 1.0);  // Every state impossible: uniform, not NaN.
-          total = sj;
+      } else {
+        for (int xj = 0; xj < sj; ++xj) {
+          const double* row = &p[size_t(xj) * si];
+          double sum = 0.0;
+          for (int xi = 0; xi < si; ++xi) sum += row[xi] * h[xi];
+          out_p[xj] = sum;
         }
+      }
+      double total = 0.0;
+      for (int xj = 0; xj < sj; ++xj) total += out_p[xj];
+      if (!(total > 0.0 && std::isfinite(total))) {
+        std::fill(out_p, out_p + sj, 1.0);  // Every state impossible: uniform, not NaN.
+        total = sj;
+      }
+      double* out = next.data() + msg_at[s];
+      for (int xj = 0; xj < sj; ++xj) out[xj] = (out_p[xj] /= total);
+    });
+    // To log space (the log of 0 is -inf).
+    in_blocks(next, false);
+    each_slot([&](int s) {
+      double* out = next.data() + msg_at[s];
+      double* e = next_p.data() + msg_at[s];
+      const int sj = mrf.num_states[slots[s].to];
+      for (int xj = 0; xj < sj; ++xj) {
+        if (!(e[xj] > 0.0)) out[xj] = -kInf;
+      }
+      if (!(keep > 0.0)) return;
+      // Damped in log space, then renormalised: the exponentials of the damped message less
+      // its maximum give both its normaliser and its probabilities.
+      const double* old = message.data() + msg_at[s];
+      double m = -kInf;
+      for (int xj = 0; xj < sj; ++xj) m = std::max(m, out[xj] = (1.0 - keep) * out[xj] + keep * old[xj]);
+      top[s] = m;
+      for (int xj = 0; xj < sj; ++xj) e[xj] = std::isfinite(m) ? out[xj] - m : 0.0;
+    });
+    if (keep > 0.0) {
+      in_blocks(next_p, true);
+      each_slot([&](int s) {
         double* out = next.data() + msg_at[s];
-        for (int xj = 0; xj < sj; ++xj) out[xj] = (out_p[xj] /= total);
-      }
-      // To log space (the log of 0 is -inf).
-      log_of(next, msg_at[range.start], msg_at[range.end]);
-      for (size_t k = msg_at[range.start]; k < msg_at[range.end]; ++k) {
-        if (!(next_p[k] > 0.0)) next[k] = -kInf;
-      }
-      if (keep > 0.0) {
-        // Damped in log space, then renormalised: the exponentials of the damped message less
-        // its maximum give both its normaliser and its probabilities.
-        std::vector<double> top(range.end - range.start);
-        for (int s = range.start; s < range.end; ++s) {
-          double* out = next.data() + msg_at[s];
-          const double* old = message.data() + msg_at[s];
-          const int sj = mrf.num_states[slots[s].to];
-          double m = -kInf;
-          for (int xj = 0; xj < sj; ++xj) m = std::max(m, out[xj] = (1.0 - keep) * out[xj] + keep * old[xj]);
-          top[s - range.start] = m;
-          double* e = next_p.data() + msg_at[s];
-          for (int xj = 0; xj < sj; ++xj) e[xj] = std::isfinite(m) ? out[xj] - m : 0.0;
-        }
-        exp_of(next_p, msg_at[range.start], msg_at[range.end]);
-        for (int s = range.start; s < range.end; ++s) {
-          double* out = next.data() + msg_at[s];
-          double* e = next_p.data() + msg_at[s];
-          const int sj = mrf.num_states[slots[s].to];
-          const double m = top[s - range.start];
-          double z = 0.0;
-          for (int xj = 0; xj < sj; ++xj) z += e[xj];
-          if (!std::isfinite(m)) {  // Every state impossible: uniform.
-            for (int xj = 0; xj < sj; ++xj) {
-              e[xj] = 1.0 / sj;
-              out[xj] = -std::log(double(sj));
-            }
-            continue;
-          }
-          const double log_z = m + std::log(z);
+        double* e = next_p.data() + msg_at[s];
+        const int sj = mrf.num_states[slots[s].to];
+        const double m = top[s];
+        if (!std::isfinite(m)) {  // Every state impossible: uniform.
           for (int xj = 0; xj < sj; ++xj) {
-            out[xj] -= log_z;
-            e[xj] /= z;
+            e[xj] = 1.0 / sj;
+            out[xj] = -std::log(double(sj));
           }
+          return;
         }
+        double z = 0.0;
+        for (int xj = 0; xj < sj; ++xj) z += e[xj];
+        const double log_z = m + std::log(z);
+        for (int xj = 0; xj < sj; ++xj) {
+          out[xj] -= log_z;
+          e[xj] /= z;
+        }
+      });
+    }
+    each_slot([&](int s) {
+      double c = 0.0;
+      for (size_t k = msg_at[s]; k < msg_at[s + 1]; ++k) {
+        c = std::max(c, std::abs(next_p[k] - message_p[k]));
       }
-      for (int s = range.start; s < range.end; ++s) {
-        double c = 0.0;
-        for (size_t k = msg_at[s]; k < msg_at[s + 1]; ++k) c = std::max(c, std::abs(next_p[k] - message_p[k]));
-        change[s] = c;
-      }
+      change[s] = c;
     });
     message.swap(next);
     message_p.swap(next_p);

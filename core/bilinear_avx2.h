@@ -23,7 +23,8 @@ __attribute__((target("avx2"))) inline __m128 BilinearInside4(const float* base,
   const __m128 fx = _mm256_cvtpd_ps(_mm256_sub_pd(x, _mm256_cvtepi32_pd(x0)));
   const __m128 fy = _mm256_cvtpd_ps(_mm256_sub_pd(y, _mm256_cvtepi32_pd(y0)));
   alignas(16) int at[4];
-  _mm_store_si128(reinterpret_cast<__m128i*>(at), _mm_add_epi32(_mm_mullo_epi32(y0, _mm_set1_epi32(stride)), x0));
+  const __m128i offsets = _mm_add_epi32(_mm_mullo_epi32(y0, _mm_set1_epi32(stride)), x0);
+  _mm_store_si128(reinterpret_cast<__m128i*>(at), offsets);
   // Each lane's two texels of a row are one 8-byte load; two lanes' pairs then make a vector,
   // unzipped into the left and right texels (cheaper here than four gathers).
   auto pairs = [&](int row, int a, int b) {

@@ -75,6 +75,7 @@ GlobalMotion EstimateGlobalMotion(const cv::Mat& previous,
   cv::warpAffine(previous, templ, in_region, region.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                  cv::BORDER_REPLICATE);
   const cv::Mat response = MaskedZeroMeanNcc(current, search, templ);
+  if (response.empty()) return result;
   cv::Point best;
   double peak = 0.0;
   cv::minMaxLoc(response, nullptr, &peak, nullptr, &best);

@@ -28,7 +28,9 @@ void SampleBilinearInsideMany(const cv::Mat& img, const double* x, const double*
   size_t k = 0;
 #ifdef NRT_HAVE_AVX2_BILINEAR
   // Offsets into the image as 32-bit lanes.
-  if (ProcessorHasAvx2() && img.total() < (size_t(1) << 30)) k = SampleBilinearInsideAvx2(img, x, y, n, out);
+  if (ProcessorHasAvx2() && size_t(img.rows) * img.step1() < (size_t(1) << 30)) {
+    k = SampleBilinearInsideAvx2(img, x, y, n, out);
+  }
 #endif
   for (; k < n; ++k) out[k] = SampleBilinearInside(img, x[k], y[k]);
 }

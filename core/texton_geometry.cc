@@ -175,7 +175,7 @@ void ShiftedSums(const cv::Mat& image, const double* ax, const double* ay, const
                  double sti[4]) {
 #ifdef NRT_HAVE_AVX2_BILINEAR
   // Offsets into the image as 32-bit lanes.
-  if (ProcessorHasAvx2() && image.total() < (size_t(1) << 30)) {
+  if (ProcessorHasAvx2() && size_t(image.rows) * image.step1() < (size_t(1) << 30)) {
     ShiftedSumsAvx2(image, ax, ay, t, count, sx, sy, si, sii, sti);
     return;
   }

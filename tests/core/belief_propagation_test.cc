@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <opencv2/core.hpp>
 #include <random>
 
 namespace nrt {
@@ -94,6 +96,46 @@ TEST(BeliefPropagation, NeighbourEvidenceResolvesAnAmbiguousNode) {
   mrf.edges.push_back(e);
   const BeliefPropagationResult r = RunBeliefPropagation(mrf, BeliefPropagationOptions());
   EXPECT_GT(r.belief[1][0], 0.9);
+}
+
+TEST(BeliefPropagation, BeliefsDoNotDependOnTheNumberOfThreads) {
+  // A loopy grid of 12 x 10 nodes with 7 states each (not a multiple of any vector width), so
+  // that the messages' exponentials would fall differently into vector and scalar code if the
+  // split between threads decided it.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  PairwiseMrf mrf;
+  const int w = 12, h = 10, states = 7;
+  mrf.num_states.assign(w * h, states);
+  for (int k = 0; k < w * h; ++k) {
+    std::vector<double> unary(states);
+    for (double& v : unary) v = u(rng);
+    mrf.log_unary.push_back(unary);
+  }
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      for (auto [dx, dy] : {std::pair{1, 0}, {0, 1}}) {
+        if (x + dx >= w || y + dy >= h) continue;
+        PairwiseMrf::Edge e;
+        e.a = y * w + x;
+        e.b = (y + dy) * w + x + dx;
+        e.log_potential.resize(states * states);
+        for (double& v : e.log_potential) v = u(rng);
+        mrf.edges.push_back(e);
+      }
+    }
+  }
+  const int threads_before = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const BeliefPropagationResult one = RunBeliefPropagation(mrf, BeliefPropagationOptions());
+  cv::setNumThreads(4);
+  const BeliefPropagationResult four = RunBeliefPropagation(mrf, BeliefPropagationOptions());
+  cv::setNumThreads(threads_before);
+  ASSERT_EQ(one.iterations, four.iterations);
+  for (int k = 0; k < w * h; ++k) {
+    ASSERT_EQ(one.belief[k].size(), four.belief[k].size());
+    EXPECT_EQ(std::memcmp(one.belief[k].data(), four.belief[k].data(), states * sizeof(double)), 0) << k;
+  }
 }
 
 }  // namespace
