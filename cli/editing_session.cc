@@ -212,7 +212,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     if (path.empty()) continue;
     if (Status s = CheckWritableOutput(path); !s.ok()) return Fail(tool, AsIo(s));
   }
-  if (flags.threads > 0) cv::setNumThreads(flags.threads);
+  SetWorkerThreads(flags.threads);
   const bool quiet = flags.quiet || flags.json;
 
   // Probe the input for its size first, so a mismatched lattice fails before any work.

@@ -130,7 +130,7 @@ int Main(int argc, char** argv) {
     const Status writable = CheckWritableOutput(path);
     if (!writable.ok()) return Fail(kTool, Status(StatusCode::kIoError, writable.message()));
   }
-  if (threads > 0) cv::setNumThreads(threads);
+  SetWorkerThreads(threads);
 
   auto opened = OpenFrameSource(input);
   if (!opened.ok()) return Fail(kTool, Status(StatusCode::kIoError, opened.status().message()));

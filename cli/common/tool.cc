@@ -10,6 +10,8 @@
 #include <sstream>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "core/atomic_file.h"
 
 namespace nrt::cli {
@@ -155,6 +157,11 @@ std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int 
     return kExitUsage;
   }
   return std::nullopt;
+}
+
+void SetWorkerThreads(int requested) {
+  if (requested <= 0) return;
+  cv::setNumThreads(std::min(requested, std::max(1, cv::getNumberOfCPUs())));
 }
 
 const char* VersionString() { return "nrt 0.1.0"; }

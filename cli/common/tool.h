@@ -65,6 +65,11 @@ class ProgressReporter {
 // installs RemoveTemporariesOnSignals (core/atomic_file.h): every tool calls this before work.
 std::optional<int> ParseCommandLine(CLI::App& app, const std::string& tool, int argc, char** argv);
 
+// Applies a --threads request (> 0) to OpenCV's pool; 0 leaves it at all cores. A request
+// beyond the cores the process may run on is clamped to them: more threads would only wait
+// their turn, and the TBB backend prints a warning of its own about them.
+void SetWorkerThreads(int requested);
+
 // The version string printed by --version.
 const char* VersionString();
 

@@ -421,6 +421,18 @@ TEST_F(EditingToolErrors, NeitherLatticeNorTexton) {
   ExpectFailure(Tool("nrt-replace") + " " + Video() + " --texture " + texture_, 2, "--lattice");
 }
 
+// More threads asked for than there are cores: the tool runs on the cores it has, with nothing
+// on stderr about it (OpenCV's TBB backend warned once per process).
+TEST_F(EditingTools, MoreThreadsThanCoresRunQuietly) {
+  testing::TempDir d;
+  const std::string out = d.File("track.json"), log = d.File("stderr.txt");
+  ASSERT_EQ(Shell(Tool("nrt-track") + " " + Video() + " --lattice " + Gt() + " --threads 256 -q -o " + out, log), 0);
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text, "");
+  EXPECT_TRUE(fs::exists(out));
+}
+
 // nrt-track --lattice: tracks from a given first lattice (here the shot's exact one), keeping
 // its textons where they are in the first frame.
 TEST_F(EditingTools, TrackStartsFromALatticeFile) {
