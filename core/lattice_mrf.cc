@@ -59,8 +59,8 @@ void SpringNetwork::LogPotentials(const Spring& s,
                                   double visibility_a,
                                   double visibility_b,
                                   double* out) const {
-  // LogPotential's arithmetic, in a loop over b that the compiler vectorises.
-  // Operation for operation the same, so the same values.
+  // LogPotential's arithmetic operation for operation (so the same values), in a loop over b
+  // that the compiler can vectorise.
   const double l = std::max(s.rest_length, 1e-6);
   const double w = -options_.weight;
   const size_t nb = centres_b.size();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -184,35 +185,42 @@ Appearance MeasureAppearance(const cv::Mat& image,
   thread_local std::vector<float> t_values, i_values, abs_r;
   t_values.clear();
   i_values.clear();
-  // A warped sample is a convex combination of the corners: with the corners' bounding box
-  // inside the image, so is every sample's bilinear neighbourhood, and the test per sample
-  // (VisitWarpedSamples') can go. The same values either way.
-  double x_lo = quad[0].x, x_hi = quad[0].x, y_lo = quad[0].y, y_hi = quad[0].y;
-  for (const cv::Point2d& c : quad) {
-    x_lo = std::min(x_lo, c.x);
-    x_hi = std::max(x_hi, c.x);
-    y_lo = std::min(y_lo, c.y);
-    y_hi = std::max(y_hi, c.y);
+  // The warped samples' bounding box decides whether every sample's bilinear neighbourhood is
+  // inside the image (SampleBilinear's test; a NaN position fails it); if so, the test per
+  // sample can go. The same values either way.
+  thread_local std::vector<double> xs, ys;
+  const size_t count = samples.size();
+  t_values.resize(count);
+  xs.resize(count);
+  ys.resize(count);
+  double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo, y_lo = x_lo, y_hi = -x_lo;
+  bool finite = true;
+  for (size_t k = 0; k < count; ++k) {
+    const TemplateSample& sm = samples[k];
+    const cv::Point2d at = WarpSample(sm, quad);
+    t_values[k] = templ.at<float>(static_cast<int>(sm.v), static_cast<int>(sm.u));
+    xs[k] = at.x;
+    ys[k] = at.y;
+    finite &= std::isfinite(at.x) && std::isfinite(at.y);
+    x_lo = std::min(x_lo, at.x);
+    x_hi = std::max(x_hi, at.x);
+    y_lo = std::min(y_lo, at.y);
+    y_hi = std::max(y_hi, at.y);
   }
-  if (x_lo >= 0.0 && y_lo >= 0.0 && x_hi < image.cols - 1 && y_hi < image.rows - 1) {
-    thread_local std::vector<double> xs, ys;
-    t_values.resize(samples.size());
-    i_values.resize(samples.size());
-    xs.resize(samples.size());
-    ys.resize(samples.size());
-    for (size_t k = 0; k < samples.size(); ++k) {
-      const TemplateSample& sm = samples[k];
-      const cv::Point2d at = WarpSample(sm, quad);
-      t_values[k] = templ.at<float>(static_cast<int>(sm.v), static_cast<int>(sm.u));
-      xs[k] = at.x;
-      ys[k] = at.y;
-    }
-    SampleBilinearInsideMany(image, xs.data(), ys.data(), samples.size(), i_values.data());
+  if (finite && x_lo >= 0.0 && y_lo >= 0.0 && x_hi < image.cols - 1 && y_hi < image.rows - 1) {
+    i_values.resize(count);
+    SampleBilinearInsideMany(image, xs.data(), ys.data(), count, i_values.data());
   } else {
-    VisitWarpedSamples(image, templ, samples, quad, [&](double t, double v) {
-      t_values.push_back(static_cast<float>(t));
-      i_values.push_back(static_cast<float>(v));
-    });
+    // The samples inside, in sample order (VisitWarpedSamples' selection).
+    size_t m = 0;
+    for (size_t k = 0; k < count; ++k) {
+      float value = 0.0f;
+      if (!SampleBilinear(image, xs[k], ys[k], &value)) continue;
+      t_values[m] = t_values[k];
+      i_values.push_back(value);
+      ++m;
+    }
+    t_values.resize(m);
   }
   Appearance a;
   const size_t n = t_values.size();
