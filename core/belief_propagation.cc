@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 #include <opencv2/core.hpp>
 
@@ -139,7 +138,7 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       }
     });
   };
-  auto each_slot = [&](const std::function<void(int)>& f) {
+  auto each_slot = [&](auto&& f) {
     cv::parallel_for_(cv::Range(0, num_slots), [&](const cv::Range& r) {
       for (int s = r.start; s < r.end; ++s) f(s);
     });

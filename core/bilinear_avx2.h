@@ -7,12 +7,21 @@
 #define NRT_HAVE_AVX2_BILINEAR 1
 #include <immintrin.h>
 
+#include <cstddef>
+#include <opencv2/core.hpp>
+
 namespace nrt {
 
 // Whether the processor runs AVX2.
 inline bool ProcessorHasAvx2() {
   static const bool has = __builtin_cpu_supports("avx2");
   return has;
+}
+
+// Whether the AVX2 kernels may sample `img` (CV_32FC1): the processor runs them, and every
+// texel's offset fits their 32-bit lanes.
+inline bool CanSampleAvx2(const cv::Mat& img) {
+  return ProcessorHasAvx2() && size_t(img.rows) * img.step1() < (size_t(1) << 30);
 }
 
 // The samples at (x[l], y[l]) of the CV_32FC1 image whose first texel is `base`, `stride` floats

@@ -111,6 +111,29 @@ std::vector<CorrectionWeights> CurvedWarpCorrection(const std::vector<TemplateSa
   return out;
 }
 
+CorrectionMatrix ToCorrectionMatrix(const std::vector<CorrectionWeights>& gamma) {
+  CorrectionMatrix m(static_cast<int>(gamma.size()), 16);
+  for (size_t k = 0; k < gamma.size(); ++k) {
+    for (int j = 0; j < 16; ++j) m(static_cast<int>(k), j) = gamma[k][j];
+  }
+  return m;
+}
+
+Eigen::MatrixXd CorrectionOffsets(const CorrectionMatrix& gamma,
+                                  const TextonMesh& mesh,
+                                  const std::vector<int>& cells,
+                                  const std::vector<cv::Point2d>& vertices) {
+  Eigen::Matrix<double, 16, Eigen::Dynamic> control(16, 2 * cells.size());
+  for (size_t m = 0; m < cells.size(); ++m) {
+    const ControlPoints g = CellControlPoints(mesh, cells[m], vertices);
+    for (int j = 0; j < 16; ++j) {
+      control(j, 2 * m) = g[j].x;
+      control(j, 2 * m + 1) = g[j].y;
+    }
+  }
+  return gamma * control;
+}
+
 std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
                                            const TextonMesh& mesh,
                                            cv::Size size,
@@ -118,18 +141,27 @@ std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
                                            std::vector<cv::Mat>* valid) {
   NRT_CHECK(image.type() == CV_32FC1);
   const std::vector<TemplateSample> samples = TemplateSamples(size);
-  const std::vector<CorrectionWeights> gamma =
-      curved ? CurvedWarpCorrection(samples, size) : std::vector<CorrectionWeights>();
+  const CorrectionMatrix gamma =
+      curved ? ToCorrectionMatrix(CurvedWarpCorrection(samples, size)) : CorrectionMatrix();
   const int num_cells = static_cast<int>(mesh.cells.size());
   std::vector<cv::Mat> out(num_cells);
   if (valid) valid->assign(num_cells, cv::Mat());
   cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
+    std::vector<int> bent;  // The range's cells with the curved warp, and their offsets.
+    for (int c = range.start; c < range.end && curved; ++c) {
+      if (HasCurvedWarp(mesh, c)) bent.push_back(c);
+    }
+    const Eigen::MatrixXd bent_offsets =
+        bent.empty() ? Eigen::MatrixXd() : CorrectionOffsets(gamma, mesh, bent, mesh.vertices);
     std::vector<cv::Point2d> offsets(samples.size());
+    size_t m = 0;
     for (int c = range.start; c < range.end; ++c) {
-      const bool here = curved && HasCurvedWarp(mesh, c);
+      const bool here = m < bent.size() && bent[m] == c;
       if (here) {
-        const ControlPoints g = CellControlPoints(mesh, c, mesh.vertices);
-        for (size_t n = 0; n < samples.size(); ++n) offsets[n] = CorrectionOffset(gamma[n], g);
+        for (size_t n = 0; n < samples.size(); ++n) {
+          offsets[n] = {bent_offsets(n, 2 * m), bent_offsets(n, 2 * m + 1)};
+        }
+        ++m;
       }
       out[c] = ExtractAlignedTexton(image, mesh.Quad(c), size, valid ? &(*valid)[c] : nullptr,
                                     here ? offsets.data() : nullptr);

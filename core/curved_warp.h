@@ -26,6 +26,7 @@
 // W_curved(p) = W(p) + sum_k gamma_k(p) G_k, with G the 16 control points.
 #pragma once
 
+#include <Eigen/Dense>
 #include <array>
 #include <vector>
 
@@ -64,6 +65,18 @@ inline cv::Point2d CorrectionOffset(const CorrectionWeights& gamma, const Contro
   }
   return {x, y};
 }
+
+// gamma_k of every sample as the rows of a matrix, for CorrectionOffsets.
+using CorrectionMatrix = Eigen::Matrix<double, Eigen::Dynamic, 16, Eigen::RowMajor>;
+CorrectionMatrix ToCorrectionMatrix(const std::vector<CorrectionWeights>& gamma);
+
+// CorrectionOffset of every sample for each of `cells` of `mesh` at `vertices`, as one matrix
+// product (samples x 16) x (16 x 2 cells), which Eigen vectorises: columns 2m and 2m + 1 are
+// cell cells[m]'s x and y offsets, a row per sample.
+Eigen::MatrixXd CorrectionOffsets(const CorrectionMatrix& gamma,
+                                  const TextonMesh& mesh,
+                                  const std::vector<int>& cells,
+                                  const std::vector<cv::Point2d>& vertices);
 
 // The aligned texton of every cell of `mesh` (w x h CV_32FC1, bilinear, 0 outside `image`,
 // CV_32FC1 input), with the curved warp where the cell has it (HasCurvedWarp) or, with

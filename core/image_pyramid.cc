@@ -27,8 +27,7 @@ __attribute__((target("avx2"))) size_t SampleBilinearInsideAvx2(const cv::Mat& i
 void SampleBilinearInsideMany(const cv::Mat& img, const double* x, const double* y, size_t n, float* out) {
   size_t k = 0;
 #ifdef NRT_HAVE_AVX2_BILINEAR
-  // Offsets into the image as 32-bit lanes.
-  if (ProcessorHasAvx2() && size_t(img.rows) * img.step1() < (size_t(1) << 30)) {
+  if (CanSampleAvx2(img)) {
     k = SampleBilinearInsideAvx2(img, x, y, n, out);
   }
 #endif

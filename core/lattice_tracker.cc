@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -185,42 +184,23 @@ Appearance MeasureAppearance(const cv::Mat& image,
   thread_local std::vector<float> t_values, i_values, abs_r;
   t_values.clear();
   i_values.clear();
-  // The warped samples' bounding box decides whether every sample's bilinear neighbourhood is
-  // inside the image (SampleBilinear's test; a NaN position fails it); if so, the test per
-  // sample can go. The same values either way.
-  thread_local std::vector<double> xs, ys;
+  // Where every sample's bilinear neighbourhood is inside the image, the test per sample can
+  // go (the same values either way).
+  thread_local WarpedSamples w;
+  w.Warp(templ, samples, quad);
   const size_t count = samples.size();
-  t_values.resize(count);
-  xs.resize(count);
-  ys.resize(count);
-  double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo, y_lo = x_lo, y_hi = -x_lo;
-  bool finite = true;
-  for (size_t k = 0; k < count; ++k) {
-    const TemplateSample& sm = samples[k];
-    const cv::Point2d at = WarpSample(sm, quad);
-    t_values[k] = templ.at<float>(static_cast<int>(sm.v), static_cast<int>(sm.u));
-    xs[k] = at.x;
-    ys[k] = at.y;
-    finite &= std::isfinite(at.x) && std::isfinite(at.y);
-    x_lo = std::min(x_lo, at.x);
-    x_hi = std::max(x_hi, at.x);
-    y_lo = std::min(y_lo, at.y);
-    y_hi = std::max(y_hi, at.y);
-  }
-  if (finite && x_lo >= 0.0 && y_lo >= 0.0 && x_hi < image.cols - 1 && y_hi < image.rows - 1) {
+  if (w.InsideAt(image)) {
+    t_values = w.t;
     i_values.resize(count);
-    SampleBilinearInsideMany(image, xs.data(), ys.data(), count, i_values.data());
+    SampleBilinearInsideMany(image, w.x.data(), w.y.data(), count, i_values.data());
   } else {
     // The samples inside, in sample order (VisitWarpedSamples' selection).
-    size_t m = 0;
     for (size_t k = 0; k < count; ++k) {
       float value = 0.0f;
-      if (!SampleBilinear(image, xs[k], ys[k], &value)) continue;
-      t_values[m] = t_values[k];
+      if (!SampleBilinear(image, w.x[k], w.y[k], &value)) continue;
+      t_values.push_back(w.t[k]);
       i_values.push_back(value);
-      ++m;
     }
-    t_values.resize(m);
   }
   Appearance a;
   const size_t n = t_values.size();

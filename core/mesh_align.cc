@@ -262,30 +262,15 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     // under a pixel.
     std::vector<std::vector<float>> offset_x(num_cells), offset_y(num_cells);
     if (curved) {
-      // Every sample's offset is CorrectionOffset(gamma_k, the cell's control points): for a
-      // range of cells at once, one matrix product (samples x 16) x (16 x 2 cells), which Eigen
-      // vectorises.
-      const std::vector<CorrectionWeights> gamma = CurvedWarpCorrection(samples, tsize);
+      const CorrectionMatrix gamma = ToCorrectionMatrix(CurvedWarpCorrection(samples, tsize));
       const int num_samples = static_cast<int>(samples.size());
-      Eigen::Matrix<double, Eigen::Dynamic, 16, Eigen::RowMajor> gamma_matrix(num_samples, 16);
-      for (int k = 0; k < num_samples; ++k) {
-        for (int j = 0; j < 16; ++j) gamma_matrix(k, j) = gamma[k][j];
-      }
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
         std::vector<int> cells;
         for (int c = range.start; c < range.end; ++c) {
           if (HasCurvedWarp(*mesh, c)) cells.push_back(c);
         }
         if (cells.empty()) return;
-        Eigen::Matrix<double, 16, Eigen::Dynamic> control(16, 2 * cells.size());
-        for (size_t m = 0; m < cells.size(); ++m) {
-          const ControlPoints g = CellControlPoints(*mesh, cells[m], x);
-          for (int j = 0; j < 16; ++j) {
-            control(j, 2 * m) = g[j].x;
-            control(j, 2 * m + 1) = g[j].y;
-          }
-        }
-        const Eigen::MatrixXd offsets = gamma_matrix * control;
+        const Eigen::MatrixXd offsets = CorrectionOffsets(gamma, *mesh, cells, x);
         for (size_t m = 0; m < cells.size(); ++m) {
           const int c = cells[m];
           offset_x[c].assign(weights.padded, 0.0f);

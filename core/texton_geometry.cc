@@ -121,6 +121,29 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
   return samples;
 }
 
+void WarpedSamples::Warp(const cv::Mat& templ,
+                         const std::vector<TemplateSample>& samples,
+                         const std::array<cv::Point2d, 4>& quad) {
+  const size_t count = samples.size();
+  x.resize(count);
+  y.resize(count);
+  t.resize(count);
+  min_x = min_y = std::numeric_limits<double>::infinity();
+  max_x = max_y = -min_x;
+  finite = count > 0;
+  for (size_t k = 0; k < count; ++k) {
+    const cv::Point2d at = WarpSample(samples[k], quad);
+    x[k] = at.x;
+    y[k] = at.y;
+    t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
+    finite &= std::isfinite(at.x) && std::isfinite(at.y);
+    min_x = std::min(min_x, at.x);
+    max_x = std::max(max_x, at.x);
+    min_y = std::min(min_y, at.y);
+    max_y = std::max(max_y, at.y);
+  }
+}
+
 namespace {
 
 // The NCC from the five sums over n samples.
@@ -132,7 +155,7 @@ double NccFromSums(double st, double si, double stt, double sii, double sti, int
 
 // The image's sums for four shifts at once (si, sii, sti of SampledNccAtShifts), every sample's
 // bilinear neighbourhood inside the image: SampleBilinearInside for each, in sample order.
-void ShiftedSumsScalar(const cv::Mat& image, const double* ax, const double* ay, const double* t,
+void ShiftedSumsScalar(const cv::Mat& image, const double* ax, const double* ay, const float* t,
                        size_t count, const double sx[4], const double sy[4], double si[4],
                        double sii[4], double sti[4]) {
   for (size_t k = 0; k < count; ++k) {
@@ -149,7 +172,7 @@ void ShiftedSumsScalar(const cv::Mat& image, const double* ax, const double* ay,
 // The same with the four shifts in the lanes of a vector (BilinearInside4): the same sums bit
 // for bit.
 __attribute__((target("avx2"))) void ShiftedSumsAvx2(const cv::Mat& image, const double* ax,
-                                                     const double* ay, const double* t, size_t count,
+                                                     const double* ay, const float* t, size_t count,
                                                      const double sx[4], const double sy[4],
                                                      double si[4], double sii[4], double sti[4]) {
   const float* base = image.ptr<float>(0);
@@ -170,12 +193,11 @@ __attribute__((target("avx2"))) void ShiftedSumsAvx2(const cv::Mat& image, const
 }
 #endif
 
-void ShiftedSums(const cv::Mat& image, const double* ax, const double* ay, const double* t,
+void ShiftedSums(const cv::Mat& image, const double* ax, const double* ay, const float* t,
                  size_t count, const double sx[4], const double sy[4], double si[4], double sii[4],
                  double sti[4]) {
 #ifdef NRT_HAVE_AVX2_BILINEAR
-  // Offsets into the image as 32-bit lanes.
-  if (ProcessorHasAvx2() && size_t(image.rows) * image.step1() < (size_t(1) << 30)) {
+  if (CanSampleAvx2(image)) {
     ShiftedSumsAvx2(image, ax, ay, t, count, sx, sy, si, sii, sti);
     return;
   }
@@ -191,29 +213,16 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
                                        const std::array<cv::Point2d, 4>& quad,
                                        const std::vector<cv::Point2d>& shifts) {
   const size_t count = samples.size();
-  std::vector<double> ax(count), ay(count), t(count);
-  double min_x = std::numeric_limits<double>::infinity(), max_x = -min_x, min_y = min_x, max_y = -min_x;
+  thread_local WarpedSamples w;
+  w.Warp(templ, samples, quad);
+  const double* ax = w.x.data();
+  const double* ay = w.y.data();
+  const float* t = w.t.data();
   double st_all = 0, stt_all = 0;  // The template's sums over every sample, in sample order.
-  bool finite = count > 0;          // A NaN position fails SampleBilinear's test alone.
   for (size_t k = 0; k < count; ++k) {
-    const cv::Point2d at = WarpSample(samples[k], quad);
-    ax[k] = at.x;
-    ay[k] = at.y;
-    t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
-    finite &= std::isfinite(at.x) && std::isfinite(at.y);
-    min_x = std::min(min_x, at.x);
-    max_x = std::max(max_x, at.x);
-    min_y = std::min(min_y, at.y);
-    max_y = std::max(max_y, at.y);
     st_all += t[k];
-    stt_all += t[k] * t[k];
+    stt_all += double(t[k]) * t[k];
   }
-  // Whether every sample moved by `shift` has its neighbourhood inside the image (SampleBilinear's
-  // test; rounded addition is monotonic, so the extremes decide it).
-  auto wholly_inside = [&](const cv::Point2d& shift) {
-    return finite && min_x + shift.x >= 0.0 && min_y + shift.y >= 0.0 && max_x + shift.x < image.cols - 1 &&
-           max_y + shift.y < image.rows - 1;
-  };
   std::vector<double> ncc(shifts.size());
   size_t p = 0;
   // Four shifts wholly inside at a time: each with its own sums, in sample order as below (the
@@ -221,14 +230,14 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
   constexpr int kBatch = 4;  // ShiftedSums' width.
   std::vector<size_t> batch;
   std::vector<size_t> rest;
-  for (size_t q = 0; q < shifts.size(); ++q) (wholly_inside(shifts[q]) ? batch : rest).push_back(q);
+  for (size_t q = 0; q < shifts.size(); ++q) (w.InsideAt(image, shifts[q]) ? batch : rest).push_back(q);
   for (; p + kBatch <= batch.size(); p += kBatch) {
     double sx[kBatch], sy[kBatch], si[kBatch] = {}, sii[kBatch] = {}, sti[kBatch] = {};
     for (int b = 0; b < kBatch; ++b) {
       sx[b] = shifts[batch[p + b]].x;
       sy[b] = shifts[batch[p + b]].y;
     }
-    ShiftedSums(image, ax.data(), ay.data(), t.data(), count, sx, sy, si, sii, sti);
+    ShiftedSums(image, ax, ay, t, count, sx, sy, si, sii, sti);
     for (int b = 0; b < kBatch; ++b) {
       ncc[batch[p + b]] = NccFromSums(st_all, si[b], stt_all, sii[b], sti[b], static_cast<int>(count));
     }
@@ -243,7 +252,7 @@ std::vector<double> SampledNccAtShifts(const cv::Mat& image,
       const double v = value;
       st += t[k];
       si += v;
-      stt += t[k] * t[k];
+      stt += double(t[k]) * t[k];
       sii += v * v;
       sti += t[k] * v;
       ++n;

@@ -83,6 +83,24 @@ int VisitWarpedSamples(const cv::Mat& image,
 // diagonal belong to triangle 0. Computed once per template size.
 std::vector<TemplateSample> TemplateSamples(cv::Size template_size);
 
+// A template's samples warped into an image by a quad: each one's position and template
+// value, in sample order, and the positions' bounding box.
+struct WarpedSamples {
+  std::vector<double> x, y;
+  std::vector<float> t;
+  double min_x = 0, max_x = 0, min_y = 0, max_y = 0;
+  bool finite = false;  // Every position is a number (NaN fails SampleBilinear's test alone).
+
+  // Warps `samples` of `templ` (CV_32FC1) by `quad`, reusing the vectors' storage.
+  void Warp(const cv::Mat& templ, const std::vector<TemplateSample>& samples, const std::array<cv::Point2d, 4>& quad);
+  // Whether every sample moved by `shift` has its bilinear neighbourhood inside `image`
+  // (SampleBilinear's test: rounded addition is monotonic, so the extremes decide it).
+  bool InsideAt(const cv::Mat& image, const cv::Point2d& shift = cv::Point2d(0, 0)) const {
+    return finite && min_x + shift.x >= 0.0 && min_y + shift.y >= 0.0 && max_x + shift.x < image.cols - 1 &&
+           max_y + shift.y < image.rows - 1;
+  }
+};
+
 // Samples `image` (CV_32FC1) at the warped template positions: the aligned texton, w x h
 // CV_32FC1, bilinear; samples outside the image are 0 and get 0 in `valid` (CV_8U, optional).
 // `offset`, when given, moves each sample of TemplateSamples(template_size), in its order.
