@@ -624,6 +624,36 @@ void ComputeDeformationField(const LatticeSurface& surface,
       std::vector<cv::Point>& filled = band_filled[band];
       overlaps.clear();
       filled.clear();
+      bool needs_sampling = false;  // Whether a facet left a pixel's coverage to the samples.
+      // The pixels that are not the common case (a texton's facet over a free pixel): a
+      // continuation's, or one another facet owns. Whether triangle t takes pixel (x, y) of row
+      // fc, ab; the other layers it finds go to `overlaps`.
+      auto claim_contested = [&](const Triangle& tri, int t, int x, int y, const cv::Vec2f& here, const int* fc,
+                                 const cv::Vec2f* ab) __attribute__((noinline)) {
+        if (tri.continuation) {
+          // Over a pixel a tracked cell's facet owns (a texton's own, or an earlier
+          // continuation, which belongs to its seen texton or its folded neighbour) it is
+          // offered as another layer; the first continuation over a pixel no tracked texton
+          // covers owns it.
+          if (fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0) {
+            if (LatticeDistance(here, ab[x]) > kContinuationApart) overlaps.push_back({x, y, t, here});
+            return false;
+          }
+          filled.emplace_back(x, y);
+        }
+        if (fc[x] >= 0) {
+          // Another layer of the surface here, unless the two map alike (a shared edge). Only
+          // a seen texton's: one the lattice calls hidden is not what the frame shows (the
+          // sheet under a fold), and it would only cost the choice its time.
+          const bool layer = LatticeDistance(here, ab[x]) > kLayerApart;
+          if (tri.priority < facets[fc[x]].priority) {
+            if (layer && seen_cell(tri.cell)) overlaps.push_back({x, y, t, here});
+            return false;
+          }
+          if (layer && seen_cell(facets[fc[x]].cell)) overlaps.push_back({x, y, fc[x], ab[x]});
+        }
+        return true;
+      };
       for (int t : bins[band]) {
         const Triangle& tri = triangles[t];
         const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
@@ -634,7 +664,8 @@ void ComputeDeformationField(const LatticeSurface& surface,
         const int x1 = std::min(size.width - 1, static_cast<int>(std::floor(xmax)));
         const int y0 = std::max(row0, static_cast<int>(std::ceil(ymin)));
         const int y1 = std::min(row1 - 1, static_cast<int>(std::floor(ymax)));
-        const float prio = tri.priority;
+        const float coverage = owner_coverage[t];
+        const bool continuation = tri.continuation;
         constexpr double kEps = -1e-7;
         // Along a row the three barycentric weights are linear in x: l = p + q x. The span where
         // all are >= kEps, widened by a pixel against rounding, bounds the pixels to test.
@@ -644,9 +675,9 @@ void ComputeDeformationField(const LatticeSurface& surface,
         auto reciprocal = [](double q) { return std::abs(q) < 1e-12 ? 0.0 : 1.0 / q; };
         const double r1 = reciprocal(q1), r2 = reciprocal(q2), r3 = reciprocal(q3);
         for (int y = y0; y <= y1; ++y) {
-          cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-          int* fc = field.facet.ptr<int>(y);
-          float* cov = field.coverage.ptr<float>(y);
+          cv::Vec2f* __restrict ab = field.ab.ptr<cv::Vec2f>(y);
+          int* __restrict fc = field.facet.ptr<int>(y);
+          float* __restrict cov = field.coverage.ptr<float>(y);
           const double p1 = -A.x * q1 - (y - A.y) * double(C.x - A.x) * inv;
           const double p2 = -A.x * q2 + (y - A.y) * double(B.x - A.x) * inv;
           double lo = x0, hi = x1;
@@ -672,56 +703,52 @@ void ComputeDeformationField(const LatticeSurface& surface,
           clip(p2, q2, r2);
           clip(1 - p1 - p2, q3, r3);
           if (empty || !(lo <= hi + 2)) continue;
-          const int xs = std::max(x0, static_cast<int>(std::floor(lo)) - 1);
-          const int xe = std::min(x1, static_cast<int>(std::ceil(hi)) + 1);
+          // lo and hi now lie within a few pixels of [x0, x1]: the integer roundings are exact.
+          const int xs = std::max(x0, FloorToInt(lo) - 1);
+          const int xe = std::min(x1, CeilToInt(hi) + 1);
           // Pixel centres more than kSurePx inside the span pass the weights' test: their
           // weights clear kEps by at least 1e-6 kSurePx, far above the rounding of p + q x.
           constexpr double kSurePx = 1e-3;
-          const int sure_lo = sure ? static_cast<int>(std::ceil(lo + kSurePx)) : std::numeric_limits<int>::max();
-          const int sure_hi = sure ? static_cast<int>(std::floor(hi - kSurePx)) : std::numeric_limits<int>::min();
+          const int sure_lo = sure ? CeilToInt(lo + kSurePx) : xe + 1;
+          const int sure_hi = sure ? FloorToInt(hi - kSurePx) : xe;
           // (a, b) is affine in x along the row too.
           const double pa = A.a + p1 * (B.a - A.a) + p2 * (C.a - A.a), qa = q1 * (B.a - A.a) + q2 * (C.a - A.a);
           const double pb = A.b + p1 * (B.b - A.b) + p2 * (C.b - A.b), qb = q1 * (B.b - A.b) + q2 * (C.b - A.b);
-          for (int x = xs; x <= xe; ++x) {
-            // Barycentric weights of B and C; inside when all three are >= 0.
-            if (x < sure_lo || x > sure_hi) {
-              const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
-              if (l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps) continue;
-            }
+          // Barycentric weights of B and C; inside when all three are >= kEps.
+          auto inside = [&](int x) {
+            const double l1 = p1 + q1 * x, l2 = p2 + q2 * x;
+            return !(l1 < kEps || l2 < kEps || 1 - l1 - l2 < kEps);
+          };
+          int row_lo = std::numeric_limits<int>::max(), row_hi = std::numeric_limits<int>::min();
+          // A pixel centre inside the triangle. Everything it reads is local (the row's pointers
+          // are not stored through elsewhere), so the common case stays in registers.
+          auto visit = [&](int x) __attribute__((always_inline)) {
             const cv::Vec2f here(static_cast<float>(pa + qa * x), static_cast<float>(pb + qb * x));
-            if (tri.continuation) {
-              // Over a pixel a tracked cell's facet owns (a texton's own, or an earlier
-              // continuation, which belongs to its seen texton or its folded neighbour) it is
-              // offered as another layer; the first continuation over a pixel no tracked texton
-              // covers owns it.
-              if (fc[x] >= 0 && cells[facets[fc[x]].cell].texton >= 0) {
-                if (LatticeDistance(here, ab[x]) > kContinuationApart) overlaps.push_back({x, y, t, here});
-                continue;
-              }
-              filled.emplace_back(x, y);
-            }
-            if (fc[x] >= 0) {
-              // Another layer of the surface here, unless the two map alike (a shared edge). Only
-              // a seen texton's: one the lattice calls hidden is not what the frame shows (the
-              // sheet under a fold), and it would only cost the choice its time.
-              const bool layer = LatticeDistance(here, ab[x]) > kLayerApart;
-              if (prio < facets[fc[x]].priority) {
-                if (layer && seen_cell(tri.cell)) overlaps.push_back({x, y, t, here});
-                continue;
-              }
-              if (layer && seen_cell(facets[fc[x]].cell)) overlaps.push_back({x, y, fc[x], ab[x]});
-            }
+            if ((continuation || fc[x] >= 0) && !claim_contested(tri, t, x, y, here, fc, ab)) return;
             fc[x] = t;
             ab[x] = here;
-            cov[x] = owner_coverage[t];
-            x_lo = std::min(x_lo, x);
-            x_hi = std::max(x_hi, x);
+            cov[x] = coverage;
+            row_lo = std::min(row_lo, x);
+            row_hi = std::max(row_hi, x);
+          };
+          // Tested on the span's ends, surely inside between them.
+          const int left_end = std::min(xe, sure_lo - 1);
+          for (int x = xs; x <= left_end; ++x) {
+            if (inside(x)) visit(x);
           }
+          const int mid_end = std::min(xe, sure_hi);
+          for (int x = std::max(xs, left_end + 1); x <= mid_end; ++x) visit(x);
+          for (int x = std::max(left_end, mid_end) + 1; x <= xe; ++x) {
+            if (inside(x)) visit(x);
+          }
+          x_lo = std::min(x_lo, row_lo);
+          x_hi = std::max(x_hi, row_hi);
         }
+        needs_sampling |= coverage == kCoverageAtPixel;
       }
       band_x_lo[band] = x_lo;
       band_x_hi[band] = x_hi;
-      if (x_lo > x_hi) continue;
+      if (x_lo > x_hi || !needs_sampling) continue;
       // Coverage of the pixels their owner left to them: 4 x 4 stratified samples of the pixel
       // square, through the local Jacobian.
       for (int y = row0; y < row1; ++y) {

@@ -15,6 +15,12 @@ inline int FloorToInt(float x) {
   return i - (x < i);
 }
 
+// ceil for the same range.
+inline int CeilToInt(double x) {
+  const int i = static_cast<int>(x);
+  return i + (x > i);
+}
+
 // The two texels of a periodic bilinear lookup along one axis of `n` texels (texel k centred
 // at (k + 0.5) / n) at `f` in [0, 1): i0 and i1, wrapped, and the weight t of i1.
 struct PeriodicTaps {
