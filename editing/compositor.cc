@@ -184,22 +184,44 @@ struct TileBuffers {
 
 // The compared images of one row of n pixels into the planes: blurred, the blurred sums over
 // the blurred weight (see TileBuffers); unblurred, or with no fully covered pixel near, the
-// pixel's own expected colour and frame colour.
-NRT_VECTOR_CLONES void CompareRow(const float* blurred,
-                                  const cv::Vec4f* expected,
-                                  const cv::Vec3f* obs,
-                                  int n,
-                                  bool blur,
-                                  float* const planes[6]) {
-  for (int x = 0; x < n; ++x) {
+// pixel's own expected colour and frame colour. Four pixels at a time (their 8-float blurred
+// sums and 4-float expected colours transposed into planes), the last n mod 4 one by one with
+// the same arithmetic.
+void CompareRow(const float* blurred,
+                const cv::Vec4f* expected,
+                const cv::Vec3f* obs,
+                int n,
+                bool blur,
+                float* const planes[6]) {
+  const v_float32x4 one = cv::v_setall_f32(1.0f), min_weight = cv::v_setall_f32(1e-3f);
+  const v_float32x4 blur_mask = cv::v_reinterpret_as_f32(cv::v_setall_s32(blur ? -1 : 0));
+  int x = 0;
+  for (; x + 4 <= n; x += 4) {
+    const float* c = blurred + 8 * x;
+    v_float32x4 e_r, e_g, e_b, w, o_r, o_g, o_b, unused;
+    cv::v_transpose4x4(cv::v_load(c), cv::v_load(c + 8), cv::v_load(c + 16), cv::v_load(c + 24), e_r, e_g, e_b, w);
+    cv::v_transpose4x4(cv::v_load(c + 4), cv::v_load(c + 12), cv::v_load(c + 20), cv::v_load(c + 28), o_r, o_g, o_b,
+                       unused);
+    v_float32x4 own_er, own_eg, own_eb, own_or, own_og, own_ob;
+    cv::v_transpose4x4(cv::v_load(expected[x].val), cv::v_load(expected[x + 1].val), cv::v_load(expected[x + 2].val),
+                       cv::v_load(expected[x + 3].val), own_er, own_eg, own_eb, unused);
+    cv::v_load_deinterleave(obs[x].val, own_or, own_og, own_ob);
+    const v_float32x4 use = (w > min_weight) & blur_mask;
+    const v_float32x4 inv = one / cv::v_select(use, w, one);
+    cv::v_store(planes[0] + x, cv::v_select(use, e_r * inv, own_er));
+    cv::v_store(planes[1] + x, cv::v_select(use, e_g * inv, own_eg));
+    cv::v_store(planes[2] + x, cv::v_select(use, e_b * inv, own_eb));
+    cv::v_store(planes[3] + x, cv::v_select(use, o_r * inv, own_or));
+    cv::v_store(planes[4] + x, cv::v_select(use, o_g * inv, own_og));
+    cv::v_store(planes[5] + x, cv::v_select(use, o_b * inv, own_ob));
+  }
+  for (; x < n; ++x) {
     const float* c = blurred + 8 * x;
     const bool use = (c[3] > 1e-3f) & blur;
     const float inv = 1.0f / (use ? c[3] : 1.0f);
     for (int k = 0; k < 3; ++k) {
-      // Both sides loaded, then selected: a loop without branches vectorises.
-      const float e_blur = c[k] * inv, o_blur = c[4 + k] * inv, e_own = expected[x][k], o_own = obs[x][k];
-      planes[k][x] = use ? e_blur : e_own;
-      planes[3 + k][x] = use ? o_blur : o_own;
+      planes[k][x] = use ? c[k] * inv : expected[x][k];
+      planes[3 + k][x] = use ? c[4 + k] * inv : obs[x][k];
     }
   }
 }
@@ -275,6 +297,90 @@ void MatchRow(const MatchInputs& in,
       match = 1.0f - t * t * (3 - 2 * t);
     }
     match_out[x] = cov[x] > 0 ? match : 1.0f;
+  }
+}
+
+// One row of a tile's output layers (the aux ones null when not written), from its first pixel.
+struct CompositeRowLayers {
+  cv::Vec3f* rgb = nullptr;
+  float* matte = nullptr;
+  cv::Vec3f* shading = nullptr;
+  cv::Vec2f* st = nullptr;
+};
+
+// Pass 2 over one row of n <= kTileCols pixels: alpha = coverage x match, and where it is > 0
+// the lit insert over the layer, rgb = rgb (1 - alpha A) + alpha L N (N the insert's sample,
+// A its alpha, L the gain), the matte and, where the insert is not transparent, the shading and
+// ST layers. The row's arrays start at its first pixel; lod is per facet. The insert is sampled
+// at every pixel (the ones that take none at (0, 0)), so the blend runs four pixels at a time
+// without gathering the hits; those pixels keep their values bit for bit.
+void CompositeRow(const LatticeTexture& insert,
+                  const float* lod,
+                  bool apply_lighting,
+                  const cv::Vec2f* ab,
+                  const float* cov,
+                  const int* facet,
+                  const float* match,
+                  const cv::Vec4f* gain,
+                  int n,
+                  const CompositeRowLayers& out) {
+  alignas(16) float alpha[kTileCols], a[kTileCols], b[kTileCols], level[kTileCols];
+  alignas(16) cv::Vec4f rgba[kTileCols];
+  cv::Vec2f st[kTileCols];
+  NRT_DCHECK(n <= kTileCols);
+  for (int k = 0; k < n; ++k) {
+    const float c = cov[k];
+    alpha[k] = c > 0 ? c * match[k] : 0.0f;
+    const bool hit = alpha[k] > 0;
+    a[k] = hit ? ab[k][0] : 0.0f;
+    b[k] = hit ? ab[k][1] : 0.0f;
+    level[k] = hit ? lod[std::max(facet[k], 0)] : 0.0f;
+  }
+  if (insert.placement().periodic) {
+    insert.SampleRow(a, b, level, n, rgba[0].val, st[0].val);
+  } else {
+    for (int k = 0; k < n; ++k) {
+      rgba[k] = alpha[k] > 0 ? insert.SampleAtLod(a[k], b[k], level[k], &st[k]) : cv::Vec4f(0, 0, 0, 0);
+    }
+  }
+  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f);
+  int k = 0;
+  for (; k + 4 <= n; k += 4) {
+    v_float32x4 r, g, bl, n_r, n_g, n_b, n_a, l_r, l_g, l_b, unused;
+    cv::v_load_deinterleave(out.rgb[k].val, r, g, bl);
+    cv::v_transpose4x4(cv::v_load(rgba[k].val), cv::v_load(rgba[k + 1].val), cv::v_load(rgba[k + 2].val),
+                       cv::v_load(rgba[k + 3].val), n_r, n_g, n_b, n_a);
+    if (apply_lighting) {
+      cv::v_transpose4x4(cv::v_load(gain[k].val), cv::v_load(gain[k + 1].val), cv::v_load(gain[k + 2].val),
+                         cv::v_load(gain[k + 3].val), l_r, l_g, l_b, unused);
+    } else {
+      l_r = l_g = l_b = one;
+    }
+    const v_float32x4 al = cv::v_load(alpha + k);
+    const v_float32x4 hit = al > zero;
+    const v_float32x4 keep = one - al * n_a;
+    r = cv::v_select(hit, r * keep + al * l_r * n_r, r);
+    g = cv::v_select(hit, g * keep + al * l_g * n_g, g);
+    bl = cv::v_select(hit, bl * keep + al * l_b * n_b, bl);
+    cv::v_store_interleave(out.rgb[k].val, r, g, bl);
+  }
+  for (; k < n; ++k) {
+    if (!(alpha[k] > 0)) continue;
+    const float keep = 1.0f - alpha[k] * rgba[k][3];
+    for (int c = 0; c < 3; ++c) {
+      const float L = apply_lighting ? gain[k][c] : 1.0f;
+      out.rgb[k][c] = out.rgb[k][c] * keep + alpha[k] * L * rgba[k][c];
+    }
+  }
+  if (out.matte == nullptr) return;
+  for (k = 0; k < n; ++k) {
+    if (!(alpha[k] > 0)) continue;
+    const float keep = 1.0f - alpha[k] * rgba[k][3];
+    out.matte[k] = 1.0f - (1.0f - out.matte[k]) * keep;
+    if (rgba[k][3] > 0) {
+      out.shading[k] = cv::Vec3f(gain[k][0], gain[k][1], gain[k][2]);
+      out.st[k] = st[k];
+    }
   }
 }
 
@@ -488,7 +594,6 @@ Status Composite(const cv::Mat& frame_linear,
   const int tiles_x = (roi.width + kTileCols - 1) / kTileCols;
   const int tiles_y = (roi.height + kTileRows - 1) / kTileRows;
 
-  const bool periodic = insert.placement().periodic;
   MatchInputs match_inputs;
   match_inputs.ramp_start = ramp_start.data();
   match_inputs.ramp_scale = ramp_scale.data();
@@ -498,11 +603,6 @@ Status Composite(const cv::Mat& frame_linear,
   auto composite_tiles = [&](const cv::Range& range) {
     static thread_local TileBuffers buffers;
     static thread_local std::vector<float> match_buffer, closed_buffer;
-    float row_alpha[kTileCols];
-    int hit_x[kTileCols];
-    float hit_alpha[kTileCols], hit_a[kTileCols], hit_b[kTileCols], hit_lod[kTileCols];
-    cv::Vec4f hit_rgba[kTileCols];
-    cv::Vec2f hit_st[kTileCols];
     for (int tile = range.start; tile < range.end; ++tile) {
       const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
                                   kTileCols, kTileRows) & roi;
@@ -587,57 +687,17 @@ Status Composite(const cv::Mat& frame_linear,
 
       // Pass 2: the composite, over the tile.
       for (int y = t.y; y < t.y + t.height; ++y) {
-        const int yy = y - ext.y;
-        const cv::Vec4f* g = gain + yy * ew;
-        const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
-        const float* cov = field.coverage.ptr<float>(y);
-        const int* fc = field.facet.ptr<int>(y);
-        cv::Vec3f* out = layers->rgb.ptr<cv::Vec3f>(y);
-        float* matte = aux ? layers->matte.ptr<float>(y) : nullptr;
-        cv::Vec3f* shading = aux ? layers->shading.ptr<cv::Vec3f>(y) : nullptr;
-        cv::Vec2f* st = aux ? layers->st.ptr<cv::Vec2f>(y) : nullptr;
-        const float* row_match = match.ptr<float>(y - grown.y) + (t.x - grown.x);
-        for (int k = 0; k < t.width; ++k) {
-          const float c = cov[t.x + k];
-          row_alpha[k] = c > 0 ? c * row_match[k] : 0.0f;
+        CompositeRowLayers row;
+        row.rgb = layers->rgb.ptr<cv::Vec3f>(y) + t.x;
+        if (aux) {
+          row.matte = layers->matte.ptr<float>(y) + t.x;
+          row.shading = layers->shading.ptr<cv::Vec3f>(y) + t.x;
+          row.st = layers->st.ptr<cv::Vec2f>(y) + t.x;
         }
-        int hits = 0;  // Pixels of the row that take the insert.
-        for (int k = 0; k < t.width; ++k) {
-          const float alpha = row_alpha[k];
-          if (alpha <= 0) continue;
-          const int x = t.x + k;
-          hit_x[hits] = x;
-          hit_alpha[hits] = alpha;
-          hit_a[hits] = ab[x][0];
-          hit_b[hits] = ab[x][1];
-          hit_lod[hits] = lod[fc[x]];
-          ++hits;
-        }
-        // The insert at the pixels that take it, in one batch.
-        if (periodic) {
-          insert.SampleRow(hit_a, hit_b, hit_lod, hits, hit_rgba[0].val, hit_st[0].val);
-        } else {
-          for (int k = 0; k < hits; ++k) {
-            hit_rgba[k] = insert.SampleAtLod(hit_a[k], hit_b[k], hit_lod[k], &hit_st[k]);
-          }
-        }
-        for (int k = 0; k < hits; ++k) {
-          const int x = hit_x[k];
-          const float alpha = hit_alpha[k];
-          const cv::Vec4f& n = hit_rgba[k];
-          const cv::Vec4f& gx = g[x - ext.x];
-          const float keep = 1.0f - alpha * n[3];
-          for (int c = 0; c < 3; ++c) {
-            const float L = options.apply_lighting ? gx[c] : 1.0f;
-            out[x][c] = out[x][c] * keep + alpha * L * n[c];
-          }
-          if (!aux) continue;
-          matte[x] = 1.0f - (1.0f - matte[x]) * keep;
-          if (n[3] > 0) {
-            shading[x] = cv::Vec3f(gx[0], gx[1], gx[2]);
-            st[x] = hit_st[k];
-          }
-        }
+        CompositeRow(insert, lod.data(), options.apply_lighting, field.ab.ptr<cv::Vec2f>(y) + t.x,
+                     field.coverage.ptr<float>(y) + t.x, field.facet.ptr<int>(y) + t.x,
+                     match.ptr<float>(y - grown.y) + (t.x - grown.x), gain + (y - ext.y) * ew + (t.x - ext.x), t.width,
+                     row);
       }
     }
   };
