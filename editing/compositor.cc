@@ -240,8 +240,9 @@ struct MatchInputs {
 // colour on the rows above (r = 0), at (1) and below (2); o[c]: the frame's; gain, cov and
 // facet: the row's. All start at the row's first pixel; e[1] is read one pixel beyond either
 // end (the planes' padding). Four pixels side by side (the planes make that plain loads), the
-// row's last n mod 4 one by one with the same arithmetic.
-void MatchRow(const MatchInputs& in,
+// row's last n mod 4 one by one with the same arithmetic. Returns the row's least match (NaN
+// passed over, as cv::minMaxLoc does).
+float MatchRow(const MatchInputs& in,
               const float* const e[3][3],
               const float* const o[3],
               const cv::Vec4f* gain,
@@ -257,6 +258,8 @@ void MatchRow(const MatchInputs& in,
   const v_float32x4 m2 = cv::v_setall_f32(in.mean[2]), eps = cv::v_setall_f32(in.eps);
   const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f), two = cv::v_setall_f32(2.0f);
   const v_float32x4 three = cv::v_setall_f32(3.0f);
+  v_float32x4 least = one;
+  float row_least = 1.0f;
   int x = 0;
   for (; x + 4 <= n; x += 4) {
     const v_float32x4 o0 = cv::v_load(o[0] + x), o1 = cv::v_load(o[1] + x), o2 = cv::v_load(o[2] + x);
@@ -278,7 +281,9 @@ void MatchRow(const MatchInputs& in,
     const v_float32x4 t = cv::v_min(cv::v_max((best / den - start) * scale, zero), one);
     const v_float32x4 match = in.keep_occluders ? one - t * t * (three - two * t) : one;
     const v_float32x4 c = cv::v_load(cov + x);
-    cv::v_store(match_out + x, cv::v_select(c > zero, match, one));
+    const v_float32x4 out = cv::v_select(c > zero, match, one);
+    cv::v_store(match_out + x, out);
+    least = cv::v_select(out < least, out, least);
   }
   for (; x < n; ++x) {
     float match = 1.0f;
@@ -297,7 +302,9 @@ void MatchRow(const MatchInputs& in,
       match = 1.0f - t * t * (3 - 2 * t);
     }
     match_out[x] = cov[x] > 0 ? match : 1.0f;
+    if (match_out[x] < row_least) row_least = match_out[x];
   }
+  return std::min(row_least, cv::v_reduce_min(least));
 }
 
 // One row of a tile's output layers (the aux ones null when not written), from its first pixel.
@@ -663,6 +670,7 @@ Status Composite(const cv::Mat& frame_linear,
         match_buffer.resize(grown_pixels);
         closed_buffer.resize(grown_pixels);
       }
+      float least_match = 1.0f;
       for (int y = grown.y; y < grown.y + grown.height; ++y) {
         const int yy = y - ext.y;
         // Rows above and below within ext; at the frame's edge the pixel is its own neighbour.
@@ -672,14 +680,13 @@ Status Composite(const cv::Mat& frame_linear,
             {plane_at(0, grown.x, y), plane_at(1, grown.x, y), plane_at(2, grown.x, y)},
             {plane_at(0, grown.x, below), plane_at(1, grown.x, below), plane_at(2, grown.x, below)}};
         const float* const o[3] = {plane_at(3, grown.x, y), plane_at(4, grown.x, y), plane_at(5, grown.x, y)};
-        MatchRow(match_inputs, e, o, gain + yy * ew + (grown.x - ext.x), field.coverage.ptr<float>(y) + grown.x,
+        const float row_least = MatchRow(match_inputs, e, o, gain + yy * ew + (grown.x - ext.x), field.coverage.ptr<float>(y) + grown.x,
                  field.facet.ptr<int>(y) + grown.x, grown.width,
                  match_buffer.data() + static_cast<size_t>(y - grown.y) * grown.width);
+        least_match = std::min(least_match, row_least);
       }
       cv::Mat match(grown.height, grown.width, CV_32FC1, match_buffer.data());
-      double least_match = 1.0;
-      if (close_radius > 0) cv::minMaxLoc(match, &least_match, nullptr);
-      if (least_match < 1.0) {  // A tile that matches everywhere (most do) stays as it is.
+      if (close_radius > 0 && least_match < 1.0f) {  // A tile that matches everywhere (most do) stays as it is.
         cv::Mat closed(grown.height, grown.width, CV_32FC1, closed_buffer.data());
         cv::morphologyEx(match, closed, cv::MORPH_CLOSE, close_kernel);
         match = closed;
