@@ -319,8 +319,8 @@ struct CompositeRowLayers {
 // the lit insert over the layer, rgb = rgb (1 - alpha A) + alpha L N (N the insert's sample,
 // A its alpha, L the gain), the matte and, where the insert is not transparent, the shading and
 // ST layers. The row's arrays start at its first pixel; lod is per facet. The insert is sampled
-// at every pixel (the ones that take none at (0, 0)), so the blend runs four pixels at a time
-// without gathering the hits; those pixels keep their values bit for bit.
+// at the pixels that take it, and the blend runs four pixels at a time over the whole row (the
+// others keep their values bit for bit).
 void CompositeRow(const LatticeTexture& insert,
                   const float* lod,
                   bool apply_lighting,
@@ -334,20 +334,37 @@ void CompositeRow(const LatticeTexture& insert,
   alignas(16) float alpha[kTileCols], a[kTileCols], b[kTileCols], level[kTileCols];
   alignas(16) cv::Vec4f rgba[kTileCols];
   cv::Vec2f st[kTileCols];
+  int hit_at[kTileCols];
   NRT_DCHECK(n <= kTileCols);
+  // The pixels that take the insert, packed (all of the row inside the pattern, most rows).
+  int hits = 0;
   for (int k = 0; k < n; ++k) {
     const float c = cov[k];
     alpha[k] = c > 0 ? c * match[k] : 0.0f;
-    const bool hit = alpha[k] > 0;
-    a[k] = hit ? ab[k][0] : 0.0f;
-    b[k] = hit ? ab[k][1] : 0.0f;
-    level[k] = hit ? lod[std::max(facet[k], 0)] : 0.0f;
+    if (!(alpha[k] > 0)) continue;
+    hit_at[hits] = k;
+    a[hits] = ab[k][0];
+    b[hits] = ab[k][1];
+    level[hits] = lod[facet[k]];
+    ++hits;
   }
+  if (hits == 0) return;
   if (insert.placement().periodic) {
-    insert.SampleRow(a, b, level, n, rgba[0].val, st[0].val);
+    insert.SampleRow(a, b, level, hits, rgba[0].val, st[0].val);
   } else {
-    for (int k = 0; k < n; ++k) {
-      rgba[k] = alpha[k] > 0 ? insert.SampleAtLod(a[k], b[k], level[k], &st[k]) : cv::Vec4f(0, 0, 0, 0);
+    for (int h = 0; h < hits; ++h) rgba[h] = insert.SampleAtLod(a[h], b[h], level[h], &st[h]);
+  }
+  if (hits < n) {
+    // Back to the pixels' places, from the last (a hit's place is at or after its packed index);
+    // the others get a transparent sample, which the blend leaves as they are.
+    for (int h = hits - 1, k = n - 1; k >= 0; --k) {
+      if (h >= 0 && hit_at[h] == k) {
+        rgba[k] = rgba[h];
+        st[k] = st[h];
+        --h;
+      } else {
+        rgba[k] = cv::Vec4f(0, 0, 0, 0);
+      }
     }
   }
   const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f);

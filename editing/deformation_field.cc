@@ -629,7 +629,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
       // continuation's, or one another facet owns. Whether triangle t takes pixel (x, y) of row
       // fc, ab; the other layers it finds go to `overlaps`.
       auto claim_contested = [&](const Triangle& tri, int t, int x, int y, const cv::Vec2f& here, const int* fc,
-                                 const cv::Vec2f* ab) __attribute__((noinline)) {
+                                 const cv::Vec2f* ab) __attribute__((always_inline)) {
         if (tri.continuation) {
           // Over a pixel a tracked cell's facet owns (a texton's own, or an earlier
           // continuation, which belongs to its seen texton or its folded neighbour) it is
