@@ -126,12 +126,19 @@ class LayerJudge {
     });
   }
   // The points of k's group within rx columns and ry rows of it (one of them 0: a line).
+  // Row by row and pixel by pixel, each pixel's points in index order; the window is clipped
+  // to the box once per row instead of testing every pixel.
   template <typename F>
   void ForLine(int k, int rx, int ry, F&& visit) const {
-    for (int dy = -ry; dy <= ry; ++dy) {
-      for (int dx = -rx; dx <= rx; ++dx) {
-        for (int f = First(points_[k] + cv::Point(dx, dy)); f >= 0; f = next_[f]) {
-          if (group_[f] == group_[k]) visit(f);
+    const cv::Point p = points_[k];
+    const int group = group_[k];
+    const int x_begin = std::max(p.x - rx, box_.x), x_end = std::min(p.x + rx, box_.x + box_.width - 1);
+    const int y_begin = std::max(p.y - ry, box_.y), y_end = std::min(p.y + ry, box_.y + box_.height - 1);
+    for (int y = y_begin; y <= y_end; ++y) {
+      const int* row = head_.data() + static_cast<size_t>(y - box_.y) * box_.width;
+      for (int x = x_begin; x <= x_end; ++x) {
+        for (int f = row[x - box_.x]; f >= 0; f = next_[f]) {
+          if (group_[f] == group) visit(f);
         }
       }
     }
