@@ -145,28 +145,57 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
   alignas(32) float tx[2][kChunk], ty[2][kChunk], upper[kChunk];
   for (int begin = 0; begin < n; begin += kChunk) {
     const int m = std::min(kChunk, n - begin);
-    // Texel coordinates at the two mip levels around lod (SamplePeriodicAtLod).
-    for (int k = 0; k < m; ++k) {
-      const int i = begin + k;
-      const float u = (a[i] - origin_a_) * inv_span_a_, v = (b[i] - origin_b_) * inv_span_b_;
-      const float fu = u - FloorToInt(u), fv = v - FloorToInt(v);
-      st[2 * i] = fu;
-      st[2 * i + 1] = 1.0f - fv;
-      const int l0 = std::min(static_cast<int>(lod[i]), last);
-      const float t = lod[i] - l0;
-      // One level only: weight 0 on the second gives the first level's sample exactly.
-      upper[k] = t <= 1e-4f || l0 + 1 > last ? 0.0f : t;
-      const int levels[2] = {l0, std::min(l0 + 1, last)};
-      for (int s = 0; s < 2; ++s) {
-        const int w = level_w[levels[s]], h = level_h[levels[s]], offset = level_offset[levels[s]];
-        const PeriodicTaps x = PeriodicBilinearTaps(fu, w), y = PeriodicBilinearTaps(fv, h);
-        tx[s][k] = x.t;
-        ty[s][k] = y.t;
-        idx[s][0][k] = offset + 4 * (y.i0 * w + x.i0);
-        idx[s][1][k] = offset + 4 * (y.i0 * w + x.i1);
-        idx[s][2][k] = offset + 4 * (y.i1 * w + x.i0);
-        idx[s][3][k] = offset + 4 * (y.i1 * w + x.i1);
+    // Texel coordinates at the two mip levels around lod (SamplePeriodicAtLod). `levels` gives
+    // pixel k's two levels; their sizes and offsets are looked up per pixel, or, where the
+    // whole chunk is on one pair of levels (most are: its pixels lie on a few facets of one
+    // footprint), taken once, so the loop needs no gathers.
+    auto coordinates = [&](auto&& levels) __attribute__((always_inline)) {
+      for (int k = 0; k < m; ++k) {
+        const int i = begin + k;
+        const float u = (a[i] - origin_a_) * inv_span_a_, v = (b[i] - origin_b_) * inv_span_b_;
+        const float fu = u - FloorToInt(u), fv = v - FloorToInt(v);
+        st[2 * i] = fu;
+        st[2 * i + 1] = 1.0f - fv;
+        const int l0 = std::min(static_cast<int>(lod[i]), last);
+        const float t = lod[i] - l0;
+        // One level only: weight 0 on the second gives the first level's sample exactly.
+        upper[k] = t <= 1e-4f || l0 + 1 > last ? 0.0f : t;
+        for (int s = 0; s < 2; ++s) {
+          int w, h, offset;
+          levels(l0, s, &w, &h, &offset);
+          const PeriodicTaps x = PeriodicBilinearTaps(fu, w), y = PeriodicBilinearTaps(fv, h);
+          tx[s][k] = x.t;
+          ty[s][k] = y.t;
+          idx[s][0][k] = offset + 4 * (y.i0 * w + x.i0);
+          idx[s][1][k] = offset + 4 * (y.i0 * w + x.i1);
+          idx[s][2][k] = offset + 4 * (y.i1 * w + x.i0);
+          idx[s][3][k] = offset + 4 * (y.i1 * w + x.i1);
+        }
       }
+    };
+    int l_lo = last, l_hi = 0;
+    for (int k = 0; k < m; ++k) {
+      const int l0 = std::min(static_cast<int>(lod[begin + k]), last);
+      l_lo = std::min(l_lo, l0);
+      l_hi = std::max(l_hi, l0);
+    }
+    if (l_lo == l_hi) {
+      const int chunk_levels[2] = {l_lo, std::min(l_lo + 1, last)};
+      const int w[2] = {level_w[chunk_levels[0]], level_w[chunk_levels[1]]};
+      const int h[2] = {level_h[chunk_levels[0]], level_h[chunk_levels[1]]};
+      const int offset[2] = {level_offset[chunk_levels[0]], level_offset[chunk_levels[1]]};
+      coordinates([&](int, int s, int* ws, int* hs, int* os) {
+        *ws = w[s];
+        *hs = h[s];
+        *os = offset[s];
+      });
+    } else {
+      coordinates([&](int l0, int s, int* ws, int* hs, int* os) {
+        const int level = s == 0 ? l0 : std::min(l0 + 1, last);
+        *ws = level_w[level];
+        *hs = level_h[level];
+        *os = level_offset[level];
+      });
     }
     // Bilinear at both levels and the blend: a texel's four channels are one load.
     const float* p = packed_.data();
