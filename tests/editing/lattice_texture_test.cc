@@ -92,7 +92,8 @@ TEST(LatticeTexture, OneLookupMatchesSampleAndSt) {
 TEST(LatticeTexture, SampleRowMatchesSampleAtLod) {
   // The compositor's batch lookup must give what the per-pixel lookup gives, at every mip level
   // (including the last, where there is no level above to blend with), for rows longer than its
-  // internal chunk.
+  // internal chunk: with the level changing along the row, and constant over each chunk of 64
+  // (the lookup takes such a chunk's two levels once).
   TexturePlacement p;
   p.origin_a = 0.2;
   p.origin_b = -0.4;
@@ -102,21 +103,25 @@ TEST(LatticeTexture, SampleRowMatchesSampleAtLod) {
   cv::randu(rgba, 0.0, 1.0);
   auto t = LatticeTexture::Create(rgba, p);
   ASSERT_TRUE(t.ok());
-  std::vector<float> a, b, lod;
-  for (int k = 0; k < 301; ++k) {
-    a.push_back(-3.0f + 0.0371f * k);
-    b.push_back(2.0f - 0.0293f * k);
-    lod.push_back(std::min(0.0197f * k, 6.0f));  // 0 to past the last level (5).
-  }
-  const int n = static_cast<int>(a.size());
-  std::vector<float> rgba_row(4 * n), st_row(2 * n);
-  t->SampleRow(a.data(), b.data(), lod.data(), n, rgba_row.data(), st_row.data());
-  for (int k = 0; k < n; ++k) {
-    cv::Vec2f st;
-    const cv::Vec4f one = t->SampleAtLod(a[k], b[k], lod[k], &st);
-    for (int c = 0; c < 4; ++c) EXPECT_FLOAT_EQ(rgba_row[4 * k + c], one[c]) << k;
-    EXPECT_FLOAT_EQ(st_row[2 * k], st[0]) << k;
-    EXPECT_FLOAT_EQ(st_row[2 * k + 1], st[1]) << k;
+  const std::vector<float> chunk_lods = {0.3f, 1.6f, 2.99f, 4.5f, 5.0f};
+  for (const bool ramp : {true, false}) {
+    std::vector<float> a, b, lod;
+    for (int k = 0; k < 301; ++k) {
+      a.push_back(-3.0f + 0.0371f * k);
+      b.push_back(2.0f - 0.0293f * k);
+      // 0 to past the last level (5), or one level per chunk.
+      lod.push_back(ramp ? std::min(0.0197f * k, 6.0f) : chunk_lods[k / 64]);
+    }
+    const int n = static_cast<int>(a.size());
+    std::vector<float> rgba_row(4 * n), st_row(2 * n);
+    t->SampleRow(a.data(), b.data(), lod.data(), n, rgba_row.data(), st_row.data());
+    for (int k = 0; k < n; ++k) {
+      cv::Vec2f st;
+      const cv::Vec4f one = t->SampleAtLod(a[k], b[k], lod[k], &st);
+      for (int c = 0; c < 4; ++c) EXPECT_FLOAT_EQ(rgba_row[4 * k + c], one[c]) << k << " ramp " << ramp;
+      EXPECT_FLOAT_EQ(st_row[2 * k], st[0]) << k;
+      EXPECT_FLOAT_EQ(st_row[2 * k + 1], st[1]) << k;
+    }
   }
 }
 
