@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cstdint>
 #include <opencv2/core/hal/intrin.hpp>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
@@ -82,6 +85,91 @@ struct ExpectedTables {
 // Longest row of a tile with its halo (blur radius at most 3 x 8 px, plus one).
 constexpr int kMaxTileRow = kTileCols + 2 * 26;
 
+// Pass 1's texel taps of a row (ExpectedRow): per pixel the four texel offsets and the weights
+// of the gain canvas (g*) and of the median texton (m*).
+struct ExpectedTaps {
+  const int (*gi)[kMaxTileRow];
+  const int (*mi)[kMaxTileRow];
+  const float *gtx, *gty, *mtx, *mty;
+};
+
+// Pass 1's lookups at pixel x: gain[x] = L, expected[x] = E, blur_in[8 x ..] = (w E, w, w I, 0).
+inline void ExpectedLookup(const ExpectedTables& t, const ExpectedTaps& k, int x, const float* cov,
+                           const cv::Vec3f* obs, cv::Vec4f* gain, cv::Vec4f* expected, float* blur_in) {
+  float* w_in = blur_in + 8 * x;
+  const v_float32x4 zero = cv::v_setzero_f32();
+  if (!(cov[x] > 0)) {
+    cv::v_store(gain[x].val, v_float32x4(1, 1, 1, 0));
+    cv::v_store(expected[x].val, zero);
+    cv::v_store(w_in, zero);
+    cv::v_store(w_in + 4, zero);
+    return;
+  }
+  const v_float32x4 L = Lerp2(t.gain + k.gi[0][x], t.gain + k.gi[1][x], t.gain + k.gi[2][x], t.gain + k.gi[3][x],
+                              k.gtx[x], k.gty[x]);
+  const v_float32x4 albedo = Lerp2(t.median + k.mi[0][x], t.median + k.mi[1][x], t.median + k.mi[2][x],
+                                   t.median + k.mi[3][x], k.mtx[x], k.mty[x]);
+  // The camera clips where the light times the albedo exceeds its white: so does the
+  // expected colour, or a clipped highlight would look like an occluder.
+  const v_float32x4 e = cv::v_min(L * albedo, cv::v_setall_f32(t.clip));
+  cv::v_store(gain[x].val, L);
+  cv::v_store(expected[x].val, e);
+  const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
+  const v_float32x4 wv = cv::v_setall_f32(wt);
+  cv::v_store(w_in, e * wv + v_float32x4(0, 0, 0, wt));
+  cv::v_store(w_in + 4, v_float32x4(obs[x][0], obs[x][1], obs[x][2], 0.0f) * wv);
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define NRT_HAVE_AVX2_LOOKUPS 1
+// Lerp2 at pixels x and x + 1 of a row's taps, in the low and high halves.
+__attribute__((target("avx2"))) inline __m256 Lerp2Pair(const float* base, const int (*offset)[kMaxTileRow],
+                                                        const float* wx, const float* wy, int x) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 tx = _mm256_set_m128(_mm_set1_ps(wx[x + 1]), _mm_set1_ps(wx[x]));
+  const __m256 ty = _mm256_set_m128(_mm_set1_ps(wy[x + 1]), _mm_set1_ps(wy[x]));
+  const __m256 tx0 = _mm256_sub_ps(one, tx);
+  __m256 texels[4];
+  for (int i = 0; i < 4; ++i) texels[i] = _mm256_loadu2_m128(base + offset[i][x + 1], base + offset[i][x]);
+  const __m256 top = _mm256_add_ps(_mm256_mul_ps(texels[0], tx0), _mm256_mul_ps(texels[1], tx));
+  const __m256 bottom = _mm256_add_ps(_mm256_mul_ps(texels[2], tx0), _mm256_mul_ps(texels[3], tx));
+  return _mm256_add_ps(_mm256_mul_ps(top, _mm256_sub_ps(one, ty)), _mm256_mul_ps(bottom, ty));
+}
+
+// ExpectedLookup for a row, two pixels in the two halves of each AVX2 register where both are
+// covered: the same operations lane by lane, in the same order and without FMA, so the same
+// values bit for bit.
+__attribute__((target("avx2"))) void ExpectedLookupsAvx2(const ExpectedTables& t, const ExpectedTaps& k,
+                                                         const float* cov, const cv::Vec3f* obs, int n,
+                                                         cv::Vec4f* gain, cv::Vec4f* expected, float* blur_in) {
+  const __m256 clip = _mm256_set1_ps(t.clip), zero = _mm256_setzero_ps();
+  // A pixel pair's six frame values, each pixel's three then a zero.
+  const __m256i obs_mask = _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, 0, 0);
+  const __m256i obs_order = _mm256_setr_epi32(0, 1, 2, 7, 3, 4, 5, 7);
+  int x = 0;
+  for (; x + 2 <= n; x += 2) {
+    if (!(cov[x] > 0) || !(cov[x + 1] > 0)) {
+      ExpectedLookup(t, k, x, cov, obs, gain, expected, blur_in);
+      ExpectedLookup(t, k, x + 1, cov, obs, gain, expected, blur_in);
+      continue;
+    }
+    const __m256 L = Lerp2Pair(t.gain, k.gi, k.gtx, k.gty, x);
+    const __m256 albedo = Lerp2Pair(t.median, k.mi, k.mtx, k.mty, x);
+    const __m256 e = _mm256_min_ps(_mm256_mul_ps(L, albedo), clip);
+    _mm256_storeu_ps(gain[x].val, L);
+    _mm256_storeu_ps(expected[x].val, e);
+    const float wt0 = cov[x] >= kFullCoverage ? 1.0f : 0.0f, wt1 = cov[x + 1] >= kFullCoverage ? 1.0f : 0.0f;
+    const __m256 wv = _mm256_set_m128(_mm_set1_ps(wt1), _mm_set1_ps(wt0));
+    const __m256 weighted_e = _mm256_add_ps(_mm256_mul_ps(e, wv), _mm256_blend_ps(zero, wv, 0x88));
+    const __m256 frame = _mm256_permutevar8x32_ps(_mm256_maskload_ps(obs[x].val, obs_mask), obs_order);
+    const __m256 weighted_i = _mm256_mul_ps(frame, wv);
+    _mm256_storeu_ps(blur_in + 8 * x, _mm256_permute2f128_ps(weighted_e, weighted_i, 0x20));
+    _mm256_storeu_ps(blur_in + 8 * x + 8, _mm256_permute2f128_ps(weighted_e, weighted_i, 0x31));
+  }
+  for (; x < n; ++x) ExpectedLookup(t, k, x, cov, obs, gain, expected, blur_in);
+}
+#endif
+
 // Pass 1 over one row of n <= kMaxTileRow pixels: gain[x] = L, expected[x] = E = min(L M, clip)
 // and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). L is LightingField::Sample (bilinear,
 // the canvas edge extended outwards), M the median texton's bilinear, periodic sample. The
@@ -126,32 +214,15 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
     mi[2][x] = 4 * (v.i1 * mw + u.i0);
     mi[3][x] = 4 * (v.i1 * mw + u.i1);
   }
-  // The lookups: a texel's three channels are one 4-float load.
-  const v_float32x4 clip = cv::v_setall_f32(t.clip), zero = cv::v_setzero_f32();
-  const v_float32x4 neutral(1, 1, 1, 0);
-  for (int x = 0; x < n; ++x) {
-    float* w_in = blur_in + 8 * x;
-    if (!(cov[x] > 0)) {
-      cv::v_store(gain[x].val, neutral);
-      cv::v_store(expected[x].val, zero);
-      cv::v_store(w_in, zero);
-      cv::v_store(w_in + 4, zero);
-      continue;
-    }
-    const v_float32x4 L = Lerp2(t.gain + gi[0][x], t.gain + gi[1][x], t.gain + gi[2][x], t.gain + gi[3][x],
-                                gtx[x], gty[x]);
-    const v_float32x4 albedo = Lerp2(t.median + mi[0][x], t.median + mi[1][x], t.median + mi[2][x],
-                                     t.median + mi[3][x], mtx[x], mty[x]);
-    // The camera clips where the light times the albedo exceeds its white: so does the
-    // expected colour, or a clipped highlight would look like an occluder.
-    const v_float32x4 e = cv::v_min(L * albedo, clip);
-    cv::v_store(gain[x].val, L);
-    cv::v_store(expected[x].val, e);
-    const float wt = cov[x] >= kFullCoverage ? 1.0f : 0.0f;
-    const v_float32x4 wv = cv::v_setall_f32(wt);
-    cv::v_store(w_in, e * wv + v_float32x4(0, 0, 0, wt));
-    cv::v_store(w_in + 4, v_float32x4(obs[x][0], obs[x][1], obs[x][2], 0.0f) * wv);
+  const ExpectedTaps taps{gi, mi, gtx, gty, mtx, mty};
+#if NRT_HAVE_AVX2_LOOKUPS
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) {
+    ExpectedLookupsAvx2(t, taps, cov, obs, n, gain, expected, blur_in);
+    return;
   }
+#endif
+  for (int x = 0; x < n; ++x) ExpectedLookup(t, taps, x, cov, obs, gain, expected, blur_in);
 }
 
 // A tile's working images, per worker thread and kept between frames (a fresh allocation per
