@@ -174,16 +174,16 @@ __attribute__((target("avx2"))) void ExpectedLookupsAvx2(const ExpectedTables& t
 // and blur_in[8 x ..] = (w E, w, w I, 0) (see TileBuffers). L is LightingField::Sample (bilinear,
 // the canvas edge extended outwards), M the median texton's bilinear, periodic sample. The
 // texel coordinates in a loop over the row's pixels that the compiler vectorises (AVX2 where
-// the processor has it, editing/vector_dispatch.h), then the lookups, a texel's three channels
-// one 4-float load.
+// the processor has it, editing/vector_dispatch.h), then the lookups (ExpectedLookup, two
+// pixels at a time with AVX2), a texel's three channels one 4-float load.
 NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
-                                                                   const cv::Vec2f* ab,
-                                                                   const float* cov,
-                                                                   const cv::Vec3f* obs,
-                                                                   int n,
-                                                                   cv::Vec4f* gain,
-                                                                   cv::Vec4f* expected,
-                                                                   float* blur_in) {
+                                   const cv::Vec2f* ab,
+                                   const float* cov,
+                                   const cv::Vec3f* obs,
+                                   int n,
+                                   cv::Vec4f* gain,
+                                   cv::Vec4f* expected,
+                                   float* blur_in) {
   alignas(32) int gi[4][kMaxTileRow], mi[4][kMaxTileRow];
   alignas(32) float gtx[kMaxTileRow], gty[kMaxTileRow], mtx[kMaxTileRow], mty[kMaxTileRow];
   NRT_DCHECK(n <= kMaxTileRow);
