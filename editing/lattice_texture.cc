@@ -143,8 +143,16 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
   const int* level_offset = packed_offset_.data();
   alignas(32) int idx[2][4][kChunk];
   alignas(32) float tx[2][kChunk], ty[2][kChunk], upper[kChunk];
+  alignas(32) int lower_level[kChunk];
   for (int begin = 0; begin < n; begin += kChunk) {
     const int m = std::min(kChunk, n - begin);
+    // Each pixel's lower mip level, and the chunk's range of them.
+    int l_lo = last, l_hi = 0;
+    for (int k = 0; k < m; ++k) {
+      lower_level[k] = std::min(static_cast<int>(lod[begin + k]), last);
+      l_lo = std::min(l_lo, lower_level[k]);
+      l_hi = std::max(l_hi, lower_level[k]);
+    }
     // Texel coordinates at the two mip levels around lod (SamplePeriodicAtLod). `levels` gives
     // pixel k's two levels; their sizes and offsets are looked up per pixel, or, where the
     // whole chunk is on one pair of levels (most are: its pixels lie on a few facets of one
@@ -156,7 +164,7 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
         const float fu = u - FloorToInt(u), fv = v - FloorToInt(v);
         st[2 * i] = fu;
         st[2 * i + 1] = 1.0f - fv;
-        const int l0 = std::min(static_cast<int>(lod[i]), last);
+        const int l0 = lower_level[k];
         const float t = lod[i] - l0;
         // One level only: weight 0 on the second gives the first level's sample exactly.
         upper[k] = t <= 1e-4f || l0 + 1 > last ? 0.0f : t;
@@ -173,12 +181,6 @@ NRT_VECTOR_CLONES void LatticeTexture::SampleRow(const float* a,
         }
       }
     };
-    int l_lo = last, l_hi = 0;
-    for (int k = 0; k < m; ++k) {
-      const int l0 = std::min(static_cast<int>(lod[begin + k]), last);
-      l_lo = std::min(l_lo, l0);
-      l_hi = std::max(l_hi, l0);
-    }
     if (l_lo == l_hi) {
       const int chunk_levels[2] = {l_lo, std::min(l_lo + 1, last)};
       const int w[2] = {level_w[chunk_levels[0]], level_w[chunk_levels[1]]};
