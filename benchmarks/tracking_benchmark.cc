@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <chrono>
 #include <map>
+#include <random>
 #include <opencv2/video.hpp>
 
 #include "core/check.h"
@@ -14,6 +15,7 @@
 #include "core/lattice_detector.h"
 #include "core/lattice_tracker.h"
 #include "core/mesh_align.h"
+#include "core/order_statistics.h"
 #include "synth/renderer.h"
 
 namespace nrt {
@@ -60,7 +62,6 @@ void BM_Detect(benchmark::State& state) {
     NRT_CHECK(r.ok());
     textons = r->lattice.textons.size();
   }
-  state.counters["textons"] = static_cast<double>(textons);
   state.counters["textons"] = static_cast<double>(textons);
   cv::setNumThreads(-1);
 }
@@ -152,6 +153,20 @@ void BM_DisMediumFrame(benchmark::State& state) {
   cv::setNumThreads(-1);
 }
 BENCHMARK(BM_DisMediumFrame)->Arg(1)->Arg(0)->ArgName("threads")->Unit(benchmark::kMillisecond);
+
+// The median of a texton's absolute residuals (KthSmallestNonNegative), as the tracker's
+// appearance test takes it three times per texton and measurement: n = 1024 values (a 32 px
+// texton's samples). spread:1 draws residual-like magnitudes (exponential); spread:0 values
+// that all share their top 11 bits, the select's worst case (its first digit narrows nothing).
+void BM_KthSmallestResiduals(benchmark::State& state) {
+  std::mt19937 rng(3);
+  std::vector<float> v(1024);
+  std::exponential_distribution<float> residual(20.0f);
+  std::uniform_real_distribution<float> narrow(1.0f, 1.2f);
+  for (float& x : v) x = state.range(0) != 0 ? residual(rng) : narrow(rng);
+  for (auto _ : state) benchmark::DoNotOptimize(KthSmallestNonNegative(v.data(), v.size(), v.size() / 2));
+}
+BENCHMARK(BM_KthSmallestResiduals)->Arg(1)->Arg(0)->ArgName("spread");
 
 }  // namespace
 }  // namespace nrt

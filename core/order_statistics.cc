@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
+#include <opencv2/core/hal/intrin.hpp>
 
 #include "core/check.h"
 
@@ -18,44 +20,94 @@ uint32_t Bits(float v) {
   return u;
 }
 
-// The bin of `histogram` that holds the `*k`-th smallest counted value; `*k` becomes its rank
-// within that bin.
-template <size_t N>
-uint32_t BinOfRank(const std::array<uint32_t, N>& histogram, size_t* k) {
-  for (uint32_t b = 0; b < N; ++b) {
-    if (*k < histogram[b]) return b;
-    *k -= histogram[b];
+// The radix digits of a float's bit pattern, most significant first: bits 31..21 (the sign,
+// 0 by the precondition, the exponent and two bits of the mantissa; the histogram has room for
+// the sign all the same, so that no input indexes past it), then 20..13, 12..5 and 4..0. The
+// later digits are narrow, so that a level's scan of its bins stays short.
+struct Digit {
+  int shift;
+  uint32_t mask;
+};
+constexpr Digit kDigits[] = {{21, 0x7ff}, {13, 0xff}, {5, 0xff}, {0, 0x1f}};
+constexpr int kLevels = sizeof(kDigits) / sizeof(kDigits[0]);
+
+// Candidates from which nth_element on a copy is cheaper than another level.
+constexpr size_t kSmallCount = 192;
+
+// The least and greatest of n > 0 values, not NaN; four at a time (SSE2 is x86-64's baseline,
+// and float min/max is where it has no unsigned integer one).
+void MinMax(const float* v, size_t n, float* least, float* greatest) {
+  size_t i = 0;
+  float lo = v[0], hi = v[0];
+  if (n >= 4) {
+    cv::v_float32x4 vlo = cv::v_load(v), vhi = vlo;
+    for (i = 4; i + 4 <= n; i += 4) {
+      const cv::v_float32x4 x = cv::v_load(v + i);
+      vlo = cv::v_min(vlo, x);
+      vhi = cv::v_max(vhi, x);
+    }
+    lo = cv::v_reduce_min(vlo);
+    hi = cv::v_reduce_max(vhi);
   }
-  NRT_CHECK(false);  // k < n guarantees a bin.
-  return 0;
+  for (; i < n; ++i) {
+    lo = std::min(lo, v[i]);
+    hi = std::max(hi, v[i]);
+  }
+  *least = lo;
+  *greatest = hi;
 }
 
 }  // namespace
 
 float KthSmallestNonNegative(const float* values, size_t n, size_t k) {
   NRT_CHECK(k < n);
-  // Bits 31..21, 20..10 and 9..0 of the pattern (bit 31, the sign, is 0 by the precondition;
-  // the histogram has room for it all the same, so that no input indexes past it).
-  std::array<uint32_t, 2048> high{};
-  for (size_t i = 0; i < n; ++i) ++high[Bits(values[i]) >> 21];
-  const uint32_t b1 = BinOfRank(high, &k);
-  std::array<uint32_t, 2048> middle{};
-  for (size_t i = 0; i < n; ++i) {
-    const uint32_t u = Bits(values[i]);
-    if ((u >> 21) == b1) ++middle[(u >> 10) & 0x7ff];
+  // The histogram is all zeros between calls: each level clears the bins it used, and only
+  // those (the range its candidates' digits span), not all 2048.
+  thread_local std::array<uint32_t, 2048> histogram{};
+  // Two candidate buffers of at least n floats, grown (not filled) as needed.
+  thread_local std::unique_ptr<float[]> buffers[2];
+  thread_local size_t capacity = 0;
+  if (capacity < n) {
+    capacity = std::max(n, 2 * capacity);
+    for (auto& b : buffers) b.reset(new float[capacity]);
   }
-  const uint32_t b2 = BinOfRank(middle, &k);
-  const uint32_t prefix = (b1 << 11) | b2;
-  std::array<uint32_t, 1024> low{};
-  for (size_t i = 0; i < n; ++i) {
-    const uint32_t u = Bits(values[i]);
-    if ((u >> 10) == prefix) ++low[u & 0x3ff];
+  const float* candidates = values;  // All share the digits above the current level.
+  size_t count = n;
+  int level = 0;
+  for (; level < kLevels && count > kSmallCount; ++level) {
+    const Digit d = kDigits[level];
+    // The candidates share the higher digits, so the least and greatest bound this digit.
+    float least = 0.0f, greatest = 0.0f;
+    MinMax(candidates, count, &least, &greatest);
+    const uint32_t low = (Bits(least) >> d.shift) & d.mask, high = (Bits(greatest) >> d.shift) & d.mask;
+    if (low == high) continue;  // One bin: every candidate goes on.
+    for (size_t i = 0; i < count; ++i) ++histogram[(Bits(candidates[i]) >> d.shift) & d.mask];
+    uint32_t bin = low;
+    while (k >= histogram[bin]) k -= histogram[bin++];  // k < count: some bin holds rank k.
+    const size_t kept = histogram[bin];
+    std::fill(histogram.begin() + low, histogram.begin() + high + 1, 0u);
+    // A branch-free append: every candidate is written, and the write position moves on past
+    // those in the bin (each buffer holds n, so the writes stay inside it).
+    float* next = candidates == buffers[0].get() ? buffers[1].get() : buffers[0].get();
+    size_t m = 0;
+    for (size_t i = 0; i < count; ++i) {
+      next[m] = candidates[i];
+      m += ((Bits(candidates[i]) >> d.shift) & d.mask) == bin ? 1 : 0;
+    }
+    NRT_DCHECK(m == kept);
+    candidates = next;
+    count = kept;
   }
-  const uint32_t b3 = BinOfRank(low, &k);
-  const uint32_t u = (prefix << 10) | b3;
-  float v;
-  std::memcpy(&v, &u, sizeof(v));
-  return v;
+  // Past the last digit every candidate has the same bit pattern.
+  if (level == kLevels) return candidates[0];
+  // The candidates are in a buffer of ours by now, or still `values`, which stays as it is.
+  float* own = const_cast<float*>(candidates);
+  if (candidates == values) {
+    own = buffers[0].get();
+    std::copy(candidates, candidates + count, own);
+  }
+  std::nth_element(own, own + k, own + count);
+  return own[k];
 }
 
 cv::Mat PixelwiseMedian(const std::vector<cv::Mat>& images) {

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
@@ -18,17 +20,26 @@ float NthElement(std::vector<float> v, size_t k) {
 
 TEST(OrderStatistics, AgreesWithNthElementOnEveryRank) {
   std::mt19937 rng(17);
-  // Residual-like magnitudes, values spanning many exponents, and heavy ties.
+  // Residual-like magnitudes, values spanning many exponents, heavy ties, and values that
+  // share their top 11 bits, or their top 22 (the select's first, or first two, digits).
   std::exponential_distribution<float> residual(20.0f);
   std::uniform_real_distribution<float> exponent(-40.0f, 30.0f);
   std::uniform_int_distribution<int> tie(0, 5);
-  for (int kind = 0; kind < 3; ++kind) {
-    for (size_t n : {1u, 2u, 7u, 64u, 1190u}) {
+  std::uniform_int_distribution<uint32_t> low_bits(0, (1u << 21) - 1);
+  auto from_bits = [](uint32_t u) {
+    float f;
+    std::memcpy(&f, &u, sizeof(f));
+    return f;
+  };
+  for (int kind = 0; kind < 5; ++kind) {
+    for (size_t n : {1u, 2u, 7u, 64u, 65u, 300u, 1190u}) {
       std::vector<float> v(n);
       for (float& x : v) {
         x = kind == 0   ? residual(rng)
             : kind == 1 ? std::pow(2.0f, exponent(rng))
-                        : 0.25f * tie(rng);
+            : kind == 2 ? 0.25f * tie(rng)
+            : kind == 3 ? from_bits(0x3f800000u + low_bits(rng))
+                        : from_bits(0x3f800000u + (low_bits(rng) & 0x3ffu));
       }
       const std::vector<float> before = v;
       for (size_t k = 0; k < n; ++k) {
