@@ -496,19 +496,29 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   // prediction: the coarse pass, the particles and belief propagation move whole textons, and
   // their results would not be used.
   const bool by_points = !s.point_patch.empty();
-  Lattice coarse = predicted;
-  if (n > 0 && predicted.NumVisible() > 0 && !by_points) {
-    TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
-    // No coarser than textons of about 8 px: below that a vertex that only one texton holds
-    // (the lattice's outer corners) has too little image to stay put.
+  // The coarse pass's levels: no coarser than textons of about 8 px, below which a vertex that
+  // only one texton holds (the lattice's outer corners) has too little image to stay put.
+  MeshAlignOptions global = o.global_align;
+  if (n > 0) {
     double side = 0.0;
     for (const TextonTrack& t : s.textons) side += QuadMeanSide(t.quad) / n;
-    MeshAlignOptions global = o.global_align;
     const int useful = 1 + static_cast<int>(std::floor(std::log2(std::max(side, 8.0) / 8.0)));
     global.num_levels = std::min(global.num_levels, useful);
     global.finest_level = std::min(global.finest_level, global.num_levels - 1);
-    const TemplateBank bank = TemplateBank::Build(current_templates, global.num_levels);
-    AlignMesh(pyramid, bank, global, &mesh);
+  }
+  // The particles' scoring level.
+  const int score_level = std::min(o.particles.score_level, pyramid.num_levels() - 1);
+  // The current templates' pyramid, once for the coarse pass, the particles and the coupled
+  // refinement (each reads the levels it uses; a level does not depend on how many are built).
+  TemplateBank current_bank;
+  if (n > 0 && !by_points) {
+    current_bank = TemplateBank::Build(current_templates,
+                                       std::max({global.num_levels, score_level + 1, o.align.num_levels}));
+  }
+  Lattice coarse = predicted;
+  if (n > 0 && predicted.NumVisible() > 0 && !by_points) {
+    TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
+    AlignMesh(pyramid, current_bank, global, &mesh);
     mesh.WriteQuads(&coarse);
     if (o.coupling == Coupling::kLoose) {
       // This pass is for the motion. A loose texton alone at a coarse level is a few pixels
@@ -536,9 +546,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   if (!by_points) {
     // 2. Particles: second-order dynamics around each texton's track, shifted by the global
     //    correction, scored by the image likelihood at a coarse level.
-    const int level = std::min(o.particles.score_level, pyramid.num_levels() - 1);
+    const int level = score_level;
     const double level_scale = 1.0 / (1 << level);
-    const TemplateBank score_bank = TemplateBank::Build(current_templates, level + 1);
+    const TemplateBank& score_bank = current_bank;
     const std::vector<TemplateSample> score_samples =
         TemplateSamples(score_bank.level[level][0].size());
     PairwiseMrf mrf;
@@ -649,7 +659,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           for (int k = 0; k < n; ++k) mesh.reference_shape.push_back(s.textons[k].first_quad);
         }
       }
-      AlignMesh(pyramid, TemplateBank::Build(current_templates, align.num_levels), align, &mesh);
+      AlignMesh(pyramid, current_bank, align, &mesh);
       Lattice tracked = refined;
       mesh.WriteQuads(&tracked);
       final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),

@@ -2,6 +2,7 @@
 
 #include "core/image_pyramid.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <opencv2/imgproc.hpp>
@@ -121,6 +122,67 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
   return samples;
 }
 
+#ifdef NRT_HAVE_AVX2_BILINEAR
+namespace {
+
+// WarpedSamples::Warp's positions and extremes for the first count - count % 4 samples, four at
+// a time: WarpSample's products and sums lane by lane, in its order and without FMA (the same
+// values bit for bit); the extremes are exact in any order. `finite` says whether every
+// position is a number (the extremes count only then: vector min/max pass NaN on unlike
+// std::min). Returns how many samples it did.
+__attribute__((target("avx2"))) size_t WarpPositionsAvx2(const TemplateSample* s, size_t count,
+                                                         const std::array<cv::Point2d, 4>& quad, double* x,
+                                                         double* y, WarpedSamples* w) {
+  const size_t done = count - count % 4;
+  if (done == 0) return 0;
+  __m256d qx[4], qy[4];
+  for (int c = 0; c < 4; ++c) {
+    qx[c] = _mm256_set1_pd(quad[c].x);
+    qy[c] = _mm256_set1_pd(quad[c].y);
+  }
+  __m256d lo_x = _mm256_set1_pd(std::numeric_limits<double>::infinity()), lo_y = lo_x;
+  __m256d hi_x = _mm256_set1_pd(-std::numeric_limits<double>::infinity()), hi_y = hi_x;
+  __m256d numbers = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  const __m256d zero = _mm256_setzero_pd();
+  for (size_t k = 0; k < done; k += 4) {
+    // The four samples' weights, one sample a row, transposed to one weight a vector.
+    __m128 w0 = _mm_loadu_ps(s[k].weight.data()), w1 = _mm_loadu_ps(s[k + 1].weight.data());
+    __m128 w2 = _mm_loadu_ps(s[k + 2].weight.data()), w3 = _mm_loadu_ps(s[k + 3].weight.data());
+    _MM_TRANSPOSE4_PS(w0, w1, w2, w3);
+    const __m256d weight[4] = {_mm256_cvtps_pd(w0), _mm256_cvtps_pd(w1), _mm256_cvtps_pd(w2),
+                               _mm256_cvtps_pd(w3)};
+    __m256d px = _mm256_mul_pd(weight[0], qx[0]), py = _mm256_mul_pd(weight[0], qy[0]);
+    for (int c = 1; c < 4; ++c) {
+      px = _mm256_add_pd(px, _mm256_mul_pd(weight[c], qx[c]));
+      py = _mm256_add_pd(py, _mm256_mul_pd(weight[c], qy[c]));
+    }
+    _mm256_storeu_pd(x + k, px);
+    _mm256_storeu_pd(y + k, py);
+    numbers = _mm256_and_pd(numbers, _mm256_cmp_pd(_mm256_sub_pd(px, px), zero, _CMP_EQ_OQ));
+    numbers = _mm256_and_pd(numbers, _mm256_cmp_pd(_mm256_sub_pd(py, py), zero, _CMP_EQ_OQ));
+    lo_x = _mm256_min_pd(lo_x, px);
+    hi_x = _mm256_max_pd(hi_x, px);
+    lo_y = _mm256_min_pd(lo_y, py);
+    hi_y = _mm256_max_pd(hi_y, py);
+  }
+  alignas(32) double lanes[4][4];
+  _mm256_store_pd(lanes[0], lo_x);
+  _mm256_store_pd(lanes[1], hi_x);
+  _mm256_store_pd(lanes[2], lo_y);
+  _mm256_store_pd(lanes[3], hi_y);
+  for (int l = 0; l < 4; ++l) {
+    w->min_x = std::min(w->min_x, lanes[0][l]);
+    w->max_x = std::max(w->max_x, lanes[1][l]);
+    w->min_y = std::min(w->min_y, lanes[2][l]);
+    w->max_y = std::max(w->max_y, lanes[3][l]);
+  }
+  w->finite &= _mm256_movemask_pd(numbers) == 0xf;
+  return done;
+}
+
+}  // namespace
+#endif
+
 void WarpedSamples::Warp(const cv::Mat& templ,
                          const std::vector<TemplateSample>& samples,
                          const std::array<cv::Point2d, 4>& quad) {
@@ -131,7 +193,16 @@ void WarpedSamples::Warp(const cv::Mat& templ,
   min_x = min_y = std::numeric_limits<double>::infinity();
   max_x = max_y = -min_x;
   finite = count > 0;
-  for (size_t k = 0; k < count; ++k) {
+  size_t first = 0;
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  if (ProcessorHasAvx2()) {
+    first = WarpPositionsAvx2(samples.data(), count, quad, x.data(), y.data(), this);
+    for (size_t k = 0; k < first; ++k) {
+      t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
+    }
+  }
+#endif
+  for (size_t k = first; k < count; ++k) {
     const cv::Point2d at = WarpSample(samples[k], quad);
     x[k] = at.x;
     y[k] = at.y;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 namespace nrt {
@@ -45,6 +47,45 @@ TEST(TextonGeometry, SampleWeightsAgreeWithTriangleAffines) {
                              a(1, 0) * x + a(1, 1) * y + a(1, 2));
     EXPECT_LT(cv::norm(w - expect), 1e-4);
   }
+}
+
+// WarpedSamples::Warp (four samples at a time where the processor has AVX2) against
+// WarpSample one by one: the same positions bit for bit, the template values at the samples,
+// the exact extremes, and `finite` false once a corner is not a number. 13 x 7 samples: the
+// last of them (91 = 4 x 22 + 3) take the one-by-one path.
+TEST(TextonGeometry, WarpedSamplesAreWarpSampleBitForBit) {
+  const cv::Size size(13, 7);
+  const auto samples = TemplateSamples(size);
+  ASSERT_EQ(samples.size() % 4, 3u);
+  cv::Mat templ(size, CV_32FC1);
+  cv::randu(templ, 0.0, 1.0);
+  std::array<cv::Point2d, 4> quad = {cv::Point2d(3.3, 4.1), cv::Point2d(20.7, 2.2),
+                                     cv::Point2d(5.9, 19.4), cv::Point2d(24.1, 22.8)};
+  WarpedSamples w;
+  w.Warp(templ, samples, quad);
+  ASSERT_EQ(w.x.size(), samples.size());
+  double min_x = 1e30, max_x = -1e30, min_y = 1e30, max_y = -1e30;
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const cv::Point2d at = WarpSample(samples[k], quad);
+    EXPECT_EQ(w.x[k], at.x) << k;
+    EXPECT_EQ(w.y[k], at.y) << k;
+    EXPECT_EQ(w.t[k], templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u))) << k;
+    min_x = std::min(min_x, at.x);
+    max_x = std::max(max_x, at.x);
+    min_y = std::min(min_y, at.y);
+    max_y = std::max(max_y, at.y);
+  }
+  EXPECT_TRUE(w.finite);
+  EXPECT_EQ(w.min_x, min_x);
+  EXPECT_EQ(w.max_x, max_x);
+  EXPECT_EQ(w.min_y, min_y);
+  EXPECT_EQ(w.max_y, max_y);
+  quad[1].y = std::numeric_limits<double>::quiet_NaN();
+  w.Warp(templ, samples, quad);
+  EXPECT_FALSE(w.finite);
+  quad[1].y = std::numeric_limits<double>::infinity();
+  w.Warp(templ, samples, quad);
+  EXPECT_FALSE(w.finite);
 }
 
 TEST(TextonGeometry, ExtractsAnAxisAlignedTextonExactly) {
