@@ -122,17 +122,23 @@ std::vector<TemplateSample> TemplateSamples(cv::Size size) {
   return samples;
 }
 
-#ifdef NRT_HAVE_AVX2_BILINEAR
 namespace {
 
-// WarpedSamples::Warp's positions and extremes for the first count - count % 4 samples, four at
-// a time: WarpSample's products and sums lane by lane, in its order and without FMA (the same
-// values bit for bit); the extremes are exact in any order. `finite` says whether every
-// position is a number (the extremes count only then: vector min/max pass NaN on unlike
-// std::min). Returns how many samples it did.
+// The extremes of warped positions, and whether all are numbers.
+struct WarpExtremes {
+  double min_x = std::numeric_limits<double>::infinity(), max_x = -min_x;
+  double min_y = min_x, max_y = -min_x;
+  bool finite = true;
+};
+
+#ifdef NRT_HAVE_AVX2_BILINEAR
+// WarpPositions for the first count - count % 4 samples, four at a time: WarpSample's products
+// and sums lane by lane, in its order and without FMA (the same values bit for bit); the
+// extremes are exact in any order, and count only where every position is a number (vector
+// min/max pass NaN on unlike std::min). Returns how many samples it did.
 __attribute__((target("avx2"))) size_t WarpPositionsAvx2(const TemplateSample* s, size_t count,
                                                          const std::array<cv::Point2d, 4>& quad, double* x,
-                                                         double* y, WarpedSamples* w) {
+                                                         double* y, WarpExtremes* e) {
   const size_t done = count - count % 4;
   if (done == 0) return 0;
   __m256d qx[4], qy[4];
@@ -158,6 +164,7 @@ __attribute__((target("avx2"))) size_t WarpPositionsAvx2(const TemplateSample* s
     }
     _mm256_storeu_pd(x + k, px);
     _mm256_storeu_pd(y + k, py);
+    if (e == nullptr) continue;
     numbers = _mm256_and_pd(numbers, _mm256_cmp_pd(_mm256_sub_pd(px, px), zero, _CMP_EQ_OQ));
     numbers = _mm256_and_pd(numbers, _mm256_cmp_pd(_mm256_sub_pd(py, py), zero, _CMP_EQ_OQ));
     lo_x = _mm256_min_pd(lo_x, px);
@@ -165,23 +172,45 @@ __attribute__((target("avx2"))) size_t WarpPositionsAvx2(const TemplateSample* s
     lo_y = _mm256_min_pd(lo_y, py);
     hi_y = _mm256_max_pd(hi_y, py);
   }
+  if (e == nullptr) return done;
   alignas(32) double lanes[4][4];
   _mm256_store_pd(lanes[0], lo_x);
   _mm256_store_pd(lanes[1], hi_x);
   _mm256_store_pd(lanes[2], lo_y);
   _mm256_store_pd(lanes[3], hi_y);
   for (int l = 0; l < 4; ++l) {
-    w->min_x = std::min(w->min_x, lanes[0][l]);
-    w->max_x = std::max(w->max_x, lanes[1][l]);
-    w->min_y = std::min(w->min_y, lanes[2][l]);
-    w->max_y = std::max(w->max_y, lanes[3][l]);
+    e->min_x = std::min(e->min_x, lanes[0][l]);
+    e->max_x = std::max(e->max_x, lanes[1][l]);
+    e->min_y = std::min(e->min_y, lanes[2][l]);
+    e->max_y = std::max(e->max_y, lanes[3][l]);
   }
-  w->finite &= _mm256_movemask_pd(numbers) == 0xf;
+  e->finite &= _mm256_movemask_pd(numbers) == 0xf;
   return done;
+}
+#endif
+
+// WarpSample of every sample into x and y, and their extremes into `e` when given.
+void WarpPositions(const std::vector<TemplateSample>& samples, const std::array<cv::Point2d, 4>& quad, double* x,
+                   double* y, WarpExtremes* e) {
+  const size_t count = samples.size();
+  size_t first = 0;
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  if (ProcessorHasAvx2()) first = WarpPositionsAvx2(samples.data(), count, quad, x, y, e);
+#endif
+  for (size_t k = first; k < count; ++k) {
+    const cv::Point2d at = WarpSample(samples[k], quad);
+    x[k] = at.x;
+    y[k] = at.y;
+    if (e == nullptr) continue;
+    e->finite &= std::isfinite(at.x) && std::isfinite(at.y);
+    e->min_x = std::min(e->min_x, at.x);
+    e->max_x = std::max(e->max_x, at.x);
+    e->min_y = std::min(e->min_y, at.y);
+    e->max_y = std::max(e->max_y, at.y);
+  }
 }
 
 }  // namespace
-#endif
 
 void WarpedSamples::Warp(const cv::Mat& templ,
                          const std::vector<TemplateSample>& samples,
@@ -190,29 +219,16 @@ void WarpedSamples::Warp(const cv::Mat& templ,
   x.resize(count);
   y.resize(count);
   t.resize(count);
-  min_x = min_y = std::numeric_limits<double>::infinity();
-  max_x = max_y = -min_x;
-  finite = count > 0;
-  size_t first = 0;
-#ifdef NRT_HAVE_AVX2_BILINEAR
-  if (ProcessorHasAvx2()) {
-    first = WarpPositionsAvx2(samples.data(), count, quad, x.data(), y.data(), this);
-    for (size_t k = 0; k < first; ++k) {
-      t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
-    }
-  }
-#endif
-  for (size_t k = first; k < count; ++k) {
-    const cv::Point2d at = WarpSample(samples[k], quad);
-    x[k] = at.x;
-    y[k] = at.y;
+  WarpExtremes e;
+  WarpPositions(samples, quad, x.data(), y.data(), &e);
+  for (size_t k = 0; k < count; ++k) {
     t[k] = templ.at<float>(static_cast<int>(samples[k].v), static_cast<int>(samples[k].u));
-    finite &= std::isfinite(at.x) && std::isfinite(at.y);
-    min_x = std::min(min_x, at.x);
-    max_x = std::max(max_x, at.x);
-    min_y = std::min(min_y, at.y);
-    max_y = std::max(max_y, at.y);
   }
+  min_x = e.min_x;
+  max_x = e.max_x;
+  min_y = e.min_y;
+  max_y = e.max_y;
+  finite = count > 0 && e.finite;
 }
 
 namespace {
@@ -353,12 +369,17 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
     samples = TemplateSamples(size);
     samples_size = size;
   }
+  thread_local std::vector<double> xs, ys;
+  xs.resize(samples.size());
+  ys.resize(samples.size());
+  WarpPositions(samples, quad, xs.data(), ys.data(), nullptr);
   for (size_t k = 0; k < samples.size(); ++k) {
     const TemplateSample& s = samples[k];
-    cv::Point2d at = WarpSample(s, quad);
-    if (offset) at += offset[k];
-    const double x = at.x;
-    const double y = at.y;
+    double x = xs[k], y = ys[k];
+    if (offset) {
+      x += offset[k].x;
+      y += offset[k].y;
+    }
     map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(x);
     map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(y);
   }
