@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/bilinear_avx2.h"
+#include "core/check.h"
 
 namespace nrt {
 
@@ -373,15 +374,21 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   xs.resize(samples.size());
   ys.resize(samples.size());
   WarpPositions(samples, quad, xs.data(), ys.data(), nullptr);
-  for (size_t k = 0; k < samples.size(); ++k) {
-    const TemplateSample& s = samples[k];
-    double x = xs[k], y = ys[k];
-    if (offset) {
-      x += offset[k].x;
-      y += offset[k].y;
+  // TemplateSamples are the template's pixels in row order, and the fresh maps are continuous:
+  // sample k is the maps' element k.
+  NRT_DCHECK(map_x.isContinuous() && map_y.isContinuous() && samples.size() == map_x.total());
+  float* mx = map_x.ptr<float>();
+  float* my = map_y.ptr<float>();
+  if (offset) {
+    for (size_t k = 0; k < samples.size(); ++k) {
+      mx[k] = static_cast<float>(xs[k] + offset[k].x);
+      my[k] = static_cast<float>(ys[k] + offset[k].y);
     }
-    map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(x);
-    map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(y);
+  } else {
+    for (size_t k = 0; k < samples.size(); ++k) {
+      mx[k] = static_cast<float>(xs[k]);
+      my[k] = static_cast<float>(ys[k]);
+    }
   }
   cv::Mat out;
   cv::remap(image, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
