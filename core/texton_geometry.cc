@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -360,8 +361,6 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              cv::Mat* valid,
                              const cv::Point2d* offset) {
   CV_Assert(image.type() == CV_32FC1);
-  cv::Mat map_x(size, CV_32FC1);
-  cv::Mat map_y(size, CV_32FC1);
   // A tracker extracts every texton at one size, frame after frame: the samples of the last
   // size are kept per thread.
   thread_local cv::Size samples_size(-1, -1);
@@ -370,32 +369,55 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
     samples = TemplateSamples(size);
     samples_size = size;
   }
+  const size_t n = samples.size();
   thread_local std::vector<double> xs, ys;
-  xs.resize(samples.size());
-  ys.resize(samples.size());
-  WarpPositions(samples, quad, xs.data(), ys.data(), nullptr);
-  // TemplateSamples are the template's pixels in row order, and the fresh maps are continuous:
-  // sample k is the maps' element k.
-  NRT_DCHECK(map_x.isContinuous() && map_y.isContinuous() && samples.size() == map_x.total());
-  float* mx = map_x.ptr<float>();
-  float* my = map_y.ptr<float>();
+  xs.resize(n);
+  ys.resize(n);
+  WarpExtremes e;
+  WarpPositions(samples, quad, xs.data(), ys.data(), offset ? nullptr : &e);
   if (offset) {
-    for (size_t k = 0; k < samples.size(); ++k) {
-      mx[k] = static_cast<float>(xs[k] + offset[k].x);
-      my[k] = static_cast<float>(ys[k] + offset[k].y);
-    }
-  } else {
-    for (size_t k = 0; k < samples.size(); ++k) {
-      mx[k] = static_cast<float>(xs[k]);
-      my[k] = static_cast<float>(ys[k]);
+    for (size_t k = 0; k < n; ++k) {
+      xs[k] += offset[k].x;
+      ys[k] += offset[k].y;
+      e.finite &= std::isfinite(xs[k]) && std::isfinite(ys[k]);
+      e.min_x = std::min(e.min_x, xs[k]);
+      e.max_x = std::max(e.max_x, xs[k]);
+      e.min_y = std::min(e.min_y, ys[k]);
+      e.max_y = std::max(e.max_y, ys[k]);
     }
   }
-  cv::Mat out;
-  cv::remap(image, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
-  if (valid) {
-    cv::Mat inside_x = (map_x >= -0.5f) & (map_x <= image.cols - 0.5f);
-    cv::Mat inside_y = (map_y >= -0.5f) & (map_y <= image.rows - 0.5f);
-    *valid = inside_x & inside_y;
+  // TemplateSamples are the template's pixels in row order: sample k is the output's pixel k.
+  cv::Mat out(size, CV_32FC1);
+  float* o = out.ptr<float>();
+  NRT_DCHECK(out.isContinuous() && n == out.total());
+  if (valid) valid->create(size, CV_8UC1);
+  // The aligner's bilinear (SampleBilinearInside), so that a template compares like with like
+  // with the image the alignment samples.
+  if (n > 0 && e.finite && e.min_x >= 0.0 && e.min_y >= 0.0 && e.max_x < image.cols - 1 && e.max_y < image.rows - 1) {
+    SampleBilinearInsideMany(image, xs.data(), ys.data(), n, o);
+    if (valid) valid->setTo(cv::Scalar(255));
+    return out;
+  }
+  // Near or past the image's edge: texels outside it count as 0, and a sample is valid while
+  // it lies within half a pixel of the outermost pixel centres.
+  uint8_t* v = valid ? valid->ptr<uint8_t>() : nullptr;
+  for (size_t k = 0; k < n; ++k) {
+    const double x = xs[k], y = ys[k];
+    if (v) v[k] = x >= -0.5 && x <= image.cols - 0.5 && y >= -0.5 && y <= image.rows - 0.5 ? 255 : 0;
+    if (x >= 0.0 && y >= 0.0 && x < image.cols - 1 && y < image.rows - 1) {
+      o[k] = SampleBilinearInside(image, x, y);
+      continue;
+    }
+    o[k] = 0.0f;
+    if (!(x > -1.0 && y > -1.0 && x < image.cols && y < image.rows)) continue;  // No texel inside (or NaN).
+    const double fx0 = std::floor(x), fy0 = std::floor(y);
+    const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+    const float fx = static_cast<float>(x - fx0), fy = static_cast<float>(y - fy0);
+    auto texel = [&](int xi, int yi) {
+      return xi >= 0 && yi >= 0 && xi < image.cols && yi < image.rows ? image.at<float>(yi, xi) : 0.0f;
+    };
+    o[k] = (1 - fy) * ((1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0)) +
+           fy * ((1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1));
   }
   return out;
 }
