@@ -1,8 +1,11 @@
 #include "core/texton_geometry.h"
 
+#include "core/image_pyramid.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -99,6 +102,41 @@ TEST(TextonGeometry, ExtractsAnAxisAlignedTextonExactly) {
   const cv::Mat t = ExtractAlignedTexton(image, quad, cv::Size(10, 8));
   for (int v = 0; v < 8; ++v) {
     for (int u = 0; u < 10; ++u) EXPECT_NEAR(t.at<float>(v, u), (10 + u) + 100 * (5 + v), 1e-3);
+  }
+}
+
+// A texton hanging over the image's left edge by 3.25 px: samples inside are the aligner's
+// bilinear (SampleBilinearInside) exactly; the column between the outermost pixel centres and
+// the edge blends the edge pixels with 0 and stays valid (within half a pixel of a centre);
+// samples further out are 0 and invalid.
+TEST(TextonGeometry, ExtractsATextonOverTheEdgeWithZerosBeyondIt) {
+  cv::Mat image(20, 30, CV_32FC1);
+  cv::randu(image, 0.5, 1.0);
+  // Template pixel (u, v) samples the image at about (u - 3.25, 4.6 + v).
+  const std::array<cv::Point2d, 4> quad = {cv::Point2d(-3.75, 4.1), cv::Point2d(4.25, 4.1),
+                                           cv::Point2d(-3.75, 10.1), cv::Point2d(4.25, 10.1)};
+  const cv::Size size(8, 6);
+  cv::Mat valid;
+  const cv::Mat t = ExtractAlignedTexton(image, quad, size, &valid);
+  ASSERT_EQ(valid.type(), CV_8UC1);
+  const auto samples = TemplateSamples(size);
+  for (const TemplateSample& s : samples) {
+    const int u = static_cast<int>(s.u), v = static_cast<int>(s.v);
+    const cv::Point2d at = WarpSample(s, quad);
+    if (u >= 4) {
+      EXPECT_EQ(t.at<float>(v, u), SampleBilinearInside(image, at.x, at.y)) << u << " " << v;
+      EXPECT_EQ(valid.at<uint8_t>(v, u), 255);
+    } else if (u == 3) {
+      // x = -0.25: a quarter of the weight on the column left of the image.
+      const int y0 = static_cast<int>(at.y);
+      const float fy = static_cast<float>(at.y - y0);
+      const float edge = (1 - fy) * image.at<float>(y0, 0) + fy * image.at<float>(y0 + 1, 0);
+      EXPECT_NEAR(t.at<float>(v, u), 0.75f * edge, 1e-5) << v;
+      EXPECT_EQ(valid.at<uint8_t>(v, u), 255);
+    } else {
+      EXPECT_EQ(t.at<float>(v, u), 0.0f) << u << " " << v;
+      EXPECT_EQ(valid.at<uint8_t>(v, u), 0);
+    }
   }
 }
 
