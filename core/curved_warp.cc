@@ -70,68 +70,88 @@ bool HasCurvedWarp(const TextonMesh& mesh, int cell) {
   return false;
 }
 
-std::vector<CorrectionWeights> CurvedWarpCorrection(const std::vector<TemplateSample>& samples,
-                                                    cv::Size size) {
-  // The three second derivatives of the lattice-to-image map at the cell, each a fixed linear
-  // combination of the control points.
+namespace {
+
+// The three second derivatives of the lattice-to-image map at the cell, each a fixed linear
+// combination of the control points.
+struct DerivativeWeights {
   std::array<double, 16> f_aa{};  // Across the cell along i: (G-1 - G0 - G1 + G2) / 2, rows 0, 1.
   std::array<double, 16> f_bb{};  // The same along j, columns 0, 1.
   std::array<double, 16> f_ab{};  // Twist of the 3 x 3 cells around, weights [1 2 1]^2 / 16.
-  constexpr double kAcross[4] = {0.5, -0.5, -0.5, 0.5};
-  for (int row = 0; row <= 1; ++row) {
-    for (int m = -1; m <= 2; ++m) {
-      f_aa[Index(m, row)] += 0.5 * kAcross[m + 1];
-      f_bb[Index(row, m)] += 0.5 * kAcross[m + 1];
+
+  DerivativeWeights() {
+    constexpr double kAcross[4] = {0.5, -0.5, -0.5, 0.5};
+    for (int row = 0; row <= 1; ++row) {
+      for (int m = -1; m <= 2; ++m) {
+        f_aa[Index(m, row)] += 0.5 * kAcross[m + 1];
+        f_bb[Index(row, m)] += 0.5 * kAcross[m + 1];
+      }
+    }
+    constexpr double kBinomial[3] = {0.25, 0.5, 0.25};
+    for (int n = -1; n <= 1; ++n) {
+      for (int m = -1; m <= 1; ++m) {
+        const double w = kBinomial[m + 1] * kBinomial[n + 1];
+        f_ab[Index(m, n)] += w;
+        f_ab[Index(m + 1, n)] -= w;
+        f_ab[Index(m, n + 1)] -= w;
+        f_ab[Index(m + 1, n + 1)] += w;
+      }
     }
   }
-  constexpr double kBinomial[3] = {0.25, 0.5, 0.25};
-  for (int n = -1; n <= 1; ++n) {
-    for (int m = -1; m <= 1; ++m) {
-      const double w = kBinomial[m + 1] * kBinomial[n + 1];
-      f_ab[Index(m, n)] += w;
-      f_ab[Index(m + 1, n)] -= w;
-      f_ab[Index(m, n + 1)] -= w;
-      f_ab[Index(m + 1, n + 1)] += w;
-    }
-  }
+};
+
+const DerivativeWeights& Derivatives() {
+  static const DerivativeWeights d;
+  return d;
+}
+
+// The quadratic map minus its two-triangle interpolation at a sample: -f_aa s (1 - s) / 2
+// along i, the same along j, and the twist f_ab times s t (triangle 0) or (1 - s)(1 - t) (1).
+void SampleFactors(const TemplateSample& sample, cv::Size size, double* along_a, double* along_b,
+                   double* twist) {
+  const double s = (sample.u + 0.5) / size.width;
+  const double t = (sample.v + 0.5) / size.height;
+  *along_a = -0.5 * s * (1.0 - s);
+  *along_b = -0.5 * t * (1.0 - t);
+  *twist = sample.triangle == 0 ? s * t : (1.0 - s) * (1.0 - t);
+}
+
+}  // namespace
+
+std::vector<CorrectionWeights> CurvedWarpCorrection(const std::vector<TemplateSample>& samples,
+                                                    cv::Size size) {
+  const DerivativeWeights& d = Derivatives();
   std::vector<CorrectionWeights> out(samples.size());
   for (size_t n = 0; n < samples.size(); ++n) {
-    const TemplateSample& sample = samples[n];
-    const double s = (sample.u + 0.5) / size.width;
-    const double t = (sample.v + 0.5) / size.height;
-    // The quadratic map minus its two-triangle interpolation: -f_aa s (1 - s) / 2 along i,
-    // the same along j, and the twist f_ab times s t (triangle 0) or (1 - s)(1 - t) (1).
-    const double along_a = -0.5 * s * (1.0 - s);
-    const double along_b = -0.5 * t * (1.0 - t);
-    const double twist = sample.triangle == 0 ? s * t : (1.0 - s) * (1.0 - t);
+    double along_a = 0, along_b = 0, twist = 0;
+    SampleFactors(samples[n], size, &along_a, &along_b, &twist);
     for (int k = 0; k < 16; ++k) {
-      out[n][k] = static_cast<float>(along_a * f_aa[k] + along_b * f_bb[k] + twist * f_ab[k]);
+      out[n][k] = static_cast<float>(along_a * d.f_aa[k] + along_b * d.f_bb[k] + twist * d.f_ab[k]);
     }
   }
   return out;
 }
 
-CorrectionMatrix ToCorrectionMatrix(const std::vector<CorrectionWeights>& gamma) {
-  CorrectionMatrix m(static_cast<int>(gamma.size()), 16);
-  for (size_t k = 0; k < gamma.size(); ++k) {
-    for (int j = 0; j < 16; ++j) m(static_cast<int>(k), j) = gamma[k][j];
+CorrectionBasis CorrectionBasis::For(const std::vector<TemplateSample>& samples, cv::Size size) {
+  CorrectionBasis b;
+  b.along_a.resize(samples.size());
+  b.along_b.resize(samples.size());
+  b.twist.resize(samples.size());
+  for (size_t n = 0; n < samples.size(); ++n) {
+    SampleFactors(samples[n], size, &b.along_a[n], &b.along_b[n], &b.twist[n]);
   }
-  return m;
+  return b;
 }
 
-Eigen::MatrixXd CorrectionOffsets(const CorrectionMatrix& gamma,
-                                  const TextonMesh& mesh,
-                                  const std::vector<int>& cells,
-                                  const std::vector<cv::Point2d>& vertices) {
-  Eigen::Matrix<double, 16, Eigen::Dynamic> control(16, 2 * cells.size());
-  for (size_t m = 0; m < cells.size(); ++m) {
-    const ControlPoints g = CellControlPoints(mesh, cells[m], vertices);
-    for (int j = 0; j < 16; ++j) {
-      control(j, 2 * m) = g[j].x;
-      control(j, 2 * m + 1) = g[j].y;
-    }
+std::array<cv::Point2d, 3> CellDerivatives(const ControlPoints& g) {
+  const DerivativeWeights& d = Derivatives();
+  std::array<cv::Point2d, 3> out{};
+  for (int k = 0; k < 16; ++k) {
+    out[0] += d.f_aa[k] * g[k];
+    out[1] += d.f_bb[k] * g[k];
+    out[2] += d.f_ab[k] * g[k];
   }
-  return gamma * control;
+  return out;
 }
 
 std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
@@ -141,30 +161,17 @@ std::vector<cv::Mat> ExtractAlignedTextons(const cv::Mat& image,
                                            std::vector<cv::Mat>* valid) {
   NRT_CHECK(image.type() == CV_32FC1);
   const std::vector<TemplateSample> samples = TemplateSamples(size);
-  const CorrectionMatrix gamma =
-      curved ? ToCorrectionMatrix(CurvedWarpCorrection(samples, size)) : CorrectionMatrix();
+  const CorrectionBasis basis = curved ? CorrectionBasis::For(samples, size) : CorrectionBasis();
   const int num_cells = static_cast<int>(mesh.cells.size());
   std::vector<cv::Mat> out(num_cells);
   if (valid) valid->assign(num_cells, cv::Mat());
   cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
-    std::vector<int> bent;  // The range's cells with the curved warp, and their offsets.
-    for (int c = range.start; c < range.end && curved; ++c) {
-      if (HasCurvedWarp(mesh, c)) bent.push_back(c);
-    }
-    const Eigen::MatrixXd bent_offsets =
-        bent.empty() ? Eigen::MatrixXd() : CorrectionOffsets(gamma, mesh, bent, mesh.vertices);
     std::vector<cv::Point2d> offsets(samples.size());
-    size_t m = 0;
     for (int c = range.start; c < range.end; ++c) {
-      const bool here = m < bent.size() && bent[m] == c;
-      if (here) {
-        for (size_t n = 0; n < samples.size(); ++n) {
-          offsets[n] = {bent_offsets(n, 2 * m), bent_offsets(n, 2 * m + 1)};
-        }
-        ++m;
-      }
+      const bool bent = curved && HasCurvedWarp(mesh, c);
+      if (bent) basis.Offsets(CellDerivatives(CellControlPoints(mesh, c, mesh.vertices)), offsets.data());
       out[c] = ExtractAlignedTexton(image, mesh.Quad(c), size, valid ? &(*valid)[c] : nullptr,
-                                    here ? offsets.data() : nullptr);
+                                    bent ? offsets.data() : nullptr);
     }
   });
   return out;

@@ -26,7 +26,6 @@
 // W_curved(p) = W(p) + sum_k gamma_k(p) G_k, with G the 16 control points.
 #pragma once
 
-#include <Eigen/Dense>
 #include <array>
 #include <vector>
 
@@ -66,17 +65,31 @@ inline cv::Point2d CorrectionOffset(const CorrectionWeights& gamma, const Contro
   return {x, y};
 }
 
-// gamma_k of every sample as the rows of a matrix, for CorrectionOffsets.
-using CorrectionMatrix = Eigen::Matrix<double, Eigen::Dynamic, 16, Eigen::RowMajor>;
-CorrectionMatrix ToCorrectionMatrix(const std::vector<CorrectionWeights>& gamma);
+// The correction's samples factored: gamma_k(p) = along_a(p) f_aa[k] + along_b(p) f_bb[k] +
+// twist(p) f_ab[k] (the derivative estimators' weights), so a sample's offset is
+// along_a D_aa + along_b D_bb + twist D_ab with the cell's derivatives D = CellDerivatives:
+// three products a sample instead of sixteen (CorrectionOffset's sum, to rounding).
+struct CorrectionBasis {
+  std::vector<double> along_a, along_b, twist;  // Per sample.
 
-// CorrectionOffset of every sample for each of `cells` of `mesh` at `vertices`, as one matrix
-// product (samples x 16) x (16 x 2 cells), which Eigen vectorises: columns 2m and 2m + 1 are
-// cell cells[m]'s x and y offsets, a row per sample.
-Eigen::MatrixXd CorrectionOffsets(const CorrectionMatrix& gamma,
-                                  const TextonMesh& mesh,
-                                  const std::vector<int>& cells,
-                                  const std::vector<cv::Point2d>& vertices);
+  // For `samples` of a template of `template_size` (their own size).
+  static CorrectionBasis For(const std::vector<TemplateSample>& samples, cv::Size template_size);
+
+  // Every sample's offset from the cell's derivatives `d`, into out[n] or, as floats (the
+  // aligner's), into out_x[n] and out_y[n].
+  void Offsets(const std::array<cv::Point2d, 3>& d, cv::Point2d* out) const {
+    for (size_t n = 0; n < along_a.size(); ++n) out[n] = along_a[n] * d[0] + along_b[n] * d[1] + twist[n] * d[2];
+  }
+  void Offsets(const std::array<cv::Point2d, 3>& d, float* out_x, float* out_y) const {
+    for (size_t n = 0; n < along_a.size(); ++n) {
+      out_x[n] = static_cast<float>(along_a[n] * d[0].x + along_b[n] * d[1].x + twist[n] * d[2].x);
+      out_y[n] = static_cast<float>(along_a[n] * d[0].y + along_b[n] * d[1].y + twist[n] * d[2].y);
+    }
+  }
+};
+
+// The cell's three second derivatives (f_aa, f_bb, f_ab) from its control points.
+std::array<cv::Point2d, 3> CellDerivatives(const ControlPoints& g);
 
 // The aligned texton of every cell of `mesh` (w x h CV_32FC1, bilinear, 0 outside `image`,
 // CV_32FC1 input), with the curved warp where the cell has it (HasCurvedWarp) or, with

@@ -262,23 +262,14 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
     // under a pixel.
     std::vector<std::vector<float>> offset_x(num_cells), offset_y(num_cells);
     if (curved) {
-      const CorrectionMatrix gamma = ToCorrectionMatrix(CurvedWarpCorrection(samples, tsize));
-      const int num_samples = static_cast<int>(samples.size());
+      const CorrectionBasis basis = CorrectionBasis::For(samples, tsize);
       cv::parallel_for_(cv::Range(0, num_cells), [&](const cv::Range& range) {
-        std::vector<int> cells;
         for (int c = range.start; c < range.end; ++c) {
-          if (HasCurvedWarp(*mesh, c)) cells.push_back(c);
-        }
-        if (cells.empty()) return;
-        const Eigen::MatrixXd offsets = CorrectionOffsets(gamma, *mesh, cells, x);
-        for (size_t m = 0; m < cells.size(); ++m) {
-          const int c = cells[m];
+          if (!HasCurvedWarp(*mesh, c)) continue;
+          // The padding past the samples stays 0.
           offset_x[c].assign(weights.padded, 0.0f);
           offset_y[c].assign(weights.padded, 0.0f);
-          for (int k = 0; k < num_samples; ++k) {
-            offset_x[c][k] = static_cast<float>(offsets(k, 2 * m));
-            offset_y[c][k] = static_cast<float>(offsets(k, 2 * m + 1));
-          }
+          basis.Offsets(CellDerivatives(CellControlPoints(*mesh, c, x)), offset_x[c].data(), offset_y[c].data());
         }
       });
     }

@@ -67,6 +67,40 @@ TEST(CurvedWarp, ReproducesAQuadraticMapInsideTheLatticeAndAtItsEdges) {
   EXPECT_GT(flat, 0.2);
 }
 
+// The factored form the aligner and the template extraction use (CorrectionBasis with the
+// cell's derivatives) is CorrectionOffset's sum of sixteen terms, to the float weights'
+// rounding, in every cell (edges and corners included) and at both float and double outputs;
+// on the quadratic map it reproduces the map as the sum does.
+TEST(CurvedWarp, FactoredOffsetsEqualTheWeightedSum) {
+  const TextonMesh mesh = MeshOn(Quadratic, 5, 5);
+  const cv::Size size(30, 28);
+  const std::vector<TemplateSample> samples = TemplateSamples(size);
+  const std::vector<CorrectionWeights> gamma = CurvedWarpCorrection(samples, size);
+  const CorrectionBasis basis = CorrectionBasis::For(samples, size);
+  std::vector<cv::Point2d> offsets(samples.size());
+  std::vector<float> ox(samples.size()), oy(samples.size());
+  double largest = 0.0;
+  for (size_t c = 0; c < mesh.cells.size(); ++c) {
+    const ControlPoints g = CellControlPoints(mesh, static_cast<int>(c), mesh.vertices);
+    basis.Offsets(CellDerivatives(g), offsets.data());
+    basis.Offsets(CellDerivatives(g), ox.data(), oy.data());
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const cv::Point2d sum = CorrectionOffset(gamma[k], g);
+      largest = std::max(largest, cv::norm(sum));
+      EXPECT_LT(cv::norm(offsets[k] - sum), 1e-4) << "cell " << c << " sample " << k;
+      EXPECT_LT(cv::norm(cv::Point2d(ox[k], oy[k]) - sum), 1e-4) << "cell " << c << " sample " << k;
+    }
+  }
+  EXPECT_GT(largest, 0.2);  // The offsets are not all near zero.
+  const int cell = CellAt(mesh, 2, 2);
+  basis.Offsets(CellDerivatives(CellControlPoints(mesh, cell, mesh.vertices)), offsets.data());
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const cv::Point2d at = WarpSample(samples[k], mesh.Quad(cell)) + offsets[k];
+    EXPECT_LT(cv::norm(at - Quadratic(2 + (samples[k].u + 0.5) / size.width, 2 + (samples[k].v + 0.5) / size.height)),
+              1e-4);
+  }
+}
+
 TEST(CurvedWarp, ExtrapolatesMissingControlPointsExactlyForAQuadraticLattice) {
   // On the lattice's edge the missing control points, the corner ones of the missing row
   // included, come from the points beside them: exactly, for a quadratic map.
