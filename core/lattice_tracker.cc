@@ -5,6 +5,9 @@
 #include <cmath>
 #include <map>
 #include <opencv2/imgproc.hpp>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <set>
 
 #include "core/check.h"
@@ -142,24 +145,11 @@ struct Moments {
   int count = 0;
   double mean_t = 0, mean_i = 0, var_t = 0, var_i = 0, cov = 0;
 };
-// Sums of the template values t and image values i over some of the samples, in sample order.
+// Sums of the template values t and image values i over some of the samples.
 struct MomentSums {
   int count = 0;
   double st = 0, si = 0, stt = 0, sii = 0, sti = 0;
 
-  void Add(float t, float i) { AddIf(true, t, i); }
-  void AddIf(bool keep, float t, float i) {
-    // A product, not a select, so that the compiler does not branch on a coin toss. (A sum
-    // plus a zero of either sign is the sum.)
-    const double m = keep;
-    const double td = t * m, id = i * m;
-    st += td;
-    si += id;
-    stt += td * td;
-    sii += id * id;
-    sti += td * id;
-    count += keep;
-  }
   Moments Finish() const {
     Moments m;
     m.count = count;
@@ -173,6 +163,84 @@ struct MomentSums {
     return m;
   }
 };
+
+// MomentSums over the samples k < n with r[k] <= limit (every sample without r). Each sum runs
+// in four partial sums, sample k in lane k % 4, added lane by lane at the end: four chains of
+// additions side by side, and the same values with or without AVX2 (the vector path makes the
+// same operations lane by lane, without FMA). A dropped sample adds t m and i m with m = 0 (a
+// product, not a select: no branch on a coin toss; a sum plus a zero of either sign is the sum).
+struct MomentLanes {
+  double st[4] = {}, si[4] = {}, stt[4] = {}, sii[4] = {}, sti[4] = {};
+  int count = 0;
+
+  void Add(int lane, float t, float i, bool keep) {
+    const double m = keep;
+    const double td = t * m, id = i * m;
+    st[lane] += td;
+    si[lane] += id;
+    stt[lane] += td * td;
+    sii[lane] += id * id;
+    sti[lane] += td * id;
+    count += keep;
+  }
+  MomentSums Total() const {
+    MomentSums s;
+    s.count = count;
+    s.st = ((st[0] + st[1]) + st[2]) + st[3];
+    s.si = ((si[0] + si[1]) + si[2]) + si[3];
+    s.stt = ((stt[0] + stt[1]) + stt[2]) + stt[3];
+    s.sii = ((sii[0] + sii[1]) + sii[2]) + sii[3];
+    s.sti = ((sti[0] + sti[1]) + sti[2]) + sti[3];
+    return s;
+  }
+};
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+// The first n - n % 4 samples of SumMoments into `lanes`, four at a time.
+__attribute__((target("avx2"))) size_t SumMomentsAvx2(const float* t, const float* i, size_t n, const float* r,
+                                                      float limit, MomentLanes* lanes) {
+  const size_t done = n - n % 4;
+  __m256d st = _mm256_setzero_pd(), si = st, stt = st, sii = st, sti = st;
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m128 limit_v = _mm_set1_ps(limit);
+  __m128i count = _mm_setzero_si128();
+  for (size_t k = 0; k < done; k += 4) {
+    __m256d m = one;
+    if (r != nullptr) {
+      const __m128 keep = _mm_cmple_ps(_mm_loadu_ps(r + k), limit_v);
+      count = _mm_sub_epi32(count, _mm_castps_si128(keep));
+      m = _mm256_and_pd(_mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_castps_si128(keep))), one);
+    }
+    const __m256d td = _mm256_mul_pd(_mm256_cvtps_pd(_mm_loadu_ps(t + k)), m);
+    const __m256d id = _mm256_mul_pd(_mm256_cvtps_pd(_mm_loadu_ps(i + k)), m);
+    st = _mm256_add_pd(st, td);
+    si = _mm256_add_pd(si, id);
+    stt = _mm256_add_pd(stt, _mm256_mul_pd(td, td));
+    sii = _mm256_add_pd(sii, _mm256_mul_pd(id, id));
+    sti = _mm256_add_pd(sti, _mm256_mul_pd(td, id));
+  }
+  _mm256_storeu_pd(lanes->st, st);
+  _mm256_storeu_pd(lanes->si, si);
+  _mm256_storeu_pd(lanes->stt, stt);
+  _mm256_storeu_pd(lanes->sii, sii);
+  _mm256_storeu_pd(lanes->sti, sti);
+  alignas(16) int counts[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(counts), count);
+  lanes->count = r != nullptr ? counts[0] + counts[1] + counts[2] + counts[3] : static_cast<int>(done);
+  return done;
+}
+#endif
+
+MomentSums SumMoments(const float* t, const float* i, size_t n, const float* r, float limit) {
+  MomentLanes lanes;
+  size_t k = 0;
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) k = SumMomentsAvx2(t, i, n, r, limit, &lanes);
+#endif
+  for (; k < n; ++k) lanes.Add(static_cast<int>(k % 4), t[k], i[k], r == nullptr || r[k] <= limit);
+  return lanes.Total();
+}
 
 Appearance MeasureAppearance(const cv::Mat& image,
                              const cv::Mat& templ,
@@ -212,11 +280,8 @@ Appearance MeasureAppearance(const cv::Mat& image,
   const float* iv = i_values.data();
   float* r = abs_r.data();
   double gain = 1.0, bias = 0.0;
-  // The moments over the samples the last round kept (all at first), summed as it marks them:
-  // a sample not kept adds zeros, which leaves the sums as they were, without a branch.
-  MomentSums sums;
-  for (size_t k = 0; k < n; ++k) sums.Add(tv[k], iv[k]);
-  Moments mo = sums.Finish();
+  // The moments over the samples the last round kept (all at first).
+  Moments mo = SumMoments(tv, iv, n, nullptr, 0.0f).Finish();
   for (int round = 0; round < 3; ++round) {
     if (mo.count < 4) break;
     gain = mo.var_t > 1e-9 ? std::clamp(mo.cov / mo.var_t, 0.05, 20.0) : 1.0;
@@ -224,12 +289,7 @@ Appearance MeasureAppearance(const cv::Mat& image,
     for (size_t k = 0; k < n; ++k) r[k] = static_cast<float>(std::abs(gain * tv[k] + bias - iv[k]));
     // Keep the better half for the next fit: robust to up to half the texton occluded.
     const float median = KthSmallestNonNegative(r, n, n / 2);
-    sums = MomentSums();
-    for (size_t k = 0; k < n; ++k) {
-      const bool keep = r[k] <= median;
-      sums.AddIf(keep, tv[k], iv[k]);
-    }
-    mo = sums.Finish();
+    mo = SumMoments(tv, iv, n, r, median).Finish();
     a.scale = 1.4826 * median;
   }
   // A smooth occluder "explains" any template with a near-zero gain and its mean: the residual
