@@ -1,6 +1,7 @@
 // Four bilinear samples side by side in AVX2 lanes: SampleBilinearInside's operations
 // (core/image_pyramid.h) lane by lane, in the same order and without FMA, so the same values
-// bit for bit. Internal to core/: the vector kernels of image_pyramid.cc and texton_geometry.cc.
+// bit for bit. Internal to core/: the vector kernels of image_pyramid.cc and texton_geometry.cc,
+// and the processor test of core's other AVX2 paths (lattice_tracker.cc's moment sums).
 #pragma once
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))

@@ -5,11 +5,9 @@
 #include <cmath>
 #include <map>
 #include <opencv2/imgproc.hpp>
-#if defined(__x86_64__)
-#include <immintrin.h>
-#endif
 #include <set>
 
+#include "core/bilinear_avx2.h"
 #include "core/check.h"
 #include "core/curved_warp.h"
 #include "core/image_pyramid.h"
@@ -195,7 +193,7 @@ struct MomentLanes {
   }
 };
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#ifdef NRT_HAVE_AVX2_BILINEAR
 // The first n - n % 4 samples of SumMoments into `lanes`, four at a time.
 __attribute__((target("avx2"))) size_t SumMomentsAvx2(const float* t, const float* i, size_t n, const float* r,
                                                       float limit, MomentLanes* lanes) {
@@ -234,9 +232,8 @@ __attribute__((target("avx2"))) size_t SumMomentsAvx2(const float* t, const floa
 MomentSums SumMoments(const float* t, const float* i, size_t n, const float* r, float limit) {
   MomentLanes lanes;
   size_t k = 0;
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) k = SumMomentsAvx2(t, i, n, r, limit, &lanes);
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  if (ProcessorHasAvx2()) k = SumMomentsAvx2(t, i, n, r, limit, &lanes);
 #endif
   for (; k < n; ++k) lanes.Add(static_cast<int>(k % 4), t[k], i[k], r == nullptr || r[k] <= limit);
   return lanes.Total();
