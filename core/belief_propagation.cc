@@ -5,6 +5,7 @@
 #include <limits>
 #include <opencv2/core.hpp>
 
+#include "core/bilinear_avx2.h"
 #include "core/check.h"
 
 namespace nrt {
@@ -35,6 +36,44 @@ struct Directed {
   int from;
   int to;
 };
+
+// out[xj] = sum_xi h[xi] p[xi * sj + xj] (out starts at 0 and takes the terms in xi order),
+// and h[x] += m[x]: the message's product and its input's sums, element by element.
+inline void PotentialTimesInputBody(const double* p, const double* h, int si, int sj, double* out) {
+  std::fill(out, out + sj, 0.0);
+  for (int xi = 0; xi < si; ++xi) {
+    const double* row = p + size_t(xi) * sj;
+    const double hx = h[xi];
+    for (int xj = 0; xj < sj; ++xj) out[xj] += hx * row[xj];
+  }
+}
+inline void AddBody(const double* m, int n, double* h) {
+  for (int x = 0; x < n; ++x) h[x] += m[x];
+}
+
+#ifdef NRT_HAVE_AVX2_BILINEAR
+// The same loops compiled for AVX2 (four doubles a vector, no FMA): element by element, so
+// the same values bit for bit.
+__attribute__((target("avx2"))) void PotentialTimesInputAvx2(const double* p, const double* h, int si, int sj,
+                                                             double* out) {
+  PotentialTimesInputBody(p, h, si, sj, out);
+}
+__attribute__((target("avx2"))) void AddAvx2(const double* m, int n, double* h) { AddBody(m, n, h); }
+#endif
+
+void PotentialTimesInput(const double* p, const double* h, int si, int sj, double* out) {
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  if (ProcessorHasAvx2()) return PotentialTimesInputAvx2(p, h, si, sj, out);
+#endif
+  PotentialTimesInputBody(p, h, si, sj, out);
+}
+
+void Add(const double* m, int n, double* h) {
+#ifdef NRT_HAVE_AVX2_BILINEAR
+  if (ProcessorHasAvx2()) return AddAvx2(m, n, h);
+#endif
+  AddBody(m, n, h);
+}
 
 }  // namespace
 
@@ -104,8 +143,10 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
   std::vector<double> next(message.size()), next_p(message.size()), pre(pre_at[num_slots]);
   // Pairwise potentials as probabilities, each scaled by its maximum (messages are normalised,
   // so the scale drops out): a message is then one matrix-vector product, not a log-sum-exp
-  // per entry.
-  std::vector<std::vector<double>> potential(mrf.edges.size());
+  // per entry. Also transposed ([x_b * n_a + x_a]), so that a message either way is the sum of
+  // the input's entries times rows, in the input's order (the same terms, added in the same
+  // order, as the dot products along the untransposed rows were).
+  std::vector<std::vector<double>> potential(mrf.edges.size()), potential_t(mrf.edges.size());
   cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
     for (int e = r.start; e < r.end; ++e) {
       const auto& lp = mrf.edges[e].log_potential;
@@ -113,11 +154,16 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       potential[e].resize(lp.size());
       if (!std::isfinite(top)) {
         std::fill(potential[e].begin(), potential[e].end(), 1.0);
-        continue;
+      } else {
+        for (size_t k = 0; k < lp.size(); ++k) potential[e][k] = lp[k] - top;
+        cv::Mat values(1, static_cast<int>(lp.size()), CV_64F, potential[e].data());
+        cv::exp(values, values);
       }
-      for (size_t k = 0; k < lp.size(); ++k) potential[e][k] = lp[k] - top;
-      cv::Mat values(1, static_cast<int>(lp.size()), CV_64F, potential[e].data());
-      cv::exp(values, values);
+      const int na = mrf.num_states[mrf.edges[e].a], nb = mrf.num_states[mrf.edges[e].b];
+      potential_t[e].resize(lp.size());
+      for (int xa = 0; xa < na; ++xa) {
+        for (int xb = 0; xb < nb; ++xb) potential_t[e][size_t(xb) * na + xa] = potential[e][size_t(xa) * nb + xb];
+      }
     }
   });
   // exp or log, in place, of every entry of `v`, in fixed blocks: OpenCV's vector code and its
@@ -159,8 +205,7 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       std::copy(mrf.log_unary[d.from].begin(), mrf.log_unary[d.from].end(), h);
       for (int in : incoming[d.from]) {
         if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
-        const double* m = message.data() + msg_at[in];
-        for (int x = 0; x < si; ++x) h[x] += m[x];
+        Add(message.data() + msg_at[in], si, h);
       }
       const double m = *std::max_element(h, h + si);
       for (int x = 0; x < si; ++x) h[x] = std::isfinite(m) ? h[x] - m : 0.0;
@@ -173,22 +218,10 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       const int si = mrf.num_states[d.from];
       const int sj = mrf.num_states[d.to];
       const double* h = pre.data() + pre_at[s];
-      const std::vector<double>& p = potential[d.edge];
+      // Rows indexed by the sender's state: the potential as it is from a, transposed from b.
+      const std::vector<double>& p = edge.a == d.from ? potential[d.edge] : potential_t[d.edge];
       double* out_p = next_p.data() + msg_at[s];
-      std::fill(out_p, out_p + sj, 0.0);
-      if (edge.a == d.from) {
-        for (int xi = 0; xi < si; ++xi) {
-          const double* row = &p[size_t(xi) * sj];
-          for (int xj = 0; xj < sj; ++xj) out_p[xj] += h[xi] * row[xj];
-        }
-      } else {
-        for (int xj = 0; xj < sj; ++xj) {
-          const double* row = &p[size_t(xj) * si];
-          double sum = 0.0;
-          for (int xi = 0; xi < si; ++xi) sum += row[xi] * h[xi];
-          out_p[xj] = sum;
-        }
-      }
+      PotentialTimesInput(p.data(), h, si, sj, out_p);
       double total = 0.0;
       for (int xj = 0; xj < sj; ++xj) total += out_p[xj];
       if (!(total > 0.0 && std::isfinite(total))) {
