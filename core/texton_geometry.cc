@@ -212,6 +212,34 @@ void WarpPositions(const std::vector<TemplateSample>& samples, const std::array<
   }
 }
 
+// cv::remap's bilinear sample of a CV_32FC1 image at float map position (x, y), with a
+// constant 0 border (OpenCV's remapBilinear, INTER_TAB_SIZE 32): the position rounded to 1/32
+// px, that table's weights (exact multiples of 1/1024), and the same sum in the same order; a
+// texel off the image counts as 0. The tracker's templates have always been taken this way,
+// and the tracks, the fold's re-acquisitions among them, depend on it to the last bit.
+float RemapBilinearSample(const cv::Mat& image, float x, float y) {
+  constexpr int kBits = 5, kTab = 1 << kBits;
+  // Off by more than the table's coordinates reach (or not a number): remap's border.
+  constexpr float kFar = 1 << 18;
+  if (!(std::abs(x) < kFar && std::abs(y) < kFar)) return 0.0f;
+  const int X = static_cast<int>(std::nearbyint(x * kTab)), Y = static_cast<int>(std::nearbyint(y * kTab));
+  const int sx = X >> kBits, sy = Y >> kBits;
+  constexpr float kStep = 1.0f / kTab;
+  const float ax = (X & (kTab - 1)) * kStep, ay = (Y & (kTab - 1)) * kStep;
+  const float w0 = (1.0f - ay) * (1.0f - ax), w1 = (1.0f - ay) * ax, w2 = ay * (1.0f - ax), w3 = ay * ax;
+  const int w = image.cols, h = image.rows;
+  if (sx >= 0 && sy >= 0 && sx < w - 1 && sy < h - 1) {
+    const float* r0 = image.ptr<float>(sy) + sx;
+    const float* r1 = image.ptr<float>(sy + 1) + sx;
+    return r0[0] * w0 + r0[1] * w1 + r1[0] * w2 + r1[1] * w3;
+  }
+  if (sx >= w || sx + 1 < 0 || sy >= h || sy + 1 < 0) return 0.0f;
+  auto texel = [&](int xi, int yi) {
+    return xi >= 0 && yi >= 0 && xi < w && yi < h ? image.ptr<float>(yi)[xi] : 0.0f;
+  };
+  return texel(sx, sy) * w0 + texel(sx + 1, sy) * w1 + texel(sx, sy + 1) * w2 + texel(sx + 1, sy + 1) * w3;
+}
+
 }  // namespace
 
 void WarpedSamples::Warp(const cv::Mat& templ,
@@ -373,51 +401,27 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   thread_local std::vector<double> xs, ys;
   xs.resize(n);
   ys.resize(n);
-  WarpExtremes e;
-  WarpPositions(samples, quad, xs.data(), ys.data(), offset ? nullptr : &e);
+  WarpPositions(samples, quad, xs.data(), ys.data(), nullptr);
   if (offset) {
     for (size_t k = 0; k < n; ++k) {
       xs[k] += offset[k].x;
       ys[k] += offset[k].y;
-      e.finite &= std::isfinite(xs[k]) && std::isfinite(ys[k]);
-      e.min_x = std::min(e.min_x, xs[k]);
-      e.max_x = std::max(e.max_x, xs[k]);
-      e.min_y = std::min(e.min_y, ys[k]);
-      e.max_y = std::max(e.max_y, ys[k]);
     }
   }
   // TemplateSamples are the template's pixels in row order: sample k is the output's pixel k.
   cv::Mat out(size, CV_32FC1);
   float* o = out.ptr<float>();
   NRT_DCHECK(out.isContinuous() && n == out.total());
-  if (valid) valid->create(size, CV_8UC1);
-  // The aligner's bilinear (SampleBilinearInside), so that a template compares like with like
-  // with the image the alignment samples.
-  if (n > 0 && e.finite && e.min_x >= 0.0 && e.min_y >= 0.0 && e.max_x < image.cols - 1 && e.max_y < image.rows - 1) {
-    SampleBilinearInsideMany(image, xs.data(), ys.data(), n, o);
-    if (valid) valid->setTo(cv::Scalar(255));
-    return out;
+  uint8_t* v = nullptr;
+  if (valid) {
+    valid->create(size, CV_8UC1);
+    v = valid->ptr<uint8_t>();
   }
-  // Near or past the image's edge: texels outside it count as 0, and a sample is valid while
-  // it lies within half a pixel of the outermost pixel centres.
-  uint8_t* v = valid ? valid->ptr<uint8_t>() : nullptr;
+  const float right = image.cols - 0.5f, bottom = image.rows - 0.5f;
   for (size_t k = 0; k < n; ++k) {
-    const double x = xs[k], y = ys[k];
-    if (v) v[k] = x >= -0.5 && x <= image.cols - 0.5 && y >= -0.5 && y <= image.rows - 0.5 ? 255 : 0;
-    if (x >= 0.0 && y >= 0.0 && x < image.cols - 1 && y < image.rows - 1) {
-      o[k] = SampleBilinearInside(image, x, y);
-      continue;
-    }
-    o[k] = 0.0f;
-    if (!(x > -1.0 && y > -1.0 && x < image.cols && y < image.rows)) continue;  // No texel inside (or NaN).
-    const double fx0 = std::floor(x), fy0 = std::floor(y);
-    const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
-    const float fx = static_cast<float>(x - fx0), fy = static_cast<float>(y - fy0);
-    auto texel = [&](int xi, int yi) {
-      return xi >= 0 && yi >= 0 && xi < image.cols && yi < image.rows ? image.at<float>(yi, xi) : 0.0f;
-    };
-    o[k] = (1 - fy) * ((1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0)) +
-           fy * ((1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1));
+    const float x = static_cast<float>(xs[k]), y = static_cast<float>(ys[k]);
+    o[k] = RemapBilinearSample(image, x, y);
+    if (v) v[k] = x >= -0.5f && x <= right && y >= -0.5f && y <= bottom ? 255 : 0;
   }
   return out;
 }

@@ -105,37 +105,43 @@ TEST(TextonGeometry, ExtractsAnAxisAlignedTextonExactly) {
   }
 }
 
-// A texton hanging over the image's left edge by 3.25 px: samples inside are the aligner's
-// bilinear (SampleBilinearInside) exactly; the column between the outermost pixel centres and
-// the edge blends the edge pixels with 0 and stays valid (within half a pixel of a centre);
-// samples further out are 0 and invalid.
-TEST(TextonGeometry, ExtractsATextonOverTheEdgeWithZerosBeyondIt) {
+// ExtractAlignedTexton is cv::remap (bilinear, constant 0 border) at the float positions of
+// WarpSample, bit for bit: for a texton inside the image, one hanging over its left and top
+// edges, one over its right and bottom edges, and one far off it; `valid` marks the samples
+// within half a pixel of the outermost pixel centres.
+TEST(TextonGeometry, ExtractsTextonsAsRemapDoesInsideAndOverTheEdges) {
   cv::Mat image(20, 30, CV_32FC1);
   cv::randu(image, 0.5, 1.0);
-  // Template pixel (u, v) samples the image at about (u - 3.25, 4.6 + v).
-  const std::array<cv::Point2d, 4> quad = {cv::Point2d(-3.75, 4.1), cv::Point2d(4.25, 4.1),
-                                           cv::Point2d(-3.75, 10.1), cv::Point2d(4.25, 10.1)};
   const cv::Size size(8, 6);
-  cv::Mat valid;
-  const cv::Mat t = ExtractAlignedTexton(image, quad, size, &valid);
-  ASSERT_EQ(valid.type(), CV_8UC1);
   const auto samples = TemplateSamples(size);
-  for (const TemplateSample& s : samples) {
-    const int u = static_cast<int>(s.u), v = static_cast<int>(s.v);
-    const cv::Point2d at = WarpSample(s, quad);
-    if (u >= 4) {
-      EXPECT_EQ(t.at<float>(v, u), SampleBilinearInside(image, at.x, at.y)) << u << " " << v;
-      EXPECT_EQ(valid.at<uint8_t>(v, u), 255);
-    } else if (u == 3) {
-      // x = -0.25: a quarter of the weight on the column left of the image.
-      const int y0 = static_cast<int>(at.y);
-      const float fy = static_cast<float>(at.y - y0);
-      const float edge = (1 - fy) * image.at<float>(y0, 0) + fy * image.at<float>(y0 + 1, 0);
-      EXPECT_NEAR(t.at<float>(v, u), 0.75f * edge, 1e-5) << v;
-      EXPECT_EQ(valid.at<uint8_t>(v, u), 255);
-    } else {
-      EXPECT_EQ(t.at<float>(v, u), 0.0f) << u << " " << v;
-      EXPECT_EQ(valid.at<uint8_t>(v, u), 0);
+  for (const cv::Point2d& shift : {cv::Point2d(7.3, 5.2), cv::Point2d(-3.71, -2.13), cv::Point2d(25.6, 16.9),
+                                   cv::Point2d(-40.0, 3.0)}) {
+    const std::array<cv::Point2d, 4> quad = {shift, shift + cv::Point2d(8.2, 0.4), shift + cv::Point2d(-0.3, 6.1),
+                                             shift + cv::Point2d(8.6, 6.3)};
+    cv::Mat map_x(size, CV_32FC1), map_y(size, CV_32FC1);
+    for (const TemplateSample& s : samples) {
+      const cv::Point2d at = WarpSample(s, quad);
+      map_x.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.x);
+      map_y.at<float>(static_cast<int>(s.v), static_cast<int>(s.u)) = static_cast<float>(at.y);
+    }
+    cv::Mat expected;
+    cv::remap(image, expected, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::Mat valid;
+    const cv::Mat t = ExtractAlignedTexton(image, quad, size, &valid);
+    ASSERT_EQ(valid.type(), CV_8UC1);
+    int edge = 0;
+    for (int v = 0; v < size.height; ++v) {
+      for (int u = 0; u < size.width; ++u) {
+        EXPECT_EQ(t.at<float>(v, u), expected.at<float>(v, u)) << shift << " " << u << " " << v;
+        const float x = map_x.at<float>(v, u), y = map_y.at<float>(v, u);
+        const bool inside = x >= -0.5f && x <= image.cols - 0.5f && y >= -0.5f && y <= image.rows - 0.5f;
+        EXPECT_EQ(valid.at<uint8_t>(v, u), inside ? 255 : 0);
+        edge += x < 0 || y < 0 || x > image.cols - 1 || y > image.rows - 1;
+      }
+    }
+    // The edge cases reach the border.
+    if (shift.x < 0 || shift.x > 20) {
+      EXPECT_GT(edge, 0) << shift;
     }
   }
 }
