@@ -6,7 +6,11 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
+#if defined(__x86_64__)
+#include <xmmintrin.h>
+#endif
 
 #include "core/bilinear_avx2.h"
 #include "core/check.h"
@@ -212,6 +216,16 @@ void WarpPositions(const std::vector<TemplateSample>& samples, const std::array<
   }
 }
 
+// Rounded to the nearest integer, ties to even: OpenCV's cvRound for a float (the processor's
+// conversion on x86-64, no library call).
+inline int RoundToInt(float v) {
+#if defined(__x86_64__)
+  return _mm_cvtss_si32(_mm_set_ss(v));
+#else
+  return static_cast<int>(std::lrint(v));
+#endif
+}
+
 // cv::remap's bilinear sample of a CV_32FC1 image at float map position (x, y), with a
 // constant 0 border (OpenCV's remapBilinear, INTER_TAB_SIZE 32): the position rounded to 1/32
 // px, that table's weights (exact multiples of 1/1024), and the same sum in the same order; a
@@ -222,7 +236,7 @@ float RemapBilinearSample(const cv::Mat& image, float x, float y) {
   // Off by more than the table's coordinates reach (or not a number): remap's border.
   constexpr float kFar = 1 << 18;
   if (!(std::abs(x) < kFar && std::abs(y) < kFar)) return 0.0f;
-  const int X = static_cast<int>(std::nearbyint(x * kTab)), Y = static_cast<int>(std::nearbyint(y * kTab));
+  const int X = RoundToInt(x * kTab), Y = RoundToInt(y * kTab);
   const int sx = X >> kBits, sy = Y >> kBits;
   constexpr float kStep = 1.0f / kTab;
   const float ax = (X & (kTab - 1)) * kStep, ay = (Y & (kTab - 1)) * kStep;
@@ -238,6 +252,47 @@ float RemapBilinearSample(const cv::Mat& image, float x, float y) {
     return xi >= 0 && yi >= 0 && xi < w && yi < h ? image.ptr<float>(yi)[xi] : 0.0f;
   };
   return texel(sx, sy) * w0 + texel(sx + 1, sy) * w1 + texel(sx, sy + 1) * w2 + texel(sx + 1, sy + 1) * w3;
+}
+
+// RemapBilinearSample at the first samples (x[k], y[k]), four at a time, while all four have
+// their 2 x 2 texels inside the image: the same operations lane by lane (SSE2, x86-64's
+// baseline, no FMA), so the same values. Returns how many it did.
+size_t RemapBilinearInside4(const cv::Mat& image, const float* x, const float* y, size_t n, float* out) {
+  using cv::v_float32x4;
+  using cv::v_int32x4;
+  const v_float32x4 tab = cv::v_setall_f32(32.0f), step = cv::v_setall_f32(1.0f / 32), one = cv::v_setall_f32(1.0f);
+  const v_int32x4 low_bits = cv::v_setall_s32(31), zero = cv::v_setzero_s32();
+  const v_int32x4 last_x = cv::v_setall_s32(image.cols - 1), last_y = cv::v_setall_s32(image.rows - 1);
+  const v_float32x4 far = cv::v_setall_f32(1 << 18);
+  const float* base = image.ptr<float>();
+  const size_t stride = image.step1();
+  size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    const v_float32x4 px = cv::v_load(x + k), py = cv::v_load(y + k);
+    // Positions off by more than the table reaches, or not numbers, take the one-by-one path.
+    if (cv::v_signmask((cv::v_abs(px) < far) & (cv::v_abs(py) < far)) != 0xf) break;
+    const v_int32x4 X = cv::v_round(px * tab), Y = cv::v_round(py * tab);
+    const v_int32x4 sx = X >> 5, sy = Y >> 5;
+    const v_int32x4 inside = (sx >= zero) & (sy >= zero) & (sx < last_x) & (sy < last_y);
+    if (cv::v_signmask(cv::v_reinterpret_as_f32(inside)) != 0xf) break;
+    const v_float32x4 ax = cv::v_cvt_f32(X & low_bits) * step, ay = cv::v_cvt_f32(Y & low_bits) * step;
+    const v_float32x4 w0 = (one - ay) * (one - ax), w1 = (one - ay) * ax, w2 = ay * (one - ax), w3 = ay * ax;
+    alignas(16) int ix[4], iy[4];
+    cv::v_store(ix, sx);
+    cv::v_store(iy, sy);
+    alignas(16) float t00[4], t01[4], t10[4], t11[4];
+    for (int l = 0; l < 4; ++l) {
+      const float* r0 = base + size_t(iy[l]) * stride + ix[l];
+      const float* r1 = r0 + stride;
+      t00[l] = r0[0];
+      t01[l] = r0[1];
+      t10[l] = r1[0];
+      t11[l] = r1[1];
+    }
+    const v_float32x4 sum = cv::v_load(t00) * w0 + cv::v_load(t01) * w1 + cv::v_load(t10) * w2 + cv::v_load(t11) * w3;
+    cv::v_store(out + k, sum);
+  }
+  return k;
 }
 
 }  // namespace
@@ -418,10 +473,17 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
     v = valid->ptr<uint8_t>();
   }
   const float right = image.cols - 0.5f, bottom = image.rows - 0.5f;
+  thread_local std::vector<float> fx, fy;  // The positions as the float maps remap takes.
+  fx.resize(n);
+  fy.resize(n);
   for (size_t k = 0; k < n; ++k) {
-    const float x = static_cast<float>(xs[k]), y = static_cast<float>(ys[k]);
-    o[k] = RemapBilinearSample(image, x, y);
-    if (v) v[k] = x >= -0.5f && x <= right && y >= -0.5f && y <= bottom ? 255 : 0;
+    fx[k] = static_cast<float>(xs[k]);
+    fy[k] = static_cast<float>(ys[k]);
+  }
+  const size_t done = RemapBilinearInside4(image, fx.data(), fy.data(), n, o);
+  for (size_t k = done; k < n; ++k) o[k] = RemapBilinearSample(image, fx[k], fy[k]);
+  if (v) {
+    for (size_t k = 0; k < n; ++k) v[k] = fx[k] >= -0.5f && fx[k] <= right && fy[k] >= -0.5f && fy[k] <= bottom ? 255 : 0;
   }
   return out;
 }
