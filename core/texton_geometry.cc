@@ -469,7 +469,7 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   NRT_DCHECK(out.isContinuous() && n == out.total());
   uint8_t* v = nullptr;
   if (valid) {
-    valid->create(size, CV_8UC1);
+    *valid = cv::Mat(size, CV_8UC1);  // A buffer of its own: the caller may hold the last one.
     v = valid->ptr<uint8_t>();
   }
   const float right = image.cols - 0.5f, bottom = image.rows - 0.5f;
