@@ -102,8 +102,10 @@ struct WarpedSamples {
 };
 
 // Samples `image` (CV_32FC1) at the warped template positions: the aligned texton, w x h
-// CV_32FC1, bilinear; samples outside the image are 0 and get 0 in `valid` (CV_8U, optional).
-// `offset`, when given, moves each sample of TemplateSamples(template_size), in its order.
+// CV_32FC1, bilinear as cv::remap computes it from float maps (positions rounded to 1/32 px,
+// texels off the image 0), bit for bit; samples more than half a pixel beyond the outermost
+// pixel centres get 0 in `valid` (CV_8U, optional, a buffer of its own). `offset`, when given,
+// moves each sample of TemplateSamples(template_size), in its order.
 cv::Mat ExtractAlignedTexton(const cv::Mat& image,
                              const std::array<cv::Point2d, 4>& quad,
                              cv::Size template_size,
