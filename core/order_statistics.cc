@@ -34,8 +34,9 @@ constexpr int kLevels = sizeof(kDigits) / sizeof(kDigits[0]);
 // Candidates from which nth_element on a copy is cheaper than another level.
 constexpr size_t kSmallCount = 192;
 
-// The least and greatest of n > 0 values, not NaN; four at a time (SSE2 is x86-64's baseline,
-// and float min/max is where it has no unsigned integer one).
+// The least and greatest of n > 0 values, not NaN, four at a time. On floats rather than on
+// their bit patterns (which order alike here): SSE2, x86-64's baseline, has a float min/max but
+// no unsigned 32-bit one.
 void MinMax(const float* v, size_t n, float* least, float* greatest) {
   size_t i = 0;
   float lo = v[0], hi = v[0];
