@@ -20,8 +20,9 @@ float NthElement(std::vector<float> v, size_t k) {
 
 TEST(OrderStatistics, AgreesWithNthElementOnEveryRank) {
   std::mt19937 rng(17);
-  // Residual-like magnitudes, values spanning many exponents, heavy ties, and values that
-  // share their top 11 bits, or their top 22 (the select's first, or first two, digits).
+  // Residual-like magnitudes, values spanning many exponents, heavy ties (more than the 192
+  // candidates nth_element takes, so every digit runs), and values that share their top 11 bits
+  // (the select's first digit) or their top 22 (its first two and part of the third).
   std::exponential_distribution<float> residual(20.0f);
   std::uniform_real_distribution<float> exponent(-40.0f, 30.0f);
   std::uniform_int_distribution<int> tie(0, 5);
