@@ -457,12 +457,6 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
   xs.resize(n);
   ys.resize(n);
   WarpPositions(samples, quad, xs.data(), ys.data(), nullptr);
-  if (offset) {
-    for (size_t k = 0; k < n; ++k) {
-      xs[k] += offset[k].x;
-      ys[k] += offset[k].y;
-    }
-  }
   // TemplateSamples are the template's pixels in row order: sample k is the output's pixel k.
   cv::Mat out(size, CV_32FC1);
   float* o = out.ptr<float>();
@@ -473,12 +467,13 @@ cv::Mat ExtractAlignedTexton(const cv::Mat& image,
     v = valid->ptr<uint8_t>();
   }
   const float right = image.cols - 0.5f, bottom = image.rows - 0.5f;
-  thread_local std::vector<float> fx, fy;  // The positions as the float maps remap takes.
+  // The positions (moved by `offset`) as the float maps remap takes.
+  thread_local std::vector<float> fx, fy;
   fx.resize(n);
   fy.resize(n);
   for (size_t k = 0; k < n; ++k) {
-    fx[k] = static_cast<float>(xs[k]);
-    fy[k] = static_cast<float>(ys[k]);
+    fx[k] = static_cast<float>(offset ? xs[k] + offset[k].x : xs[k]);
+    fy[k] = static_cast<float>(offset ? ys[k] + offset[k].y : ys[k]);
   }
   const size_t done = RemapBilinearInside4(image, fx.data(), fy.data(), n, o);
   for (size_t k = done; k < n; ++k) o[k] = RemapBilinearSample(image, fx[k], fy[k]);
