@@ -2,12 +2,16 @@
 // (cli/editing_session.cc): geometry smoothing and the editor's set-up amortised over the shot,
 // then per frame PatchEditor::Observe, CompositeLayers::Restart and PatchEditor::Render
 // (deformation field, temporally smoothed lighting, compositing with the occluder test). No
-// decode, colour conversion or encode. One iteration is one pass over the shot.
+// decode, colour conversion or encode. One iteration is one pass over the shot, a fresh editor
+// as nrt-replace makes per shot: 48 frames (1.6 s) of a sheet waving with a period of 8
+// frames, so 8 frames of pixels are rendered once and the shot cycles through them.
 //
 // Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
 // 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
 // (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms,
-// the amortised geometry smoothing and set-up; cpu_ms_per_frame, the process's CPU time per
+// the amortised geometry smoothing and set-up; reference_ms, the reference texton that the
+// first frame's Observe takes once per shot, amortised over the shot (a longer shot spreads it
+// thinner; it is in ms_per_frame, not in edit_ms_per_frame); cpu_ms_per_frame, the process's CPU time per
 // frame over all threads (steadier than wall time on a shared machine). exr_layers:0 composites
 // the RGB layer alone (nrt-replace writing an MP4), exr_layers:1 also the matte, shading and ST
 // layers (EXR output).
@@ -31,18 +35,24 @@
 namespace nrt {
 namespace {
 
-constexpr int kWidth = 1920, kHeight = 1080, kFrames = 8;
+// kFrames distinct frames of pixels (one period of the wave), a shot of kShotFrames.
+constexpr int kWidth = 1920, kHeight = 1080, kFrames = 8, kShotFrames = 48;
 constexpr double kTextonPx = 40;
+
+// The wave's phases at frame f: one period every kFrames frames (up to about 4 px a frame).
+double PhaseX(int f) { return 2 * M_PI * f / kFrames; }
+double PhaseY(int f) { return 2 * M_PI * f / kFrames + 1.0; }
 
 // A waving checker sheet covering most of the frame, in linear light, and its exact lattice.
 cv::Point2d Wave(double a, double b, int f) {
-  return cv::Point2d(160 + kTextonPx * a + 6 * std::sin(0.35 * b + 0.2 * f),
-                     100 + kTextonPx * b + 5 * std::sin(0.3 * a + 0.15 * f));
+  return cv::Point2d(160 + kTextonPx * a + 6 * std::sin(0.35 * b + PhaseX(f)),
+                     100 + kTextonPx * b + 5 * std::sin(0.3 * a + PhaseY(f)));
 }
 
 struct Shot {
-  LatticeSequence lattices;
-  std::vector<cv::Mat> frames;
+  LatticeSequence lattices;  // kShotFrames frames.
+  std::vector<cv::Mat> frames;  // kFrames; frame f of the shot is frames[f % kFrames].
+  const cv::Mat& Frame(int f) const { return frames[f % kFrames]; }
 };
 
 Shot MakeShot() {
@@ -50,7 +60,7 @@ Shot MakeShot() {
   s.lattices.width = kWidth;
   s.lattices.height = kHeight;
   const int ni = 38, nj = 21;
-  for (int f = 0; f < kFrames; ++f) {
+  for (int f = 0; f < kShotFrames; ++f) {
     Lattice l;
     l.frame_index = f;
     for (int j = 0; j < nj; ++j) {
@@ -63,12 +73,13 @@ Shot MakeShot() {
       }
     }
     s.lattices.frames.push_back(l);
+    if (f >= kFrames) continue;  // The same pixels as frame f % kFrames.
     cv::Mat frame(kHeight, kWidth, CV_32FC3, cv::Scalar(0.2, 0.2, 0.2));
     for (int y = 0; y < kHeight; ++y) {
       for (int x = 0; x < kWidth; ++x) {
         // Approximate inverse (the wave is small): good enough for a benchmark's pixels.
-        const double a = (x - 160 - 6 * std::sin(0.35 * ((y - 100) / kTextonPx) + 0.2 * f)) / kTextonPx;
-        const double b = (y - 100 - 5 * std::sin(0.3 * a + 0.15 * f)) / kTextonPx;
+        const double a = (x - 160 - 6 * std::sin(0.35 * ((y - 100) / kTextonPx) + PhaseX(f))) / kTextonPx;
+        const double b = (y - 100 - 5 * std::sin(0.3 * a + PhaseY(f))) / kTextonPx;
         if (a < 0 || b < 0 || a >= ni || b >= nj) continue;
         const bool dark = (int(std::floor(2 * a)) + int(std::floor(2 * b))) % 2 == 0;
         const float shade = static_cast<float>(0.6 + 0.4 * std::sin(0.002 * x + 0.003 * y));
@@ -98,6 +109,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   int64_t frames = 0;
   double cpu_total_ms = 0;
   double total_ms = 0, field_ms = 0, lighting_ms = 0, composite_ms = 0, layers_ms = 0, smoothing_ms = 0;
+  double reference_ms = 0;
   for (auto _ : state) {
     // A fresh editor per pass of the shot (its window state), as nrt-replace makes per shot.
     const auto start = Clock::now();
@@ -110,26 +122,27 @@ void BM_EditFrame1080p(benchmark::State& state) {
     layers.aux = state.range(0) != 0;
     auto render = [&](int f) {
       const auto t0 = Clock::now();
-      layers.Restart(shot.frames[f]);
+      layers.Restart(shot.Frame(f));
       layers_ms += ms(t0, Clock::now());
-      if (!(*editor)->Render(f, shot.frames[f], kFrames - 1, &layers).ok()) state.SkipWithError("render");
+      if (!(*editor)->Render(f, shot.Frame(f), kShotFrames - 1, &layers).ok()) state.SkipWithError("render");
       benchmark::DoNotOptimize(layers.rgb.data);
       ++frames;
     };
     // Render each frame once its lighting window is observed, as nrt-replace does.
     const int radius = (*editor)->lighting_radius();
     int next = 0;
-    for (int f = 0; f < kFrames; ++f) {
-      if (!(*editor)->Observe(f, shot.frames[f]).ok()) state.SkipWithError("observe");
+    for (int f = 0; f < kShotFrames; ++f) {
+      if (!(*editor)->Observe(f, shot.Frame(f)).ok()) state.SkipWithError("observe");
       for (; next + radius <= f; ++next) render(next);
     }
-    for (; next < kFrames; ++next) render(next);
+    for (; next < kShotFrames; ++next) render(next);
     total_ms += ms(start, Clock::now());
     cpu_total_ms += cpu_ms() - cpu_start;
     const PatchEditorStats& st = (*editor)->stats();
     field_ms += st.field_ms;
     lighting_ms += st.lighting_ms;
     composite_ms += st.composite_ms;
+    reference_ms += st.reference_ms;
   }
   state.counters["frames"] = static_cast<double>(frames);
   state.counters["ms_per_frame"] = total_ms / frames;
@@ -139,6 +152,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   state.counters["composite_ms"] = composite_ms / frames;
   state.counters["layers_ms"] = layers_ms / frames;
   state.counters["smoothing_ms"] = smoothing_ms / frames;
+  state.counters["reference_ms"] = reference_ms / frames;
   state.counters["edit_ms_per_frame"] = (field_ms + lighting_ms + composite_ms) / frames;
 }
 BENCHMARK(BM_EditFrame1080p)->ArgName("exr_layers")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(5);
@@ -223,7 +237,7 @@ void BM_GeometrySmoothing(benchmark::State& state) {
     auto smoothed = SmoothLatticeSequence(shot.lattices, GeometrySmoothingOptions());
     benchmark::DoNotOptimize(smoothed.ok());
   }
-  state.counters["frames"] = kFrames;
+  state.counters["frames"] = kShotFrames;
 }
 BENCHMARK(BM_GeometrySmoothing)->Unit(benchmark::kMillisecond)->UseRealTime();
 

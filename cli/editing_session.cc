@@ -405,6 +405,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
     total.field_ms += e->stats().field_ms;
     total.lighting_ms += e->stats().lighting_ms;
     total.composite_ms += e->stats().composite_ms;
+    total.reference_ms += e->stats().reference_ms;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double per = 1.0 / rendered;
@@ -419,15 +420,17 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
                                 {"lighting_ms_per_frame", total.lighting_ms * per},
                                 {"composite_ms_per_frame", total.composite_ms * per},
                                 {"edit_ms_per_frame", (total.field_ms + total.lighting_ms + total.composite_ms) * per},
+                                {"reference_ms", total.reference_ms},
                                 {"seconds", seconds}};
     std::cout << j.dump(2) << "\n";
   } else if (!flags.quiet) {
     std::fprintf(stderr,
                  "%s: %d frames, %zu patch%s, edit %.1f ms/frame (fields %.1f, lighting %.1f, "
-                 "composite %.1f), %.1f s in all -> %s\n",
+                 "composite %.1f; reference texton %.0f ms once), %.1f s in all -> %s\n",
                  tool.c_str(), rendered, editors.size(), editors.size() == 1 ? "" : "es",
                  (total.field_ms + total.lighting_ms + total.composite_ms) * per, total.field_ms * per,
-                 total.lighting_ms * per, total.composite_ms * per, seconds, flags.output.c_str());
+                 total.lighting_ms * per, total.composite_ms * per, total.reference_ms, seconds,
+                 flags.output.c_str());
   }
   return kExitOk;
 }

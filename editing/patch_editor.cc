@@ -75,7 +75,9 @@ Status PatchEditor::Observe(int frame_index, const cv::Mat& frame_linear) {
   stats_.field_ms += MsSince(start);
   start = std::chrono::steady_clock::now();
   const AlignedTextons aligned = SampleAlignedTextons(frame_linear, surface, canvas_);
+  double reference_ms = 0;
   if (median_.empty()) {
+    const auto reference_start = std::chrono::steady_clock::now();
     auto median = MedianTexton(aligned);
     if (!median.ok()) {
       return InvalidArgument("frame " + std::to_string(frame_index) + ": " + median.status().message());
@@ -93,9 +95,11 @@ Status PatchEditor::Observe(int frame_index, const cv::Mat& frame_linear) {
         median_reference_ *= scale;
       }
     }
+    reference_ms = MsSince(reference_start);
+    stats_.reference_ms += reference_ms;
   }
   LightingObservation lighting = ObserveLighting(aligned, median_, options_.lighting);
-  stats_.lighting_ms += MsSince(start);
+  stats_.lighting_ms += MsSince(start) - reference_ms;
   observed_[frame_index] = std::make_unique<Observed>(
       Observed{std::move(surface), std::move(lighting)});
   ++stats_.frames_observed;

@@ -51,8 +51,11 @@ struct PatchEditorStats {
   int frames_observed = 0;
   int frames_rendered = 0;
   double field_ms = 0;
-  double lighting_ms = 0;
+  double lighting_ms = 0;  // Per-frame lighting: the observation and the smoothed solve.
   double composite_ms = 0;
+  // The reference (median) texton, taken once per shot at the first observed frame; not part
+  // of lighting_ms, so the per-frame figures do not depend on the shot's length.
+  double reference_ms = 0;
 };
 
 class PatchEditor {
