@@ -25,17 +25,58 @@ std::string Num(double v) {
   return buf;
 }
 
+// From this sigma (canvas samples) a Gaussian blur runs at half the canvas's resolution.
+constexpr double kHalfResolutionSigma = 4.0;
+
+// GaussianBlur's kernel radius for `sigma` (its automatic size for float images).
+int GaussianRadius(double sigma) { return (cvRound(sigma * 8 + 1) | 1) / 2; }
+
+// Whether blurs of `sigma` on a canvas of `canvas` samples (and on its sub-images) run at half
+// resolution: its sides must be even, so that the blocks tile it.
+bool BlursAtHalfResolution(cv::Size canvas, double sigma) {
+  return sigma >= kHalfResolutionSigma && canvas.width % 2 == 0 && canvas.height % 2 == 0 &&
+         canvas.width >= 4 && canvas.height >= 4;
+}
+
+// The Gaussian of `sigma` samples with reflected borders. A wide one (the fill window, 12
+// samples at the defaults, a 97-tap kernel) runs at half resolution: 2 x 2 block means, the
+// Gaussian there, and bilinear back, whose own spreads (a variance of 1/4 and 3/4 sample^2) are
+// taken off the Gaussian's, an eighth of the work and the same window to a fraction of a
+// percent (the fill varies over textons, not samples). The block grid starts at the image's
+// origin, so a sub-image of the canvas with an even origin and even sides is blurred as it is
+// inside the whole canvas.
+void GaussianBlurCanvas(const cv::Mat& src, double sigma, cv::Size canvas, cv::Mat* dst) {
+  if (!BlursAtHalfResolution(canvas, sigma)) {
+    cv::GaussianBlur(src, *dst, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
+    return;
+  }
+  const double coarse_sigma = std::sqrt(sigma * sigma - 1.0) / 2;
+  cv::Mat coarse;
+  cv::resize(src, coarse, cv::Size(src.cols / 2, src.rows / 2), 0, 0, cv::INTER_AREA);
+  cv::GaussianBlur(coarse, coarse, cv::Size(0, 0), coarse_sigma, coarse_sigma, cv::BORDER_REFLECT);
+  cv::resize(coarse, *dst, src.size(), 0, 0, cv::INTER_LINEAR);
+}
+
+// How far (samples) GaussianBlurCanvas reaches: beyond this from a sample, it adds nothing.
+int GaussianBlurCanvasReach(double sigma, cv::Size canvas) {
+  if (!BlursAtHalfResolution(canvas, sigma)) return GaussianRadius(sigma);
+  // The block, the coarse kernel's radius in coarse samples and the bilinear step back.
+  return 1 + 2 * GaussianRadius(std::sqrt(sigma * sigma - 1.0) / 2) + 2;
+}
+
 // Independent blurs run side by side (each is serial inside OpenCV at the canvas's size).
+// `canvas` is the size of the canvas the images are (parts of); empty: the source's own.
 struct BlurJob {
   const cv::Mat* src;
   double sigma_px;
   cv::Mat* dst;
+  cv::Size canvas = cv::Size();
 };
 void BlurAll(const std::vector<BlurJob>& jobs) {
   cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& r) {
     for (int k = r.start; k < r.end; ++k) {
-      cv::GaussianBlur(*jobs[k].src, *jobs[k].dst, cv::Size(0, 0), jobs[k].sigma_px, jobs[k].sigma_px,
-                       cv::BORDER_REFLECT);
+      const BlurJob& j = jobs[k];
+      GaussianBlurCanvas(*j.src, j.sigma_px, j.canvas.empty() ? j.src->size() : j.canvas, j.dst);
     }
   });
 }
@@ -269,13 +310,19 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
   // The wide blurs of the second fit differ from the first's only by the blur of the samples
   // left out (the blur is linear), which is zero beyond a kernel radius of their bounding box:
   // where that region is small, only it is blurred again and subtracted.
-  const int fill_radius = (cvRound(fill_sigma * 8 + 1) | 1) / 2;  // GaussianBlur's kernel.
+  // The region starts and ends on even samples, so that a half-resolution blur's blocks are
+  // the whole canvas's.
+  const int fill_reach = GaussianBlurCanvasReach(fill_sigma, wzm.size());
   const cv::Rect canvas_rect(0, 0, weight.cols, weight.rows);
-  const cv::Rect region =
-      removed.empty() ? cv::Rect()
-                      : cv::Rect(removed.x - fill_radius, removed.y - fill_radius,
-                                 removed.width + 2 * fill_radius, removed.height + 2 * fill_radius) &
-                            canvas_rect;
+  auto even_below = [](int v) { return v - (((v % 2) + 2) % 2); };
+  auto even_above = [&](int v) { return even_below(v + 1); };
+  cv::Rect region;
+  if (!removed.empty()) {
+    const int x0 = even_below(removed.x - fill_reach), y0 = even_below(removed.y - fill_reach);
+    const int x1 = even_above(removed.x + removed.width + fill_reach);
+    const int y1 = even_above(removed.y + removed.height + fill_reach);
+    region = cv::Rect(x0, y0, x1 - x0, y1 - y0) & canvas_rect;
+  }
   if (!removed.empty() && region.area() > canvas_rect.area() / 2) {
     // The two wide blurs first, so that two workers finish together.
     BlurAll({{&wzm, fill_sigma, &obs.num_fill},
@@ -293,8 +340,8 @@ LightingObservation ObserveLighting(const AlignedTextons& aligned,
     }
     std::vector<BlurJob> jobs = {{&wzm, sigma, &obs.num}, {&wmm, sigma, &obs.den}, {&weight, sigma, &obs.support}};
     if (!removed.empty()) {
-      jobs.push_back({&dn, fill_sigma, &bn});
-      jobs.push_back({&dd, fill_sigma, &bd});
+      jobs.push_back({&dn, fill_sigma, &bn, wzm.size()});
+      jobs.push_back({&dd, fill_sigma, &bd, wzm.size()});
     }
     BlurAll(jobs);
     if (!removed.empty()) {
