@@ -75,15 +75,19 @@ struct CorrectionBasis {
   // For `samples` of a template of `template_size` (their own size).
   static CorrectionBasis For(const std::vector<TemplateSample>& samples, cv::Size template_size);
 
-  // Every sample's offset from the cell's derivatives `d`, into out[n] or, as floats (the
-  // aligner's), into out_x[n] and out_y[n].
+  // Sample n's offset from the cell's derivatives `d`.
+  cv::Point2d Offset(size_t n, const std::array<cv::Point2d, 3>& d) const {
+    return along_a[n] * d[0] + along_b[n] * d[1] + twist[n] * d[2];
+  }
+  // Every sample's offset, into out[n] or, as floats (the aligner's), into out_x[n] and out_y[n].
   void Offsets(const std::array<cv::Point2d, 3>& d, cv::Point2d* out) const {
-    for (size_t n = 0; n < along_a.size(); ++n) out[n] = along_a[n] * d[0] + along_b[n] * d[1] + twist[n] * d[2];
+    for (size_t n = 0; n < along_a.size(); ++n) out[n] = Offset(n, d);
   }
   void Offsets(const std::array<cv::Point2d, 3>& d, float* out_x, float* out_y) const {
     for (size_t n = 0; n < along_a.size(); ++n) {
-      out_x[n] = static_cast<float>(along_a[n] * d[0].x + along_b[n] * d[1].x + twist[n] * d[2].x);
-      out_y[n] = static_cast<float>(along_a[n] * d[0].y + along_b[n] * d[1].y + twist[n] * d[2].y);
+      const cv::Point2d o = Offset(n, d);
+      out_x[n] = static_cast<float>(o.x);
+      out_y[n] = static_cast<float>(o.y);
     }
   }
 };

@@ -603,11 +603,9 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   if (!by_points) {
     // 2. Particles: second-order dynamics around each texton's track, shifted by the global
     //    correction, scored by the image likelihood at a coarse level.
-    const int level = score_level;
-    const double level_scale = 1.0 / (1 << level);
-    const TemplateBank& score_bank = current_bank;
+    const double level_scale = 1.0 / (1 << score_level);
     const std::vector<TemplateSample> score_samples =
-        TemplateSamples(score_bank.level[level][0].size());
+        TemplateSamples(current_bank.level[score_level][0].size());
     PairwiseMrf mrf;
     mrf.num_states.assign(n, o.particles.num_particles);
     mrf.log_unary.resize(n);
@@ -639,7 +637,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           shifts[p] = (centre - base_centre) * level_scale;
         }
         const std::vector<double> ncc = SampledNccAtShifts(
-            pyramid.image[level], score_bank.level[level][k], score_samples, at_level, shifts);
+            pyramid.image[score_level], current_bank.level[score_level][k], score_samples, at_level, shifts);
         for (int p = 0; p < o.particles.num_particles; ++p) {
           unary[p] = -o.particles.appearance_weight * 2.0 * (1.0 - ncc[p]) / v;
         }

@@ -13,7 +13,7 @@ namespace nrt {
 // std::nth_element would put at position k. A radix select on the float bit patterns (which
 // order like the values for non-negative floats): a histogram of the top 11 bits, over only
 // the bins the values span, keeps the candidates of the bin holding rank k; the next digits
-// narrow them alike until at most 64 are left, which nth_element on a copy orders. `values`
+// narrow them alike until at most 192 are left, which nth_element on a copy orders. `values`
 // is left as it is. The tracker takes the robust residual scale of every texton with it, three
 // times per measurement, twice a frame; nth_element on all of a copy was most of that
 // measurement's time.

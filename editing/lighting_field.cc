@@ -38,6 +38,10 @@ bool BlursAtHalfResolution(cv::Size canvas, double sigma) {
          canvas.width >= 4 && canvas.height >= 4;
 }
 
+// The half-resolution Gaussian's sigma (coarse samples): `sigma` less the spreads of the 2 x 2
+// block means and of the bilinear step back (variances 1/4 and 3/4 sample^2).
+double CoarseSigma(double sigma) { return std::sqrt(sigma * sigma - 1.0) / 2; }
+
 // The Gaussian of `sigma` samples with reflected borders. A wide one (the fill window, 12
 // samples at the defaults, a 97-tap kernel) runs at half resolution: 2 x 2 block means, the
 // Gaussian there, and bilinear back, whose own spreads (a variance of 1/4 and 3/4 sample^2) are
@@ -50,7 +54,7 @@ void GaussianBlurCanvas(const cv::Mat& src, double sigma, cv::Size canvas, cv::M
     cv::GaussianBlur(src, *dst, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
     return;
   }
-  const double coarse_sigma = std::sqrt(sigma * sigma - 1.0) / 2;
+  const double coarse_sigma = CoarseSigma(sigma);
   cv::Mat coarse;
   cv::resize(src, coarse, cv::Size(src.cols / 2, src.rows / 2), 0, 0, cv::INTER_AREA);
   cv::GaussianBlur(coarse, coarse, cv::Size(0, 0), coarse_sigma, coarse_sigma, cv::BORDER_REFLECT);
@@ -61,7 +65,7 @@ void GaussianBlurCanvas(const cv::Mat& src, double sigma, cv::Size canvas, cv::M
 int GaussianBlurCanvasReach(double sigma, cv::Size canvas) {
   if (!BlursAtHalfResolution(canvas, sigma)) return GaussianRadius(sigma);
   // The block, the coarse kernel's radius in coarse samples and the bilinear step back.
-  return 1 + 2 * GaussianRadius(std::sqrt(sigma * sigma - 1.0) / 2) + 2;
+  return 1 + 2 * GaussianRadius(CoarseSigma(sigma)) + 2;
 }
 
 // Independent blurs run side by side (each is serial inside OpenCV at the canvas's size).
