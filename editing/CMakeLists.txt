@@ -21,6 +21,8 @@ add_library(nrt_editing
   video_writer.cc
 )
 add_library(nrt::editing ALIAS nrt_editing)
+# Row loops on 8-float vectors passed by value between always-inlined helpers (editing/float8.h).
+set_source_files_properties(compositor.cc PROPERTIES COMPILE_OPTIONS "-Wno-psabi")
 target_include_directories(nrt_editing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nrt_editing
   PUBLIC nrt::core

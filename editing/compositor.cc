@@ -12,6 +12,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/float8.h"
 #include "editing/texel_taps.h"
 #include "editing/tile_blur.h"
 #include "editing/vector_dispatch.h"
@@ -255,38 +256,17 @@ struct TileBuffers {
 
 // The compared images of one row of n pixels into the planes: blurred, the blurred sums over
 // the blurred weight (see TileBuffers); unblurred, or with no fully covered pixel near, the
-// pixel's own expected colour and frame colour. Four pixels at a time (their 8-float blurred
-// sums and 4-float expected colours transposed into planes), the last n mod 4 one by one with
-// the same arithmetic.
-void CompareRow(const float* blurred,
-                const cv::Vec4f* expected,
-                const cv::Vec3f* obs,
-                int n,
-                bool blur,
-                float* const planes[6]) {
-  const v_float32x4 one = cv::v_setall_f32(1.0f), min_weight = cv::v_setall_f32(1e-3f);
-  const v_float32x4 blur_mask = cv::v_reinterpret_as_f32(cv::v_setall_s32(blur ? -1 : 0));
-  int x = 0;
-  for (; x + 4 <= n; x += 4) {
-    const float* c = blurred + 8 * x;
-    v_float32x4 e_r, e_g, e_b, w, o_r, o_g, o_b, unused;
-    cv::v_transpose4x4(cv::v_load(c), cv::v_load(c + 8), cv::v_load(c + 16), cv::v_load(c + 24), e_r, e_g, e_b, w);
-    cv::v_transpose4x4(cv::v_load(c + 4), cv::v_load(c + 12), cv::v_load(c + 20), cv::v_load(c + 28), o_r, o_g, o_b,
-                       unused);
-    v_float32x4 own_er, own_eg, own_eb, own_or, own_og, own_ob;
-    cv::v_transpose4x4(cv::v_load(expected[x].val), cv::v_load(expected[x + 1].val), cv::v_load(expected[x + 2].val),
-                       cv::v_load(expected[x + 3].val), own_er, own_eg, own_eb, unused);
-    cv::v_load_deinterleave(obs[x].val, own_or, own_og, own_ob);
-    const v_float32x4 use = (w > min_weight) & blur_mask;
-    const v_float32x4 inv = one / cv::v_select(use, w, one);
-    cv::v_store(planes[0] + x, cv::v_select(use, e_r * inv, own_er));
-    cv::v_store(planes[1] + x, cv::v_select(use, e_g * inv, own_eg));
-    cv::v_store(planes[2] + x, cv::v_select(use, e_b * inv, own_eb));
-    cv::v_store(planes[3] + x, cv::v_select(use, o_r * inv, own_or));
-    cv::v_store(planes[4] + x, cv::v_select(use, o_g * inv, own_og));
-    cv::v_store(planes[5] + x, cv::v_select(use, o_b * inv, own_ob));
-  }
-  for (; x < n; ++x) {
+// pixel's own expected colour and frame colour. Eight pixels at a time where all eight take the
+// blurred values (inside the pattern, most of a tile), their 8-float sums transposed into
+// planes; the others one by one with the same arithmetic. Each pixel's values depend on its
+// inputs alone, so a row's last n mod 8 are a final group of eight ending at the row's end.
+NRT_VECTOR_CLONES void CompareRow(const float* blurred,
+                                  const cv::Vec4f* expected,
+                                  const cv::Vec3f* obs,
+                                  int n,
+                                  bool blur,
+                                  float* const planes[6]) {
+  auto one_pixel = [&](int x) {
     const float* c = blurred + 8 * x;
     const bool use = (c[3] > 1e-3f) & blur;
     const float inv = 1.0f / (use ? c[3] : 1.0f);
@@ -294,6 +274,30 @@ void CompareRow(const float* blurred,
       planes[k][x] = use ? c[k] * inv : expected[x][k];
       planes[3 + k][x] = use ? c[4 + k] * inv : obs[x][k];
     }
+  };
+  if (!blur || n < 8) {
+    for (int x = 0; x < n; ++x) one_pixel(x);
+    return;
+  }
+  const Float8 one = Splat8(1.0f), min_weight = Splat8(1e-3f);
+  for (int x = 0;; x += 8) {
+    x = std::min(x, n - 8);
+    const float* c = blurred + 8 * x;
+    Float8 e_r, e_g, e_b, w, o_r, o_g, o_b, unused;
+    Planes4(c, 8, &e_r, &e_g, &e_b, &w);
+    if (!AllSet8(w > min_weight)) {
+      for (int k = 0; k < 8; ++k) one_pixel(x + k);
+    } else {
+      Planes4(c + 4, 8, &o_r, &o_g, &o_b, &unused);
+      const Float8 inv = one / w;
+      Store8(planes[0] + x, e_r * inv);
+      Store8(planes[1] + x, e_g * inv);
+      Store8(planes[2] + x, e_b * inv);
+      Store8(planes[3] + x, o_r * inv);
+      Store8(planes[4] + x, o_g * inv);
+      Store8(planes[5] + x, o_b * inv);
+    }
+    if (x + 8 >= n) break;
   }
 }
 
@@ -310,72 +314,72 @@ struct MatchInputs {
 // cover the pixel: neutral for the closing of the match map). e[r][c]: plane c of the expected
 // colour on the rows above (r = 0), at (1) and below (2); o[c]: the frame's; gain, cov and
 // facet: the row's. All start at the row's first pixel; e[1] is read one pixel beyond either
-// end (the planes' padding). Four pixels side by side (the planes make that plain loads), the
-// row's last n mod 4 one by one with the same arithmetic. Returns the row's least match (NaN
-// passed over, as cv::minMaxLoc does).
-float MatchRow(const MatchInputs& in,
-              const float* const e[3][3],
-              const float* const o[3],
-              const cv::Vec4f* gain,
-              const float* cov,
-              const int* facet,
-              int n,
-              float* match_out) {
+// end (the planes' padding). Eight pixels side by side (the planes make that plain loads); a
+// pixel's match depends on its inputs alone, so a row's last n mod 8 are a final group of eight
+// ending at the row's end, and shorter rows go one by one with the same arithmetic. Returns
+// the row's least match (NaN passed over, as cv::minMaxLoc does).
+NRT_VECTOR_CLONES float MatchRow(const MatchInputs& in,
+                                 const float* const e[3][3],
+                                 const float* const o[3],
+                                 const cv::Vec4f* gain,
+                                 const float* cov,
+                                 const int* facet,
+                                 int n,
+                                 float* match_out) {
   // The residual is the smallest over the expected colours of the pixel and its four
   // neighbours, so sub-pixel misfits at the pattern's own edges do not count, and it is
   // relative to the local light level (L times the texton's mean colour), so dark pattern parts
   // are not over-weighted.
-  const v_float32x4 m0 = cv::v_setall_f32(in.mean[0]), m1 = cv::v_setall_f32(in.mean[1]);
-  const v_float32x4 m2 = cv::v_setall_f32(in.mean[2]), eps = cv::v_setall_f32(in.eps);
-  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f), two = cv::v_setall_f32(2.0f);
-  const v_float32x4 three = cv::v_setall_f32(3.0f);
-  v_float32x4 least = one;
   float row_least = 1.0f;
-  int x = 0;
-  for (; x + 4 <= n; x += 4) {
-    const v_float32x4 o0 = cv::v_load(o[0] + x), o1 = cv::v_load(o[1] + x), o2 = cv::v_load(o[2] + x);
-    auto residual = [&](const float* const* ec, int dx) {
-      return cv::v_abs(o0 - cv::v_load(ec[0] + x + dx)) + cv::v_abs(o1 - cv::v_load(ec[1] + x + dx)) +
-             cv::v_abs(o2 - cv::v_load(ec[2] + x + dx));
-    };
-    const v_float32x4 best = cv::v_min(cv::v_min(cv::v_min(residual(e[1], 0), residual(e[0], 0)),
-                                                 cv::v_min(residual(e[2], 0), residual(e[1], -1))),
-                                       residual(e[1], 1));
-    v_float32x4 g0, g1, g2, g3;
-    cv::v_transpose4x4(cv::v_load(gain[x].val), cv::v_load(gain[x + 1].val), cv::v_load(gain[x + 2].val),
-                       cv::v_load(gain[x + 3].val), g0, g1, g2, g3);
-    const v_float32x4 den = (g0 * m0 + eps) + (g1 * m1 + eps) + (g2 * m2 + eps);
-    int f[4];
-    for (int k = 0; k < 4; ++k) f[k] = std::max(facet[x + k], 0);
-    const v_float32x4 start(in.ramp_start[f[0]], in.ramp_start[f[1]], in.ramp_start[f[2]], in.ramp_start[f[3]]);
-    const v_float32x4 scale(in.ramp_scale[f[0]], in.ramp_scale[f[1]], in.ramp_scale[f[2]], in.ramp_scale[f[3]]);
-    const v_float32x4 t = cv::v_min(cv::v_max((best / den - start) * scale, zero), one);
-    const v_float32x4 match = in.keep_occluders ? one - t * t * (three - two * t) : one;
-    const v_float32x4 c = cv::v_load(cov + x);
-    const v_float32x4 out = cv::v_select(c > zero, match, one);
-    cv::v_store(match_out + x, out);
-    least = cv::v_select(out < least, out, least);
-  }
-  for (; x < n; ++x) {
-    float match = 1.0f;
-    if (in.keep_occluders) {
-      const float o0 = o[0][x], o1 = o[1][x], o2 = o[2][x];
-      auto residual = [&](const float* const* ec, int dx) {
-        return std::abs(o0 - ec[0][x + dx]) + std::abs(o1 - ec[1][x + dx]) + std::abs(o2 - ec[2][x + dx]);
-      };
-      const float best = std::min(std::min(std::min(residual(e[1], 0), residual(e[0], 0)),
-                                           std::min(residual(e[2], 0), residual(e[1], -1))),
-                                  residual(e[1], 1));
-      const float* g = gain[x].val;
-      const float den = (g[0] * in.mean[0] + in.eps) + (g[1] * in.mean[1] + in.eps) + (g[2] * in.mean[2] + in.eps);
-      const int f = std::max(facet[x], 0);
-      const float t = std::min(std::max((best / den - in.ramp_start[f]) * in.ramp_scale[f], 0.0f), 1.0f);
-      match = 1.0f - t * t * (3 - 2 * t);
+  if (n < 8 || !in.keep_occluders) {
+    for (int x = 0; x < n; ++x) {
+      float match = 1.0f;
+      if (in.keep_occluders) {
+        const float o0 = o[0][x], o1 = o[1][x], o2 = o[2][x];
+        auto residual = [&](const float* const* ec, int dx) {
+          return std::abs(o0 - ec[0][x + dx]) + std::abs(o1 - ec[1][x + dx]) + std::abs(o2 - ec[2][x + dx]);
+        };
+        const float best = std::min(std::min(std::min(residual(e[1], 0), residual(e[0], 0)),
+                                             std::min(residual(e[2], 0), residual(e[1], -1))),
+                                    residual(e[1], 1));
+        const float* g = gain[x].val;
+        const float den = (g[0] * in.mean[0] + in.eps) + (g[1] * in.mean[1] + in.eps) + (g[2] * in.mean[2] + in.eps);
+        const int f = std::max(facet[x], 0);
+        const float t = std::min(std::max((best / den - in.ramp_start[f]) * in.ramp_scale[f], 0.0f), 1.0f);
+        match = 1.0f - t * t * (3 - 2 * t);
+      }
+      match_out[x] = cov[x] > 0 ? match : 1.0f;
+      if (match_out[x] < row_least) row_least = match_out[x];
     }
-    match_out[x] = cov[x] > 0 ? match : 1.0f;
-    if (match_out[x] < row_least) row_least = match_out[x];
+    return row_least;
   }
-  return std::min(row_least, cv::v_reduce_min(least));
+  const Float8 m0 = Splat8(in.mean[0]), m1 = Splat8(in.mean[1]), m2 = Splat8(in.mean[2]), eps = Splat8(in.eps);
+  const Float8 zero = Splat8(0.0f), one = Splat8(1.0f), two = Splat8(2.0f), three = Splat8(3.0f);
+  Float8 least = one;
+  for (int x = 0;; x += 8) {
+    x = std::min(x, n - 8);
+    const Float8 o0 = Load8(o[0] + x), o1 = Load8(o[1] + x), o2 = Load8(o[2] + x);
+    const Float8 best = Min8(Min8(Min8(L1Distance8(o0, o1, o2, e[1], x), L1Distance8(o0, o1, o2, e[0], x)),
+                                  Min8(L1Distance8(o0, o1, o2, e[2], x), L1Distance8(o0, o1, o2, e[1], x - 1))),
+                             L1Distance8(o0, o1, o2, e[1], x + 1));
+    Float8 g0, g1, g2, g3;
+    Planes4(gain[x].val, 4, &g0, &g1, &g2, &g3);
+    const Float8 den = (g0 * m0 + eps) + (g1 * m1 + eps) + (g2 * m2 + eps);
+    Float8 start, scale;
+    for (int k = 0; k < 8; ++k) {
+      const int f = std::max(facet[x + k], 0);
+      start[k] = in.ramp_start[f];
+      scale[k] = in.ramp_scale[f];
+    }
+    const Float8 t = Min8(Max8((best / den - start) * scale, zero), one);
+    const Float8 match = one - t * t * (three - two * t);
+    const Float8 out = Select8(Load8(cov + x) > zero, match, one);
+    Store8(match_out + x, out);
+    least = Select8(out < least, out, least);
+    if (x + 8 >= n) break;
+  }
+  for (int k = 0; k < 8; ++k) row_least = std::min(row_least, least[k]);
+  return row_least;
 }
 
 // One row of a tile's output layers (the aux ones null when not written), from its first pixel.
@@ -390,9 +394,9 @@ struct CompositeRowLayers {
 // the lit insert over the layer, rgb = rgb (1 - alpha A) + alpha L N (N the insert's sample,
 // A its alpha, L the gain), the matte and, where the insert is not transparent, the shading and
 // ST layers. The row's arrays start at its first pixel; lod is per facet. The insert is sampled
-// at the pixels that take it, and the blend runs four pixels at a time over the whole row (the
-// others keep their values bit for bit).
-void CompositeRow(const LatticeTexture& insert,
+// at the pixels that take it, and the blend runs eight pixels at a time over the whole row (the
+// others keep their values bit for bit), the last n mod 8 one by one with the same arithmetic.
+NRT_VECTOR_CLONES void CompositeRow(const LatticeTexture& insert,
                   const float* lod,
                   bool apply_lighting,
                   const cv::Vec2f* ab,
@@ -438,26 +442,20 @@ void CompositeRow(const LatticeTexture& insert,
       }
     }
   }
-  const v_float32x4 zero = cv::v_setzero_f32(), one = cv::v_setall_f32(1.0f);
+  const Float8 zero = Splat8(0.0f), one = Splat8(1.0f);
   int k = 0;
-  for (; k + 4 <= n; k += 4) {
-    v_float32x4 r, g, bl, n_r, n_g, n_b, n_a, l_r, l_g, l_b, unused;
-    cv::v_load_deinterleave(out.rgb[k].val, r, g, bl);
-    cv::v_transpose4x4(cv::v_load(rgba[k].val), cv::v_load(rgba[k + 1].val), cv::v_load(rgba[k + 2].val),
-                       cv::v_load(rgba[k + 3].val), n_r, n_g, n_b, n_a);
-    if (apply_lighting) {
-      cv::v_transpose4x4(cv::v_load(gain[k].val), cv::v_load(gain[k + 1].val), cv::v_load(gain[k + 2].val),
-                         cv::v_load(gain[k + 3].val), l_r, l_g, l_b, unused);
-    } else {
-      l_r = l_g = l_b = one;
-    }
-    const v_float32x4 al = cv::v_load(alpha + k);
-    const v_float32x4 hit = al > zero;
-    const v_float32x4 keep = one - al * n_a;
-    r = cv::v_select(hit, r * keep + al * l_r * n_r, r);
-    g = cv::v_select(hit, g * keep + al * l_g * n_g, g);
-    bl = cv::v_select(hit, bl * keep + al * l_b * n_b, bl);
-    cv::v_store_interleave(out.rgb[k].val, r, g, bl);
+  for (; k + 8 <= n; k += 8) {
+    Float8 r, g, bl, n_r, n_g, n_b, n_a, l_r = one, l_g = one, l_b = one, unused;
+    Planes3(out.rgb[k].val, &r, &g, &bl);
+    Planes4(rgba[k].val, 4, &n_r, &n_g, &n_b, &n_a);
+    if (apply_lighting) Planes4(gain[k].val, 4, &l_r, &l_g, &l_b, &unused);
+    const Float8 al = Load8(alpha + k);
+    const Int8 hit = al > zero;
+    const Float8 keep = one - al * n_a;
+    r = Select8(hit, r * keep + al * l_r * n_r, r);
+    g = Select8(hit, g * keep + al * l_g * n_g, g);
+    bl = Select8(hit, bl * keep + al * l_b * n_b, bl);
+    StorePlanes3(out.rgb[k].val, r, g, bl);
   }
   for (; k < n; ++k) {
     if (!(alpha[k] > 0)) continue;
