@@ -556,7 +556,27 @@ void ComputeDeformationField(const LatticeSurface& surface,
       } else if (!loose) {
         if (f.footprint[0] < 0.9f && f.footprint[1] < 0.9f && neighbourhood[tri.cell] >= 0) {
           owner_coverage[t] = static_cast<float>(neighbourhood[tri.cell]);
+          continue;
         }
+        // Otherwise (a cell at the pattern's edge), the cells the facet's pixel footprints can
+        // reach, its lattice coordinates' range widened by the footprint: when they are all
+        // tracked (or none is), so is every sample of the facet's pixels. Most facets of an
+        // edge cell reach only it and its inner neighbours.
+        const LatticeSurface::Cell& own = cells[tri.cell];
+        const int ci0 = FloorToInt(std::min({tri.v[0].a, tri.v[1].a, tri.v[2].a}) - f.footprint[0] - kRounding);
+        const int ci1 = FloorToInt(std::max({tri.v[0].a, tri.v[1].a, tri.v[2].a}) + f.footprint[0] + kRounding);
+        const int cj0 = FloorToInt(std::min({tri.v[0].b, tri.v[1].b, tri.v[2].b}) - f.footprint[1] - kRounding);
+        const int cj1 = FloorToInt(std::max({tri.v[0].b, tri.v[1].b, tri.v[2].b}) + f.footprint[1] + kRounding);
+        if ((ci1 - ci0 + 1) * (cj1 - cj0 + 1) > 16) continue;
+        int tracked = 0;
+        for (int cj = cj0; cj <= cj1; ++cj) {
+          for (int ci = ci0; ci <= ci1; ++ci) {
+            // As the pass below tells them: its own cell by its texton, the others by lookup.
+            tracked += ci == own.i && cj == own.j ? own.texton >= 0 : surface.FindTracked(ci, cj) >= 0;
+          }
+        }
+        const int reached = (ci1 - ci0 + 1) * (cj1 - cj0 + 1);
+        if (tracked == reached || tracked == 0) owner_coverage[t] = tracked == 0 ? 0.0f : 1.0f;
       } else {
         const LatticeSurface::Cell& own = cells[tri.cell];
         const float a_lo = std::min({tri.v[0].a, tri.v[1].a, tri.v[2].a}) - f.footprint[0] - kRounding;
@@ -606,6 +626,9 @@ void ComputeDeformationField(const LatticeSurface& surface,
   const DeformationField::Facet* facets = field.facets.data();
   std::vector<std::vector<DeformationField::Overlap>> band_overlaps(num_bands);
   std::vector<std::vector<cv::Point>> band_filled(num_bands);
+  // Per band, the row spans [x0, x1] on row y (as (x0, x1, y)) that facets leaving their pixels'
+  // coverage to the samples took.
+  std::vector<std::vector<cv::Vec3i>> band_sampled(num_bands);
 
   auto seen_cell = [&](int c) { return cells[c].texton >= 0 && cells[c].visibility >= kVisibleThreshold; };
   auto rasterize = [&](const cv::Range& range) {
@@ -622,9 +645,10 @@ void ComputeDeformationField(const LatticeSurface& surface,
       int x_lo = std::numeric_limits<int>::max(), x_hi = std::numeric_limits<int>::min();
       std::vector<DeformationField::Overlap>& overlaps = band_overlaps[band];
       std::vector<cv::Point>& filled = band_filled[band];
+      std::vector<cv::Vec3i>& sampled = band_sampled[band];
       overlaps.clear();
       filled.clear();
-      bool needs_sampling = false;  // Whether a facet left a pixel's coverage to the samples.
+      sampled.clear();
       // The pixels that are not the common case (a texton's facet over a free pixel): a
       // continuation's, or one another facet owns. Whether triangle t takes pixel (x, y) of row
       // fc, ab; the other layers it finds go to `overlaps`.
@@ -743,20 +767,21 @@ void ComputeDeformationField(const LatticeSurface& surface,
           }
           x_lo = std::min(x_lo, row_lo);
           x_hi = std::max(x_hi, row_hi);
+          if (coverage == kCoverageAtPixel && row_lo <= row_hi) sampled.emplace_back(row_lo, row_hi, y);
         }
-        needs_sampling |= coverage == kCoverageAtPixel;
       }
       band_x_lo[band] = x_lo;
       band_x_hi[band] = x_hi;
-      if (x_lo > x_hi || !needs_sampling) continue;
       // Coverage of the pixels their owner left to them: 4 x 4 stratified samples of the pixel
-      // square, through the local Jacobian.
-      for (int y = row0; y < row1; ++y) {
+      // square, through the local Jacobian. A pixel can be in several spans, or taken since by
+      // a facet that gave its coverage: once sampled, or so taken, it no longer holds
+      // kCoverageAtPixel.
+      for (const cv::Vec3i& span : sampled) {
+        const int y = span[2];
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y);
         const int* fc = field.facet.ptr<int>(y);
         float* cov = field.coverage.ptr<float>(y);
-        for (int x = x_lo; x <= x_hi; ++x) {
-          // Pixels without an owner hold 0, those whose owner gave their coverage hold it.
+        for (int x = span[0]; x <= span[1]; ++x) {
           if (cov[x] != kCoverageAtPixel) continue;
           const DeformationField::Facet& f = facets[fc[x]];
           const cv::Vec2f& fp = f.footprint;
