@@ -46,6 +46,16 @@ using cv::v_float32x4;
 // pixels at 128 x 64) costs less than that traffic did.
 constexpr int kTileCols = 128, kTileRows = 64;
 
+// Rows ahead of the tile passes whose inputs are prefetched.
+constexpr int kPrefetchRows = 2;
+
+// Asks for the cache lines of [p, p + bytes) ahead of their use.
+inline void PrefetchSpan(const void* p, size_t bytes) {
+  const char* c = static_cast<const char*>(p);
+  for (size_t i = 0; i < bytes; i += 64) __builtin_prefetch(c + i);
+  __builtin_prefetch(c + bytes - 1);
+}
+
 // A CV_32FC3 image with each pixel padded to four floats (the fourth 0), for 4-wide lookups.
 struct Padded {
   std::vector<cv::Vec4f> px;
@@ -713,6 +723,15 @@ Status Composite(const cv::Mat& frame_linear,
       // comparison.
       for (int yy = 0; yy < ext.height; ++yy) {
         const int y = ext.y + yy;
+        // The frame and the field stream from memory, a tile's row (a few cache lines) at a
+        // time, too short a run for the processor's prefetcher: ask for rows ahead.
+        if (yy + kPrefetchRows < ext.height) {
+          const int ahead = y + kPrefetchRows;
+          PrefetchSpan(frame_linear.ptr<cv::Vec3f>(ahead) + ext.x, ew * sizeof(cv::Vec3f));
+          PrefetchSpan(field.ab.ptr<cv::Vec2f>(ahead) + ext.x, ew * sizeof(cv::Vec2f));
+          PrefetchSpan(field.coverage.ptr<float>(ahead) + ext.x, ew * sizeof(float));
+          PrefetchSpan(field.facet.ptr<int>(ahead) + ext.x, ew * sizeof(int));
+        }
         const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
         const float* cov = field.coverage.ptr<float>(y) + ext.x;
         const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
@@ -780,6 +799,9 @@ Status Composite(const cv::Mat& frame_linear,
 
       // Pass 2: the composite, over the tile.
       for (int y = t.y; y < t.y + t.height; ++y) {
+        if (y + kPrefetchRows < t.y + t.height) {
+          PrefetchSpan(layers->rgb.ptr<cv::Vec3f>(y + kPrefetchRows) + t.x, t.width * sizeof(cv::Vec3f));
+        }
         CompositeRowLayers row;
         row.rgb = layers->rgb.ptr<cv::Vec3f>(y) + t.x;
         if (aux) {
