@@ -7,7 +7,8 @@
 // frames, so 8 frames of pixels are rendered once and the shot cycles through them.
 //
 // Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
-// 33 ms); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
+// 33 ms); best_ms_per_frame, the same over the fastest pass of the shot (on a shared host the
+// mean carries the other tenants' load; the best pass is the steadier figure); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
 // (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms,
 // the amortised geometry smoothing and set-up; reference_ms, the reference texton that the
 // first frame's Observe takes once per shot, amortised over the shot (a longer shot spreads it
@@ -19,9 +20,11 @@
 //   build/bin/editing_benchmark --benchmark_filter=BM_EditFrame1080p
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <limits>
 
 #include <opencv2/core.hpp>
 
@@ -110,6 +113,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   double cpu_total_ms = 0;
   double total_ms = 0, field_ms = 0, lighting_ms = 0, composite_ms = 0, layers_ms = 0, smoothing_ms = 0;
   double reference_ms = 0;
+  double best_ms_per_frame = std::numeric_limits<double>::infinity();
   for (auto _ : state) {
     // A fresh editor per pass of the shot (its window state), as nrt-replace makes per shot.
     const auto start = Clock::now();
@@ -136,7 +140,9 @@ void BM_EditFrame1080p(benchmark::State& state) {
       for (; next + radius <= f; ++next) render(next);
     }
     for (; next < kShotFrames; ++next) render(next);
-    total_ms += ms(start, Clock::now());
+    const double pass_ms = ms(start, Clock::now());
+    total_ms += pass_ms;
+    best_ms_per_frame = std::min(best_ms_per_frame, pass_ms / kShotFrames);
     cpu_total_ms += cpu_ms() - cpu_start;
     const PatchEditorStats& st = (*editor)->stats();
     field_ms += st.field_ms;
@@ -146,6 +152,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
   }
   state.counters["frames"] = static_cast<double>(frames);
   state.counters["ms_per_frame"] = total_ms / frames;
+  state.counters["best_ms_per_frame"] = best_ms_per_frame;
   state.counters["cpu_ms_per_frame"] = cpu_total_ms / frames;
   state.counters["field_ms"] = field_ms / frames;
   state.counters["lighting_ms"] = lighting_ms / frames;
