@@ -241,11 +241,11 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
 struct TileBuffers {
   std::vector<cv::Vec4f> gain;      // L, fourth lane 0.
   std::vector<cv::Vec4f> expected;  // E = min(L M, clip), fourth lane 0.
-  // Per pixel 8 floats: in, the weighted expected colour, the weight and the weighted frame
-  // (w E, w, w I, 0), blurred into out as one 8-channel image; out then holds the images the
-  // occluder test compares, (E_cmp, 0, I_cmp, 0).
-  std::vector<float> in, out;
-  std::vector<float> blur_scratch;  // TileBlur8's horizontal pass.
+  // A row of the occluder test's blur input, 8 floats a pixel: the weighted expected colour,
+  // the weight and the weighted frame (w E, w, w I, 0). The blur streams it (TileBlur8::
+  // ApplyRows), so neither it nor its blur is held for the whole tile.
+  std::vector<float> blur_in_row;
+  std::vector<float> blur_scratch;  // TileBlur8's rows.
   // The compared images as planes (E_cmp r, g, b, I_cmp r, g, b), each row padded by a pixel on
   // both sides so that neighbours are plain offsets (PlaneStride).
   std::vector<float> planes;
@@ -256,20 +256,20 @@ struct TileBuffers {
     if (gain.size() < pixels) {
       gain.resize(pixels);
       expected.resize(pixels);
-      in.resize(8 * pixels);
-      out.resize(8 * pixels);
     }
+    if (blur_in_row.size() < 8 * static_cast<size_t>(width)) blur_in_row.resize(8 * static_cast<size_t>(width));
     const size_t plane = static_cast<size_t>(rows) * PlaneStride(width);
     if (planes.size() < 6 * plane) planes.resize(6 * plane);
   }
 };
 
 // The compared images of one row of n pixels into the planes: blurred, the blurred sums over
-// the blurred weight (see TileBuffers); unblurred, or with no fully covered pixel near, the
-// pixel's own expected colour and frame colour. Eight pixels at a time where all eight take the
-// blurred values (inside the pattern, most of a tile), their 8-float sums transposed into
-// planes; the others one by one with the same arithmetic. Each pixel's values depend on its
-// inputs alone, so a row's last n mod 8 are a final group of eight ending at the row's end.
+// the blurred weight (see TileBuffers); unblurred (`blurred` is then not read), or with no
+// fully covered pixel near, the pixel's own expected colour and frame colour. Eight pixels at a
+// time where all eight take the blurred values (inside the pattern, most of a tile), their
+// 8-float sums transposed into planes; the others one by one with the same arithmetic. Each
+// pixel's values depend on its inputs alone, so a row's last n mod 8 are a final group of
+// eight ending at the row's end.
 NRT_VECTOR_CLONES void CompareRow(const float* blurred,
                                   const cv::Vec4f* expected,
                                   const cv::Vec3f* obs,
@@ -277,8 +277,8 @@ NRT_VECTOR_CLONES void CompareRow(const float* blurred,
                                   bool blur,
                                   float* const planes[6]) {
   auto one_pixel = [&](int x) {
-    const float* c = blurred + 8 * x;
-    const bool use = (c[3] > 1e-3f) & blur;
+    const float* c = blurred + 8 * x;  // Read only when blurred.
+    const bool use = blur && c[3] > 1e-3f;
     const float inv = 1.0f / (use ? c[3] : 1.0f);
     for (int k = 0; k < 3; ++k) {
       planes[k][x] = use ? c[k] * inv : expected[x][k];
@@ -714,15 +714,15 @@ Status Composite(const cv::Mat& frame_linear,
       buffers.Reserve(ext.height, ew);
       cv::Vec4f* gain = buffers.gain.data();
       cv::Vec4f* expected = buffers.expected.data();
-      float* in = buffers.in.data();
-      float* cmp = buffers.out.data();
 
-      // Pass 1: the gain and the expected colour L * M (0 outside the pattern), and the weight
-      // of each pixel in the blurred comparison: 1 where the pattern covers the whole pixel, so
-      // the background of partly covered edge pixels does not leak into the pattern's
+      // Pass 1 over row yy of ext: the gain and the expected colour L * M (0 outside the
+      // pattern), and the blur input, whose weight is 1 where the pattern covers the whole
+      // pixel, so the background of partly covered edge pixels does not leak into the pattern's
       // comparison.
-      for (int yy = 0; yy < ext.height; ++yy) {
+      int pass1_rows = 0;
+      auto pass1_row = [&](int yy, float* blur_in) {
         const int y = ext.y + yy;
+        ++pass1_rows;
         // The frame and the field stream from memory, a tile's row (a few cache lines) at a
         // time, too short a run for the processor's prefetcher: ask for rows ahead.
         if (yy + kPrefetchRows < ext.height) {
@@ -732,14 +732,9 @@ Status Composite(const cv::Mat& frame_linear,
           PrefetchSpan(field.coverage.ptr<float>(ahead) + ext.x, ew * sizeof(float));
           PrefetchSpan(field.facet.ptr<int>(ahead) + ext.x, ew * sizeof(int));
         }
-        const cv::Vec2f* ab = field.ab.ptr<cv::Vec2f>(y) + ext.x;
-        const float* cov = field.coverage.ptr<float>(y) + ext.x;
-        const cv::Vec3f* obs = frame_linear.ptr<cv::Vec3f>(y) + ext.x;
-        cv::Vec4f* g = gain + yy * ew;
-        cv::Vec4f* e = expected + yy * ew;
-        float* w_in = in + 8 * yy * ew;
-        ExpectedRow(tables, ab, cov, obs, ew, g, e, w_in);
-      }
+        ExpectedRow(tables, field.ab.ptr<cv::Vec2f>(y) + ext.x, field.coverage.ptr<float>(y) + ext.x,
+                    frame_linear.ptr<cv::Vec3f>(y) + ext.x, ew, gain + yy * ew, expected + yy * ew, blur_in);
+      };
       // The images the occluder test compares, over the tile and its ring of neighbours.
       // Blurred: both the frame and the expected colour, normalised by the blurred weight over
       // the fully covered pixels. The expected colour is resampled twice (frame to median
@@ -749,24 +744,39 @@ Status Composite(const cv::Mat& frame_linear,
       // its inputs over `ring`, one pixel wider.
       const cv::Rect grown = cv::Rect(t.x - reach, t.y - reach, t.width + 2 * reach, t.height + 2 * reach) & frame_rect;
       const cv::Rect ring = cv::Rect(grown.x - 1, grown.y - 1, grown.width + 2, grown.height + 2) & ext;
-      if (blur) tile_blur->Apply(in, ew, ext.height, cmp, &buffers.blur_scratch);
       const int ps = TileBuffers::PlaneStride(ew);
       const size_t plane_size = static_cast<size_t>(ext.height) * ps;
       // Plane c's pixel (x, y) of the frame.
       auto plane_at = [&](int c, int x, int y) {
         return buffers.planes.data() + c * plane_size + static_cast<size_t>(y - ext.y) * ps + (x - ext.x + 1);
       };
-      for (int y = ring.y; y < ring.y + ring.height; ++y) {
-        const int i = (y - ext.y) * ew + (ring.x - ext.x);
+      // Row y of the ring's compared images, from its blurred row (ring.width pixels; unused
+      // unblurred).
+      auto compare_row = [&](int y, const float* blurred) {
         float* const row_planes[6] = {plane_at(0, ring.x, y), plane_at(1, ring.x, y), plane_at(2, ring.x, y),
                                       plane_at(3, ring.x, y), plane_at(4, ring.x, y), plane_at(5, ring.x, y)};
-        CompareRow(cmp + 8 * i, expected + i, frame_linear.ptr<cv::Vec3f>(y) + ring.x, ring.width, blur, row_planes);
+        CompareRow(blurred, expected + (y - ext.y) * ew + (ring.x - ext.x), frame_linear.ptr<cv::Vec3f>(y) + ring.x,
+                   ring.width, blur, row_planes);
         // At the frame's edge the pixel is its own neighbour.
         for (int c = 0; c < 6; ++c) {
           if (ring.x == grown.x) row_planes[c][-1] = row_planes[c][0];
           if (ring.x + ring.width == grown.x + grown.width) row_planes[c][ring.width] = row_planes[c][ring.width - 1];
         }
+      };
+      if (blur) {
+        // Every row of ext is reached: the ring's rows widened by the blur's radius are ext's.
+        tile_blur->ApplyRows(
+            ew, ext.height, ring.y - ext.y, ring.y + ring.height - ext.y, ring.x - ext.x, ring.x + ring.width - ext.x,
+            [&](int yy, float* row) {
+              pass1_row(yy, row);
+              return row;
+            },
+            [&](int yy, const float* out) { compare_row(ext.y + yy, out); }, &buffers.blur_scratch);
+      } else {
+        for (int yy = 0; yy < ext.height; ++yy) pass1_row(yy, buffers.blur_in_row.data());
+        for (int y = ring.y; y < ring.y + ring.height; ++y) compare_row(y, nullptr);
       }
+      NRT_CHECK(pass1_rows == ext.height);  // The gain over the tile and its reach is complete.
 
       // The occluder test over `grown`, then the closing of its match map (off the frame the
       // structuring element sees nothing: OpenCV's neutral border).

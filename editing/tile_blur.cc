@@ -55,7 +55,7 @@ NRT_VECTOR_CLONES void BlurRow(const float* in, int width, const float* k, int r
   for (; x < width; ++x) edge_pixel(x);
 }
 
-// One row of the vertical pass: out = sum_i k[i] rows[i], n floats (a multiple of 32), four
+// One row of the vertical pass: out = sum_i k[i] rows[i], n floats (a multiple of 8), four
 // vectors of 8 at a time summed in registers and stored once.
 NRT_VECTOR_CLONES void BlurColumn(const float* const* rows, int taps, const float* k, int n, float* out) {
   constexpr int kStep = 4 * kChannels;
@@ -100,22 +100,41 @@ TileBlur8::TileBlur8(double sigma, int radius) : radius_(radius) {
 
 void TileBlur8::Apply(const float* src, int width, int height, float* dst,
                       std::vector<float>* scratch) const {
+  const size_t row = static_cast<size_t>(width) * kChannels;
+  ApplyRows(
+      width, height, 0, height, 0, width, [&](int y, float*) { return src + y * row; },
+      [&](int y, const float* out) { std::memcpy(dst + y * row, out, row * sizeof(float)); }, scratch);
+}
+
+void TileBlur8::ApplyRows(int width, int height, int row_begin, int row_end, int col_begin, int col_end,
+                          const std::function<const float*(int y, float* buffer)>& source,
+                          const std::function<void(int y, const float* out)>& sink,
+                          std::vector<float>* scratch) const {
+  NRT_CHECK(0 <= row_begin && row_end <= height && 0 <= col_begin && col_end <= width);
+  if (row_begin >= row_end || col_begin >= col_end) return;
   // The horizontal pass into a ring of 2 r + 1 rows, each source row once, just ahead of the
   // vertical pass that reads them: the ring stays in the core's first-level cache.
   const size_t row = static_cast<size_t>(width) * kChannels;
   const int taps = 2 * radius_ + 1;
-  if (scratch->size() < row * taps) scratch->resize(row * taps);
+  const size_t out_floats = static_cast<size_t>(col_end - col_begin) * kChannels;
+  if (scratch->size() < row * (taps + 1) + out_floats) scratch->resize(row * (taps + 1) + out_floats);
   float* ring = scratch->data();
+  float* source_buffer = ring + row * taps;
+  float* out = source_buffer + row;
   auto ring_row = [&](int y) { return ring + static_cast<size_t>(y % taps) * row; };
-  int computed = 0;  // Source rows [0, computed) are in the ring (the last `taps` of them).
+  // The source rows before `computed` that the window reaches are in the ring (its last `taps`).
+  int computed = std::max(0, row_begin - radius_);
   const float* rows[2 * 24 + 1];
-  for (int y = 0; y < height; ++y) {
+  for (int y = row_begin; y < row_end; ++y) {
     const int need = std::min(height, y + radius_ + 1);
     for (; computed < need; ++computed) {
-      BlurRow(src + computed * row, width, kernel_.data(), radius_, ring_row(computed));
+      BlurRow(source(computed, source_buffer), width, kernel_.data(), radius_, ring_row(computed));
     }
-    for (int i = 0; i < taps; ++i) rows[i] = ring_row(std::clamp(y + i - radius_, 0, height - 1));
-    BlurColumn(rows, taps, kernel_.data(), static_cast<int>(row), dst + y * row);
+    for (int i = 0; i < taps; ++i) {
+      rows[i] = ring_row(std::clamp(y + i - radius_, 0, height - 1)) + static_cast<size_t>(col_begin) * kChannels;
+    }
+    BlurColumn(rows, taps, kernel_.data(), static_cast<int>(out_floats), out);
+    sink(y, out);
   }
 }
 

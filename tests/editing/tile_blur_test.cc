@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstring>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -48,6 +50,45 @@ TEST(TileBlur8, ImpulseGivesTheKernel) {
       EXPECT_NEAR(dst[(y * w + x) * 8 + 2], want, 1e-7) << x << "," << y;
       EXPECT_EQ(dst[(y * w + x) * 8 + 3], 0.0f);
     }
+  }
+}
+
+// A streamed window is the same window of the whole blur, bit for bit, and asks for each source
+// row it reaches once, in order: no more rows than the window's widened by the radius.
+TEST(TileBlur8, StreamedWindowIsTheWholeBlursWindow) {
+  cv::RNG rng(11);
+  const int w = 40, h = 30, r = 3;
+  cv::Mat src(h, w, CV_32FC(8));
+  rng.fill(src, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::Mat whole(h, w, CV_32FC(8));
+  std::vector<float> scratch;
+  const TileBlur8 blur(1.0, r);
+  blur.Apply(src.ptr<float>(), w, h, whole.ptr<float>(), &scratch);
+  const struct {
+    int row_begin, row_end, col_begin, col_end;
+  } windows[] = {{0, h, 0, w}, {5, 20, 3, 37}, {0, 2, 10, 11}, {27, 30, 0, 8}, {12, 13, 0, w}};
+  for (const auto& win : windows) {
+    std::vector<int> asked;
+    int next_out = win.row_begin;
+    blur.ApplyRows(
+        w, h, win.row_begin, win.row_end, win.col_begin, win.col_end,
+        [&](int y, float* buffer) {
+          asked.push_back(y);
+          std::memcpy(buffer, src.ptr<float>(y), sizeof(float) * 8 * w);
+          return buffer;
+        },
+        [&](int y, const float* out) {
+          EXPECT_EQ(y, next_out++);
+          EXPECT_EQ(std::memcmp(out, whole.ptr<float>(y) + 8 * win.col_begin,
+                                sizeof(float) * 8 * (win.col_end - win.col_begin)),
+                    0)
+              << "row " << y;
+        },
+        &scratch);
+    EXPECT_EQ(next_out, win.row_end);
+    const int first = std::max(0, win.row_begin - r), last = std::min(h - 1, win.row_end - 1 + r);
+    ASSERT_EQ(asked.size(), static_cast<size_t>(last - first + 1)) << win.row_begin << ".." << win.row_end;
+    for (size_t k = 0; k < asked.size(); ++k) EXPECT_EQ(asked[k], first + static_cast<int>(k));
   }
 }
 
