@@ -283,6 +283,14 @@ cv::Point2d LatticeSurface::Point(int pi, int pj) const {
 
 cv::Point2f LatticeSurface::Map(int cell, double u, double v) const {
   NRT_DCHECK(cell >= 0 && cell < static_cast<int>(cells_.size()));
+  // At a corner every interpolation below weighs one point by 1 and the others by 0 (the
+  // spline passes through its points), so the corner is that point: looked up, not summed.
+  if ((u == 0 || u == 1) && (v == 0 || v == 1)) {
+    const int du = u == 1, dv = v == 1;
+    const cv::Point2d p = coupling_ == Coupling::kLoose ? quads_[cell][2 * dv + du]
+                                                        : Point(cells_[cell].i + du, cells_[cell].j + dv);
+    return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  }
   if (coupling_ == Coupling::kLoose) {
     const cv::Point2d p = Bilinear(quads_[cell], u, v);
     return cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));

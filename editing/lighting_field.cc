@@ -229,7 +229,17 @@ AlignedTextons SampleAlignedTextons(const cv::Mat& frame_linear,
       }
     }
   });
-  cv::remap(frame_linear, out.rgb, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  // In bands of canvas rows on the thread pool: cv::remap splits its work by output area, and
+  // a canvas (a few hundred thousand samples) is too small for it to use more than one core.
+  out.rgb.create(size, CV_32FC3);
+  const int bands = std::max(1, std::min(size.height, 4 * cv::getNumThreads()));
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& r) {
+    for (int b = r.start; b < r.end; ++b) {
+      const cv::Range rows(size.height * b / bands, size.height * (b + 1) / bands);
+      cv::Mat dst = out.rgb.rowRange(rows);
+      cv::remap(frame_linear, dst, map.rowRange(rows), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    }
+  });
   return out;
 }
 
