@@ -650,14 +650,23 @@ Status Composite(const cv::Mat& frame_linear,
   const size_t num_facets = field.facets.size();
   // The thresholds are kept as the ramp's start lo k and its inverse width 1 / (span k).
   std::vector<float> lod(num_facets), ramp_start(num_facets), ramp_scale(num_facets);
-  for (size_t f = 0; f < num_facets; ++f) {
-    const DeformationField::Facet& facet = field.facets[f];
-    lod[f] = insert.Lod(facet.footprint[0], facet.footprint[1]);
-    const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
-    const float q = v / float(kVisibleThreshold);
-    const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
-    ramp_start[f] = lo * k;
-    ramp_scale[f] = 1.0f / (span * k);
+  auto facet_setup = [&](const cv::Range& r) {
+    for (int f = r.start; f < r.end; ++f) {
+      const DeformationField::Facet& facet = field.facets[f];
+      lod[f] = insert.Lod(facet.footprint[0], facet.footprint[1]);
+      const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
+      const float q = v / float(kVisibleThreshold);
+      const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
+      ramp_start[f] = lo * k;
+      ramp_scale[f] = 1.0f / (span * k);
+    }
+  };
+  // Tens of thousands of facets at 1080p (a log2 each): on the pool.
+  const cv::Range all_facets(0, static_cast<int>(num_facets));
+  if (options.num_threads == 1) {
+    facet_setup(all_facets);
+  } else {
+    cv::parallel_for_(all_facets, facet_setup, std::max(1, all_facets.end / 4096));
   }
   // The gain and the median texton padded to four floats per pixel, for 4-wide lookups.
   Padded gain_canvas, median;

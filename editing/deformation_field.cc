@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -509,7 +510,19 @@ void ComputeDeformationField(const LatticeSurface& surface,
   };
   std::vector<Setup> setup(triangles.size());
   field.facets.assign(triangles.size(), DeformationField::Facet());
-  for (size_t t = 0; t < triangles.size(); ++t) {
+  // Each triangle's own: on the pool, in chunks.
+  auto for_each_triangle = [&](const std::function<void(size_t)>& body) {
+    const int n = static_cast<int>(triangles.size());
+    auto chunk = [&](const cv::Range& r) {
+      for (int t = r.start; t < r.end; ++t) body(static_cast<size_t>(t));
+    };
+    if (options.num_threads == 1) {
+      chunk(cv::Range(0, n));
+    } else {
+      cv::parallel_for_(cv::Range(0, n), chunk, std::max(1, n / 4096));
+    }
+  };
+  for_each_triangle([&](size_t t) {
     const Triangle& tri = triangles[t];
     const Vertex &A = tri.v[0], &B = tri.v[1], &C = tri.v[2];
     const double det = double(B.x - A.x) * (C.y - A.y) - double(C.x - A.x) * (B.y - A.y);
@@ -518,7 +531,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     f.priority = tri.priority;
     f.layer = tri.layer >= 0 ? tri.layer : tri.cell;
     f.across_fold = tri.across_fold;
-    if (std::abs(det) < 1e-9) continue;
+    if (std::abs(det) < 1e-9) return;
     const double inv = 1.0 / det;
     setup[t] = {inv, false};
     auto grad = [&](double fa, double fb, double fc, double* gx, double* gy) {
@@ -531,7 +544,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     f.jacobian = cv::Vec4f(float(ax), float(ay), float(bx), float(by));
     f.footprint = cv::Vec2f(static_cast<float>(0.5 * (std::abs(ax) + std::abs(ay))),
                             static_cast<float>(0.5 * (std::abs(bx) + std::abs(by))));
-  }
+  });
 
   // The coverage a pixel takes from the facet that owns it where it does not depend on the
   // pixel: 1 for a continuation's pixels (a hole lies between tracked textons, and the strip
@@ -556,7 +569,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     }
     // Lattice coordinates of a pixel are rounded from its facet's vertices': a margin for that.
     constexpr float kRounding = 1e-4f;
-    for (size_t t = 0; t < triangles.size(); ++t) {
+    for_each_triangle([&](size_t t) {
       const Triangle& tri = triangles[t];
       const DeformationField::Facet& f = field.facets[t];
       if (tri.continuation) {
@@ -564,7 +577,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
       } else if (!loose) {
         if (f.footprint[0] < 0.9f && f.footprint[1] < 0.9f && neighbourhood[tri.cell] >= 0) {
           owner_coverage[t] = static_cast<float>(neighbourhood[tri.cell]);
-          continue;
+          return;
         }
         // Otherwise (a cell at the pattern's edge), the cells the facet's pixel footprints can
         // reach, its lattice coordinates' range widened by the footprint: when they are all
@@ -575,7 +588,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
         const int ci1 = FloorToInt(std::max({tri.v[0].a, tri.v[1].a, tri.v[2].a}) + f.footprint[0] + kRounding);
         const int cj0 = FloorToInt(std::min({tri.v[0].b, tri.v[1].b, tri.v[2].b}) - f.footprint[1] - kRounding);
         const int cj1 = FloorToInt(std::max({tri.v[0].b, tri.v[1].b, tri.v[2].b}) + f.footprint[1] + kRounding);
-        if ((ci1 - ci0 + 1) * (cj1 - cj0 + 1) > 16) continue;
+        if ((ci1 - ci0 + 1) * (cj1 - cj0 + 1) > 16) return;
         int tracked = 0;
         for (int cj = cj0; cj <= cj1; ++cj) {
           for (int ci = ci0; ci <= ci1; ++ci) {
@@ -593,7 +606,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
         const float b_hi = std::max({tri.v[0].b, tri.v[1].b, tri.v[2].b}) + f.footprint[1] + kRounding;
         if (a_lo >= own.i && a_hi < own.i + 1 && b_lo >= own.j && b_hi < own.j + 1) owner_coverage[t] = 1.0f;
       }
-    }
+    });
   }
 
   // Bin the triangles into bands of rows; each band is rasterised by one worker in drawing
