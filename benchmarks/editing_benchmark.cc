@@ -8,13 +8,14 @@
 //
 // Counters: ms_per_frame, the wall time of all of the above per frame (the real-time target is
 // 33 ms); best_ms_per_frame, the same over the fastest pass of the shot (on a shared host the
-// mean carries the other tenants' load; the best pass is the steadier figure); edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them
-// (field_ms + lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms,
-// the amortised geometry smoothing and set-up; reference_ms, the reference texton that the
-// first frame's Observe takes once per shot, amortised over the shot (a longer shot spreads it
-// thinner; it is in ms_per_frame, not in edit_ms_per_frame); cpu_ms_per_frame, the process's CPU time per
-// frame over all threads (steadier than wall time on a shared machine). exr_layers:0 composites
-// the RGB layer alone (nrt-replace writing an MP4), exr_layers:1 also the matte, shading and ST
+// mean carries the other tenants' load; the best pass is the steadier figure);
+// edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them (field_ms +
+// lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms, the amortised
+// geometry smoothing and set-up; reference_ms, the reference texton that the first frame's
+// Observe takes once per shot, amortised over the shot (a longer shot spreads it thinner; it is
+// in ms_per_frame, not in edit_ms_per_frame); cpu_ms_per_frame, the process's CPU time per frame
+// over all threads (steadier than wall time on a shared machine). exr_layers:0 composites the
+// RGB layer alone (nrt-replace writing an MP4), exr_layers:1 also the matte, shading and ST
 // layers (EXR output).
 //
 //   build/bin/editing_benchmark --benchmark_filter=BM_EditFrame1080p

@@ -56,7 +56,7 @@ NRT_INLINE8 Float8 Select8(Int8 mask, Float8 a, Float8 b) {
 NRT_INLINE8 Float8 Abs8(Float8 v) {
   Int8 bits;
   std::memcpy(&bits, &v, sizeof(bits));
-  bits &= Int8{0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff};
+  bits &= 0x7fffffff;  // Each lane.
   Float8 out;
   std::memcpy(&out, &bits, sizeof(out));
   return out;
@@ -76,12 +76,15 @@ NRT_INLINE8 bool AllSet8(Int8 mask) {
   return (mask[0] & mask[1] & mask[2] & mask[3] & mask[4] & mask[5] & mask[6] & mask[7]) == -1;
 }
 
-NRT_INLINE8 Float8 Join4(Float4 lo, Float4 hi) { return __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7); }
+NRT_INLINE8 Float8 Join4(Float4 lo, Float4 hi) {
+  return __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7);
+}
 NRT_INLINE8 Float4 Low4(Float8 v) { return __builtin_shufflevector(v, v, 0, 1, 2, 3); }
 NRT_INLINE8 Float4 High4(Float8 v) { return __builtin_shufflevector(v, v, 4, 5, 6, 7); }
 
 // 8 pixels of 4 floats, pixel k's at p + stride k, as four planes (channel c of the 8 pixels).
-NRT_INLINE8 void Planes4(const float* p, int stride, Float8* c0, Float8* c1, Float8* c2, Float8* c3) {
+NRT_INLINE8 void Planes4(
+    const float* p, int stride, Float8* c0, Float8* c1, Float8* c2, Float8* c3) {
   const Float8 q0 = Join4(Load4(p), Load4(p + 4 * stride));  // Pixels 0 and 4.
   const Float8 q1 = Join4(Load4(p + stride), Load4(p + 5 * stride));
   const Float8 q2 = Join4(Load4(p + 2 * stride), Load4(p + 6 * stride));
@@ -105,7 +108,7 @@ NRT_INLINE8 void Planes3(const float* p, Float8* r, Float8* g, Float8* b) {
   const Float8 t2 = Join4(Load4(p + 8), Load4(p + 20));
   const Float8 r12 = __builtin_shufflevector(t1, t2, 2, 3, 9, 8, 6, 7, 13, 12);  // r2 . r3 .
   *r = __builtin_shufflevector(t0, r12, 0, 3, 8, 10, 4, 7, 12, 14);
-  const Float8 g01 = __builtin_shufflevector(t0, t1, 1, 1, 8, 8, 5, 5, 12, 12);   // g0 . g1 .
+  const Float8 g01 = __builtin_shufflevector(t0, t1, 1, 1, 8, 8, 5, 5, 12, 12);    // g0 . g1 .
   const Float8 g23 = __builtin_shufflevector(t1, t2, 3, 3, 10, 10, 7, 7, 14, 14);  // g2 . g3 .
   *g = __builtin_shufflevector(g01, g23, 0, 2, 8, 10, 4, 6, 12, 14);
   const Float8 b01 = __builtin_shufflevector(t0, t1, 2, 2, 9, 9, 6, 6, 13, 13);  // b0 . b1 .
@@ -117,7 +120,7 @@ NRT_INLINE8 void StorePlanes3(float* p, Float8 r, Float8 g, Float8 b) {
   const Float8 rg01 = __builtin_shufflevector(r, g, 0, 8, 1, 9, 4, 12, 5, 13);  // r0 g0 r1 g1
   const Float8 b0r1 = __builtin_shufflevector(b, r, 0, 0, 9, 9, 4, 4, 13, 13);  // b0 . r1 .
   const Float8 t0 = __builtin_shufflevector(rg01, b0r1, 0, 1, 8, 10, 4, 5, 12, 14);
-  const Float8 g1b1 = __builtin_shufflevector(g, b, 1, 1, 9, 9, 5, 5, 13, 13);   // g1 . b1 .
+  const Float8 g1b1 = __builtin_shufflevector(g, b, 1, 1, 9, 9, 5, 5, 13, 13);    // g1 . b1 .
   const Float8 r2g2 = __builtin_shufflevector(r, g, 2, 2, 10, 10, 6, 6, 14, 14);  // r2 . g2 .
   const Float8 t1 = __builtin_shufflevector(g1b1, r2g2, 0, 2, 8, 10, 4, 6, 12, 14);
   const Float8 b2r3 = __builtin_shufflevector(b, r, 2, 2, 11, 11, 6, 6, 15, 15);  // b2 . r3 .
