@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "editing/vector_dispatch.h"
 
 namespace nrt {
 namespace {
@@ -141,6 +142,36 @@ cv::Mat RestoreClipped(const AlignedTextons& aligned, const cv::Mat& m, double s
     }
   }
   return restored;
+}
+
+// sum[i] = src[i] w + sum[i] for i < n: one observation's term of the window's weighted sums.
+NRT_VECTOR_CLONES void AccumulateWeighted(const float* src, float w, int n, float* sum) {
+  for (int i = 0; i < n; ++i) sum[i] = src[i] * w + sum[i];
+}
+
+// One canvas row's weighted sums over the window (3 floats a sample, `support` 1) and the
+// window's totals, for GainRow.
+struct GainRowInputs {
+  const float *num, *den, *num_fill, *den_fill, *support;
+  float inv_weight;  // 1 / the window's total weight.
+  float lo, hi;      // The gain's clamp.
+  double num_total[3], den_total[3];
+  float global[3];  // The canvas-wide ratio, where the fill window saw nothing.
+};
+
+// The gain of a canvas row of n samples, 3 floats each: the local ratio where at least 3/4 of
+// the window saw the sample, the fill window's where under 1/4, blended between.
+NRT_VECTOR_CLONES void GainRow(const GainRowInputs& in, int n, float* gain) {
+  for (int x = 0; x < n; ++x) {
+    const float t = std::clamp((in.support[x] * in.inv_weight - 0.25f) * 2.0f, 0.0f, 1.0f);
+    for (int ch = 0; ch < 3; ++ch) {
+      const int i = 3 * x + ch;
+      const double dd = in.den_fill[i] + kTotalWeight * in.den_total[ch];
+      const double fill = dd > 1e-20 ? (in.num_fill[i] + kTotalWeight * in.num_total[ch]) / dd : in.global[ch];
+      const double local = in.den[i] > 1e-20 ? in.num[i] / in.den[i] : fill;
+      gain[i] = std::clamp(static_cast<float>(t * local + (1 - t) * fill), in.lo, in.hi);
+    }
+  }
 }
 
 }  // namespace
@@ -422,25 +453,15 @@ LightingField SolveLighting(const std::vector<const LightingObservation*>& obser
         float* pd = d[0].val;
         float* pnf = nf[0].val;
         float* pdf = df[0].val;
-        for (int i = 0; i < 3 * width; ++i) {
-          pn[i] = on[i] * wk + pn[i];
-          pd[i] = od[i] * wk + pd[i];
-          pnf[i] = onf[i] * wk + pnf[i];
-          pdf[i] = odf[i] * wk + pdf[i];
-        }
-        for (int x = 0; x < width; ++x) sup[x] = os[x] * wk + sup[x];
+        AccumulateWeighted(on, wk, 3 * width, pn);
+        AccumulateWeighted(od, wk, 3 * width, pd);
+        AccumulateWeighted(onf, wk, 3 * width, pnf);
+        AccumulateWeighted(odf, wk, 3 * width, pdf);
+        AccumulateWeighted(os, wk, width, sup.data());
       }
-      cv::Vec3f* g = gain.ptr<cv::Vec3f>(y);
-      for (int x = 0; x < width; ++x) {
-        // Local where at least 3/4 of the window was seen, the fill window where under 1/4.
-        const float t = std::clamp((sup[x] * inv_w - 0.25f) * 2.0f, 0.0f, 1.0f);
-        for (int ch = 0; ch < 3; ++ch) {
-          const double dd = df[x][ch] + kTotalWeight * dt[ch];
-          const double fill = dd > 1e-20 ? (nf[x][ch] + kTotalWeight * nt[ch]) / dd : global[ch];
-          const double local = d[x][ch] > 1e-20 ? n[x][ch] / d[x][ch] : fill;
-          g[x][ch] = std::clamp(static_cast<float>(t * local + (1 - t) * fill), lo, hi);
-        }
-      }
+      const GainRowInputs in{n[0].val, d[0].val, nf[0].val, df[0].val, sup.data(), inv_w, lo, hi,
+                             {nt[0], nt[1], nt[2]}, {dt[0], dt[1], dt[2]}, {global[0], global[1], global[2]}};
+      GainRow(in, width, gain.ptr<float>(y));
     }
   });
   return LightingField(canvas, std::move(gain));
