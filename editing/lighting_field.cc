@@ -289,19 +289,23 @@ StatusOr<cv::Mat> MedianTexton(const AlignedTextons& aligned) {
   if (cells.empty()) return InvalidArgument("no visible texton inside the frame to take the median of");
   cv::Mat median(s, s, CV_32FC3);
   // Rows of the texton side by side: at the reference resolution (up to 64 x 64 samples over
-  // hundreds of textons) this is the first frame's largest cost.
+  // hundreds of textons) this is the first frame's largest cost. Each texton's row is read
+  // whole (3 s floats in a run) into one list per sample and channel, rather than a float of
+  // every texton for each of them; each list keeps the textons' order.
+  const size_t num_cells = cells.size();
   cv::parallel_for_(cv::Range(0, s), [&](const cv::Range& rows) {
-    std::vector<float> values(cells.size());
+    std::vector<float> values(static_cast<size_t>(3 * s) * num_cells);
     for (int y = rows.start; y < rows.end; ++y) {
-      for (int x = 0; x < s; ++x) {
-        for (int ch = 0; ch < 3; ++ch) {
-          for (size_t k = 0; k < cells.size(); ++k) {
-            values[k] = aligned.rgb.at<cv::Vec3f>(cells[k].y + y, cells[k].x + x)[ch];
-          }
-          auto mid = values.begin() + values.size() / 2;
-          std::nth_element(values.begin(), mid, values.end());
-          median.at<cv::Vec3f>(y, x)[ch] = *mid;
-        }
+      for (size_t k = 0; k < num_cells; ++k) {
+        const float* row = aligned.rgb.ptr<float>(cells[k].y + y) + 3 * cells[k].x;
+        for (int i = 0; i < 3 * s; ++i) values[i * num_cells + k] = row[i];
+      }
+      float* out = median.ptr<float>(y);
+      for (int i = 0; i < 3 * s; ++i) {
+        const auto begin = values.begin() + i * num_cells;
+        const auto mid = begin + num_cells / 2;
+        std::nth_element(begin, mid, begin + num_cells);
+        out[i] = *mid;
       }
     }
   });
