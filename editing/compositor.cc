@@ -13,6 +13,7 @@
 
 #include "core/check.h"
 #include "editing/float8.h"
+#include "editing/parallel_range.h"
 #include "editing/texel_taps.h"
 #include "editing/tile_blur.h"
 #include "editing/vector_dispatch.h"
@@ -241,9 +242,10 @@ NRT_VECTOR_CLONES void ExpectedRow(const ExpectedTables& t,
 struct TileBuffers {
   std::vector<cv::Vec4f> gain;      // L, fourth lane 0.
   std::vector<cv::Vec4f> expected;  // E = min(L M, clip), fourth lane 0.
-  // A row of the occluder test's blur input, 8 floats a pixel: the weighted expected colour,
-  // the weight and the weighted frame (w E, w, w I, 0). The blur streams it (TileBlur8::
-  // ApplyRows), so neither it nor its blur is held for the whole tile.
+  // The occluder test's blur input is 8 floats a pixel: the weighted expected colour, the
+  // weight and the weighted frame (w E, w, w I, 0). The blur streams it a row at a time
+  // (TileBlur8::ApplyRows, in rows of its own), so neither it nor its blur is held for the
+  // whole tile; without the blur, pass 1 writes each row here, unread.
   std::vector<float> blur_in_row;
   std::vector<float> blur_scratch;  // TileBlur8's rows.
   // The compared images as planes (E_cmp r, g, b, I_cmp r, g, b), each row padded by a pixel on
@@ -662,12 +664,8 @@ Status Composite(const cv::Mat& frame_linear,
     }
   };
   // Tens of thousands of facets at 1080p (a log2 each): on the pool.
-  const cv::Range all_facets(0, static_cast<int>(num_facets));
-  if (options.num_threads == 1) {
-    facet_setup(all_facets);
-  } else {
-    cv::parallel_for_(all_facets, facet_setup, std::max(1, all_facets.end / 4096));
-  }
+  const int facet_count = static_cast<int>(num_facets);
+  ParallelRange(options.num_threads, cv::Range(0, facet_count), facet_setup, std::max(1, facet_count / 4096));
   // The gain and the median texton padded to four floats per pixel, for 4-wide lookups.
   Padded gain_canvas, median;
   gain_canvas.Assign(lighting.gain());
@@ -836,11 +834,7 @@ Status Composite(const cv::Mat& frame_linear,
     }
   };
   const int num_tiles = tiles_x * tiles_y;
-  if (options.num_threads == 1) {
-    composite_tiles(cv::Range(0, num_tiles));
-  } else {
-    cv::parallel_for_(cv::Range(0, num_tiles), composite_tiles, num_tiles);
-  }
+  ParallelRange(options.num_threads, cv::Range(0, num_tiles), composite_tiles, num_tiles);
   return Status::Ok();
 }
 

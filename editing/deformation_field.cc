@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 #include <string>
 
 #include "core/check.h"
+#include "editing/parallel_range.h"
 #include "editing/texel_taps.h"
 
 namespace nrt {
@@ -487,12 +487,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
       }
     }
   };
-  const cv::Range all_cells(0, static_cast<int>(order.size()));
-  if (options.num_threads == 1) {
-    build(all_cells);
-  } else {
-    cv::parallel_for_(all_cells, build);
-  }
+  ParallelRange(options.num_threads, cv::Range(0, static_cast<int>(order.size())), build);
   std::vector<Triangle> triangles;
   triangles.reserve(built.size());
   for (size_t o = 0; o < order.size(); ++o) {
@@ -510,17 +505,15 @@ void ComputeDeformationField(const LatticeSurface& surface,
   };
   std::vector<Setup> setup(triangles.size());
   field.facets.assign(triangles.size(), DeformationField::Facet());
-  // Each triangle's own: on the pool, in chunks.
-  auto for_each_triangle = [&](const std::function<void(size_t)>& body) {
+  // Each triangle's own: on the pool, in chunks of about 4096.
+  auto for_each_triangle = [&](auto&& body) {
     const int n = static_cast<int>(triangles.size());
-    auto chunk = [&](const cv::Range& r) {
-      for (int t = r.start; t < r.end; ++t) body(static_cast<size_t>(t));
-    };
-    if (options.num_threads == 1) {
-      chunk(cv::Range(0, n));
-    } else {
-      cv::parallel_for_(cv::Range(0, n), chunk, std::max(1, n / 4096));
-    }
+    ParallelRange(
+        options.num_threads, cv::Range(0, n),
+        [&](const cv::Range& r) {
+          for (int t = r.start; t < r.end; ++t) body(static_cast<size_t>(t));
+        },
+        std::max(1, n / 4096));
   };
   for_each_triangle([&](size_t t) {
     const Triangle& tri = triangles[t];
@@ -844,11 +837,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
       }
     }
   };
-  if (options.num_threads == 1) {
-    rasterize(cv::Range(0, num_bands));
-  } else {
-    cv::parallel_for_(cv::Range(0, num_bands), rasterize);
-  }
+  ParallelRange(options.num_threads, cv::Range(0, num_bands), rasterize);
   field.overlaps.clear();
   field.filled.clear();
   for (const auto& o : band_overlaps) field.overlaps.insert(field.overlaps.end(), o.begin(), o.end());
