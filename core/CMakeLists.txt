@@ -19,6 +19,7 @@ add_library(nrt_core
   lattice.cc
   lattice_detector.cc
   texton_kinds.cc
+  outline_fit.cc
   lattice_io.cc
   lattice_mrf.cc
   lattice_point_tracking.cc

@@ -980,6 +980,9 @@ Status DetectOptions::Validate() const {
   if (!(kind_search_fraction >= 0 && kind_search_fraction <= 0.5)) {
     return InvalidArgument("DetectOptions.kind_search_fraction must be in [0, 0.5]");
   }
+  if (!(outline_search_fraction > 0 && outline_search_fraction <= 0.25)) {
+    return InvalidArgument("DetectOptions.outline_search_fraction must be in (0, 0.25]");
+  }
   if (!(max_relative_dissimilarity > 0)) {
     return InvalidArgument("DetectOptions.max_relative_dissimilarity must be > 0");
   }

@@ -132,6 +132,11 @@ struct DetectOptions {
   double min_kind_ncc = 0.6;
   int min_kind_members = 3;
   double kind_search_fraction = 0.3;
+  // Texton kinds: each texton is placed last by its own outline where it shows one (a
+  // sprite's tile against the ground between them; outline_fit.h), looked for within this
+  // fraction of a side of where its kind's template put it. The marked texton stays as marked.
+  bool fit_kind_outlines = true;
+  double outline_search_fraction = 0.08;
   // Tight coupling: when growth stops inside the frame at a crease (the sheet folded over
   // itself), look for the pattern beyond it, 2 to `crease_search_steps` cells out from where
   // each row or column stopped, and grow on from what is found there, labelled by the fold's

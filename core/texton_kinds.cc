@@ -9,6 +9,7 @@
 #include "core/image_pyramid.h"
 #include "core/mesh_align.h"
 #include "core/order_statistics.h"
+#include "core/outline_fit.h"
 #include "core/patch_match.h"
 #include "core/texton_geometry.h"
 #include "core/texton_mesh.h"
@@ -165,6 +166,7 @@ struct Member {
   int i = 0, j = 0;
   Quad predicted;  // Its place on the fitted lattice.
   Quad quad;       // Where it was found.
+  std::optional<Quad> unfitted;  // Where it was found before its outline was fitted.
 };
 
 struct Kind {
@@ -362,7 +364,7 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   const std::vector<cv::Point2d> repeats = RepeatsOfMarked(gray, marked, side, options.min_kind_ncc);
   if (!FitPeriodRobustly(repeats, side, &p1, &p2)) {
     result.template_image = marked_template;
-    finish_with({{Member{0, 0, marked, marked}, &marked_template}});
+    finish_with({{Member{0, 0, marked, marked, std::nullopt}, &marked_template}});
     result.rings = 0;
     return result;
   }
@@ -602,27 +604,65 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
     for (Member& m : kept[k].members) m.quad = Applied(m.quad, off);
   }
 
+  // Last, each member's own outline where it shows one: the edges of a sprite's tile place it
+  // directly, free of its kind's frame error and of the jitter its inside leaves. The outline
+  // is the marked texton's shape turned, scaled and moved (outline_fit.h). A kind's median move
+  // is its frame's remaining error: it is applied to the members whose outline did not show
+  // (two sides hidden by neighbours), and the fit is tried again from there, since a kind's
+  // frame a pixel or two off leaves some outlines outside the search.
+  if (options.fit_kind_outlines) {
+    OutlineFitOptions fit;
+    fit.search_px = std::max(1.0, options.outline_search_fraction * side);
+    fit.outward_step = OutlinePolarity(gray, marked, fit);
+    for (int pass = 0; pass < 2; ++pass) {
+      for (Kind& kind : kept) {
+        std::vector<Similarity> moved;
+        std::vector<std::optional<Quad>> fitted(kind.members.size());
+        for (size_t k = 0; k < kind.members.size(); ++k) {
+          Member& m = kind.members[k];
+          if (m.i == 0 && m.j == 0) continue;
+          fitted[k] = FitQuadOutline(gray, m.quad, fit, &marked);
+          if (fitted[k]) moved.push_back(Relative(m.quad, *fitted[k]));
+        }
+        const std::optional<Similarity> off =
+            moved.size() >= 3 ? std::optional<Similarity>(MedianSimilarity(moved)) : std::nullopt;
+        for (size_t k = 0; k < kind.members.size(); ++k) {
+          Member& m = kind.members[k];
+          if (!m.unfitted) m.unfitted = m.quad;
+          if (fitted[k]) {
+            m.quad = *fitted[k];
+          } else if (off && !(m.i == 0 && m.j == 0)) {
+            m.quad = Applied(m.quad, *off);
+          }
+        }
+      }
+    }
+  }
+
   // Validation: inside the frame, convex, about the marked texton's area, still near its
   // lattice place, and like its kind.
   const double area = QuadArea(marked);
+  auto valid_as = [&](const Member& m, const Quad& quad, const Kind& kind) {
+    const double a = QuadArea(quad);
+    // A sprite turns by a few degrees, not by a quarter turn onto the same area.
+    const Similarity pose = Relative(m.predicted, quad);
+    if (!(QuadInsideFrame(quad, gray.size()) && IsConvexQuad(quad, orientation) && a > 0.5 * area &&
+          a < 2.0 * area && cv::norm(QuadCentre(quad) - QuadCentre(m.predicted)) <= 0.5 * side &&
+          std::abs(pose.angle) <= kMaxTurn)) {
+      return false;
+    }
+    cv::Mat valid;
+    const cv::Mat t = ExtractAlignedTexton(gray, quad, size, &valid);
+    return cv::countNonZero(valid) >= options.min_inside_fraction * valid.total() &&
+           ZeroMeanNcc(t, kind.templ, valid) >= options.min_kind_ncc && comparable(contrast(t));
+  };
   Found found;
   for (const Kind& kind : kept) {
-    for (const Member& m : kind.members) {
-      bool ok = m.i == 0 && m.j == 0;
-      if (!ok) {
-        const double a = QuadArea(m.quad);
-        // A sprite turns by a few degrees, not by a quarter turn onto the same area.
-        const Similarity pose = Relative(m.predicted, m.quad);
-        ok = QuadInsideFrame(m.quad, gray.size()) && IsConvexQuad(m.quad, orientation) && a > 0.5 * area &&
-             a < 2.0 * area && cv::norm(QuadCentre(m.quad) - QuadCentre(m.predicted)) <= 0.5 * side &&
-             std::abs(pose.angle) <= kMaxTurn;
-        if (ok) {
-          cv::Mat valid;
-          const cv::Mat t = ExtractAlignedTexton(gray, m.quad, size, &valid);
-          ok = cv::countNonZero(valid) >= options.min_inside_fraction * valid.total() &&
-               ZeroMeanNcc(t, kind.templ, valid) >= options.min_kind_ncc && comparable(contrast(t));
-        }
-      }
+    for (Member m : kind.members) {
+      // A member whose fitted outline fails where its kind's template had placed it validly
+      // keeps that place: the outline was a neighbour's.
+      const bool ok = (m.i == 0 && m.j == 0) || valid_as(m, m.quad, kind) ||
+                      (m.unfitted && valid_as(m, *m.unfitted, kind) && (m.quad = *m.unfitted, true));
       if (!ok) {
         ++rejected;
         continue;

@@ -22,12 +22,16 @@
 //     template under a redescending loss (their insides differ, their outlines do not), and
 //     last by the outline itself: a template holds only a texton's inside, where its edge
 //     barely shows, so each kind's median of the image around its members (the quad grown by
-//     40 %) is turned and scaled onto the marked kind's along a band across the edge.
+//     40 %) is turned and scaled onto the marked kind's along a band across the edge;
+//  7. each texton where its outline shows (three sides or more) is put on it, as the marked
+//     texton's shape turned, scaled and moved (outline_fit.h): its kind's frame, which the
+//     steps above leave 0.3-0.6 px off, no longer matters. A kind's median move is applied to
+//     its members whose outline did not show, and the fit tried again (twice in all); a member
+//     whose fitted place fails validation keeps the place its kind's template gave it.
 // On the crowd scene's first frame: recall 0.99 of the textons wholly seen, none outside the
-// pattern, vertex rmse 0.42 px (0.67 before the last step, which took the three other kinds'
-// biases of 1.0, 1.8 and 1.8 degrees to 0.7, 0.1 and 0.6; the marked kind's own 0.16 px). The
-// marked texton is taken as clicked: a click a few pixels off moves the whole marked kind with
-// it, and the lattice's phase.
+// pattern, vertex rmse 0.23 px (0.42 before step 7, 0.67 before step 6). The
+// marked texton is taken as clicked: a click a few pixels off moves it, and the members of its
+// kind whose outline does not show, with it.
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -140,6 +140,8 @@ Status ApplyDetectOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("min_kind_ncc", &o->min_kind_ncc));
   NRT_RETURN_IF_ERROR(f.Read("min_kind_members", &o->min_kind_members));
   NRT_RETURN_IF_ERROR(f.Read("kind_search_fraction", &o->kind_search_fraction));
+  NRT_RETURN_IF_ERROR(f.Read("fit_kind_outlines", &o->fit_kind_outlines));
+  NRT_RETURN_IF_ERROR(f.Read("outline_search_fraction", &o->outline_search_fraction));
   NRT_RETURN_IF_ERROR(f.Read("min_ncc", &o->min_ncc));
   NRT_RETURN_IF_ERROR(f.Read("max_relative_dissimilarity", &o->max_relative_dissimilarity));
   NRT_RETURN_IF_ERROR(f.Read("min_relative_ncc_slack", &o->min_relative_ncc_slack));

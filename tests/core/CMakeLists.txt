@@ -18,6 +18,7 @@ nrt_add_test(core_tests
     mesh_align_test.cc
     normal_equations_test.cc
     order_statistics_test.cc
+    outline_fit_test.cc
     particle_filter_test.cc
     patch_match_test.cc
     template_pca_test.cc

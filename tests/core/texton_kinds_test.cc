@@ -127,8 +127,8 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   // Every tile of the 9 x 7 lattice lies inside the frame.
   EXPECT_EQ(as_marked.found, static_cast<int>(s.truth.size()));
   // The marked kind is placed by the true template; the others by their own medians, whose
-  // frames the shared outline fixes: 0.25 px rmse measured (0.87 px from the templates alone,
-  // before the kinds' surroundings were compared across their edges). A slip to a neighbour
+  // frames the shared outline fixes, then every tile by its own outline: 0.08 px rmse measured
+  // (0.25 px without the last step, 0.87 px from the templates alone). A slip to a neighbour
   // costs 28 px.
   EXPECT_LT(as_marked.rmse, 0.5) << result->BriefReport();
   // Marked mirrored (c1, then the texton's c3 as its second point): the lattice is transposed,
@@ -149,6 +149,43 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
   auto fallback = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
   ASSERT_TRUE(fallback.ok());
   EXPECT_EQ(fallback->lattice.textons.size(), s.truth.size());
+}
+
+TEST(TextonKinds, EachTileIsPlacedByItsOwnOutline) {
+  const SpriteScene s = RenderSprites();
+  const Quad& marked = s.truth.at({0, 0});
+  DetectOptions options;
+  options.coupling = Coupling::kLoose;
+  options.texton_kinds = true;
+  options.min_kind_ncc = 0.7;
+  options.snap_points_to_corners = false;
+  options.snap_to_symmetry_centre = false;
+  auto rmse_of = [&](const Lattice& lattice, int* found) {
+    double sum_sq = 0.0;
+    *found = 0;
+    for (const Texton& t : lattice.textons) {
+      auto truth = s.truth.find({t.i, t.j});
+      if (truth == s.truth.end()) continue;
+      ++*found;
+      for (int k = 0; k < 4; ++k) sum_sq += std::pow(cv::norm(t.quad[k] - truth->second[k]), 2);
+    }
+    return std::sqrt(sum_sq / (4.0 * std::max(*found, 1)));
+  };
+  int found_fitted = 0, found_kinds = 0;
+  auto fitted = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
+  ASSERT_TRUE(fitted.ok()) << fitted.status().message();
+  const double with_outlines = rmse_of(fitted->lattice, &found_fitted);
+  options.fit_kind_outlines = false;
+  auto kinds = DetectLattice(s.gray, {marked[0], marked[1], marked[2]}, options);
+  ASSERT_TRUE(kinds.ok()) << kinds.status().message();
+  const double kinds_only = rmse_of(kinds->lattice, &found_kinds);
+  EXPECT_EQ(found_fitted, static_cast<int>(s.truth.size()));
+  EXPECT_EQ(found_kinds, static_cast<int>(s.truth.size()));
+  // Every tile's edges are seen here (the tiles do not touch): each tile is placed by them,
+  // not by its kind's frame and its inside's jitter.
+  // Measured 0.08 px against 0.25 px from the kinds' frames alone.
+  EXPECT_LT(with_outlines, 0.12) << "kinds only: " << kinds_only;
+  EXPECT_LT(with_outlines, 0.5 * kinds_only);
 }
 
 TEST(TextonKinds, WithoutRepeatsOfTheMarkedKindTheLatticeIsTheMarkedTexton) {
