@@ -89,17 +89,22 @@ SpriteScene RenderSprites() {
   return s;
 }
 
-TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
-  const SpriteScene s = RenderSprites();
-  const Quad& marked = s.truth.at({0, 0});
+// Loose detection by kinds from exact marked points: this tests the kinds, not the corner
+// snapping (whose window here takes in the background's texture beside a tile's corner).
+DetectOptions KindsOptions() {
   DetectOptions options;
   options.coupling = Coupling::kLoose;
   options.texton_kinds = true;
   options.min_kind_ncc = 0.7;
-  // The marked points are exact: this tests the kinds, not the corner snapping (whose window
-  // here takes in the background's texture beside a tile's corner).
   options.snap_points_to_corners = false;
   options.snap_to_symmetry_centre = false;
+  return options;
+}
+
+TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
+  const SpriteScene s = RenderSprites();
+  const Quad& marked = s.truth.at({0, 0});
+  DetectOptions options = KindsOptions();
   // Every detected texton against the truth: the cell and corner it claims to be, (i, j) and k,
   // are the truth's `cell(i, j)` and `corner[k]`. The count found and the vertex rmse.
   struct Score {
@@ -154,12 +159,7 @@ TEST(TextonKinds, FindsEveryTileOfEveryKindAndNothingOutside) {
 TEST(TextonKinds, EachTileIsPlacedByItsOwnOutline) {
   const SpriteScene s = RenderSprites();
   const Quad& marked = s.truth.at({0, 0});
-  DetectOptions options;
-  options.coupling = Coupling::kLoose;
-  options.texton_kinds = true;
-  options.min_kind_ncc = 0.7;
-  options.snap_points_to_corners = false;
-  options.snap_to_symmetry_centre = false;
+  DetectOptions options = KindsOptions();
   auto rmse_of = [&](const Lattice& lattice, int* found) {
     double sum_sq = 0.0;
     *found = 0;
