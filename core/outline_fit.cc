@@ -27,7 +27,7 @@ struct EdgePlace {
 };
 
 // The derivative of the profile across the side at `base` (differences of samples kProfileStep
-// apart, each placed midway), or empty when part of the profile is off the image.
+// apart, each placed midway); false when part of the profile is off the image.
 bool Derivative(const cv::Mat& gray,
                 const cv::Point2d& base,
                 const cv::Point2d& normal,
@@ -97,15 +97,17 @@ double Residual(const Observation& o, const cv::Point2d& centre, const cv::Vec4d
   return o.across - CorrectionRow(o, centre).dot(x);
 }
 
-// The correction putting the sides in `use` through their observations, from `x`: least
-// squares, then under Tukey's biweight at each of `scales` in turn (an observation of a
-// neighbour's edge or a shadow's is a pixel or more off). False when they do not determine it.
+// The correction putting the sides in `use` through their observations: least squares when
+// `from_scratch`, then from there (or from `x` as given) under Tukey's biweight at each of
+// `scales` in turn (an observation of a neighbour's edge or a shadow's is a pixel or more off).
+// False when they do not determine it.
 bool FitCorrection(const std::vector<Observation>& obs,
                    const cv::Point2d& centre,
                    const std::array<bool, 4>& use,
                    const std::vector<double>& scales,
+                   bool from_scratch,
                    cv::Vec4d* x) {
-  for (size_t round = 0; round <= scales.size(); ++round) {
+  for (size_t round = from_scratch ? 0 : 1; round <= scales.size(); ++round) {
     cv::Matx44d h = cv::Matx44d::zeros();
     cv::Vec4d g(0, 0, 0, 0);
     for (const Observation& o : obs) {
@@ -130,7 +132,7 @@ bool FitCorrection(const std::vector<Observation>& obs,
 // The correction from the four sides or any three of them, whichever leaves the most
 // observations within `inlier_px`: where a neighbour covers one side, what is seen there is its
 // edge, and a fit of all four would split the difference between it and the other three.
-// Then refined over the sides chosen under a narrow biweight.
+// Then refined over all four under a narrow biweight.
 bool FitSimilarityCorrection(const std::vector<Observation>& obs,
                              const cv::Point2d& centre,
                              double inlier_px,
@@ -138,22 +140,22 @@ bool FitSimilarityCorrection(const std::vector<Observation>& obs,
   const std::vector<double> widening = {
       2.0, 2.0, 1.0, 1.0, 2 * inlier_px, 2 * inlier_px, 2 * inlier_px};
   int best_count = -1;
-  std::array<bool, 4> best_use{};
   for (int left_out = -1; left_out < 4; ++left_out) {
     std::array<bool, 4> use = {true, true, true, true};
     if (left_out >= 0) use[left_out] = false;
     cv::Vec4d x(0, 0, 0, 0);
-    if (!FitCorrection(obs, centre, use, widening, &x)) continue;
+    if (!FitCorrection(obs, centre, use, widening, /*from_scratch=*/true, &x)) continue;
     int count = 0;
     for (const Observation& o : obs) count += std::abs(Residual(o, centre, x)) <= inlier_px;
     if (count > best_count) {
       best_count = count;
-      best_use = use;
       *best = x;
     }
   }
   if (best_count < 0) return false;
-  return FitCorrection(obs, centre, {true, true, true, true}, {2 * inlier_px, 2 * inlier_px}, best);
+  // From the chosen fit, so that the side it left out starts with the weights of outliers.
+  return FitCorrection(obs, centre, {true, true, true, true}, {2 * inlier_px, 2 * inlier_px},
+                       /*from_scratch=*/false, best);
 }
 
 // The profiles across one side of the guess.

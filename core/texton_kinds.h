@@ -29,7 +29,7 @@
 //     its members whose outline did not show, and the fit tried again (twice in all); a member
 //     whose fitted place fails validation keeps the place its kind's template gave it.
 // On the crowd scene's first frame: recall 0.99 of the textons wholly seen, none outside the
-// pattern, vertex rmse 0.23 px (0.42 before step 7, 0.67 before step 6). The
+// pattern, vertex rmse 0.21 px (0.42 before step 7, 0.67 before step 6). The
 // marked texton is taken as clicked: a click a few pixels off moves it, and the members of its
 // kind whose outline does not show, with it.
 #pragma once
