@@ -307,7 +307,8 @@ std::optional<Quad> FitQuadOutline(const cv::Mat& gray,
     fitted = FitOnce(gray, *fitted, std::min(options.search_px, 1.0), options, /*judge=*/true);
   if (!fitted) return std::nullopt;
   for (int k = 0; k < 4; ++k) {
-    if (!(cv::norm((*fitted)[k] - guess[k]) <= options.search_px + 1.0)) return std::nullopt;
+    // The two passes together could carry a corner past the window it was looked for in.
+    if (!(cv::norm((*fitted)[k] - guess[k]) <= options.search_px)) return std::nullopt;
   }
   if (!IsConvexQuad(*fitted, QuadOrientation(guess))) return std::nullopt;
   return fitted;

@@ -49,8 +49,8 @@ struct OutlineFitOptions {
 int OutlinePolarity(const cv::Mat& gray, const Quad& quad, const OutlineFitOptions& options = {});
 
 // The similarity of `guess` whose sides lie on the image's edges near `guess`'s, or nullopt when
-// fewer than three sides show a straight edge there or the result is not a convex quad within
-// search_px + 1 of the guess. With `shape`, the fit starts from `shape` turned, scaled and moved
+// fewer than three sides show a straight edge there or the result is not a convex quad whose
+// corners lie within search_px of the guess's. With `shape`, the fit starts from `shape` turned, scaled and moved
 // onto `guess`, so that the result is a similarity of `shape` (the user's texton) rather than of
 // a guess whose own shape is off. `gray` is CV_32FC1; quads in its pixel coordinates (c1, c2,
 // c3, c4 as in lattice.h).
