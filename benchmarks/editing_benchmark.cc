@@ -10,7 +10,8 @@
 // 33 ms); best_ms_per_frame, the same over the fastest pass of the shot (on a shared host the
 // mean carries the other tenants' load; the best pass is the steadier figure);
 // edit_ms_per_frame, the editor's own stage timings as nrt-replace reports them (field_ms +
-// lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart; smoothing_ms, the amortised
+// lighting_ms + composite_ms); layers_ms, CompositeLayers::Restart (the aux layers' reset: the
+// frame's copy into rgb is made by the compositing, in composite_ms); smoothing_ms, the amortised
 // geometry smoothing and set-up; reference_ms, the reference texton that the first frame's
 // Observe takes once per shot, amortised over the shot (a longer shot spreads it thinner; it is
 // in ms_per_frame, not in edit_ms_per_frame); cpu_ms_per_frame, the process's CPU time per frame
@@ -130,6 +131,7 @@ void BM_EditFrame1080p(benchmark::State& state) {
       layers.Restart(shot.Frame(f));
       layers_ms += ms(t0, Clock::now());
       if (!(*editor)->Render(f, shot.Frame(f), kShotFrames - 1, &layers).ok()) state.SkipWithError("render");
+      layers.Settle();
       benchmark::DoNotOptimize(layers.rgb.data);
       ++frames;
     };
@@ -182,6 +184,7 @@ void BM_CompositeLayersRestart1080p(benchmark::State& state) {
   for (auto _ : state) {
     layers.touched = cv::Rect(160, 100, 1600, 880);  // The benchmark shot's pattern.
     layers.Restart(frame);
+    layers.Settle();  // The copy a frame with no patch on it pays.
     benchmark::DoNotOptimize(layers.rgb.data);
   }
 }

@@ -355,6 +355,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
       Status s = editors[k]->Render(p.frame.index, p.linear, last_index, &layers);
       if (!s.ok()) return Status(s.code(), names[k] + ": " + s.message());
     }
+    layers.Settle();  // A frame no patch is on still owes rgb its copy.
     if (writer) NRT_RETURN_IF_ERROR(writer->WriteAt(LinearToSrgb(layers.rgb), p.frame.pts));
     if (exr.enabled()) NRT_RETURN_IF_ERROR(exr.Write(p.frame.index + first_number, p.frame.index, layers));
     window.pop_front();

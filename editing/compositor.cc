@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <opencv2/core/hal/intrin.hpp>
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -394,8 +395,11 @@ NRT_VECTOR_CLONES float MatchRow(const MatchInputs& in,
   return row_least;
 }
 
-// One row of a tile's output layers (the aux ones null when not written), from its first pixel.
+// One row of a tile's output layers (the aux ones null when not written), from its first pixel,
+// and what the composite goes over: `rgb` itself, or the frame rgb still owes (the row is then
+// written whole).
 struct CompositeRowLayers {
+  const cv::Vec3f* base = nullptr;
   cv::Vec3f* rgb = nullptr;
   float* matte = nullptr;
   cv::Vec3f* shading = nullptr;
@@ -403,7 +407,7 @@ struct CompositeRowLayers {
 };
 
 // Pass 2 over one row of n <= kTileCols pixels: alpha = coverage x match, and where it is > 0
-// the lit insert over the layer, rgb = rgb (1 - alpha A) + alpha L N (N the insert's sample,
+// the lit insert over the base, rgb = base (1 - alpha A) + alpha L N (N the insert's sample,
 // A its alpha, L the gain), the matte and, where the insert is not transparent, the shading and
 // ST layers. The row's arrays start at its first pixel; lod is per facet. The insert is sampled
 // at the pixels that take it, and the blend runs eight pixels at a time over the whole row (the
@@ -435,7 +439,10 @@ NRT_VECTOR_CLONES void CompositeRow(const LatticeTexture& insert,
     level[hits] = lod[facet[k]];
     ++hits;
   }
-  if (hits == 0) return;
+  if (hits == 0) {
+    if (out.base != out.rgb) std::copy(out.base, out.base + n, out.rgb);
+    return;
+  }
   if (insert.placement().periodic) {
     insert.SampleRow(a, b, level, hits, rgba[0].val, st[0].val);
   } else {
@@ -458,7 +465,7 @@ NRT_VECTOR_CLONES void CompositeRow(const LatticeTexture& insert,
   int k = 0;
   for (; k + 8 <= n; k += 8) {
     Float8 r, g, bl, n_r, n_g, n_b, n_a, l_r = one, l_g = one, l_b = one, unused;
-    Planes3(out.rgb[k].val, &r, &g, &bl);
+    Planes3(out.base[k].val, &r, &g, &bl);
     Planes4(rgba[k].val, 4, &n_r, &n_g, &n_b, &n_a);
     if (apply_lighting) Planes4(gain[k].val, 4, &l_r, &l_g, &l_b, &unused);
     const Float8 al = Load8(alpha + k);
@@ -470,11 +477,14 @@ NRT_VECTOR_CLONES void CompositeRow(const LatticeTexture& insert,
     StorePlanes3(out.rgb[k].val, r, g, bl);
   }
   for (; k < n; ++k) {
-    if (!(alpha[k] > 0)) continue;
+    if (!(alpha[k] > 0)) {
+      out.rgb[k] = out.base[k];
+      continue;
+    }
     const float keep = 1.0f - alpha[k] * rgba[k][3];
     for (int c = 0; c < 3; ++c) {
       const float L = apply_lighting ? gain[k][c] : 1.0f;
-      out.rgb[k][c] = out.rgb[k][c] * keep + alpha[k] * L * rgba[k][c];
+      out.rgb[k][c] = out.base[k][c] * keep + alpha[k] * L * rgba[k][c];
     }
   }
   if (out.matte == nullptr) return;
@@ -601,21 +611,53 @@ void CompositeLayers::Restart(const cv::Mat& frame_linear) {
     *this = Start(frame_linear, aux);
     return;
   }
-  // In bands side by side: one core's stores do not saturate the memory bus.
+  owed = frame_linear;
   const cv::Rect r = touched & cv::Rect(0, 0, size.width, size.height);
-  const int bands = std::max(1, std::min(size.height / 64, 4 * cv::getNumThreads()));
+  touched = cv::Rect();
+  if (r.empty() || !aux) return;
+  // In bands side by side: one core's stores do not saturate the memory bus.
+  const int bands = std::max(1, std::min(r.height / 64, 4 * cv::getNumThreads()));
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
-      const int y0 = size.height * k / bands, y1 = size.height * (k + 1) / bands;
-      frame_linear.rowRange(y0, y1).copyTo(rgb.rowRange(y0, y1));
-      const cv::Rect band = r & cv::Rect(0, y0, size.width, y1 - y0);
-      if (band.empty() || !aux) continue;
+      const cv::Rect band(r.x, r.y + r.height * k / bands, r.width, r.height * (k + 1) / bands - r.height * k / bands);
       matte(band).setTo(cv::Scalar::all(0));
       shading(band).setTo(cv::Scalar::all(1));
       st(band).setTo(cv::Scalar::all(0));
     }
   }, bands);
-  touched = cv::Rect();
+}
+
+namespace {
+
+// Copies `from` into `to` outside `skip` (frame-sized, the same type), in bands on the pool.
+void CopyOutside(const cv::Mat& from, const cv::Rect& skip, cv::Mat* to) {
+  const cv::Size size = from.size();
+  const int bands = std::max(1, std::min(size.height / 64, 4 * cv::getNumThreads()));
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const int y0 = size.height * k / bands, y1 = size.height * (k + 1) / bands;
+      for (int y = y0; y < y1; ++y) {
+        const size_t px = from.elemSize();
+        const uchar* src = from.ptr(y);
+        uchar* dst = to->ptr(y);
+        if (y < skip.y || y >= skip.y + skip.height || skip.width <= 0) {
+          std::memcpy(dst, src, px * size.width);
+          continue;
+        }
+        std::memcpy(dst, src, px * skip.x);
+        const int right = skip.x + skip.width;
+        std::memcpy(dst + px * right, src + px * right, px * (size.width - right));
+      }
+    }
+  }, bands);
+}
+
+}  // namespace
+
+void CompositeLayers::Settle() {
+  if (owed.empty()) return;
+  CopyOutside(owed, cv::Rect(), &rgb);
+  owed.release();
 }
 
 Status Composite(const cv::Mat& frame_linear,
@@ -636,6 +678,16 @@ Status Composite(const cv::Mat& frame_linear,
                            std::to_string(size.width) + "x" + std::to_string(size.height) + ")");
   }
   const cv::Rect roi = field.bounds & cv::Rect(0, 0, size.width, size.height);
+  // What rgb owes is this frame (Restart's): its pixels outside the patch are copied, and the
+  // tiles below composite over the frame itself, writing every pixel of the patch. Owed another
+  // frame's, it is paid first.
+  const bool from_frame = !layers->owed.empty() && layers->owed.data == frame_linear.data && !roi.empty();
+  if (from_frame) {
+    CopyOutside(frame_linear, roi, &layers->rgb);
+  } else {
+    layers->Settle();
+  }
+  layers->owed.release();
   if (roi.empty()) return Status::Ok();
   layers->touched |= roi;
   const bool aux = layers->aux;
@@ -815,11 +867,13 @@ Status Composite(const cv::Mat& frame_linear,
       }
 
       // Pass 2: the composite, over the tile.
+      const cv::Mat& base = from_frame ? frame_linear : layers->rgb;
       for (int y = t.y; y < t.y + t.height; ++y) {
         if (y + kPrefetchRows < t.y + t.height) {
-          PrefetchSpan(layers->rgb.ptr<cv::Vec3f>(y + kPrefetchRows) + t.x, t.width * sizeof(cv::Vec3f));
+          PrefetchSpan(base.ptr<cv::Vec3f>(y + kPrefetchRows) + t.x, t.width * sizeof(cv::Vec3f));
         }
         CompositeRowLayers row;
+        row.base = base.ptr<cv::Vec3f>(y) + t.x;
         row.rgb = layers->rgb.ptr<cv::Vec3f>(y) + t.x;
         if (aux) {
           row.matte = layers->matte.ptr<float>(y) + t.x;

@@ -72,13 +72,23 @@ struct CompositeLayers {
   // layer memory traffic (they are 6 of the 9 floats a pixel holds, and Restart rewrites them).
   bool aux = true;
 
+  // The frame Restart left rgb owing: rgb holds it only once Composite or Settle has run. The
+  // first Composite after a Restart writes the frame's pixels into rgb itself, over its patch as
+  // it composites and a plain copy elsewhere: one pass over the frame's memory, not a copy and
+  // then a pass over the copy. Empty when nothing is owed.
+  cv::Mat owed;
+
   // Starts from `frame_linear`: rgb a copy, other layers neutral (or empty without `aux`).
   static CompositeLayers Start(const cv::Mat& frame_linear, bool aux = true);
   // The same as Start with this `aux`, in place: the buffers are kept when the size and type
   // match (the per-frame path; frame-sized layers cost page faults to allocate), and only
-  // `touched` is made neutral again. Layers changed by anything other than Composite must use
-  // Start.
+  // `touched` is made neutral again. rgb then owes `frame_linear` (see `owed`), which must stay
+  // unchanged until Composite or Settle. Layers changed by anything other than Composite must
+  // use Start.
   void Restart(const cv::Mat& frame_linear);
+  // Pays what rgb owes (a copy of the frame Restart was given), if anything: call before
+  // reading rgb after a Restart that no Composite followed.
+  void Settle();
 };
 
 // Composites `insert` over one patch. `frame_linear` is the observed frame (the occluder test

@@ -310,6 +310,7 @@ TEST(CompositeLayers, RgbAloneIsTheSameComposite) {
   rgb_only.Restart(s.frame);
   EXPECT_FALSE(rgb_only.aux);
   EXPECT_TRUE(rgb_only.matte.empty());
+  rgb_only.Settle();
   EXPECT_EQ(cv::norm(rgb_only.rgb, s.frame, cv::NORM_INF), 0.0);
   // Default-constructed layers, given aux, start with them on the first Restart.
   CompositeLayers later;
