@@ -293,6 +293,50 @@ TEST(CompositeLayers, RestartEqualsStart) {
   EXPECT_EQ(cv::norm(reused.shading, cv::Mat(10, 12, CV_32FC3, cv::Scalar::all(1)), cv::NORM_INF), 0.0);
 }
 
+// Restart defers rgb's copy of the frame to the next Composite, which composites over the frame
+// itself: the result is bit for bit that of layers started afresh, for two patches in a row, for
+// a patch outside the frame (nothing composited, the copy still paid), for a Composite given
+// another frame than Restart's, and for a frame no Composite follows (Settle).
+TEST(CompositeLayers, DeferredCopyEqualsEagerCopy) {
+  const Scene s = Make();
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  // A second patch over the first's right half, and one wholly off the frame.
+  DeformationField right = s.field;
+  right.coverage = s.field.coverage.clone();
+  right.coverage(cv::Rect(0, 0, 80, 96)).setTo(0);
+  right.bounds &= cv::Rect(80, 0, 80, 96);
+  DeformationField off = s.field;
+  off.bounds = cv::Rect(-50, -50, 10, 10);
+  const cv::Mat other = s.frame * 0.9;
+  struct Case {
+    const char* name;
+    std::vector<const DeformationField*> patches;
+    const cv::Mat* composite_frame;
+  };
+  const Case cases[] = {{"two patches", {&s.field, &right}, &s.frame},
+                        {"off the frame", {&off}, &s.frame},
+                        {"another frame", {&s.field}, &other},
+                        {"no patch", {}, &s.frame}};
+  for (bool aux : {false, true}) {
+    for (const Case& c : cases) {
+      CompositeLayers reused = CompositeLayers::Start(other, aux);
+      ASSERT_TRUE(Composite(other, s.field, s.lighting, s.median, *insert, CompositorOptions(), &reused).ok());
+      reused.Restart(s.frame);
+      ASSERT_FALSE(reused.owed.empty()) << c.name;
+      CompositeLayers fresh = CompositeLayers::Start(s.frame, aux);
+      for (const DeformationField* f : c.patches) {
+        for (CompositeLayers* l : {&reused, &fresh}) {
+          ASSERT_TRUE(Composite(*c.composite_frame, *f, s.lighting, s.median, *insert, CompositorOptions(), l).ok());
+        }
+        EXPECT_TRUE(reused.owed.empty()) << c.name;
+      }
+      reused.Settle();
+      EXPECT_EQ(cv::norm(reused.rgb, fresh.rgb, cv::NORM_INF), 0.0) << c.name << " aux " << aux;
+    }
+  }
+}
+
 // Without the auxiliary layers (an MP4's composite) the RGB layer is the same bit for bit, the
 // others stay empty, and reused layers keep that choice.
 TEST(CompositeLayers, RgbAloneIsTheSameComposite) {
