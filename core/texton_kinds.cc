@@ -659,10 +659,13 @@ StatusOr<DetectResult> DetectLatticeOfKinds(const cv::Mat& gray,
   Found found;
   for (const Kind& kind : kept) {
     for (Member m : kind.members) {
-      // A member whose fitted outline fails where its kind's template had placed it validly
-      // keeps that place: the outline was a neighbour's.
-      const bool ok = (m.i == 0 && m.j == 0) || valid_as(m, m.quad, kind) ||
-                      (m.unfitted && valid_as(m, *m.unfitted, kind) && (m.quad = *m.unfitted, true));
+      bool ok = (m.i == 0 && m.j == 0) || valid_as(m, m.quad, kind);
+      // Placed by an outline that fails validation, a member goes back to where its kind's
+      // template had put it, when that is valid: the outline it took was a neighbour's.
+      if (!ok && m.unfitted && valid_as(m, *m.unfitted, kind)) {
+        m.quad = *m.unfitted;
+        ok = true;
+      }
       if (!ok) {
         ++rejected;
         continue;

@@ -681,7 +681,8 @@ Status Composite(const cv::Mat& frame_linear,
   // What rgb owes is this frame (Restart's): its pixels outside the patch are copied, and the
   // tiles below composite over the frame itself, writing every pixel of the patch. Owed another
   // frame's, it is paid first.
-  const bool from_frame = !layers->owed.empty() && layers->owed.data == frame_linear.data && !roi.empty();
+  const bool from_frame = !roi.empty() && !layers->owed.empty() && layers->owed.data == frame_linear.data &&
+                          layers->owed.size() == size && layers->owed.step == frame_linear.step;
   if (from_frame) {
     CopyOutside(frame_linear, roi, &layers->rgb);
   } else {
