@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <opencv2/imgproc.hpp>
+#include <tuple>
 #include <vector>
 
 #include "core/image_pyramid.h"
@@ -140,6 +142,10 @@ std::pair<int, double> Explained(const std::vector<cv::Point2d>& repeats, double
 // lengths of both vectors are searched over 0.75-1.3 of the fit for the pair explaining the
 // most repeats (then the smaller residual), and least squares over those refines it.
 bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d* p1, cv::Point2d* p2) {
+  const double marked_area = std::abs(Cross(*p1, *p2));
+  const double marked1 = cv::norm(*p1), marked2 = cv::norm(*p2);
+  const cv::Point2d along1 = *p1 * (1.0 / std::max(cv::norm(*p1), 1e-9));
+  const cv::Point2d along2 = *p2 * (1.0 / std::max(cv::norm(*p2), 1e-9));
   if (!FitPeriod(repeats, side, p1, p2)) return false;
   std::pair<int, double> best = Explained(repeats, side, *p1, *p2);
   cv::Point2d b1 = *p1, b2 = *p2;
@@ -156,8 +162,92 @@ bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv:
   *p1 = b1;
   *p2 = b2;
   // Least squares over the repeats the chosen pair explains, until that set settles.
-  for (int round = 0; round < 5; ++round) {
-    if (RefitPeriod(repeats, side, 1e9, 0.0, p1, p2) <= 0) break;
+  auto settle = [&](cv::Point2d* q1, cv::Point2d* q2) {
+    for (int round = 0; round < 5; ++round) {
+      if (RefitPeriod(repeats, side, 1e9, 0.0, q1, q2) <= 0) break;
+    }
+  };
+  settle(p1, p2);
+  // A marked texton whose points are a few pixels off finds fewer repeats, and the fit from its
+  // sides can settle on a vector half or two thirds of the period, beyond the lengths searched
+  // above. Every displacement between two repeats, over one to three cells, is a candidate
+  // period vector along the marked side it lies along; the plausible pair that, refitted, puts
+  // the most repeats within a fifth of a side of the lattice wins (then the coarser lattice),
+  // and replaces the fit only when it is another lattice and clearly better.
+  auto tight = [&](const cv::Point2d& q1, const cv::Point2d& q2) {
+    const double det = Cross(q1, q2);
+    int n = 0;
+    if (std::abs(det) < 1e-9) return n;
+    for (const cv::Point2d& d : repeats) {
+      const double a = std::round(Cross(d, q2) / det), b = std::round(Cross(q1, d) / det);
+      n += cv::norm(d - a * q1 - b * q2) <= 0.2 * side;
+    }
+    return n;
+  };
+  // Candidates one to a pixel (a crowd's hundred repeats give thousands of displacements, most
+  // of them the same few vectors jittered).
+  std::map<std::pair<int, int>, cv::Point2d> candidates1, candidates2;
+  std::vector<cv::Point2d> points = repeats;
+  points.emplace_back(0, 0);
+  for (size_t i = 0; i < points.size(); ++i) {
+    for (size_t j = 0; j < points.size(); ++j) {
+      // A displacement of k cells (the kind's members are seldom next to each other) gives
+      // the candidate d / k.
+      for (int k = 1; k <= 3; ++k) {
+        const cv::Point2d d = (points[j] - points[i]) * (1.0 / k);
+        const double length = cv::norm(d);
+        if (length < 0.6 * side || length > 1.6 * side) continue;
+        const std::pair<int, int> key(static_cast<int>(std::lround(d.x / 2)), static_cast<int>(std::lround(d.y / 2)));
+        if (d.dot(along1) > 0.85 * length) candidates1.emplace(key, d);
+        if (d.dot(along2) > 0.85 * length) candidates2.emplace(key, d);
+      }
+    }
+  }
+  // Loose textons' period is their side plus the gap between them: neither it nor its cell
+  // is shorter or smaller than the marked texton's, less the clicks' error (a finer lattice
+  // explains more repeats by chance), nor another basis of it (p1 - p2, p2): the vectors lie
+  // along the marked sides, which name the lattice's rows and columns.
+  auto plausible = [&](const cv::Point2d& q1, const cv::Point2d& q2) {
+    const double cell = std::abs(Cross(q1, q2));
+    return cell >= 0.85 * marked_area && cell <= 2.0 * marked_area && cv::norm(q1) >= 0.85 * marked1 &&
+           cv::norm(q2) >= 0.85 * marked2 && q1.dot(along1) >= 0.85 * cv::norm(q1) &&
+           q2.dot(along2) >= 0.85 * cv::norm(q2);
+  };
+  const cv::Point2d fit1 = *p1, fit2 = *p2;
+  // A fit that is not a plausible period is replaced by any plausible candidate.
+  const int fit_count = plausible(fit1, fit2) ? tight(fit1, fit2) : 0;
+  int best_count = fit_count;
+  double best_area = std::abs(Cross(*p1, *p2));
+  // The pairs as they are first, then the best few refitted.
+  std::vector<std::tuple<int, cv::Point2d, cv::Point2d>> pairs;
+  for (const auto& [k1, c1] : candidates1) {
+    for (const auto& [k2, c2] : candidates2) {
+      if (std::abs(Cross(c1, c2)) < 0.5 * marked_area) continue;
+      pairs.emplace_back(Explained(repeats, side, c1, c2).first, c1, c2);
+    }
+  }
+  // Every pair is refitted while that stays cheap (few repeats, where the fit goes wrong); of
+  // many, the 64 that explain the most as they are.
+  const size_t refitted = pairs.size() * repeats.size() <= 400000 ? pairs.size() : std::min<size_t>(64, pairs.size());
+  std::partial_sort(pairs.begin(), pairs.begin() + refitted, pairs.end(),
+                    [](const auto& a, const auto& b) { return std::get<0>(a) > std::get<0>(b); });
+  pairs.resize(refitted);
+  for (const auto& [unrefined, c1, c2] : pairs) {
+    cv::Point2d q1 = c1, q2 = c2;
+    settle(&q1, &q2);
+    if (!plausible(q1, q2)) continue;
+    // A refinement of the fit is not another period: the fit stands unless a lattice a sixth
+    // or more apart from it explains a fifth more repeats.
+    if (cv::norm(q1 - fit1) < cv::norm(fit1) / 6 && cv::norm(q2 - fit2) < cv::norm(fit2) / 6) continue;
+    const int count = tight(q1, q2);
+    if (5 * count < 6 * fit_count) continue;
+    const double area = std::abs(Cross(q1, q2));
+    if (count > best_count || (count == best_count && area > 1.02 * best_area)) {
+      best_count = count;
+      best_area = area;
+      *p1 = q1;
+      *p2 = q2;
+    }
   }
   return true;
 }

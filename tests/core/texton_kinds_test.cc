@@ -188,6 +188,37 @@ TEST(TextonKinds, EachTileIsPlacedByItsOwnOutline) {
   EXPECT_LT(with_outlines, 0.5 * kinds_only);
 }
 
+// Clicks a few pixels off: the marked texton is then off by as much, but the lattice's period
+// and labels are the true ones (nearly every tile found under its own cell, within the clicks'
+// error of its corners), not a shorter or sheared period that the fewer repeats of an
+// off-centre box would also explain. (Such clicks can also add a texton or two on the
+// background beyond the pattern, which this does not test.)
+TEST(TextonKinds, ClicksAFewPixelsOffKeepThePeriodAndTheLabels) {
+  const SpriteScene s = RenderSprites();
+  const Quad& marked = s.truth.at({0, 0});
+  const DetectOptions options = KindsOptions();
+  cv::RNG rng(5);
+  for (int draw = 0; draw < 8; ++draw) {
+    TextonPoints clicks = {marked[0], marked[1], marked[2]};
+    for (cv::Point2d& p : clicks) p += cv::Point2d(rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0));
+    auto result = DetectLattice(s.gray, clicks, options);
+    ASSERT_TRUE(result.ok()) << result.status().message();
+    int found = 0;
+    double worst = 0.0;
+    for (const Texton& t : result->lattice.textons) {
+      auto truth = s.truth.find({t.i, t.j});
+      if (truth == s.truth.end()) continue;
+      ++found;
+      for (int k = 0; k < 4; ++k) worst = std::max(worst, cv::norm(t.quad[k] - truth->second[k]));
+    }
+    // Measured: 63 of 63 found every time, worst corner 3.1-7.7 px (a marked corner 3 px off
+    // moves its kind's frame by as much). Before the period was checked for plausibility, four
+    // draws of the eight took half the period or lost a column, and labelled tiles cells off.
+    EXPECT_GE(found, static_cast<int>(0.95 * s.truth.size())) << "draw " << draw;
+    EXPECT_LT(worst, 10.0) << "draw " << draw;
+  }
+}
+
 TEST(TextonKinds, WithoutRepeatsOfTheMarkedKindTheLatticeIsTheMarkedTexton) {
   // One tile alone on the background: no period to fit, not an error.
   cv::Mat gray(120, 160, CV_32FC1, cv::Scalar(0.2));
