@@ -209,7 +209,9 @@ bool ProfileSides(const cv::Mat& gray,
   return true;
 }
 
-// One fit of the outline within `search` of `guess`.
+// One fit of the outline within `search` of `guess`. With `judge`, nullopt unless three sides
+// are seen along enough of their length; without, the fit only moves the guess closer (the
+// coarse first pass, whose window may take in a neighbour's edge).
 std::optional<Quad> FitOnce(const cv::Mat& gray,
                             const Quad& guess,
                             double search,

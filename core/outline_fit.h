@@ -32,7 +32,7 @@ struct OutlineFitOptions {
   double min_relative_step = 0.5;
   // Edge places within this of a side's line are its inliers, px.
   double inlier_px = 0.3;
-  // Each side needs this fraction of its profiles as inliers, else there is no outline.
+  // A side is seen when this fraction of its profiles are inliers.
   double min_inlier_fraction = 0.35;
   // The outline's polarity: +1 when the image brightens going out across it, -1 when it
   // darkens, 0 to take it from the image near the guess (OutlinePolarity of a quad known to be
