@@ -30,7 +30,7 @@ struct OutlineFitOptions {
   double corner_margin_fraction = 0.12;
   // A profile's step counts when it is at least this fraction of the side's median step.
   double min_relative_step = 0.5;
-  // Edge places within this of a side's line are its inliers, px.
+  // Edge places within this of the fitted outline are inliers, px.
   double inlier_px = 0.3;
   // A side is seen when this fraction of its profiles are inliers.
   double min_inlier_fraction = 0.35;
@@ -39,7 +39,7 @@ struct OutlineFitOptions {
   // right is safer: near a guess a pixel or two off, a neighbour's edge of the other sign can
   // be the nearer).
   int outward_step = 0;
-  // At least three sides must be seen so: they fix the similarity. (Two that meet fix the
+  // At least three sides must be seen: they fix the similarity. (Two that meet fix the
   // turn and the corner between them, not the scale, and the guess's scale is no better than
   // the guess.)
 };
