@@ -81,6 +81,18 @@ bool QuadInsideFrame(const Quad& quad, cv::Size size) {
   return true;
 }
 
+QuadSimilaritySums SimilaritySums(const Quad& from, const Quad& to) {
+  const cv::Point2d cr = QuadCentre(from), cf = QuadCentre(to);
+  QuadSimilaritySums sums;
+  for (int c = 0; c < 4; ++c) {
+    const cv::Point2d r = from[c] - cr, f = to[c] - cf;
+    sums.re += r.x * f.x + r.y * f.y;
+    sums.im += r.x * f.y - r.y * f.x;
+    sums.rr += r.dot(r);
+  }
+  return sums;
+}
+
 const Texton* Lattice::Find(int i, int j) const {
   for (const Texton& t : textons) {
     if (t.i == i && t.j == j) return &t;

@@ -57,6 +57,13 @@ double QuadOrientation(const Quad& quad);
 bool IsConvexQuad(const Quad& quad, double orientation);
 // Every corner within the frame's pixels, [-0.5, size - 0.5] per axis (false for NaN).
 bool QuadInsideFrame(const Quad& quad, cv::Size size);
+// The sums of the least-squares similarity (Procrustes) taking `from`'s corners onto `to`'s,
+// both about their centres r and f: re = sum r . f, im = sum r x f, rr = sum |r|^2. The map is
+// z -> (re + i im) / rr z, a turn by atan2(im, re) and a scale of |re + i im| / rr.
+struct QuadSimilaritySums {
+  double re = 0.0, im = 0.0, rr = 0.0;
+};
+QuadSimilaritySums SimilaritySums(const Quad& from, const Quad& to);
 
 struct Texton {
   int i = 0;

@@ -269,15 +269,8 @@ std::optional<Quad> FitOnce(const cv::Mat& gray,
 // `shape` turned, scaled and moved onto `guess` (least squares over the corners).
 Quad SimilarOnto(const Quad& shape, const Quad& guess) {
   const cv::Point2d cs = QuadCentre(shape), cg = QuadCentre(guess);
-  double re = 0, im = 0, rr = 0;
-  for (int k = 0; k < 4; ++k) {
-    const cv::Point2d r = shape[k] - cs, f = guess[k] - cg;
-    re += r.x * f.x + r.y * f.y;
-    im += r.x * f.y - r.y * f.x;
-    rr += r.dot(r);
-  }
-  re /= std::max(rr, 1e-12);
-  im /= std::max(rr, 1e-12);
+  const QuadSimilaritySums sums = SimilaritySums(shape, guess);
+  const double re = sums.re / std::max(sums.rr, 1e-12), im = sums.im / std::max(sums.rr, 1e-12);
   Quad out;
   for (int k = 0; k < 4; ++k) {
     const cv::Point2d r = shape[k] - cs;

@@ -119,10 +119,10 @@ bool FitPeriod(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d
   return fitted;
 }
 
-// Repeats explained by the period (p1, p2): those within 0.35 side of a lattice point, and the
-// sum of their squared residuals.
+// Repeats explained by the period (p1, p2): those within `tolerance` sides (0.35 by default) of
+// a lattice point, and the sum of their squared residuals.
 std::pair<int, double> Explained(const std::vector<cv::Point2d>& repeats, double side, const cv::Point2d& p1,
-                                 const cv::Point2d& p2) {
+                                 const cv::Point2d& p2, double tolerance = 0.35) {
   const double det = Cross(p1, p2);
   if (std::abs(det) < 1e-9) return {0, 0.0};
   int inliers = 0;
@@ -130,7 +130,7 @@ std::pair<int, double> Explained(const std::vector<cv::Point2d>& repeats, double
   for (const cv::Point2d& d : repeats) {
     const double a = std::round(Cross(d, p2) / det), b = std::round(Cross(p1, d) / det);
     const double r = cv::norm(d - a * p1 - b * p2);
-    if (r > 0.35 * side) continue;
+    if (r > tolerance * side) continue;
     ++inliers;
     residual += r * r;
   }
@@ -174,16 +174,7 @@ bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv:
   // period vector along the marked side it lies along; the plausible pair that, refitted, puts
   // the most repeats within a fifth of a side of the lattice wins (then the coarser lattice),
   // and replaces the fit only when it is another lattice and clearly better.
-  auto tight = [&](const cv::Point2d& q1, const cv::Point2d& q2) {
-    const double det = Cross(q1, q2);
-    int n = 0;
-    if (std::abs(det) < 1e-9) return n;
-    for (const cv::Point2d& d : repeats) {
-      const double a = std::round(Cross(d, q2) / det), b = std::round(Cross(q1, d) / det);
-      n += cv::norm(d - a * q1 - b * q2) <= 0.2 * side;
-    }
-    return n;
-  };
+  auto tight = [&](const cv::Point2d& q1, const cv::Point2d& q2) { return Explained(repeats, side, q1, q2, 0.2).first; };
   // Candidates one to a pixel (a crowd's hundred repeats give thousands of displacements, most
   // of them the same few vectors jittered).
   std::map<std::pair<int, int>, cv::Point2d> candidates1, candidates2;
@@ -298,18 +289,11 @@ struct Similarity {
 };
 
 Similarity Relative(const Quad& from, const Quad& to) {
-  const cv::Point2d cr = QuadCentre(from), cf = QuadCentre(to);
-  double re = 0, im = 0, rr = 0;
-  for (int c = 0; c < 4; ++c) {
-    const cv::Point2d r = from[c] - cr, f = to[c] - cf;
-    re += r.x * f.x + r.y * f.y;
-    im += r.x * f.y - r.y * f.x;
-    rr += r.dot(r);
-  }
+  const QuadSimilaritySums sums = SimilaritySums(from, to);
   Similarity s;
-  s.angle = std::atan2(im, re);
-  s.log_scale = std::log(std::max(1e-9, std::hypot(re, im) / std::max(rr, 1e-12)));
-  s.shift = cf - cr;
+  s.angle = std::atan2(sums.im, sums.re);
+  s.log_scale = std::log(std::max(1e-9, std::hypot(sums.re, sums.im) / std::max(sums.rr, 1e-12)));
+  s.shift = QuadCentre(to) - QuadCentre(from);
   return s;
 }
 

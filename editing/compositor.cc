@@ -632,12 +632,12 @@ namespace {
 // Copies `from` into `to` outside `skip` (frame-sized, the same type), in bands on the pool.
 void CopyOutside(const cv::Mat& from, const cv::Rect& skip, cv::Mat* to) {
   const cv::Size size = from.size();
+  const size_t px = from.elemSize();
   const int bands = std::max(1, std::min(size.height / 64, 4 * cv::getNumThreads()));
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
       const int y0 = size.height * k / bands, y1 = size.height * (k + 1) / bands;
       for (int y = y0; y < y1; ++y) {
-        const size_t px = from.elemSize();
         const uchar* src = from.ptr(y);
         uchar* dst = to->ptr(y);
         if (y < skip.y || y >= skip.y + skip.height || skip.width <= 0) {
@@ -685,10 +685,10 @@ Status Composite(const cv::Mat& frame_linear,
                           layers->owed.size() == size && layers->owed.step == frame_linear.step;
   if (from_frame) {
     CopyOutside(frame_linear, roi, &layers->rgb);
+    layers->owed.release();
   } else {
     layers->Settle();
   }
-  layers->owed.release();
   if (roi.empty()) return Status::Ok();
   layers->touched |= roi;
   const bool aux = layers->aux;
