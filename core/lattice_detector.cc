@@ -1058,12 +1058,17 @@ std::string DetectResult::BriefReport() const {
 
 namespace {
 
-// Moves c2 and c3 to where the neighbourhood of c1 repeats, within `fraction` of a side: the
-// best zero-mean NCC with a parabolic sub-pixel peak, taken only when it reaches `min_ncc` and
-// lies inside the search window.
+// Moves c2 and c3 to where the neighbourhood of c1 repeats: the best zero-mean NCC with a
+// parabolic sub-pixel peak within `fraction` of a side, taken only when it reaches `min_ncc` and
+// lies inside the search window. The search starts where the click of c2 or c3 lies after c1's
+// own move from its click (`clicks` to `points[0]`): a snap or the symmetry centre moves the
+// whole marked texton's phase. A point snapped to a corner, as c1 was, stays where it snapped
+// when that is c1's repeat; when the repeat lies elsewhere, the snap found another of the
+// pattern's corners (a plaid has many) and the point moves to the repeat, no longer snapped.
 TextonPoints MatchRepeats(const cv::Mat& gray,
+                          const TextonPoints& clicks,
                           const TextonPoints& points,
-                          const std::array<bool, 3>& snapped,
+                          std::array<bool, 3>* snapped,
                           double fraction,
                           double min_ncc,
                           std::array<bool, 3>* moved) {
@@ -1073,17 +1078,22 @@ TextonPoints MatchRepeats(const cv::Mat& gray,
   const cv::Size patch_size(2 * half + 1, 2 * half + 1);
   cv::Mat patch;
   cv::getRectSubPix(gray, patch_size, cv::Point2f(points[0]), patch);
+  const cv::Point2d phase_move = points[0] - clicks[0];
   TextonPoints out = points;
+  // How far a snapped point may lie from c1's repeat and still count as that repeat: the
+  // repeat's match error under the surface's deformation across one texton.
+  const double same_corner_px = std::max(1.0, 0.05 * side);
   for (int k = 1; k < 3; ++k) {
-    // A point snapped to a corner stays when c1 was snapped too (both on the pattern's
-    // corners); snapped alone, it sits on some corner other than c1's repeat.
-    if (snapped[k] && snapped[0]) continue;
+    // Snapped alone, a point sits on some corner other than c1's repeat.
+    const bool both_snapped = (*snapped)[k] && (*snapped)[0];
+    const cv::Point2d centre = clicks[k] + phase_move;
     double score = -1.0;
-    const cv::Point2d shift = MatchPatchNear(gray, patch, points[k], radius, &score);
-    if (score > -1.0 && score >= min_ncc) {  // -1: no peak.
-      out[k] = points[k] + shift;
-      (*moved)[k] = true;
-    }
+    const cv::Point2d repeat = centre + MatchPatchNear(gray, patch, centre, radius, &score);
+    if (score <= -1.0 || score < min_ncc) continue;  // -1: no peak.
+    if (both_snapped && cv::norm(repeat - points[k]) <= same_corner_px) continue;
+    out[k] = repeat;
+    (*moved)[k] = true;
+    (*snapped)[k] = false;
   }
   return out;
 }
@@ -1119,7 +1129,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   // corners c2 and c3: there the repeat of c1 is the next sprite's corner.
   const bool kinds = options.coupling == Coupling::kLoose && options.texton_kinds;
   if (options.repeat_search_fraction > 0 && !kinds) {
-    start = MatchRepeats(gray, start, snapped, options.repeat_search_fraction,
+    start = MatchRepeats(gray, points, start, &snapped, options.repeat_search_fraction,
                          options.min_repeat_ncc, &repeated);
   }
   // The points that fix the lattice's phase: those snapped to a corner when any did; otherwise

@@ -70,6 +70,19 @@ inline Scene RenderDotsScene(const cv::Matx33d& h, int i0, int i1, int j0, int j
   });
 }
 
+// A plaid: bands of three widths along each lattice direction, added, so that band crossings
+// put corner features all over the cell, none of them singled out at the lattice point, and the
+// cell has no centre of point symmetry.
+inline Scene RenderPlaidScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+  return RenderLatticeScene(h, i0, i1, j0, j1, size, [](double u, double v) {
+    auto bands = [](double t, double lo, double a, double b, double c) {
+      return (t >= lo && t < lo + 0.3 ? a : 0.0) + (t >= lo + 0.46 && t < lo + 0.52 ? b : 0.0) +
+             (t >= lo + 0.66 && t < lo + 0.71 ? c : 0.0);
+    };
+    return 0.15 + bands(u, 0.12, 0.30, 0.20, 0.12) + bands(v, 0.2, 0.18, 0.33, 0.24);
+  });
+}
+
 // The true lattice of a scene's cells [i0, i1) x [j0, j1).
 inline Lattice TrueLattice(const Scene& s, int i0, int i1, int j0, int j1) {
   Lattice lattice;

@@ -15,6 +15,7 @@ namespace {
 
 using testing::RenderCheckerScene;
 using testing::RenderDotsScene;
+using testing::RenderPlaidScene;
 using testing::Scene;
 using testing::TrueLattice;
 
@@ -175,6 +176,92 @@ TEST(LatticeDetector, ClicksOffADotPatternsLatticePointGiveTheSameLattice) {
   TextonPoints clicked = exact;
   for (int k = 0; k < 3; ++k) clicked[k] += moves[0][k];
   EXPECT_GT(detect(clicked, no_snap).rmse, 1.5);
+}
+
+// A detection scored up to its phase: the lattice coordinates of its vertices, less the mean
+// of their offsets from the labels, mapped to pixels with the cell's size. Where the pattern
+// has no feature at its lattice points, the clicks set the phase, and any phase is the same
+// lattice; its rows at the pattern's edge then run over that edge, so only the cells whose
+// shifted place lies on the pattern count (`expected`).
+struct PhaseFreeScore {
+  int found = 0;
+  int expected = 0;
+  double rmse = 0.0;
+  cv::Point2d phase;  // In cells.
+};
+
+PhaseFreeScore ScoreUpToPhase(const Scene& s, const Lattice& lattice) {
+  const cv::Matx33d inv = s.h.inv();
+  auto lattice_coords = [&](const cv::Point2d& p) {
+    const cv::Vec3d l = inv * cv::Vec3d(p.x, p.y, 1);
+    return cv::Point2d(l[0] / l[2], l[1] / l[2]);
+  };
+  const int ci[4] = {0, 1, 0, 1};
+  const int cj[4] = {0, 0, 1, 1};
+  PhaseFreeScore score;
+  int n = 0;
+  for (const Texton& t : lattice.textons) {
+    for (int k = 0; k < 4; ++k) {
+      score.phase += lattice_coords(t.quad[k]) - cv::Point2d(t.i + ci[k], t.j + cj[k]);
+      ++n;
+    }
+  }
+  if (n == 0) return score;
+  score.phase /= n;
+  const double du = score.phase.x, dv = score.phase.y;
+  auto on_pattern = [&](int i, int j) {
+    return i + du >= s.i0 && i + 1 + du <= s.i1 && j + dv >= s.j0 && j + 1 + dv <= s.j1;
+  };
+  double sum_sq = 0.0;
+  int scored = 0;
+  for (const Texton& t : lattice.textons) {
+    if (!on_pattern(t.i, t.j)) continue;
+    ++score.found;
+    for (int k = 0; k < 4; ++k) {
+      const double a = t.i + ci[k] + du, b = t.j + cj[k] + dv;
+      const cv::Point2d e = t.quad[k] - s.Point(a, b);
+      sum_sq += e.dot(e);
+      ++scored;
+    }
+  }
+  for (int j = s.j0 - 1; j <= s.j1; ++j) {
+    for (int i = s.i0 - 1; i <= s.i1; ++i) {
+      if (!on_pattern(i, j)) continue;
+      bool inside = true;
+      for (const cv::Point2d& p : {s.Point(i + du, j + dv), s.Point(i + 1 + du, j + dv),
+                                   s.Point(i + du, j + 1 + dv), s.Point(i + 1 + du, j + 1 + dv)}) {
+        inside = inside && p.x >= 0 && p.y >= 0 && p.x <= s.gray.cols - 1 && p.y <= s.gray.rows - 1;
+      }
+      score.expected += inside ? 1 : 0;
+    }
+  }
+  score.rmse = scored > 0 ? std::sqrt(sum_sq / scored) : 1e9;
+  return score;
+}
+
+TEST(LatticeDetector, ClicksOffAPlaidGiveTheSameLatticeUpToItsPhase) {
+  // A plaid has corner features all over its cell and none that marks the lattice point: a
+  // click 3 px off snaps to whichever band crossing is nearest, c1 and c2 to different ones.
+  // c2 and c3 must then move to c1's repeats, not stay on their own corners; the lattice is
+  // the same, shifted by the clicks' phase.
+  const cv::Matx33d gentle(32, 4, 200, -2, 30, 150, 0.0004, 0.001, 1);
+  const Scene s = RenderPlaidScene(gentle, -4, 5, -3, 4, cv::Size(400, 300));
+  const TextonPoints exact = MarkedPoints(s, 0, 0);
+  auto base = DetectLattice(s.gray, exact, DetectOptions());
+  ASSERT_TRUE(base.ok()) << base.status().message();
+  const PhaseFreeScore reference = ScoreUpToPhase(s, base->lattice);
+  EXPECT_EQ(reference.found, reference.expected);
+  EXPECT_LT(reference.rmse, 0.1);
+  cv::RNG rng(7);
+  for (int draw = 0; draw < 8; ++draw) {
+    TextonPoints clicked = exact;
+    for (cv::Point2d& p : clicked) p += cv::Point2d(rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0));
+    auto moved = DetectLattice(s.gray, clicked, DetectOptions());
+    ASSERT_TRUE(moved.ok()) << moved.status().message();
+    const PhaseFreeScore score = ScoreUpToPhase(s, moved->lattice);
+    EXPECT_GE(score.found, score.expected - 1) << "draw " << draw << ": " << moved->BriefReport();
+    EXPECT_LT(score.rmse, reference.rmse + 0.1) << "draw " << draw << ", phase " << score.phase;
+  }
 }
 
 TEST(LatticeDetector, LooseCornerMatchingDoesNotInheritTheMarkedCornersDistortion) {
