@@ -106,9 +106,7 @@ std::optional<cv::Point2d> FindSymmetryCentre(const cv::Mat& gray,
       }
     }
   }
-  if (best < min_ncc || std::abs(best_at.x) == radius || std::abs(best_at.y) == radius) {
-    return std::nullopt;
-  }
+  if (std::abs(best_at.x) == radius || std::abs(best_at.y) == radius) return std::nullopt;
   cv::Point2d centre = point + cv::Point2d(best_at);
   for (double step : {1.0, 0.5, 0.25}) {
     auto at = [&](double dx, double dy) { return PointSymmetry(gray, centre + cv::Point2d(dx, dy), half); };
@@ -117,6 +115,9 @@ std::optional<cv::Point2d> FindSymmetryCentre(const cv::Mat& gray,
     const double dy = ParabolicPeakOffset(at(0, -step), c, at(0, step));
     centre += cv::Point2d(dx, dy) * step;
   }
+  // Judged at the refined centre: on the 1 px grid the best point can lie half a pixel off a
+  // sharp pattern's centre, where its symmetry is already well below the centre's.
+  if (PointSymmetry(gray, centre, half) < min_ncc) return std::nullopt;
   return centre;
 }
 

@@ -84,9 +84,10 @@ struct DetectOptions {
   // keeps the click.
   bool snap_to_symmetry_centre = true;
   // The symmetry must reach this NCC between c1's texton-sized neighbourhood and its 180-degree
-  // rotation. Waving dots reach 0.99; a plaid whose lattice points are not its centres of
-  // symmetry has one 1.1 px off at 0.90, and a random motif reaches 0.43.
-  double min_symmetry_ncc = 0.95;
+  // rotation, at the sub-pixel centre. Waving dots reach 0.994-0.996; a plaid whose lattice
+  // points are not its centres of symmetry has one 1.1 px off at 0.962, and a random motif
+  // reaches 0.44.
+  double min_symmetry_ncc = 0.975;
   // Correct the clicked c2 and c3 (unless they and c1 snapped to corners) to where the pattern
   // around c1 repeats: zero-mean NCC of c1's texton-sized neighbourhood, searched within
   // this fraction of a side (0 = off). The lattice vectors then come from the pattern, not the

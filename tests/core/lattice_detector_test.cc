@@ -163,7 +163,10 @@ TEST(LatticeDetector, ClicksOffADotPatternsLatticePointGiveTheSameLattice) {
   EXPECT_EQ(base.found, base.expected);
   EXPECT_LT(base.rmse, 0.1);
   const std::vector<std::array<cv::Point2d, 3>> moves = {
-      {{{3, 0}, {0, 3}, {-3, 0}}}, {{{-2, 2}, {2, -2}, {0, 3}}}, {{{2.1, 2.1}, {-2.1, 2.1}, {2.1, -2.1}}}};
+      {{{3, 0}, {0, 3}, {-3, 0}}}, {{{-2, 2}, {2, -2}, {0, 3}}}, {{{2.1, 2.1}, {-2.1, 2.1}, {2.1, -2.1}}},
+      // c1 off by a fraction of a pixel: on the 1 px search grid the best point is half a pixel
+      // from the centre, below the threshold that the sub-pixel centre clears.
+      {{{0.74, 1.45}, {1.77, 2.65}, {1.44, 2.53}}}, {{{-1.5, 0.5}, {2, 1}, {-1, -2}}}};
   for (const auto& move : moves) {
     TextonPoints clicked = exact;
     for (int k = 0; k < 3; ++k) clicked[k] += move[k];
