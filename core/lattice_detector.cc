@@ -227,10 +227,11 @@ class Grower {
   const std::map<CellKey, Quad>& known() const { return known_; }
 
   // `trusted` marks the points that define the lattice's phase (see KeepMarkedPhase).
-  // `c1_on_corner`: the marked c1 was snapped to a corner feature.
+  // `c1_on_corner`: the marked c1 was snapped to a corner feature; `points_on_corners`: one of
+  // c1, c2, c3 was.
   // `c1_symmetric`: the marked c1 was moved to a centre of point symmetry.
   void Run(const TextonPoints& marked, const std::array<bool, 3>& trusted, bool c1_on_corner,
-           bool c1_symmetric,
+           bool points_on_corners, bool c1_symmetric,
            DetectResult* result) {
     // The marked texton may itself sit a little off its best alignment: refine it alone first.
     RefineAll(options_.seed_align);
@@ -271,7 +272,31 @@ class Grower {
     // (more so when the marked texton is itself at the edge): hold it once more.
     if (options_.template_refinements > 0 && known_.size() > 2u) KeepMarkedPhase(marked, trusted);
     if (c1_symmetric) CentreOnMeanSymmetry();
+    if (points_on_corners && !c1_symmetric) CentreOnMeanLatticeCorner();
     Finish(rings, result);
+  }
+
+  // The marked points snapped to corners of their own neighbourhoods, which the pattern's edge,
+  // the surface's bend or noise move by a fraction of a pixel (0.18 px for a checker corner on
+  // the pattern's edge; there c1, a T-junction, may not snap at all while c2 does). The mean of
+  // the neighbourhoods at all lattice points has the corner where the lattice's points have it
+  // on average: its offset is the lattice's phase error, taken off every texton in its own
+  // lattice directions. Within half a pixel: a corner further off is the pattern's other one.
+  void CentreOnMeanLatticeCorner() {
+    const Quad& q0 = known_.at({0, 0});
+    const double side = QuadMeanSide(q0);
+    constexpr double kMaxShiftPx = 0.5;
+    const int window = std::clamp(static_cast<int>(std::lround(0.25 * side)), 3, 12);
+    // cornerSubPix's window needs a margin around it.
+    const cv::Mat mean = MeanCornerNeighbourhood(cv::Size(2 * window + 7, 2 * window + 7));
+    if (mean.empty()) return;
+    const cv::Point2f centre((mean.cols - 1) * 0.5f, (mean.rows - 1) * 0.5f);
+    std::vector<cv::Point2f> corner = {centre};
+    cv::cornerSubPix(mean, corner, cv::Size(window, window), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-4));
+    const cv::Point2d shift(corner[0].x - centre.x, corner[0].y - centre.y);
+    if (!(cv::norm(shift) <= std::min(kMaxShiftPx, 0.1 * side))) return;
+    KeepMarkedPhase({q0[0] + shift, q0[1], q0[2]}, {true, false, false});
   }
 
   // The marked c1's own neighbourhood is bent by the surface, which moves its centre of
@@ -1125,6 +1150,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
       symmetric = true;
     }
   }
+  const bool on_corners = snapped[0] || snapped[1] || snapped[2];
   std::array<bool, 3> repeated{false, false, false};
   // Sprites with gaps between them (texton kinds) repeat at the period, not at the texton's own
   // corners c2 and c3: there the repeat of c1 is the next sprite's corner.
@@ -1155,7 +1181,7 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray_in,
   const cv::Mat templ = ExtractAlignedTexton(gray, seed.quad, TemplateSizeFor(start));
   if (kinds) return DetectLatticeOfKinds(gray, seed.quad, templ, options);
   Grower grower(gray, pyramid, options, templ, {{{0, 0}, seed.quad}}, {{0, 0}}, {});
-  grower.Run(start, phase, snapped[0], symmetric, &result);
+  grower.Run(start, phase, snapped[0], on_corners, symmetric, &result);
   if (options.coupling == Coupling::kLoose &&
       static_cast<int>(result.lattice.textons.size()) < options.texton_kinds_fallback_below) {
     // The marked texton matches none of its translates: perhaps they are of other kinds.

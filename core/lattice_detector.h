@@ -45,7 +45,7 @@ struct DetectOptions {
   // pixels off still converge. The candidates' anchor: a texton of a round dot is nearly
   // rotation-free, and at the coarse level (a 30 px texton is 7 px there) the marked one of a
   // slightly rotated dot lattice turned by 20 degrees away from its own template.
-  MeshAlignOptions seed_align = {.num_levels = 3, .anchor_weight = 1e-2};
+  MeshAlignOptions seed_align = {.num_levels = 1, .anchor_weight = 1e-2};
   // Alignment of each candidate on its own, from its prediction.
   // A stronger anchor than the global one keeps the shape of weakly textured candidates.
   MeshAlignOptions candidate_align = {.num_levels = 2, .max_iterations = 20, .anchor_weight = 1e-2};

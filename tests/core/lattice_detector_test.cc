@@ -121,13 +121,18 @@ TEST(LatticeDetector, RepeatMatchingCorrectsClickedLatticeVectorsWithoutCorners)
 TEST(LatticeDetector, StartingNearThePatternEdgeGivesTheSameLattice) {
   const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
   auto centre = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
-  auto edge = DetectLattice(s.gray, MarkedPoints(s, 3, -2), DetectOptions());
-  ASSERT_TRUE(centre.ok() && edge.ok());
+  ASSERT_TRUE(centre.ok());
   const Score a = ScoreDetection(s, centre->lattice);
-  const Score b = ScoreDetection(s, edge->lattice, 3, -2);  // Its (0, 0) is cell (3, -2).
-  EXPECT_EQ(b.outside_pattern, 0);
-  EXPECT_EQ(a.found, b.found);
-  EXPECT_NEAR(a.rmse, b.rmse, 0.1);
+  // (3, -2) is one cell in from the corner; (-4, 0) and (0, -3) lie on the pattern's edge, where
+  // c1 is a T-junction with the background, which a corner snap places a fraction of a pixel off.
+  for (const auto& [i, j] : {std::pair{3, -2}, std::pair{-4, 0}, std::pair{0, -3}, std::pair{4, 3}}) {
+    auto edge = DetectLattice(s.gray, MarkedPoints(s, i, j), DetectOptions());
+    ASSERT_TRUE(edge.ok());
+    const Score b = ScoreDetection(s, edge->lattice, i, j);  // Its (0, 0) is cell (i, j).
+    EXPECT_EQ(b.outside_pattern, 0) << i << ", " << j;
+    EXPECT_EQ(a.found, b.found) << i << ", " << j;
+    EXPECT_NEAR(a.rmse, b.rmse, 0.1) << i << ", " << j;
+  }
 }
 
 TEST(LatticeDetector, LooseCouplingLocatesEachCornerOnACheckerboard) {
