@@ -41,10 +41,10 @@ struct DetectOptions {
   // The same for loose coupling, where each texton is refined on its own and the coarse
   // levels widen its capture range (a crowd's jittered sprites).
   MeshAlignOptions loose_align = {.num_levels = 3};
-  // Refinement of the marked texton alone before growth: three levels, so that clicks a few
-  // pixels off still converge. The candidates' anchor: a texton of a round dot is nearly
-  // rotation-free, and at the coarse level (a 30 px texton is 7 px there) the marked one of a
-  // slightly rotated dot lattice turned by 20 degrees away from its own template.
+  // Refinement of the marked texton alone before growth, against its own template: full
+  // resolution only, since at coarser levels the background bleeding into a texton on the
+  // pattern's edge drew a motif texton 7 px off, and a round dot's texton (nearly rotation-free;
+  // hence the anchor) turned by 20 degrees away from its template.
   MeshAlignOptions seed_align = {.num_levels = 1, .anchor_weight = 1e-2};
   // Alignment of each candidate on its own, from its prediction.
   // A stronger anchor than the global one keeps the shape of weakly textured candidates.
