@@ -324,12 +324,24 @@ class Grower {
   // stay on the user's points, moving every texton by the same offset in its own lattice
   // directions (so it also holds under perspective). Only the `trusted` points count (see
   // DetectLattice: corners snapped to, else the clicks that are not copies of c1's phase).
+  // Of the trusted points, those inside the lattice (all four cells around them known) count
+  // when there are any: a texton on the pattern's edge is drawn a fraction of a pixel towards
+  // the pattern by the background (a motif's edge texton 0.5 px narrow, its corners on the edge
+  // 0.25 px in), and phasing the lattice by those corners moves every texton by as much.
   void KeepMarkedPhase(const TextonPoints& marked, const std::array<bool, 3>& trusted) {
     const Quad& q0 = known_.at({0, 0});
+    constexpr int kPointDi[3] = {0, 1, 0}, kPointDj[3] = {0, 0, 1};
+    auto inside = [&](int k) {
+      const int a = kPointDi[k], b = kPointDj[k];
+      return known_.count({a - 1, b - 1}) && known_.count({a, b - 1}) && known_.count({a - 1, b}) &&
+             known_.count({a, b});
+    };
+    bool any_inside = false;
+    for (int k = 0; k < 3; ++k) any_inside |= trusted[k] && inside(k);
     cv::Point2d offset(0, 0);
     int count = 0;
     for (int k = 0; k < 3; ++k) {
-      if (!trusted[k]) continue;
+      if (!trusted[k] || (any_inside && !inside(k))) continue;
       offset += q0[k] - marked[k];
       ++count;
     }

@@ -66,6 +66,36 @@ while read -r scene frames d_recall d_rmse t_rmse t_slip t_recall t_reacq; do
   fi
 done < "$(dirname "$0")/floors.txt"
 
+# Detection from other starts (issue: the same result, rmse within 0.1 px, when the three points
+# move by up to 3 px and when detection starts from a texton at the pattern's edge): each start
+# against the scene's own marked texton, on the shots rendered above. On a pattern with no feature
+# at its lattice points (the motif), moved clicks move the lattice's phase with them, so those
+# are compared up to the phase; under perspective the phase is no plain shift, so only the edges.
+starts_check() {  # starts_check SCENE CLICKS_MODE (raw, phase or none)
+  local scene=$1 mode=$2 dir="$work/$1" name di dj points base base_phase value
+  local preset=()
+  [ -f "$(dirname "$0")/../../presets/$scene.json" ] && preset=(--preset "$scene")
+  base=$(python3 "$(dirname "$0")/start_check.py" score "$dir/gt.json" "$dir/detect.json" 0 0)
+  base_phase=$(python3 "$(dirname "$0")/start_check.py" score "$dir/gt.json" "$dir/detect.json" 0 0 --up-to-phase)
+  while read -r name di dj points; do
+    local phase_flag=() reference=$base
+    if [[ $name == clicks* ]]; then
+      [ "$mode" = none ] && continue
+      [ "$mode" = phase ] && phase_flag=(--up-to-phase) && reference=$base_phase
+    fi
+    "$tools/nrt-detect" "$dir/video.mp4" --texton "$points" "${preset[@]}" -o "$dir/start_$name.json" --quiet
+    value=$(python3 "$(dirname "$0")/start_check.py" score "$dir/gt.json" "$dir/start_$name.json" \
+              "$di" "$dj" "${phase_flag[@]}")
+    check "$scene detect from $name${phase_flag:+ (up to phase)}" "$value" le \
+      "$(python3 -c "import sys; print('%.4f' % (float(sys.argv[1]) + 0.1))" "$reference")"
+  done < <(python3 "$(dirname "$0")/start_check.py" starts "$dir/gt.json")
+}
+starts_check cloth raw
+starts_check lighting raw
+starts_check occluder raw
+starts_check fast phase
+starts_check perspective none
+
 if [ "$failures" -gt 0 ]; then
   echo "accuracy: $failures check(s) below their floor"
   exit 1

@@ -83,6 +83,16 @@ inline Scene RenderPlaidScene(const cv::Matx33d& h, int i0, int i1, int j0, int 
   });
 }
 
+// A motif: a dark block and a bright disc on a flat ground, the lattice points on the ground,
+// with no corner or centre of symmetry at them.
+inline Scene RenderMotifScene(const cv::Matx33d& h, int i0, int i1, int j0, int j1, cv::Size size) {
+  return RenderLatticeScene(h, i0, i1, j0, j1, size, [](double u, double v) {
+    if (u >= 0.55 && u < 0.85 && v >= 0.2 && v < 0.5) return 0.15;
+    if ((u - 0.3) * (u - 0.3) + (v - 0.65) * (v - 0.65) < 0.15 * 0.15) return 0.9;
+    return 0.55;
+  });
+}
+
 // The true lattice of a scene's cells [i0, i1) x [j0, j1).
 inline Lattice TrueLattice(const Scene& s, int i0, int i1, int j0, int j1) {
   Lattice lattice;

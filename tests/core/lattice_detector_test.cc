@@ -15,6 +15,7 @@ namespace {
 
 using testing::RenderCheckerScene;
 using testing::RenderDotsScene;
+using testing::RenderMotifScene;
 using testing::RenderPlaidScene;
 using testing::Scene;
 using testing::TrueLattice;
@@ -132,6 +133,28 @@ TEST(LatticeDetector, StartingNearThePatternEdgeGivesTheSameLattice) {
     EXPECT_EQ(b.outside_pattern, 0) << i << ", " << j;
     EXPECT_EQ(a.found, b.found) << i << ", " << j;
     EXPECT_NEAR(a.rmse, b.rmse, 0.1) << i << ", " << j;
+  }
+}
+
+TEST(LatticeDetector, StartingOnAMotifsEdgeRowGivesTheSameLattice) {
+  // Nothing at a motif's lattice points fixes the phase but the clicks. A texton on the
+  // pattern's edge has the background beside it, which must neither draw it off nor set the
+  // lattice's phase through its corners on the edge. (The rendered suite's noisier motif, where
+  // both happened, is checked by tests/accuracy/accuracy_check.sh.)
+  const cv::Matx33d gentle(32, 4, 200, -2, 30, 150, 0.0004, 0.001, 1);
+  const Scene s = RenderMotifScene(gentle, -4, 5, -3, 4, cv::Size(400, 300));
+  auto centre = DetectLattice(s.gray, MarkedPoints(s, 0, 0), DetectOptions());
+  ASSERT_TRUE(centre.ok());
+  const Score a = ScoreDetection(s, centre->lattice);
+  EXPECT_EQ(a.found, a.expected);
+  EXPECT_LT(a.rmse, 0.1);
+  for (const auto& [i, j] : {std::pair{0, 3}, std::pair{4, 0}, std::pair{-4, 1}, std::pair{2, -3}}) {
+    auto edge = DetectLattice(s.gray, MarkedPoints(s, i, j), DetectOptions());
+    ASSERT_TRUE(edge.ok());
+    const Score b = ScoreDetection(s, edge->lattice, i, j);
+    EXPECT_EQ(b.outside_pattern, 0) << i << ", " << j;
+    EXPECT_EQ(b.found, a.found) << i << ", " << j << ": " << edge->BriefReport();
+    EXPECT_NEAR(b.rmse, a.rmse, 0.1) << i << ", " << j;
   }
 }
 
