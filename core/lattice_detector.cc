@@ -287,16 +287,9 @@ class Grower {
     const double side = QuadMeanSide(q0);
     constexpr double kMaxShiftPx = 0.5;
     const int window = std::clamp(static_cast<int>(std::lround(0.25 * side)), 3, 12);
-    // cornerSubPix's window needs a margin around it.
-    const cv::Mat mean = MeanCornerNeighbourhood(cv::Size(2 * window + 7, 2 * window + 7));
-    if (mean.empty()) return;
-    const cv::Point2f centre((mean.cols - 1) * 0.5f, (mean.rows - 1) * 0.5f);
-    std::vector<cv::Point2f> corner = {centre};
-    cv::cornerSubPix(mean, corner, cv::Size(window, window), cv::Size(-1, -1),
-                     cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-4));
-    const cv::Point2d shift(corner[0].x - centre.x, corner[0].y - centre.y);
-    if (!(cv::norm(shift) <= std::min(kMaxShiftPx, 0.1 * side))) return;
-    KeepMarkedPhase({q0[0] + shift, q0[1], q0[2]}, {true, false, false});
+    const std::optional<cv::Point2d> shift = MeanNeighbourhoodCornerOffset(window);
+    if (!shift || !(cv::norm(*shift) <= std::min(kMaxShiftPx, 0.1 * side))) return;
+    KeepMarkedPhase({q0[0] + *shift, q0[1], q0[2]}, {true, false, false});
   }
 
   // The marked c1's own neighbourhood is bent by the surface, which moves its centre of
@@ -556,19 +549,25 @@ class Grower {
   // (saddle) found in it is the shift, taken off every point. Only when c1 sits on a corner
   // feature (it was snapped), so that the mean neighbourhood has one.
   void CentreOnMeanCorner() {
-    // cornerSubPix's window of the neighbourhood's half size needs a margin around it.
-    const int window = corner_patch_.cols / 2;
+    // cornerSubPix's window of the neighbourhood's half size.
+    const std::optional<cv::Point2d> shift = MeanNeighbourhoodCornerOffset(corner_patch_.cols / 2);
+    if (!shift || !(cv::norm(*shift) <= 0.25 * corner_search_px_)) return;  // No clear corner: keep.
+    for (auto& [cell, quad] : known_) {
+      for (cv::Point2d& p : quad) p += *shift;
+    }
+  }
+
+  // Where cornerSubPix, with a window of half size `window`, puts the corner of the mean
+  // lattice-point neighbourhood, from its centre; nullopt with too few lattice points.
+  std::optional<cv::Point2d> MeanNeighbourhoodCornerOffset(int window) const {
+    // cornerSubPix's window needs a margin around it.
     const cv::Mat mean = MeanCornerNeighbourhood(cv::Size(2 * window + 7, 2 * window + 7));
-    if (mean.empty()) return;
+    if (mean.empty()) return std::nullopt;
     const cv::Point2f centre((mean.cols - 1) * 0.5f, (mean.rows - 1) * 0.5f);
     std::vector<cv::Point2f> corner = {centre};
     cv::cornerSubPix(mean, corner, cv::Size(window, window), cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-4));
-    const cv::Point2d shift(corner[0].x - centre.x, corner[0].y - centre.y);
-    if (!(cv::norm(shift) <= 0.25 * corner_search_px_)) return;  // No clear corner: keep.
-    for (auto& [cell, quad] : known_) {
-      for (cv::Point2d& p : quad) p += shift;
-    }
+    return cv::Point2d(corner[0].x - centre.x, corner[0].y - centre.y);
   }
 
   // Best zero-mean NCC position of the lattice-point neighbourhood within `radius_px` of
