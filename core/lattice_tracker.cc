@@ -95,6 +95,9 @@ struct TextonTrack {
   Quad previous;  // Frame t-2.
   Quad first_quad;  // Where it started (its first template's frame).
   double visibility = 1.0;
+  // This frame's visibility by its appearance when the lattice around it held it lost (0
+  // otherwise): what it is seen with if growth confirms its place.
+  double held_visibility = 0.0;
   cv::Mat first_template;    // T_1, level 0, CV_32FC1.
   cv::Mat current_template;  // T_t.
   double typical_scale = 0.0;  // Robust residual scale when well visible.
@@ -733,6 +736,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
 
   // 5. Visibility, occluded textons, templates, springs.
   std::vector<double> visibility(n, 0.0);
+  std::vector<double> held;  // The appearance visibility of textons held lost on re-entry.
   std::vector<double> inside(n, 0.0);
   std::vector<Appearance> appearance(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
@@ -839,6 +843,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     std::vector<cv::Point2d> from(n), to(n);
     std::vector<Quad> quads(n);
     std::vector<bool> reliable(n), reentering(n, false);
+    held.assign(n, 0.0);
     for (int k = 0; k < n; ++k) {
       from[k] = QuadCentre(s.textons[k].quad);
       to[k] = QuadCentre(refined.textons[k].quad);
@@ -886,6 +891,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
       if (lost) {
         reliable[k] = false;
+        if (reentering[k]) held[k] = visibility[k];
         visibility[k] = std::min(visibility[k], 0.5 * kVisibleThreshold);
         ++frame_stats.lost;
         lost_any = true;
@@ -940,6 +946,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     t.previous = t.quad;
     t.quad = q;
     t.visibility = visibility[k];
+    t.held_visibility = held.empty() ? 0.0 : held[k];
   }
   springs.UpdateRestLengths(centres, visible);
   for (const SpringNetwork::Spring& sp : springs.springs()) {
@@ -1023,9 +1030,12 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       });
       const bool revived = occluded != s.textons.end();
       // Found about where the tracker keeps it: its own visibility test brings it back, with
-      // its templates.
+      // its templates. One the test held lost by the lattice around it although its appearance
+      // was seen (coming out of a fold, beside a crease the lattice fits do not follow) is seen
+      // now: growth has confirmed its place.
       if (revived && cv::norm(QuadCentre(a.quad) - QuadCentre(occluded->quad)) <=
                          o.revive_min_shift_fraction * QuadMeanSide(a.quad)) {
+        if (occluded->held_visibility >= kVisibleThreshold) occluded->visibility = occluded->held_visibility;
         continue;
       }
       // Found away from there (out from under a fold, on the other side of it): it starts
