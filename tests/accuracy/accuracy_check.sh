@@ -83,7 +83,11 @@ starts_check() {  # starts_check SCENE CLICKS_MODE (raw, phase or none)
       [ "$mode" = none ] && continue
       [ "$mode" = phase ] && phase_flag=(--up-to-phase) && reference=$base_phase
     fi
-    "$tools/nrt-detect" "$dir/video.mp4" --texton "$points" "${preset[@]}" -o "$dir/start_$name.json" --quiet
+    if ! "$tools/nrt-detect" "$dir/video.mp4" --texton "$points" "${preset[@]}" -o "$dir/start_$name.json" --quiet; then
+      printf '  FAIL  %-34s (nrt-detect failed)\n' "$scene detect from $name"
+      failures=$((failures + 1))
+      continue
+    fi
     value=$(python3 "$(dirname "$0")/start_check.py" score "$dir/gt.json" "$dir/start_$name.json" \
               "$di" "$dj" "${phase_flag[@]}")
     check "$scene detect from $name${phase_flag:+ (up to phase)}" "$value" le \
