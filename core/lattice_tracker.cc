@@ -736,7 +736,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
 
   // 5. Visibility, occluded textons, templates, springs.
   std::vector<double> visibility(n, 0.0);
-  std::vector<double> held;  // The appearance visibility of textons held lost on re-entry.
+  std::vector<double> held(n, 0.0);  // The appearance visibility of textons held lost on re-entry.
   std::vector<double> inside(n, 0.0);
   std::vector<Appearance> appearance(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
@@ -843,7 +843,6 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     std::vector<cv::Point2d> from(n), to(n);
     std::vector<Quad> quads(n);
     std::vector<bool> reliable(n), reentering(n, false);
-    held.assign(n, 0.0);
     for (int k = 0; k < n; ++k) {
       from[k] = QuadCentre(s.textons[k].quad);
       to[k] = QuadCentre(refined.textons[k].quad);
@@ -946,7 +945,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     t.previous = t.quad;
     t.quad = q;
     t.visibility = visibility[k];
-    t.held_visibility = held.empty() ? 0.0 : held[k];
+    t.held_visibility = held[k];
   }
   springs.UpdateRestLengths(centres, visible);
   for (const SpringNetwork::Spring& sp : springs.springs()) {

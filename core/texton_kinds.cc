@@ -144,8 +144,8 @@ std::pair<int, double> Explained(const std::vector<cv::Point2d>& repeats, double
 bool FitPeriodRobustly(const std::vector<cv::Point2d>& repeats, double side, cv::Point2d* p1, cv::Point2d* p2) {
   const double marked_area = std::abs(Cross(*p1, *p2));
   const double marked1 = cv::norm(*p1), marked2 = cv::norm(*p2);
-  const cv::Point2d along1 = *p1 * (1.0 / std::max(cv::norm(*p1), 1e-9));
-  const cv::Point2d along2 = *p2 * (1.0 / std::max(cv::norm(*p2), 1e-9));
+  const cv::Point2d along1 = *p1 * (1.0 / std::max(marked1, 1e-9));
+  const cv::Point2d along2 = *p2 * (1.0 / std::max(marked2, 1e-9));
   if (!FitPeriod(repeats, side, p1, p2)) return false;
   std::pair<int, double> best = Explained(repeats, side, *p1, *p2);
   cv::Point2d b1 = *p1, b2 = *p2;

@@ -27,6 +27,14 @@ struct Score {
   double rmse = 0.0;
 };
 
+// Whether the cell with corner c1 at lattice coordinates (a, b) lies inside the frame's pixels.
+bool CellInFrame(const Scene& s, double a, double b) {
+  for (const cv::Point2d& p : {s.Point(a, b), s.Point(a + 1, b), s.Point(a, b + 1), s.Point(a + 1, b + 1)}) {
+    if (!(p.x >= 0 && p.y >= 0 && p.x <= s.gray.cols - 1 && p.y <= s.gray.rows - 1)) return false;
+  }
+  return true;
+}
+
 Score ScoreDetection(const Scene& s, const Lattice& lattice, int di = 0, int dj = 0) {
   Score score;
   double sum_sq = 0.0;
@@ -48,14 +56,7 @@ Score ScoreDetection(const Scene& s, const Lattice& lattice, int di = 0, int dj 
     }
   }
   for (int j = s.j0; j < s.j1; ++j) {
-    for (int i = s.i0; i < s.i1; ++i) {
-      bool inside = true;
-      for (const cv::Point2d& p :
-           {s.Point(i, j), s.Point(i + 1, j), s.Point(i, j + 1), s.Point(i + 1, j + 1)}) {
-        inside = inside && p.x >= 0 && p.y >= 0 && p.x <= s.gray.cols - 1 && p.y <= s.gray.rows - 1;
-      }
-      score.expected += inside ? 1 : 0;
-    }
+    for (int i = s.i0; i < s.i1; ++i) score.expected += CellInFrame(s, i, j) ? 1 : 0;
   }
   score.rmse = n > 0 ? std::sqrt(sum_sq / n) : 1e9;
   return score;
@@ -257,13 +258,7 @@ PhaseFreeScore ScoreUpToPhase(const Scene& s, const Lattice& lattice) {
   }
   for (int j = s.j0 - 1; j <= s.j1; ++j) {
     for (int i = s.i0 - 1; i <= s.i1; ++i) {
-      if (!on_pattern(i, j)) continue;
-      bool inside = true;
-      for (const cv::Point2d& p : {s.Point(i + du, j + dv), s.Point(i + 1 + du, j + dv),
-                                   s.Point(i + du, j + 1 + dv), s.Point(i + 1 + du, j + 1 + dv)}) {
-        inside = inside && p.x >= 0 && p.y >= 0 && p.x <= s.gray.cols - 1 && p.y <= s.gray.rows - 1;
-      }
-      score.expected += inside ? 1 : 0;
+      if (on_pattern(i, j) && CellInFrame(s, i + du, j + dv)) ++score.expected;
     }
   }
   score.rmse = scored > 0 ? std::sqrt(sum_sq / scored) : 1e9;
