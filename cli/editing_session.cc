@@ -169,6 +169,11 @@ void AddEditFlags(CLI::App& app, EditFlags* f) {
                  "(0 = every mismatching pixel is kept)")
       ->check(CLI::Range(0, 8))
       ->capture_default_str();
+  app.add_option("--min-hidden-match-radius", f->min_hidden_match_radius,
+                 "On textons the lattice calls occluded, matches holding no (2r+1)-px square are "
+                 "chance resemblances of what covers them, not the texton seen (0 = off)")
+      ->check(CLI::Range(0, 8))
+      ->capture_default_str();
   app.add_flag("--no-lighting", f->no_lighting, "Composite the insert unlit");
   app.add_flag("--no-occluders", f->no_occluders, "Replace every covered pixel (no occluder test)");
   app.add_option("--threads", f->threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
@@ -292,6 +297,7 @@ int RunEdit(const std::string& tool, const EditFlags& flags, const InsertFactory
   options.compositor.mismatch_low = flags.mismatch;
   options.compositor.mismatch_high = 2 * flags.mismatch;
   options.compositor.min_occluder_radius_px = flags.min_occluder_radius;
+  options.compositor.min_hidden_match_radius_px = flags.min_hidden_match_radius;
   GeometrySmoothingOptions smoothing;
   smoothing.temporal_sigma_frames = flags.smooth_frames;
   smoothing.spatial_strength = flags.spatial_smooth;

@@ -36,6 +36,7 @@ struct EditFlags {
   bool no_occluders = false;
   double mismatch = 0.3;
   int min_occluder_radius = 1;  // CompositorOptions::min_occluder_radius_px.
+  int min_hidden_match_radius = 4;  // CompositorOptions::min_hidden_match_radius_px.
   int threads = 0;
   bool json = false;
   bool quiet = false;

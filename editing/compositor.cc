@@ -95,8 +95,11 @@ struct ExpectedTables {
   float clip = 1;
 };
 
-// Longest row of a tile with its halo (blur radius at most 3 x 8 px, plus one).
-constexpr int kMaxTileRow = kTileCols + 2 * 26;
+// Longest row of a tile with its halo: the blur's radius (at most 3 x 8 px), the closing's and
+// the opening's reach (twice their radius, at most 8 px each), the opening's restoring
+// dilation (at most 4 px) and one pixel.
+constexpr int kMaxHalo = 24 + 2 * 8 + 2 * 8 + 4 + 1;
+constexpr int kMaxTileRow = kTileCols + 2 * kMaxHalo;
 
 // Pass 1's texel taps of a row (ExpectedRow): per pixel the four texel offsets and the weights
 // of the gain canvas (g*) and of the median texton (m*).
@@ -576,6 +579,10 @@ Status CompositorOptions::Validate() const {
     return InvalidArgument("CompositorOptions.min_occluder_radius_px = " + std::to_string(min_occluder_radius_px) +
                            ", must be in [0, 8]");
   }
+  if (min_hidden_match_radius_px < 0 || min_hidden_match_radius_px > 8) {
+    return InvalidArgument("CompositorOptions.min_hidden_match_radius_px = " +
+                           std::to_string(min_hidden_match_radius_px) + ", must be in [0, 8]");
+  }
   if (!(clip_level > 0)) {
     return InvalidArgument("CompositorOptions.clip_level = " + Num(clip_level) + ", must be > 0");
   }
@@ -660,6 +667,53 @@ void CompositeLayers::Settle() {
   owed.release();
 }
 
+namespace {
+
+// Whether a pixel of `t` is covered by a facet of a texton the lattice calls occluded.
+bool HasHiddenPixel(const DeformationField& field, const std::vector<uchar>& hidden, const cv::Rect& t) {
+  for (int y = t.y; y < t.y + t.height; ++y) {
+    const int* f = field.facet.ptr<int>(y) + t.x;
+    for (int x = 0; x < t.width; ++x) {
+      if (f[x] >= 0 && hidden[f[x]]) return true;
+    }
+  }
+  return false;
+}
+
+// The opening shaves the ragged margin a seen part has along its occluder (the match ramps
+// over the blurred boundary) and its notches; dilating the opened map by half the opening's
+// radius, within the match, gives them back, while a chance match that lies apart stays out.
+int HiddenMatchRestoreRadius(int open_radius) { return (open_radius + 1) / 2; }
+
+// The match map `match` over `grown` (the closed one) becomes, at the pixels of `t` on hidden
+// textons' facets, its minimum with the opening, then restoring dilation, of the map in which
+// uncovered pixels mismatch. `opened` is scratch of grown's size. Exact over `t` when grown
+// reaches twice the opening's radius plus the restoring radius around it (the closed map being
+// exact there).
+void OpenHiddenMatches(const DeformationField& field, const std::vector<uchar>& hidden, const cv::Rect& grown,
+                       const cv::Rect& t, const cv::Mat& open_kernel, const cv::Mat& restore_kernel,
+                       cv::Mat* match, cv::Mat* opened) {
+  for (int y = 0; y < grown.height; ++y) {
+    const float* m = match->ptr<float>(y);
+    const float* cov = field.coverage.ptr<float>(grown.y + y) + grown.x;
+    float* o = opened->ptr<float>(y);
+    for (int x = 0; x < grown.width; ++x) o[x] = cov[x] > 0 ? m[x] : 0.0f;
+  }
+  cv::morphologyEx(*opened, *opened, cv::MORPH_OPEN, open_kernel);
+  cv::dilate(*opened, *opened, restore_kernel);
+  // `match` may be the unclosed map over its own buffer: it is rewritten in place, only at t.
+  for (int y = t.y; y < t.y + t.height; ++y) {
+    float* m = match->ptr<float>(y - grown.y) + (t.x - grown.x);
+    const float* o = opened->ptr<float>(y - grown.y) + (t.x - grown.x);
+    const int* f = field.facet.ptr<int>(y) + t.x;
+    for (int x = 0; x < t.width; ++x) {
+      if (f[x] >= 0 && hidden[f[x]]) m[x] = std::min(m[x], o[x]);
+    }
+  }
+}
+
+}  // namespace
+
 Status Composite(const cv::Mat& frame_linear,
                  const DeformationField& field,
                  const LightingField& lighting,
@@ -705,6 +759,7 @@ Status Composite(const cv::Mat& frame_linear,
   const size_t num_facets = field.facets.size();
   // The thresholds are kept as the ramp's start lo k and its inverse width 1 / (span k).
   std::vector<float> lod(num_facets), ramp_start(num_facets), ramp_scale(num_facets);
+  std::vector<uchar> hidden(num_facets);
   auto facet_setup = [&](const cv::Range& r) {
     for (int f = r.start; f < r.end; ++f) {
       const DeformationField::Facet& facet = field.facets[f];
@@ -712,6 +767,8 @@ Status Composite(const cv::Mat& frame_linear,
       const float v = facet.cell >= 0 ? field.cell_visibility[facet.cell] : 0.0f;
       const float q = v / float(kVisibleThreshold);
       const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
+      // The extrapolated ring only lends edge pixels their partial coverage.
+      hidden[f] = facet.cell >= 0 && facet.cell < field.num_tracked_cells && v < kVisibleThreshold;
       ramp_start[f] = lo * k;
       ramp_scale[f] = 1.0f / (span * k);
     }
@@ -746,10 +803,20 @@ Status Composite(const cv::Mat& frame_linear,
   const double blur_sigma = options.keep_occluders ? options.mismatch_blur_px : 0.0;
   const int blur_radius = blur_sigma > 0 ? static_cast<int>(std::ceil(3 * blur_sigma)) : 0;
   const int close_radius = options.keep_occluders ? options.min_occluder_radius_px : 0;
-  const int reach = 2 * close_radius;
+  const int open_radius = options.keep_occluders ? options.min_hidden_match_radius_px : 0;
   const cv::Mat close_kernel =
       cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * close_radius + 1, 2 * close_radius + 1));
-  const int halo = blur_radius + reach + 1;
+  const cv::Mat open_kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * open_radius + 1, 2 * open_radius + 1));
+  const int restore_radius = HiddenMatchRestoreRadius(open_radius);
+  const cv::Mat restore_kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * restore_radius + 1, 2 * restore_radius + 1));
+  // The closing's result is exact over the tile grown by its reach less twice its radius; the
+  // opening of hidden textons' pixels and its restoring dilation read that result up to twice
+  // the opening's radius plus the dilation's away.
+  // Tiles with no hidden texton's pixel need only the closing's reach.
+  const int reach_closed = 2 * close_radius;
+  const int reach_opened = reach_closed + 2 * open_radius + restore_radius;
   const bool blur = blur_radius > 0;
   std::optional<TileBlur8> tile_blur;
   if (blur) tile_blur.emplace(blur_sigma, blur_radius);
@@ -765,10 +832,13 @@ Status Composite(const cv::Mat& frame_linear,
   match_inputs.keep_occluders = options.keep_occluders;
   auto composite_tiles = [&](const cv::Range& range) {
     static thread_local TileBuffers buffers;
-    static thread_local std::vector<float> match_buffer, closed_buffer;
+    static thread_local std::vector<float> match_buffer, closed_buffer, opened_buffer;
     for (int tile = range.start; tile < range.end; ++tile) {
       const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
                                   kTileCols, kTileRows) & roi;
+      const bool open_hidden = open_radius > 0 && HasHiddenPixel(field, hidden, t);
+      const int reach = open_hidden ? reach_opened : reach_closed;
+      const int halo = blur_radius + reach + 1;
       const cv::Rect ext = cv::Rect(t.x - halo, t.y - halo, t.width + 2 * halo, t.height + 2 * halo) & frame_rect;
       const int ew = ext.width;
       buffers.Reserve(ext.height, ew);
@@ -844,6 +914,7 @@ Status Composite(const cv::Mat& frame_linear,
       if (match_buffer.size() < grown_pixels) {
         match_buffer.resize(grown_pixels);
         closed_buffer.resize(grown_pixels);
+        opened_buffer.resize(grown_pixels);
       }
       float least_match = 1.0f;
       for (int y = grown.y; y < grown.y + grown.height; ++y) {
@@ -865,6 +936,10 @@ Status Composite(const cv::Mat& frame_linear,
         cv::Mat closed(grown.height, grown.width, CV_32FC1, closed_buffer.data());
         cv::morphologyEx(match, closed, cv::MORPH_CLOSE, close_kernel);
         match = closed;
+      }
+      if (open_hidden) {
+        cv::Mat opened(grown.height, grown.width, CV_32FC1, opened_buffer.data());
+        OpenHiddenMatches(field, hidden, grown, t, open_kernel, restore_kernel, &match, &opened);
       }
 
       // Pass 2: the composite, over the tile.

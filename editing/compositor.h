@@ -47,6 +47,16 @@ struct CompositorOptions {
   // through as dots; any occluder at least 2r+1 px across in both directions keeps its shape.
   // 0 = off. Range [0, 8].
   int min_occluder_radius_px = 1;
+  // On textons the lattice calls occluded (visibility below kVisibleThreshold), the match map is also opened (eroded, then dilated) with
+  // a square of this radius: matches there that hold no (2r+1)-px square are chance
+  // resemblances of whatever covers the texton (a background the pattern's colours happen to
+  // resemble in places, past a fold's edge or where the tracker holds a lost texton), not the
+  // texton's seen part, which is whole patches next to the occluder. The opened map is then
+  // dilated by half the radius (within the match), which gives back the ragged margin the
+  // opening shaves off a seen part along its occluder. Uncovered pixels count as mismatching
+  // here, so a speck beside the pattern's outline is not kept by the outside. 0 = off. Range
+  // [0, 8].
+  int min_hidden_match_radius_px = 4;
   // Linear value at which the camera clipped (decoded display-encoded video tops out at 1): the
   // expected pattern is clipped there too, so clipped highlights still match. Raise it for
   // scene-linear input that was not clipped. Range (0, inf).

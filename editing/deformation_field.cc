@@ -630,6 +630,7 @@ void ComputeDeformationField(const LatticeSurface& surface,
     field.coverage.create(size, CV_32FC1);
   }
   field.cell_visibility.resize(cells.size());
+  field.num_tracked_cells = surface.num_tracked();
   for (size_t c = 0; c < cells.size(); ++c) {
     field.cell_visibility[c] = cells[c].texton < 0 ? 0.0f : static_cast<float>(cells[c].visibility);
   }

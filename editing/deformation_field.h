@@ -152,6 +152,8 @@ struct DeformationField {
   std::vector<Facet> facets;
   // Visibility of each of LatticeSurface::cells() (0 for extrapolated cells), by cell index.
   std::vector<float> cell_visibility;
+  // Cells [0, num_tracked_cells) are tracked textons, the rest the extrapolated ring.
+  int num_tracked_cells = 0;
   // CV_32FC1 fraction of the pixel covered by tracked textons, in [0, 1]: 4 x 4 stratified
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.

@@ -260,6 +260,48 @@ TEST(Composite, SpecksAreNotOccluders) {
   }
 }
 
+// On a texton the lattice calls occluded, a patch that happens to look like the pattern but is
+// too small to be the texton's seen part (no 9 x 9 square, min_hidden_match_radius_px = 4) is
+// whatever covers it, kept; the part of it that is seen next to its seen neighbour takes the
+// insert. Without the opening the patch takes the insert too.
+TEST(Composite, ChanceMatchesOnAnOccludedTextonAreKept) {
+  Scene s = Make();
+  for (Texton& t : s.lattice.textons) {
+    if (t.i == 5 && t.j == 2) t.visibility = 0.2;
+  }
+  auto surface = LatticeSurface::Create(s.lattice, Coupling::kTight, DeformationFieldOptions());
+  ASSERT_TRUE(surface.ok());
+  s.field = ComputeDeformationField(*surface, s.frame.size(), DeformationFieldOptions());
+  // Texton (5, 2) covers x in [95.5, 111.5), y in [43.5, 59.5): grey over all of it but its
+  // left 4.5 px (seen, beside texton (4, 2)) and a 5 x 5 patch of its own pattern.
+  const cv::Rect patch(105, 48, 5, 5);
+  const cv::Mat pattern = s.frame.clone();
+  s.frame(cv::Rect(100, 44, 12, 16)).setTo(cv::Scalar(0.3, 0.3, 0.3));
+  pattern(patch).copyTo(s.frame(patch));
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(layers.matte(r), &lo, &hi);
+    return std::make_pair(lo, hi);
+  };
+  CompositorOptions options;
+  options.mismatch_blur_px = 0;
+  const cv::Rect seen(96, 45, 3, 13), covered(101, 54, 3, 5);
+  for (int radius : {0, 4}) {
+    options.min_hidden_match_radius_px = radius;
+    CompositeLayers layers = CompositeLayers::Start(s.frame);
+    ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
+    if (radius == 0) {
+      EXPECT_GT(matte_over(layers, patch).first, 0.99) << "every matching pixel takes the insert";
+    } else {
+      EXPECT_LT(matte_over(layers, patch).second, 0.01) << "the chance match is kept";
+    }
+    EXPECT_GT(matte_over(layers, seen).first, 0.99) << "radius " << radius;
+    EXPECT_LT(matte_over(layers, covered).second, 0.01) << "radius " << radius;
+  }
+}
+
 // Layers reused for the next frame hold exactly what fresh ones would: the previous frame's
 // composite leaves nothing behind, also where the next frame's pattern does not reach.
 TEST(CompositeLayers, RestartEqualsStart) {
