@@ -97,8 +97,8 @@ struct ExpectedTables {
 
 // Longest row of a tile with its halo: the blur's radius (at most 3 x 8 px), the closing's and
 // the opening's reach (twice their radius, at most 8 px each), the opening's restoring
-// dilation (at most 4 px) and one pixel.
-constexpr int kMaxHalo = 24 + 2 * 8 + 2 * 8 + 4 + 1;
+// dilation (at most 4 px), the texture check's box (at most 4 px) and one pixel.
+constexpr int kMaxHalo = 24 + 2 * 8 + 2 * 8 + 4 + 4 + 1;
 constexpr int kMaxTileRow = kTileCols + 2 * kMaxHalo;
 
 // Pass 1's texel taps of a row (ExpectedRow): per pixel the four texel offsets and the weights
@@ -583,6 +583,17 @@ Status CompositorOptions::Validate() const {
     return InvalidArgument("CompositorOptions.min_hidden_match_radius_px = " +
                            std::to_string(min_hidden_match_radius_px) + ", must be in [0, 8]");
   }
+  if (texture_radius_px < 0 || texture_radius_px > 4) {
+    return InvalidArgument("CompositorOptions.texture_radius_px = " + std::to_string(texture_radius_px) +
+                           ", must be in [0, 4]");
+  }
+  if (!(min_texture_ratio > 0 && min_texture_ratio <= 0.5)) {
+    return InvalidArgument("CompositorOptions.min_texture_ratio = " + Num(min_texture_ratio) +
+                           ", must be in (0, 0.5]");
+  }
+  if (!(texture_floor >= 0 && std::isfinite(texture_floor))) {
+    return InvalidArgument("CompositorOptions.texture_floor = " + Num(texture_floor) + ", must be >= 0");
+  }
   if (!(clip_level > 0)) {
     return InvalidArgument("CompositorOptions.clip_level = " + Num(clip_level) + ", must be > 0");
   }
@@ -669,12 +680,12 @@ void CompositeLayers::Settle() {
 
 namespace {
 
-// Whether a pixel of `t` is covered by a facet of a texton the lattice calls occluded.
-bool HasHiddenPixel(const DeformationField& field, const std::vector<uchar>& hidden, const cv::Rect& t) {
+// Whether a pixel of `t` is covered by a marked facet.
+bool HasMarkedPixel(const DeformationField& field, const std::vector<uchar>& marked, const cv::Rect& t) {
   for (int y = t.y; y < t.y + t.height; ++y) {
     const int* f = field.facet.ptr<int>(y) + t.x;
     for (int x = 0; x < t.width; ++x) {
-      if (f[x] >= 0 && hidden[f[x]]) return true;
+      if (f[x] >= 0 && marked[f[x]]) return true;
     }
   }
   return false;
@@ -708,6 +719,49 @@ void OpenHiddenMatches(const DeformationField& field, const std::vector<uchar>& 
     const int* f = field.facet.ptr<int>(y) + t.x;
     for (int x = 0; x < t.width; ++x) {
       if (f[x] >= 0 && hidden[f[x]]) m[x] = std::min(m[x], o[x]);
+    }
+  }
+}
+
+// CompositorOptions::texture_radius_px's check on the marked facets' pixels of `grown`: where
+// the expected luminance's spread (standard deviation over a (2q+1) square) is at least `floor`
+// times the light level, the match falls from 1 to 0 as the frame's spread there falls from
+// 2 ratio to ratio times it. The compared planes are `plane_at`'s (blurred alike). Exact over
+// grown shrunk by q.
+template <typename PlaneAt>
+void TextureCheck(const DeformationField& field, const std::vector<uchar>& marked, const cv::Rect& grown, int q,
+                  float ratio, float floor, const MatchInputs& in, PlaneAt plane_at, const cv::Vec4f* gain,
+                  int gain_stride, cv::Mat* match) {
+  cv::Mat le(grown.size(), CV_32FC1), li(grown.size(), CV_32FC1);
+  for (int y = 0; y < grown.height; ++y) {
+    const float *e0 = plane_at(0, grown.y + y), *e1 = plane_at(1, grown.y + y), *e2 = plane_at(2, grown.y + y);
+    const float *o0 = plane_at(3, grown.y + y), *o1 = plane_at(4, grown.y + y), *o2 = plane_at(5, grown.y + y);
+    float* a = le.ptr<float>(y);
+    float* b = li.ptr<float>(y);
+    for (int x = 0; x < grown.width; ++x) {
+      a[x] = e0[x] + e1[x] + e2[x];
+      b[x] = o0[x] + o1[x] + o2[x];
+    }
+  }
+  cv::Mat me, mi, me2, mi2;
+  const cv::Size k(2 * q + 1, 2 * q + 1);
+  cv::boxFilter(le, me, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::boxFilter(li, mi, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::sqrBoxFilter(le, me2, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::sqrBoxFilter(li, mi2, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  for (int y = 0; y < grown.height; ++y) {
+    const int* f = field.facet.ptr<int>(grown.y + y) + grown.x;
+    const float *a = me.ptr<float>(y), *a2 = me2.ptr<float>(y), *b = mi.ptr<float>(y), *b2 = mi2.ptr<float>(y);
+    const cv::Vec4f* g = gain + static_cast<size_t>(y) * gain_stride;
+    float* m = match->ptr<float>(y);
+    for (int x = 0; x < grown.width; ++x) {
+      if (f[x] < 0 || !marked[f[x]]) continue;
+      const float se = std::sqrt(std::max(a2[x] - a[x] * a[x], 0.0f));
+      const float si = std::sqrt(std::max(b2[x] - b[x] * b[x], 0.0f));
+      const float light = g[x][0] * in.mean[0] + g[x][1] * in.mean[1] + g[x][2] * in.mean[2] + 3 * in.eps;
+      if (se < floor * light) continue;
+      const float t = std::min(std::max((si / se - ratio) / ratio, 0.0f), 1.0f);
+      m[x] = std::min(m[x], t * t * (3 - 2 * t));
     }
   }
 }
@@ -759,7 +813,7 @@ Status Composite(const cv::Mat& frame_linear,
   const size_t num_facets = field.facets.size();
   // The thresholds are kept as the ramp's start lo k and its inverse width 1 / (span k).
   std::vector<float> lod(num_facets), ramp_start(num_facets), ramp_scale(num_facets);
-  std::vector<uchar> hidden(num_facets);
+  std::vector<uchar> hidden(num_facets), at_risk(num_facets);
   auto facet_setup = [&](const cv::Range& r) {
     for (int f = r.start; f < r.end; ++f) {
       const DeformationField::Facet& facet = field.facets[f];
@@ -769,6 +823,8 @@ Status Composite(const cv::Mat& frame_linear,
       const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
       // The extrapolated ring only lends edge pixels their partial coverage.
       hidden[f] = facet.cell >= 0 && facet.cell < field.num_tracked_cells && v < kVisibleThreshold;
+      at_risk[f] = hidden[f] || (facet.cell >= 0 && facet.cell < static_cast<int>(field.cell_beside_fold.size()) &&
+                                 field.cell_beside_fold[facet.cell]);
       ramp_start[f] = lo * k;
       ramp_scale[f] = 1.0f / (span * k);
     }
@@ -776,6 +832,9 @@ Status Composite(const cv::Mat& frame_linear,
   // Tens of thousands of facets at 1080p (a log2 each): on the pool.
   const int facet_count = static_cast<int>(num_facets);
   ParallelRange(options.num_threads, cv::Range(0, facet_count), facet_setup, std::max(1, facet_count / 4096));
+  // Most shots' frames have no occluded texton and no fold: their tiles skip the scans for them.
+  const bool any_hidden = std::find(hidden.begin(), hidden.end(), 1) != hidden.end();
+  const bool any_at_risk = std::find(at_risk.begin(), at_risk.end(), 1) != at_risk.end();
   // The gain and the median texton padded to four floats per pixel, for 4-wide lookups.
   Padded gain_canvas, median;
   gain_canvas.Assign(lighting.gain());
@@ -817,6 +876,9 @@ Status Composite(const cv::Mat& frame_linear,
   // Tiles with no hidden texton's pixel need only the closing's reach.
   const int reach_closed = 2 * close_radius;
   const int reach_opened = reach_closed + 2 * open_radius + restore_radius;
+  const int texture_radius = options.keep_occluders ? options.texture_radius_px : 0;
+  const float texture_ratio = static_cast<float>(options.min_texture_ratio);
+  const float texture_floor = static_cast<float>(options.texture_floor);
   const bool blur = blur_radius > 0;
   std::optional<TileBlur8> tile_blur;
   if (blur) tile_blur.emplace(blur_sigma, blur_radius);
@@ -836,8 +898,9 @@ Status Composite(const cv::Mat& frame_linear,
     for (int tile = range.start; tile < range.end; ++tile) {
       const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
                                   kTileCols, kTileRows) & roi;
-      const bool open_hidden = open_radius > 0 && HasHiddenPixel(field, hidden, t);
-      const int reach = open_hidden ? reach_opened : reach_closed;
+      const bool open_hidden = open_radius > 0 && any_hidden && HasMarkedPixel(field, hidden, t);
+      const bool check_texture = texture_radius > 0 && any_at_risk && HasMarkedPixel(field, at_risk, t);
+      const int reach = (open_hidden ? reach_opened : reach_closed) + (check_texture ? texture_radius : 0);
       const int halo = blur_radius + reach + 1;
       const cv::Rect ext = cv::Rect(t.x - halo, t.y - halo, t.width + 2 * halo, t.height + 2 * halo) & frame_rect;
       const int ew = ext.width;
@@ -932,6 +995,11 @@ Status Composite(const cv::Mat& frame_linear,
         least_match = std::min(least_match, row_least);
       }
       cv::Mat match(grown.height, grown.width, CV_32FC1, match_buffer.data());
+      if (check_texture) {
+        TextureCheck(field, at_risk, grown, texture_radius, texture_ratio, texture_floor, match_inputs,
+                     [&](int c, int y) { return plane_at(c, grown.x, y); }, gain + (grown.y - ext.y) * ew + (grown.x - ext.x), ew,
+                     &match);
+      }
       if (close_radius > 0 && least_match < 1.0f) {  // A tile that matches everywhere (most do) stays as it is.
         cv::Mat closed(grown.height, grown.width, CV_32FC1, closed_buffer.data());
         cv::morphologyEx(match, closed, cv::MORPH_CLOSE, close_kernel);

@@ -57,6 +57,19 @@ struct CompositorOptions {
   // here, so a speck beside the pattern's outline is not kept by the outside. 0 = off. Range
   // [0, 8].
   int min_hidden_match_radius_px = 4;
+  // Where the tracker is least sure of a texton (occluded ones, and seen ones at a fold, which
+  // may be folded within themselves and reach past the surface), the frame must also show the
+  // texture the pattern has there: where the expected luminance's standard deviation over a
+  // (2r+1)-px square is at least texture_floor times the light level, a frame whose own is
+  // below min_texture_ratio of it is not the pattern (the match falls from 1 at twice the ratio
+  // to 0 at it). The colour test alone passes a smooth background or occluder wherever it
+  // resembles the pattern's flat parts blurred, and the closing then bridges the pattern's
+  // thin lines across it. A spread needs no alignment, so a texton a pixel off still passes.
+  // Elsewhere the tracker's visible textons are trusted and the check is not paid for.
+  // texture_radius_px 0 = off. Ranges [0, 4], (0, 0.5], [0, inf).
+  int texture_radius_px = 2;
+  double min_texture_ratio = 0.25;
+  double texture_floor = 0.1;
   // Linear value at which the camera clipped (decoded display-encoded video tops out at 1): the
   // expected pattern is clipped there too, so clipped highlights still match. Raise it for
   // scene-linear input that was not clipped. Range (0, inf).

@@ -74,7 +74,9 @@ constexpr double kFoldedNeighbourFraction = 0.25;
 // another layer of the pixels others own (for ChooseSeenLayers to pick where the frame shows
 // it), and owning, provisionally, the pixels no tracked texton covers: those of a hole (the
 // neighbour is missing and the lattice resumes beyond it) and the strip past a folded one.
-void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle>* triangles) {
+// `beside_fold[c]` is set for each seen cell c that is continued over a neighbour.
+void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle>* triangles,
+                             std::vector<uchar>* beside_fold) {
   const auto& cells = surface.cells();
   int next_layer = static_cast<int>(cells.size());  // Continuations' own layer ids.
   for (int c = 0; c < surface.num_tracked(); ++c) {
@@ -119,6 +121,7 @@ void AppendFoldContinuations(const LatticeSurface& surface, std::vector<Triangle
       // strictness there), or to the seen texton where that cell is missing.
       const int owner_cell = nb >= 0 ? nb : c;
       const int layer = next_layer++;
+      (*beside_fold)[c] = 1;
       triangles->push_back({{vert(0, 0), vert(1, 0), vert(0, 1)}, 0.0f, owner_cell, true, !hole, layer});
       triangles->push_back({{vert(1, 0), vert(1, 1), vert(0, 1)}, 0.0f, owner_cell, true, !hole, layer});
     }
@@ -495,7 +498,8 @@ void ComputeDeformationField(const LatticeSurface& surface,
     triangles.insert(triangles.end(), built.begin() + o * per_cell, built.begin() + (o + 1) * per_cell);
   }
 
-  if (!loose) AppendFoldContinuations(surface, &triangles);
+  field.cell_beside_fold.assign(cells.size(), 0);
+  if (!loose) AppendFoldContinuations(surface, &triangles, &field.cell_beside_fold);
 
   // The facets: the inverse map of each triangle, (a, b) = affine(x, y), the barycentric
   // interpolation written as an affine map. Degenerate triangles are dropped.

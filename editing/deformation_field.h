@@ -154,6 +154,9 @@ struct DeformationField {
   std::vector<float> cell_visibility;
   // Cells [0, num_tracked_cells) are tracked textons, the rest the extrapolated ring.
   int num_tracked_cells = 0;
+  // 1 for each seen cell the field continues over a folded neighbour (see above): a texton at
+  // a crease, which may be folded within itself, by cell index.
+  std::vector<uchar> cell_beside_fold;
   // CV_32FC1 fraction of the pixel covered by tracked textons, in [0, 1]: 4 x 4 stratified
   // samples of the pixel's square (nrt-synth's supersampling), mapped to lattice space through
   // the local Jacobian. The anti-aliased matte at the pattern's edge.

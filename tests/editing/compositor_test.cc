@@ -302,6 +302,42 @@ TEST(Composite, ChanceMatchesOnAnOccludedTextonAreKept) {
   }
 }
 
+// Beside a fold (texton (4, 1) has the occluded (3, 1) for a neighbour) a flat grey over part
+// of a seen texton is not the pattern: where the checker should show its edges the frame shows
+// none, so the texture check keeps the grey, also around the checker's corner inside it, where
+// the blurred checker is as grey as the cover and the colour test alone passes it. The
+// checker seen elsewhere still takes the insert.
+TEST(Composite, FlatCoverBesideAFoldIsKept) {
+  Scene s = Make();
+  const cv::Rect cover(84, 30, 10, 12);  // Inside texton (4, 1): x in [79.5, 95.5), y in [27.5, 43.5).
+  s.frame(cover).setTo(cv::Scalar(0.375, 0.375, 0.35));
+  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  ASSERT_TRUE(insert.ok());
+  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(layers.matte(r), &lo, &hi);
+    return std::make_pair(lo, hi);
+  };
+  // More than the check's box (2 px) in from the cover's edge, past which the frame's own
+  // spread includes the checker around it.
+  const cv::Rect inside(cover.x + 3, cover.y + 3, cover.width - 6, cover.height - 6);
+  const cv::Rect seen(34, 30, 10, 12);  // Texton (1, 1), clear of the fold.
+  const cv::Rect seen_beside(49, 30, 8, 12);  // Texton (2, 1), beside (3, 1), clear of the occluder.
+  for (int radius : {0, 2}) {
+    CompositorOptions options;
+    options.texture_radius_px = radius;
+    CompositeLayers layers = CompositeLayers::Start(s.frame);
+    ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
+    if (radius == 0) {
+      EXPECT_GT(matte_over(layers, inside).second, 0.5) << "the colour test alone passes some of the grey";
+    } else {
+      EXPECT_LT(matte_over(layers, inside).second, 0.01) << "the grey is kept";
+    }
+    EXPECT_GT(matte_over(layers, seen).first, 0.99) << "radius " << radius;
+    EXPECT_GT(matte_over(layers, seen_beside).first, 0.99) << "radius " << radius;
+  }
+}
+
 // Layers reused for the next frame hold exactly what fresh ones would: the previous frame's
 // composite leaves nothing behind, also where the next frame's pattern does not reach.
 TEST(CompositeLayers, RestartEqualsStart) {
