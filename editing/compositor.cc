@@ -727,9 +727,9 @@ void OpenHiddenMatches(const DeformationField& field, const std::vector<uchar>& 
 // the expected luminance's spread (standard deviation over a (2q+1) square) is at least `floor`
 // times the light level, the match falls from 1 to 0 as the frame's spread there falls from
 // 2 ratio to ratio times it. The compared planes are `plane_at`'s (blurred alike). Exact over
-// grown shrunk by q.
+// grown shrunk by q. Returns the least match it left.
 template <typename PlaneAt>
-void TextureCheck(const DeformationField& field, const std::vector<uchar>& marked, const cv::Rect& grown, int q,
+float TextureCheck(const DeformationField& field, const std::vector<uchar>& marked, const cv::Rect& grown, int q,
                   float ratio, float floor, const MatchInputs& in, PlaneAt plane_at, const cv::Vec4f* gain,
                   int gain_stride, cv::Mat* match) {
   cv::Mat le(grown.size(), CV_32FC1), li(grown.size(), CV_32FC1);
@@ -744,6 +744,7 @@ void TextureCheck(const DeformationField& field, const std::vector<uchar>& marke
     }
   }
   cv::Mat me, mi, me2, mi2;
+  float least = 1.0f;
   const cv::Size k(2 * q + 1, 2 * q + 1);
   cv::boxFilter(le, me, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
   cv::boxFilter(li, mi, CV_32F, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
@@ -762,8 +763,10 @@ void TextureCheck(const DeformationField& field, const std::vector<uchar>& marke
       if (se < floor * light) continue;
       const float t = std::min(std::max((si / se - ratio) / ratio, 0.0f), 1.0f);
       m[x] = std::min(m[x], t * t * (3 - 2 * t));
+      least = std::min(least, m[x]);
     }
   }
+  return least;
 }
 
 }  // namespace
@@ -899,7 +902,12 @@ Status Composite(const cv::Mat& frame_linear,
       const cv::Rect t = cv::Rect(roi.x + (tile % tiles_x) * kTileCols, roi.y + (tile / tiles_x) * kTileRows,
                                   kTileCols, kTileRows) & roi;
       const bool open_hidden = open_radius > 0 && any_hidden && HasMarkedPixel(field, hidden, t);
-      const bool check_texture = texture_radius > 0 && any_at_risk && HasMarkedPixel(field, at_risk, t);
+      // The check lowers matches that the closing (and the opening after it) reads up to
+      // reach_opened around the tile: it runs wherever a pixel it lowers is read, so that a
+      // pixel's result does not depend on which tile it falls in.
+      const cv::Rect read = cv::Rect(t.x - reach_opened, t.y - reach_opened, t.width + 2 * reach_opened,
+                                     t.height + 2 * reach_opened) & frame_rect;
+      const bool check_texture = texture_radius > 0 && any_at_risk && HasMarkedPixel(field, at_risk, read);
       const int reach = (open_hidden ? reach_opened : reach_closed) + (check_texture ? texture_radius : 0);
       const int halo = blur_radius + reach + 1;
       const cv::Rect ext = cv::Rect(t.x - halo, t.y - halo, t.width + 2 * halo, t.height + 2 * halo) & frame_rect;
@@ -996,9 +1004,10 @@ Status Composite(const cv::Mat& frame_linear,
       }
       cv::Mat match(grown.height, grown.width, CV_32FC1, match_buffer.data());
       if (check_texture) {
-        TextureCheck(field, at_risk, grown, texture_radius, texture_ratio, texture_floor, match_inputs,
-                     [&](int c, int y) { return plane_at(c, grown.x, y); }, gain + (grown.y - ext.y) * ew + (grown.x - ext.x), ew,
-                     &match);
+        least_match = std::min(
+            least_match, TextureCheck(field, at_risk, grown, texture_radius, texture_ratio, texture_floor, match_inputs,
+                                      [&](int c, int y) { return plane_at(c, grown.x, y); },
+                                      gain + (grown.y - ext.y) * ew + (grown.x - ext.x), ew, &match));
       }
       if (close_radius > 0 && least_match < 1.0f) {  // A tile that matches everywhere (most do) stays as it is.
         cv::Mat closed(grown.height, grown.width, CV_32FC1, closed_buffer.data());
