@@ -7,7 +7,9 @@
 //   residual          r = sum_c |G*I - G*E| / sum_c (L * mean(M) + epsilon), with I and E
 //                     blurred alike (G) over the pixels the pattern covers wholly
 //   match             m = 1 - smoothstep(mismatch_low, mismatch_high, r), closed (a max then
-//                     a min filter over a square) so that specks of mismatch are not occluders
+//                     a min filter over a square) so that specks of mismatch are not occluders;
+//                     on textons the tracker is unsure of, also held to the pattern's texture
+//                     and opened (CompositorOptions: texture_radius_px, min_hidden_match_radius_px)
 //   matte             alpha = coverage(x) * m
 //   output            O = (1 - alpha n) O_prev + alpha L N
 // so pixels of an occluding object, of the sheet folded over itself, or of anything else that
