@@ -826,8 +826,7 @@ Status Composite(const cv::Mat& frame_linear,
       const float k = v >= kVisibleThreshold ? 1.0f : std::max(kMinStrictness, q * q);
       // The extrapolated ring only lends edge pixels their partial coverage.
       hidden[f] = facet.cell >= 0 && facet.cell < field.num_tracked_cells && v < kVisibleThreshold;
-      at_risk[f] = hidden[f] || (facet.cell >= 0 && facet.cell < static_cast<int>(field.cell_beside_fold.size()) &&
-                                 field.cell_beside_fold[facet.cell]);
+      at_risk[f] = hidden[f] || (facet.cell >= 0 && field.cell_beside_fold[facet.cell]);
       ramp_start[f] = lo * k;
       ramp_scale[f] = 1.0f / (span * k);
     }

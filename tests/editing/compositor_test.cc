@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "editing/seen_layers.h"
 #include "tests/core/lattice_maps.h"
@@ -50,9 +51,21 @@ Scene Make() {
   return s;
 }
 
+// The flat green insert the tests composite.
+StatusOr<LatticeTexture> GreenInsert() {
+  return LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+}
+
+// The least and the greatest matte over `r`.
+std::pair<double, double> MatteRange(const CompositeLayers& layers, const cv::Rect& r) {
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(layers.matte(r), &lo, &hi);
+  return {lo, hi};
+}
+
 TEST(Composite, ReplacesThePatternAndKeepsOccluderAndBackground) {
   const Scene s = Make();
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
   CompositeLayers layers = CompositeLayers::Start(s.frame);
   ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, CompositorOptions(), &layers).ok());
@@ -214,7 +227,7 @@ TEST(ChooseSeenLayers, GivesAFilledPixelToTheOtherSideOfTheHoleWhereTheFrameShow
 
 TEST(Composite, WithoutOccluderTestReplacesEveryCoveredPixel) {
   const Scene s = Make();
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   CompositorOptions options;
   options.keep_occluders = false;
   options.apply_lighting = false;
@@ -236,13 +249,8 @@ TEST(Composite, SpecksAreNotOccluders) {
   const cv::Rect speck(100, 40, 2, 1), patch(88, 56, 4, 4);
   s.frame(speck).setTo(cv::Scalar(1, 1, 1));
   s.frame(patch).setTo(cv::Scalar(1, 1, 1));
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
-  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
-    double lo = 0, hi = 0;
-    cv::minMaxLoc(layers.matte(r), &lo, &hi);
-    return std::make_pair(lo, hi);
-  };
   CompositorOptions options;
   options.mismatch_blur_px = 0;
   for (int radius : {0, 1}) {
@@ -250,12 +258,12 @@ TEST(Composite, SpecksAreNotOccluders) {
     CompositeLayers layers = CompositeLayers::Start(s.frame);
     ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
     if (radius == 0) {
-      EXPECT_LT(matte_over(layers, speck).second, 0.01) << "every mismatching pixel is kept";
+      EXPECT_LT(MatteRange(layers, speck).second, 0.01) << "every mismatching pixel is kept";
     } else {
-      EXPECT_GT(matte_over(layers, speck).first, 0.99) << "the speck takes the insert";
+      EXPECT_GT(MatteRange(layers, speck).first, 0.99) << "the speck takes the insert";
     }
-    EXPECT_LT(matte_over(layers, patch).second, 0.01) << "radius " << radius;
-    EXPECT_LT(matte_over(layers, cv::Rect(s.occluder.x + 2, s.occluder.y + 2, 16, 16)).second, 0.01)
+    EXPECT_LT(MatteRange(layers, patch).second, 0.01) << "radius " << radius;
+    EXPECT_LT(MatteRange(layers, cv::Rect(s.occluder.x + 2, s.occluder.y + 2, 16, 16)).second, 0.01)
         << "radius " << radius;
   }
 }
@@ -278,13 +286,8 @@ TEST(Composite, ChanceMatchesOnAnOccludedTextonAreKept) {
   const cv::Mat pattern = s.frame.clone();
   s.frame(cv::Rect(100, 44, 12, 16)).setTo(cv::Scalar(0.3, 0.3, 0.3));
   pattern(patch).copyTo(s.frame(patch));
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
-  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
-    double lo = 0, hi = 0;
-    cv::minMaxLoc(layers.matte(r), &lo, &hi);
-    return std::make_pair(lo, hi);
-  };
   CompositorOptions options;
   options.mismatch_blur_px = 0;
   const cv::Rect seen(96, 45, 3, 13), covered(101, 54, 3, 5);
@@ -293,12 +296,12 @@ TEST(Composite, ChanceMatchesOnAnOccludedTextonAreKept) {
     CompositeLayers layers = CompositeLayers::Start(s.frame);
     ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
     if (radius == 0) {
-      EXPECT_GT(matte_over(layers, patch).first, 0.99) << "every matching pixel takes the insert";
+      EXPECT_GT(MatteRange(layers, patch).first, 0.99) << "every matching pixel takes the insert";
     } else {
-      EXPECT_LT(matte_over(layers, patch).second, 0.01) << "the chance match is kept";
+      EXPECT_LT(MatteRange(layers, patch).second, 0.01) << "the chance match is kept";
     }
-    EXPECT_GT(matte_over(layers, seen).first, 0.99) << "radius " << radius;
-    EXPECT_LT(matte_over(layers, covered).second, 0.01) << "radius " << radius;
+    EXPECT_GT(MatteRange(layers, seen).first, 0.99) << "radius " << radius;
+    EXPECT_LT(MatteRange(layers, covered).second, 0.01) << "radius " << radius;
   }
 }
 
@@ -311,13 +314,8 @@ TEST(Composite, FlatCoverBesideAFoldIsKept) {
   Scene s = Make();
   const cv::Rect cover(84, 30, 10, 12);  // Inside texton (4, 1): x in [79.5, 95.5), y in [27.5, 43.5).
   s.frame(cover).setTo(cv::Scalar(0.375, 0.375, 0.35));
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
-  auto matte_over = [&](const CompositeLayers& layers, const cv::Rect& r) {
-    double lo = 0, hi = 0;
-    cv::minMaxLoc(layers.matte(r), &lo, &hi);
-    return std::make_pair(lo, hi);
-  };
   // More than the check's box (2 px) in from the cover's edge, past which the frame's own
   // spread includes the checker around it.
   const cv::Rect inside(cover.x + 3, cover.y + 3, cover.width - 6, cover.height - 6);
@@ -329,12 +327,12 @@ TEST(Composite, FlatCoverBesideAFoldIsKept) {
     CompositeLayers layers = CompositeLayers::Start(s.frame);
     ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, options, &layers).ok());
     if (radius == 0) {
-      EXPECT_GT(matte_over(layers, inside).second, 0.5) << "the colour test alone passes some of the grey";
+      EXPECT_GT(MatteRange(layers, inside).second, 0.5) << "the colour test alone passes some of the grey";
     } else {
-      EXPECT_LT(matte_over(layers, inside).second, 0.01) << "the grey is kept";
+      EXPECT_LT(MatteRange(layers, inside).second, 0.01) << "the grey is kept";
     }
-    EXPECT_GT(matte_over(layers, seen).first, 0.99) << "radius " << radius;
-    EXPECT_GT(matte_over(layers, seen_beside).first, 0.99) << "radius " << radius;
+    EXPECT_GT(MatteRange(layers, seen).first, 0.99) << "radius " << radius;
+    EXPECT_GT(MatteRange(layers, seen_beside).first, 0.99) << "radius " << radius;
   }
 }
 
@@ -342,7 +340,7 @@ TEST(Composite, FlatCoverBesideAFoldIsKept) {
 // composite leaves nothing behind, also where the next frame's pattern does not reach.
 TEST(CompositeLayers, RestartEqualsStart) {
   const Scene s = Make();
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
   CompositeLayers reused = CompositeLayers::Start(s.frame);
   ASSERT_TRUE(Composite(s.frame, s.field, s.lighting, s.median, *insert, CompositorOptions(), &reused).ok());
@@ -377,7 +375,7 @@ TEST(CompositeLayers, RestartEqualsStart) {
 // another frame than Restart's, and for a frame no Composite follows (Settle).
 TEST(CompositeLayers, DeferredCopyEqualsEagerCopy) {
   const Scene s = Make();
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
   // A second patch over the first's right half, and one wholly off the frame.
   DeformationField right = s.field;
@@ -419,7 +417,7 @@ TEST(CompositeLayers, DeferredCopyEqualsEagerCopy) {
 // others stay empty, and reused layers keep that choice.
 TEST(CompositeLayers, RgbAloneIsTheSameComposite) {
   const Scene s = Make();
-  auto insert = LatticeTexture::Create(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.2, 0.6, 0.3)), TexturePlacement());
+  auto insert = GreenInsert();
   ASSERT_TRUE(insert.ok());
   CompositeLayers all = CompositeLayers::Start(s.frame);
   CompositeLayers rgb_only = CompositeLayers::Start(s.frame, /*aux=*/false);
