@@ -213,14 +213,14 @@ int Main(int argc, char** argv) {
     ++tracked;
     if (stats) {
       std::fprintf(stderr,
-                   "frame %d: %d textons, %d visible, +%d -%d, %d revived, %d lost, %d template bases, global peak %.3f alias %.3f%s, "
+                   "frame %d: %d textons, %d visible, +%d -%d, %d revived, %d lost, %d mirrored, %d template bases, global peak %.3f alias %.3f%s, "
                    "residual %.4f, %d BP its, %.1f ms "
-                   "(global %.1f, particles %.1f, bp %.1f, refine %.1f, visibility %.1f, grow %.1f)\n",
-                   frame.index, fs.textons, fs.visible, fs.added, fs.dropped, fs.revived, fs.lost,
+                   "(global %.1f, particles %.1f, bp %.1f, refine %.1f, visibility %.1f, grow %.1f, mirror %.1f)\n",
+                   frame.index, fs.textons, fs.visible, fs.added, fs.dropped, fs.revived, fs.lost, fs.mirrored,
                    fs.template_bases, fs.global_peak,
                    fs.global_alias_peak, fs.global_correction ? " (used)" : "", fs.rms_residual,
                    fs.bp_iterations, fs.ms, fs.global_ms, fs.particles_ms, fs.bp_ms, fs.refine_ms,
-                   fs.visibility_ms, fs.grow_ms);
+                   fs.visibility_ms, fs.grow_ms, fs.mirror_ms);
     }
     if (Status s = write_overlay(frame, *lattice); !s.ok()) return Fail(kTool, s);
     if (Status s = write_visibility(*lattice, false); !s.ok()) return Fail(kTool, s);

@@ -13,6 +13,7 @@ add_library(nrt_core
   texton_mesh.cc
   color.cc
   crease_crossing.cc
+  fold_mirror.cc
   curved_warp.cc
   frame_source.cc
   global_motion.cc

@@ -10,6 +10,7 @@
 #include "core/bilinear_avx2.h"
 #include "core/check.h"
 #include "core/curved_warp.h"
+#include "core/fold_mirror.h"
 #include "core/image_pyramid.h"
 #include "core/local_motion.h"
 #include "core/order_statistics.h"
@@ -69,6 +70,10 @@ Status TrackerOptions::Validate() const {
   NRT_RETURN_IF_ERROR(global_motion.Validate());
   NRT_RETURN_IF_ERROR(local_motion.Validate());
   NRT_RETURN_IF_ERROR(lattice_points.Validate());
+  NRT_RETURN_IF_ERROR(fold_mirror.Validate());
+  if (!(max_mirrored_jump_fraction > 0)) {
+    return InvalidArgument("TrackerOptions.max_mirrored_jump_fraction must be > 0");
+  }
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
   if (!(revive_min_shift_fraction >= 0)) {
     return InvalidArgument("TrackerOptions.revive_min_shift_fraction must be >= 0");
@@ -376,6 +381,8 @@ struct LatticeTracker::State {
   std::vector<cv::Size> size_at_level;
   int pyramid_levels = 1;
   std::vector<cv::Mat> previous_levels;  // The previous frame's pyramid, for the global motion.
+  // The centres of the textons last reported mirrored (TrackerOptions::find_mirrored).
+  std::map<CellKey, cv::Point2d> mirrored_centres;
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -469,6 +476,40 @@ std::unique_ptr<LatticeTracker> LatticeTracker::Start(const cv::Mat& gray, Detec
 
 void LatticeTracker::SetGrowthTemplate(const cv::Mat& growth_template) {
   state_->growth_template = GrayToFloat(growth_template).clone();
+}
+
+int LatticeTracker::ReportMirroredTextons(const GrayPyramid& pyramid, State& s, Lattice* out) const {
+  const TrackerOptions& o = options_;
+  std::map<CellKey, cv::Point2d> found;
+  if (out->NumVisible() < static_cast<int>(out->textons.size())) {
+    const FoldMirrorResult mirror = FindMirroredTextons(pyramid, s.median_template, *out, o.fold_mirror);
+    std::map<CellKey, size_t> index;
+    for (size_t k = 0; k < out->textons.size(); ++k) index[{out->textons[k].i, out->textons[k].j}] = k;
+    for (const Texton& t : mirror.textons) {
+      const size_t k = index.at({t.i, t.j});
+      const cv::Point2d centre = QuadCentre(t.quad);
+      const double near = o.max_mirrored_jump_fraction * QuadMeanSide(t.quad);
+      // The layer moves smoothly: a cell found last frame is found near where it was, and
+      // where another cell was found last frame, the axis has slipped to an alias of it.
+      bool consistent = true;
+      for (const auto& [cell, last] : s.mirrored_centres) {
+        const bool same = cell == CellKey{t.i, t.j};
+        const double d = cv::norm(centre - last);
+        if ((same && d > near) || (!same && d < near)) consistent = false;
+      }
+      if (!consistent) continue;
+      // Seen as the tracker sees a texton: its samples mostly explained, its structure clearly there.
+      const Appearance a = MeasureAppearance(pyramid.image[0], s.median_template, s.samples_at_level[0], t.quad,
+                                             2.0 * s.textons[k].typical_scale, o.occlusion);
+      const double v = std::min(a.inlier_fraction, a.inside_fraction);
+      if (v < kVisibleThreshold || a.correlation < kClearCorrelation) continue;
+      out->textons[k].quad = t.quad;
+      out->textons[k].visibility = v;
+      found[{t.i, t.j}] = centre;
+    }
+  }
+  s.mirrored_centres = std::move(found);
+  return static_cast<int>(s.mirrored_centres.size());
 }
 
 StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats,
@@ -1064,6 +1105,10 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   }
   frame_stats.grow_ms = lap();
   Lattice out = s.CurrentLattice();
+  if (o.find_mirrored && o.coupling == Coupling::kTight) {
+    frame_stats.mirrored = ReportMirroredTextons(pyramid, s, &out);
+  }
+  frame_stats.mirror_ms = lap();
   frame_stats.textons = static_cast<int>(out.textons.size());
   frame_stats.visible = out.NumVisible();
   frame_stats.ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();

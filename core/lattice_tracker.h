@@ -27,6 +27,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/belief_propagation.h"
+#include "core/fold_mirror.h"
 #include "core/color.h"
 #include "core/global_motion.h"
 #include "core/lattice.h"
@@ -173,6 +174,15 @@ struct TrackerOptions {
   // that test held lost by the lattice around it although its appearance was seen is seen
   // again there (fold seeds 1-5: re-acquired within 3 frames 0.86 -> 0.94, rmse 0.84 -> 0.92 px).
   double revive_min_shift_fraction = 0.1;
+  // Report the hidden textons the frame shows mirrored, on the layer a fold turns over
+  // (fold_mirror.h): tight lattices. In the output only; the tracker goes on holding them hidden
+  // and placing them by their neighbours, since its local-motion tests and springs relate a
+  // texton to its lattice neighbours, which lie on the other layers. A cell reported in the last
+  // frame must be found within max_mirrored_jump_fraction of a side of where it was, and none
+  // may be found that close to another one's last place (the axis slipped to an alias).
+  bool find_mirrored = true;
+  FoldMirrorOptions fold_mirror;
+  double max_mirrored_jump_fraction = 0.35;
   // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
   // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
   // a partial match with its identical neighbours (loose waving cloth: textons shrank 1.5 px
@@ -200,6 +210,7 @@ struct TrackFrameStats {
   int revived = 0;  // Occluded textons found again by growth (TrackerOptions::revive_occluded).
   int dropped = 0;
   int lost = 0;  // Visible textons that moved unlike their neighbours, treated as occluded.
+  int mirrored = 0;  // Hidden textons reported seen mirrored (TrackerOptions::find_mirrored).
   double rms_residual = 0.0;
   int bp_iterations = 0;
   int template_bases = 0;  // TemplateMode::kPca: principal components in use.
@@ -218,6 +229,7 @@ struct TrackFrameStats {
   double refine_ms = 0.0;
   double visibility_ms = 0.0;
   double grow_ms = 0.0;
+  double mirror_ms = 0.0;
 };
 
 // Tracks one lattice through a shot. Feed frames in order. Not thread-safe; internally parallel
@@ -257,6 +269,8 @@ class LatticeTracker {
   static std::unique_ptr<LatticeTracker> Start(const cv::Mat& gray, DetectResult detection,
                                                const TrackerOptions& options);
   struct State;
+  // TrackerOptions::find_mirrored on the frame's output lattice; returns how many it reports.
+  int ReportMirroredTextons(const GrayPyramid& pyramid, State& s, Lattice* out) const;
   TrackerOptions options_;
   Lattice first_;
   DetectResult detection_;

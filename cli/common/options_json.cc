@@ -328,6 +328,20 @@ Status ApplyTrackerOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("grow_every_frames", &o->grow_every_frames));
   NRT_RETURN_IF_ERROR(f.Read("revive_occluded", &o->revive_occluded));
   NRT_RETURN_IF_ERROR(f.Read("revive_min_shift_fraction", &o->revive_min_shift_fraction));
+  NRT_RETURN_IF_ERROR(f.Read("find_mirrored", &o->find_mirrored));
+  NRT_RETURN_IF_ERROR(f.Read("max_mirrored_jump_fraction", &o->max_mirrored_jump_fraction));
+  NRT_RETURN_IF_ERROR(ReadNested(f, "fold_mirror", [&](const Json& j, const std::string& p) {
+    JsonFields g(j, source, p);
+    NRT_RETURN_IF_ERROR(g.Read("max_angle_deg", &o->fold_mirror.max_angle_deg));
+    NRT_RETURN_IF_ERROR(g.Read("min_offset_fraction", &o->fold_mirror.min_offset_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("max_offset_fraction", &o->fold_mirror.max_offset_fraction));
+    NRT_RETURN_IF_ERROR(g.Read("max_depth_cells", &o->fold_mirror.max_depth_cells));
+    NRT_RETURN_IF_ERROR(g.Read("min_boundary_cells", &o->fold_mirror.min_boundary_cells));
+    NRT_RETURN_IF_ERROR(g.Read("min_cell_ncc", &o->fold_mirror.min_cell_ncc));
+    NRT_RETURN_IF_ERROR(g.Read("min_taken_ncc", &o->fold_mirror.min_taken_ncc));
+    NRT_RETURN_IF_ERROR(g.Read("min_ncc_margin", &o->fold_mirror.min_ncc_margin));
+    return g.Finish();
+  }));
   NRT_RETURN_IF_ERROR(f.Read("loose_shape_weight", &o->loose_shape_weight));
   NRT_RETURN_IF_ERROR(ReadShapePrior(f, "loose_shape_prior", &o->loose_shape_prior));
   NRT_RETURN_IF_ERROR(ReadNested(f, "global_motion", [&](const Json& j, const std::string& p) {

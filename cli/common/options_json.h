@@ -48,7 +48,7 @@ Status ApplyDetectOptions(const nlohmann::json& object,
 
 // The whole tracker: {"coupling", "detect": {...}, "align": {...}, "global_align": {...},
 // "springs": {...}, "visibility": {...}, "bp": {...}, "particles": {...}, "update": {...},
-// "occlusion": {...}, "grow_every_frames", "seed"}.
+// "occlusion": {...}, "grow_every_frames", "find_mirrored", "fold_mirror": {...}, "seed"}.
 Status ApplyTrackerOptions(const nlohmann::json& object,
                            const std::string& source,
                            const std::string& path,

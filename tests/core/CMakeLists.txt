@@ -5,6 +5,7 @@ nrt_add_test(core_tests
     color_test.cc
     crease_crossing_test.cc
     curved_warp_test.cc
+    fold_mirror_test.cc
     global_motion_test.cc
     image_pyramid_test.cc
     lattice_detector_test.cc
