@@ -429,15 +429,8 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
     mirrored.textons.push_back(t);
   }
   if (mirrored.textons.empty()) return {};
-  TextonMesh mesh = TextonMesh::FromLattice(mirrored, Coupling::kTight);
-  MeshAlignOptions align = o.align;
-  align.num_levels = std::min(align.num_levels, pyramid.num_levels());
-  AlignMesh(pyramid,
-            TemplateBank::Build(std::vector<cv::Mat>(mesh.cells.size(), templ), align.num_levels),
-            align,
-            &mesh);
-  Lattice refined = mirrored;
-  mesh.WriteQuads(&refined);
+  Lattice refined;
+  refined.textons = AlignMirroredTextons(pyramid, templ, mirrored.textons, o);
 
   // The upright pattern is looked for on level 1 (or 0), within half a side of each cell.
   const int level = std::min(1, pyramid.num_levels() - 1);
@@ -484,6 +477,35 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
 }
 
 }  // namespace
+
+std::vector<Texton> AlignMirroredTextons(const GrayPyramid& pyramid,
+                                         const cv::Mat& templ,
+                                         const std::vector<Texton>& textons,
+                                         const FoldMirrorOptions& o) {
+  if (textons.empty() || pyramid.num_levels() == 0) return {};
+  Lattice start;
+  start.textons = textons;
+  for (Texton& t : start.textons) t.visibility = 1.0;
+  TextonMesh mesh = TextonMesh::FromLattice(start, Coupling::kTight);
+  MeshAlignOptions align = o.align;
+  align.num_levels = std::min(align.num_levels, pyramid.num_levels());
+  AlignMesh(pyramid,
+            TemplateBank::Build(std::vector<cv::Mat>(mesh.cells.size(), templ), align.num_levels),
+            align,
+            &mesh);
+  Lattice refined = start;
+  mesh.WriteQuads(&refined);
+  std::vector<Texton> kept;
+  for (size_t k = 0; k < refined.textons.size(); ++k) {
+    const Quad& q = refined.textons[k].quad;
+    double shift = 0.0;
+    for (int c = 0; c < 4; ++c) shift = std::max(shift, cv::norm(q[c] - textons[k].quad[c]));
+    if (shift > o.max_refine_shift_fraction * QuadMeanSide(textons[k].quad)) continue;
+    if (!QuadInsideFrame(q, pyramid.image[0].size())) continue;
+    kept.push_back(refined.textons[k]);
+  }
+  return kept;
+}
 
 FoldMirrorResult FindMirroredTextons(const GrayPyramid& pyramid,
                                      const cv::Mat& templ,

@@ -107,4 +107,12 @@ FoldMirrorResult FindMirroredTextons(const GrayPyramid& pyramid,
                                      const Lattice& lattice,
                                      const FoldMirrorOptions& options);
 
+// Aligns mirrored textons (from the search, or the last frame's) together at full resolution,
+// tightly coupled among themselves (FoldMirrorOptions::align); drops those whose corners move
+// more than max_refine_shift_fraction of a side or that leave the frame.
+std::vector<Texton> AlignMirroredTextons(const GrayPyramid& pyramid,
+                                         const cv::Mat& templ,
+                                         const std::vector<Texton>& textons,
+                                         const FoldMirrorOptions& options);
+
 }  // namespace nrt

@@ -74,6 +74,9 @@ Status TrackerOptions::Validate() const {
   if (!(max_mirrored_jump_fraction > 0)) {
     return InvalidArgument("TrackerOptions.max_mirrored_jump_fraction must be > 0");
   }
+  if (mirrored_extension_rings < 0) {
+    return InvalidArgument("TrackerOptions.mirrored_extension_rings must be >= 0");
+  }
   if (grow_every_frames < 0) return InvalidArgument("TrackerOptions.grow_every_frames must be >= 0");
   if (!(revive_min_shift_fraction >= 0)) {
     return InvalidArgument("TrackerOptions.revive_min_shift_fraction must be >= 0");
@@ -381,8 +384,8 @@ struct LatticeTracker::State {
   std::vector<cv::Size> size_at_level;
   int pyramid_levels = 1;
   std::vector<cv::Mat> previous_levels;  // The previous frame's pyramid, for the global motion.
-  // The centres of the textons last reported mirrored (TrackerOptions::find_mirrored).
-  std::map<CellKey, cv::Point2d> mirrored_centres;
+  // The textons last reported mirrored (TrackerOptions::find_mirrored).
+  std::map<CellKey, Quad> mirrored_quads;
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -480,36 +483,76 @@ void LatticeTracker::SetGrowthTemplate(const cv::Mat& growth_template) {
 
 int LatticeTracker::ReportMirroredTextons(const GrayPyramid& pyramid, State& s, Lattice* out) const {
   const TrackerOptions& o = options_;
-  std::map<CellKey, cv::Point2d> found;
-  if (out->NumVisible() < static_cast<int>(out->textons.size())) {
+  std::map<CellKey, Quad> reported;
+  std::map<CellKey, size_t> hidden;  // Hidden cells, by their index in *out.
+  for (size_t k = 0; k < out->textons.size(); ++k) {
+    if (!out->textons[k].Visible()) hidden[{out->textons[k].i, out->textons[k].j}] = k;
+  }
+  // Seen as the tracker sees a texton: its samples mostly explained, its structure clearly
+  // there; not inside a seen texton (the layer in front); reported with that visibility.
+  auto take = [&](const CellKey& cell, const Quad& quad) {
+    const auto h = hidden.find(cell);
+    if (h == hidden.end() || reported.count(cell)) return false;
+    const cv::Point2d centre = QuadCentre(quad);
+    for (const Texton& t : out->textons) {
+      if (t.Visible() && ConvexQuadContains(t.quad, centre)) return false;
+    }
+    const Appearance a = MeasureAppearance(pyramid.image[0], s.median_template, s.samples_at_level[0], quad,
+                                           2.0 * s.textons[h->second].typical_scale, o.occlusion);
+    const double v = std::min(a.inlier_fraction, a.inside_fraction);
+    if (v < kVisibleThreshold || a.correlation < kClearCorrelation) return false;
+    out->textons[h->second].quad = quad;
+    out->textons[h->second].visibility = v;
+    reported[cell] = quad;
+    return true;
+  };
+  if (!hidden.empty()) {
+    // The search's. The layer moves smoothly: a cell found last frame is found
+    // near where it was, and where another cell was found last frame, the axis has slipped to
+    // an alias of it.
     const FoldMirrorResult mirror = FindMirroredTextons(pyramid, s.median_template, *out, o.fold_mirror);
-    std::map<CellKey, size_t> index;
-    for (size_t k = 0; k < out->textons.size(); ++k) index[{out->textons[k].i, out->textons[k].j}] = k;
     for (const Texton& t : mirror.textons) {
-      const size_t k = index.at({t.i, t.j});
       const cv::Point2d centre = QuadCentre(t.quad);
       const double near = o.max_mirrored_jump_fraction * QuadMeanSide(t.quad);
-      // The layer moves smoothly: a cell found last frame is found near where it was, and
-      // where another cell was found last frame, the axis has slipped to an alias of it.
       bool consistent = true;
-      for (const auto& [cell, last] : s.mirrored_centres) {
-        const bool same = cell == CellKey{t.i, t.j};
-        const double d = cv::norm(centre - last);
-        if ((same && d > near) || (!same && d < near)) consistent = false;
+      for (const auto& [cell, last] : s.mirrored_quads) {
+        const double d = cv::norm(centre - QuadCentre(last));
+        if (cell == CellKey{t.i, t.j} ? d > near : d < near) consistent = false;
       }
-      if (!consistent) continue;
-      // Seen as the tracker sees a texton: its samples mostly explained, its structure clearly there.
-      const Appearance a = MeasureAppearance(pyramid.image[0], s.median_template, s.samples_at_level[0], t.quad,
-                                             2.0 * s.textons[k].typical_scale, o.occlusion);
-      const double v = std::min(a.inlier_fraction, a.inside_fraction);
-      if (v < kVisibleThreshold || a.correlation < kClearCorrelation) continue;
-      out->textons[k].quad = t.quad;
-      out->textons[k].visibility = v;
-      found[{t.i, t.j}] = centre;
+      if (consistent) take({t.i, t.j}, t.quad);
+    }
+    // The last frame's that the search did not find again, aligned from where they were: the
+    // search's axis, from one frame's boundary, need not find them every frame.
+    std::vector<Texton> continuing;
+    for (const auto& [cell, quad] : s.mirrored_quads) {
+      if (!hidden.count(cell)) continue;
+      Texton t;
+      t.i = cell.first;
+      t.j = cell.second;
+      t.quad = quad;
+      continuing.push_back(t);
+    }
+    for (const Texton& t : AlignMirroredTextons(pyramid, s.median_template, continuing, o.fold_mirror)) {
+      take({t.i, t.j}, t.quad);
+    }
+    // Their hidden neighbours, where the frame shows them (partly, at the layer's edge), in the
+    // mirrored lattice the found ones span.
+    for (int ring = 0; ring < o.mirrored_extension_rings && !reported.empty(); ++ring) {
+      const std::map<CellKey, Quad> known = reported;
+      std::set<CellKey> next;
+      for (const auto& [cell, quad] : known) {
+        for (const auto& [di, dj] : {std::pair{1, 0}, std::pair{-1, 0}, std::pair{0, 1}, std::pair{0, -1}}) {
+          const CellKey n{cell.first + di, cell.second + dj};
+          if (hidden.count(n) && !known.count(n)) next.insert(n);
+        }
+      }
+      for (const CellKey& n : next) {
+        if (const std::optional<Quad> q = PredictQuad(known, n.first, n.second)) take(n, *q);
+      }
     }
   }
-  s.mirrored_centres = std::move(found);
-  return static_cast<int>(s.mirrored_centres.size());
+  s.mirrored_quads = std::move(reported);
+  return static_cast<int>(s.mirrored_quads.size());
 }
 
 StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats* stats,

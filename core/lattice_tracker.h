@@ -177,12 +177,19 @@ struct TrackerOptions {
   // Report the hidden textons the frame shows mirrored, on the layer a fold turns over
   // (fold_mirror.h): tight lattices. In the output only; the tracker goes on holding them hidden
   // and placing them by their neighbours, since its local-motion tests and springs relate a
-  // texton to its lattice neighbours, which lie on the other layers. A cell reported in the last
-  // frame must be found within max_mirrored_jump_fraction of a side of where it was, and none
-  // may be found that close to another one's last place (the axis slipped to an alias).
+  // texton to its lattice neighbours, which lie on the other layers. Each frame the last
+  // frame's are aligned again from where they were, the search adds new ones, and their hidden
+  // neighbours are tried where the mirrored lattice puts them, up to mirrored_extension_rings
+  // rings (the layer's partly seen edge; off by default: on the fold scene one ring gave the
+  // insert 0.1 dB and cost 0.03 px of rmse, as cells partly on the fold's rounded edge are
+  // placed flat, and the compositor already continues a seen texton over hidden neighbours). Each must be seen as a texton is (visibility and
+  // correlation) and not lie inside a seen one. A searched cell reported in the last frame must
+  // be found within max_mirrored_jump_fraction of a side of where it was, and none may be
+  // found that close to another one's last place (the axis slipped to an alias).
   bool find_mirrored = true;
   FoldMirrorOptions fold_mirror;
   double max_mirrored_jump_fraction = 0.35;
+  int mirrored_extension_rings = 0;
   // On a loose lattice, the shape pull (MeshAlignOptions::shape_weight) of the refinement and
   // drift-correcting passes, in place of theirs: a texton aligned on its own trades shape for
   // a partial match with its identical neighbours (loose waving cloth: textons shrank 1.5 px

@@ -330,6 +330,7 @@ Status ApplyTrackerOptions(const Json& object,
   NRT_RETURN_IF_ERROR(f.Read("revive_min_shift_fraction", &o->revive_min_shift_fraction));
   NRT_RETURN_IF_ERROR(f.Read("find_mirrored", &o->find_mirrored));
   NRT_RETURN_IF_ERROR(f.Read("max_mirrored_jump_fraction", &o->max_mirrored_jump_fraction));
+  NRT_RETURN_IF_ERROR(f.Read("mirrored_extension_rings", &o->mirrored_extension_rings));
   NRT_RETURN_IF_ERROR(ReadNested(f, "fold_mirror", [&](const Json& j, const std::string& p) {
     JsonFields g(j, source, p);
     NRT_RETURN_IF_ERROR(g.Read("max_angle_deg", &o->fold_mirror.max_angle_deg));
