@@ -48,6 +48,9 @@ Status FoldMirrorOptions::Validate() const {
   if (!(max_cell_offset_fraction > 0)) {
     return InvalidArgument("FoldMirrorOptions.max_cell_offset_fraction must be > 0");
   }
+  if (!(min_contrast_ratio > 0 && min_contrast_ratio <= 1)) {
+    return InvalidArgument("FoldMirrorOptions.min_contrast_ratio must be in (0, 1]");
+  }
   if (!(min_taken_ncc <= 1) || !(min_ncc_margin >= 0)) {
     return InvalidArgument("FoldMirrorOptions: need min_taken_ncc <= 1 and min_ncc_margin >= 0");
   }
@@ -149,8 +152,9 @@ struct Side {
   std::vector<CellKey> cells;  // Hidden cells behind the boundary.
 };
 
-// Zero-mean NCC of template values t (mean 0, norm 1) with image values at the positions.
-double Ncc(const std::vector<float>& t, const float* image_values, size_t n) {
+// Zero-mean NCC of template values t (mean 0, norm 1) with image values at the positions;
+// *spread is the image values' root sum of squared deviations from their mean.
+double Ncc(const std::vector<float>& t, const float* image_values, size_t n, double* spread) {
   double sum = 0.0, sum_sq = 0.0, cross = 0.0;
   for (size_t k = 0; k < n; ++k) {
     const double v = image_values[k];
@@ -159,6 +163,7 @@ double Ncc(const std::vector<float>& t, const float* image_values, size_t n) {
     cross += t[k] * v;
   }
   const double var = sum_sq - sum * sum / static_cast<double>(n);
+  *spread = std::sqrt(std::max(var, 0.0));
   if (var <= 1e-12) return 0.0;
   return cross / std::sqrt(var);
 }
@@ -196,6 +201,7 @@ struct ScoringTemplate {
   double scale = 1.0;  // Level-0 px to level px.
   std::vector<float> values;
   std::vector<cv::Point2d> fraction;  // In [0, 1]^2.
+  double spread = 0.0;  // Root sum of squared deviations of the values before normalising.
 };
 
 cv::Mat ResizedTemplate(const cv::Mat& templ, int level) {
@@ -239,6 +245,7 @@ bool MakeScoringTemplate(const cv::Mat& templ,
     norm += v * v;
   }
   if (norm <= 1e-12) return false;
+  t->spread = std::sqrt(norm);
   for (float& v : t->values) v = static_cast<float>(v / std::sqrt(norm));
   return true;
 }
@@ -396,7 +403,11 @@ Axis BestAxis(const Side& side,
           SampleBilinear(level_image, q.x, q.y, &v);
           values[s] = v;
         }
-        const double ncc = Ncc(t.values, values.data(), n);
+        double spread = 0.0;
+        double ncc = Ncc(t.values, values.data(), n, &spread);
+        // Faint background correlates by chance: the pattern's contrast must be there.
+        if (spread < o.min_contrast_ratio * t.spread || spread * o.min_contrast_ratio > t.spread)
+          ncc = 0.0;
         axis.best_ncc = std::max(axis.best_ncc, ncc);
         if (ncc >= o.min_counted_ncc) {
           axis.score += ncc - o.min_counted_ncc;

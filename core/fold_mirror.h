@@ -67,8 +67,11 @@ struct FoldMirrorOptions {
   double max_cell_offset_fraction = 0.1;
   // A reflected cell counts for an axis from this NCC on the scoring level; a side's best axis
   // is tried when its best cell reaches min_cell_ncc.
+  // Only where the frame's contrast over the cell is within [r, 1/r] of the template's, r =
+  // min_contrast_ratio (a faint background correlates by chance).
   double min_counted_ncc = 0.5;
-  double min_cell_ncc = 0.85;
+  double min_cell_ncc = 0.75;
+  double min_contrast_ratio = 0.33;
   // Alignment of the axis's cells at full resolution, tightly coupled among themselves; a cell
   // whose corners it moves more than max_refine_shift_fraction of a side is dropped.
   MeshAlignOptions align = {.num_levels = 2,
@@ -82,7 +85,7 @@ struct FoldMirrorOptions {
   // side of it: otherwise the frame there shows the pattern the right way round. An axis that
   // aligns a cell into the lattice's own symmetry (the cell with its corners mirrored in place)
   // is refused whole.
-  double min_taken_ncc = 0.85;
+  double min_taken_ncc = 0.8;
   double min_ncc_margin = 0.05;
 
   Status Validate() const;

@@ -501,6 +501,10 @@ int LatticeTracker::ReportMirroredTextons(const GrayPyramid& pyramid, State& s, 
                                            2.0 * s.textons[h->second].typical_scale, o.occlusion);
     const double v = std::min(a.inlier_fraction, a.inside_fraction);
     if (v < kVisibleThreshold || a.correlation < kClearCorrelation) return false;
+    // With the pattern's contrast (the template's, within the light's range), not a faint
+    // background's chance correlation.
+    const double r = o.fold_mirror.min_contrast_ratio;
+    if (a.gain < r || a.gain * r > 1.0) return false;
     out->textons[h->second].quad = quad;
     out->textons[h->second].visibility = v;
     reported[cell] = quad;
