@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 
 #include "core/bilinear_avx2.h"
@@ -12,6 +13,7 @@
 #include "core/curved_warp.h"
 #include "core/fold_mirror.h"
 #include "core/image_pyramid.h"
+#include "core/lattice_prediction.h"
 #include "core/local_motion.h"
 #include "core/order_statistics.h"
 #include "core/template_pca.h"
@@ -511,9 +513,9 @@ int LatticeTracker::ReportMirroredTextons(const GrayPyramid& pyramid, State& s, 
     return true;
   };
   if (!hidden.empty()) {
-    // The search's. The layer moves smoothly: a cell found last frame is found
-    // near where it was, and where another cell was found last frame, the axis has slipped to
-    // an alias of it.
+    // The search's finds. The layer moves smoothly: a cell found last frame is found near
+    // where it was, and where another cell was found last frame, the axis has slipped to an
+    // alias of it.
     const FoldMirrorResult mirror = FindMirroredTextons(pyramid, s.median_template, *out, o.fold_mirror);
     for (const Texton& t : mirror.textons) {
       const cv::Point2d centre = QuadCentre(t.quad);

@@ -15,7 +15,9 @@
 //  5. score visibility (eq. 8 with an appearance inlier test), give occluded textons (and
 //     visible ones that moved unlike their neighbours) the position the local motion of the
 //     visible textons predicts, update the springs' rest lengths, add textons
-//     entering the frame and drop those that left.
+//     entering the frame and drop those that left;
+//  6. report the hidden textons the frame shows mirrored, on the layer a fold turns over
+//     (core/fold_mirror.h; the output only).
 #pragma once
 
 #include <cstdint>
