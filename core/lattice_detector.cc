@@ -1223,7 +1223,15 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
     return "texton (" + std::to_string(t.i) + ", " + std::to_string(t.j) + ")";
   };
   std::set<CellKey> seen;
-  double orientation = 0.0;
+  // The lattice's handedness is that of most of its visible textons: the few turning the
+  // other way are a fold's turned-over layer, seen mirrored (fold_mirror.h).
+  double handedness = 0.0;
+  for (const Texton& t : lattice.textons) {
+    bool finite = true;
+    for (const cv::Point2d& p : t.quad) finite &= std::isfinite(p.x) && std::isfinite(p.y);
+    if (finite && t.Visible()) handedness += QuadOrientation(t.quad);
+  }
+  const double orientation = handedness < 0 ? -1.0 : 1.0;
   Lattice kept;
   kept.frame_index = lattice.frame_index;
   for (const Texton& t : lattice.textons) {
@@ -1233,9 +1241,12 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
         return InvalidArgument(name(t) + " has a corner that is not a finite number");
       }
     }
-    if (orientation == 0.0) orientation = QuadOrientation(t.quad);
-    if (!IsConvexQuad(t.quad, orientation)) {
-      return InvalidArgument(name(t) + " is not a convex quad turning the way the first one does");
+    // An occluded texton's quad is a guess (the tracker's, from its neighbours' motion), and it
+    // is left out: only the visible ones must be whole textons.
+    if (!t.Visible()) continue;
+    const bool mirrored = IsConvexQuad(t.quad, -orientation);
+    if (!IsConvexQuad(t.quad, orientation) && !mirrored) {
+      return InvalidArgument(name(t) + " is not a convex quad");
     }
     for (double side : Sides(t.quad)) {
       if (side < kMinSidePx) {
@@ -1243,7 +1254,7 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
                                " px, need at least 4 px");
       }
     }
-    if (!t.Visible() || !QuadInsideFrame(t.quad, gray.size())) continue;
+    if (mirrored || !QuadInsideFrame(t.quad, gray.size())) continue;
     Texton k = t;
     k.visibility = 1.0;
     kept.textons.push_back(k);

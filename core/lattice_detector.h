@@ -182,12 +182,13 @@ StatusOr<DetectResult> DetectLattice(const cv::Mat& gray,
 
 // The detection result of a lattice given in full instead of detected (a file from nrt-detect
 // corrected by hand, or another tool's lattice of frame `gray`): textons marked occluded
-// (visibility below kVisibleThreshold) or reaching outside the frame are left out, the rest are
+// (visibility below kVisibleThreshold), turning the other way from most visible ones (a fold's
+// turned-over layer, seen mirrored) or reaching outside the frame are left out, the rest are
 // resampled into the template frame with the warp DetectLattice uses, and the template is their
 // per-pixel median. The template size is the textons' median side lengths. Nothing is moved.
 // Errors (InvalidArgument, naming the texton): a cell listed twice, a quad that is not finite,
-// not convex, turning the other way from the others, or with a side under 4 px; no visible texton
-// inside the frame.
+// a visible texton's quad not convex or with a side under 4 px; no visible texton inside the
+// frame.
 StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray,
                                        const Lattice& lattice,
                                        const DetectOptions& options);

@@ -426,6 +426,31 @@ TEST(DescribeLattice, KeepsTheGivenTextonsInsideTheFrameAndTheirMedianIsTheTempl
   EXPECT_LT(result->template_size.width, 30);
 }
 
+TEST(DescribeLattice, LeavesOutMirroredTextons) {
+  // A tracked lattice's frame can hold a fold's turned-over textons, seen mirrored: they are
+  // left out of the template as occluded ones are, not a reason to refuse the lattice.
+  const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
+  const Lattice good = TrueLattice(s, -1, 2, -1, 2);
+  auto plain = DescribeLattice(s.gray, good, DetectOptions());
+  ASSERT_TRUE(plain.ok()) << plain.status().message();
+  Lattice with_mirrored = good;
+  Texton& m = with_mirrored.textons[0];
+  std::swap(m.quad[1], m.quad[2]);  // c2 <-> c3: the same cell, mirrored about its diagonal.
+  m.visibility = 1.0;
+  auto r = DescribeLattice(s.gray, with_mirrored, DetectOptions());
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->lattice.textons.size(), plain->lattice.textons.size() - 1);
+  for (const Texton& t : r->lattice.textons) EXPECT_FALSE(t.i == m.i && t.j == m.j);
+  // So is an occluded texton whatever its guessed quad (a tracker's, under a fold); a visible
+  // bow tie is still refused (RefusesDuplicateDegenerateAndOffFrameLattices).
+  Lattice with_hidden_guess = good;
+  std::swap(with_hidden_guess.textons[1].quad[2], with_hidden_guess.textons[1].quad[3]);
+  with_hidden_guess.textons[1].visibility = 0.0;
+  auto h = DescribeLattice(s.gray, with_hidden_guess, DetectOptions());
+  ASSERT_TRUE(h.ok()) << h.status().message();
+  EXPECT_EQ(h->lattice.textons.size(), plain->lattice.textons.size() - 1);
+}
+
 TEST(DescribeLattice, RefusesDuplicateDegenerateAndOffFrameLattices) {
   const Scene s = RenderCheckerScene(kPerspective, -4, 5, -3, 4, cv::Size(320, 240));
   const Lattice good = TrueLattice(s, -1, 2, -1, 2);
