@@ -48,6 +48,9 @@ Status FoldMirrorOptions::Validate() const {
   if (!(max_cell_offset_fraction > 0)) {
     return InvalidArgument("FoldMirrorOptions.max_cell_offset_fraction must be > 0");
   }
+  if (!(max_turned_self_ncc <= 1)) {
+    return InvalidArgument("FoldMirrorOptions.max_turned_self_ncc must be <= 1");
+  }
   if (!(min_contrast_ratio > 0 && min_contrast_ratio <= 1)) {
     return InvalidArgument("FoldMirrorOptions.min_contrast_ratio must be in (0, 1]");
   }
@@ -477,14 +480,58 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
     }
     const double mirrored_ncc = SampledNccAtShifts(
         pyramid.image[level], level_template, samples, level_quad, {cv::Point2d(0, 0)})[0];
+    if (mirrored_ncc < o.min_taken_ncc) continue;
+    // The upright texton gets the same chance as the mirrored one: placed at its best shift,
+    // then aligned (a pattern of round dots matches a turned cell about as well as an upright
+    // one once either is aligned; unaligned, the upright one lost by 0.05-0.2).
     const std::vector<double> upright_ncc =
         SampledNccAtShifts(pyramid.image[level], level_template, samples, upright, shifts);
-    if (mirrored_ncc < o.min_taken_ncc) continue;
-    if (mirrored_ncc < *std::max_element(upright_ncc.begin(), upright_ncc.end()) + o.min_ncc_margin)
-      continue;
+    const size_t best_shift =
+        std::max_element(upright_ncc.begin(), upright_ncc.end()) - upright_ncc.begin();
+    Texton upright_texton;
+    for (int c = 0; c < 4; ++c) upright_texton.quad[c] = (upright[c] + shifts[best_shift]) / scale;
+    double upright_best = upright_ncc[best_shift];
+    for (const Texton& aligned : AlignMirroredTextons(pyramid, templ, {upright_texton}, o)) {
+      Quad aligned_level;
+      for (int c = 0; c < 4; ++c) aligned_level[c] = aligned.quad[c] * scale;
+      upright_best = std::max(upright_best,
+                              SampledNccAtShifts(pyramid.image[level],
+                                                 level_template,
+                                                 samples,
+                                                 aligned_level,
+                                                 {cv::Point2d(0, 0)})[0]);
+    }
+    if (mirrored_ncc < upright_best + o.min_ncc_margin) continue;
     taken.push_back(refined.textons[k]);
   }
   return taken;
+}
+
+// Whether the template, mirrored and turned by one of a few angles about its centre, still
+// matches itself (NCC over its inscribed disc): a round dot on a plain ground. Its mirror image
+// turned by any angle is then itself, and a mirrored cell cannot be told from an upright one by
+// what it shows.
+bool TurnsIntoItself(const cv::Mat& templ, double min_ncc) {
+  const cv::Point2f centre(0.5f * (templ.cols - 1), 0.5f * (templ.rows - 1));
+  cv::Mat disc = cv::Mat::zeros(templ.size(), CV_8U);
+  cv::circle(disc,
+             cv::Point(templ.cols / 2, templ.rows / 2),
+             std::min(templ.cols, templ.rows) / 2,
+             cv::Scalar(255),
+             cv::FILLED);
+  cv::Mat flipped;
+  cv::flip(templ, flipped, 1);
+  for (double degrees : {15.0, 30.0, 45.0}) {
+    cv::Mat turned;
+    cv::warpAffine(flipped,
+                   turned,
+                   cv::getRotationMatrix2D(centre, degrees, 1.0),
+                   templ.size(),
+                   cv::INTER_LINEAR,
+                   cv::BORDER_REFLECT);
+    if (ZeroMeanNcc(templ, turned, disc) >= min_ncc) return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -534,6 +581,7 @@ FoldMirrorResult FindMirroredTextons(const GrayPyramid& pyramid,
     }
   }
   if (hidden.empty() || seen.size() < 6) return result;
+  if (TurnsIntoItself(templ, o.max_turned_self_ncc)) return result;
   ScoringTemplate scoring;
   if (!MakeScoringTemplate(templ, pyramid.num_levels(), o, &scoring)) return result;
   const cv::Mat covered = CoveredMask(seen, pyramid.image[0].size());

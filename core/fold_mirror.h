@@ -12,9 +12,10 @@
 // lattice directions): a robust affine fit of that side's lattice, a line fitted along its
 // boundary with the hidden cells, then reflection axes near and about parallel to that line,
 // each scored by the zero-mean NCC with the template of the hidden cells' reflected quads that
-// the seen textons do not cover, on a coarse pyramid level. The best side's best axis's cells
-// are aligned together at full resolution and kept where they match the template mirrored
-// clearly better than the pattern the right way round.
+// the seen textons do not cover, on a coarse pyramid level. The sides' best axes are tried best
+// first until one yields cells: its matching cells are aligned together at full resolution and
+// kept where they match the template mirrored clearly better than the pattern the right way
+// round, with the pattern's contrast.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -33,6 +34,12 @@ struct FoldMirrorOptions {
   // NCC of min_template_fidelity with itself (a plaid's one-pixel lines are gone two levels
   // down in luma, its colour blocks are not).
   int max_score_level = 2;
+  // Nothing is searched for when the template, mirrored and turned by 15, 30 or 45 degrees,
+  // still reaches this NCC with itself over its inscribed disc (a round dot on a plain ground
+  // reaches 0.999; the synthetic plaid, checkers and motif at most 0.48): a mirrored cell of
+  // such a pattern looks like an upright one, and on the fold scene drawn with dots the search
+  // took lost upright textons for mirrored ones (rmse 0.91 -> 1.44 px).
+  double max_turned_self_ncc = 0.8;
   int min_score_template_px = 8;
   double min_template_fidelity = 0.9;
   // The axis turns up to this far from the boundary line, in steps of angle_step_deg. The

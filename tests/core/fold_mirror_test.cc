@@ -30,6 +30,12 @@ double SymmetricPattern(double a, double b) {
          0.12 * std::cos(2 * kTwoPi * (a - 0.5)) + 0.1 * std::sin(kTwoPi * b + 0.4);
 }
 
+// Round dots on a plain ground: mirrored and turned, a cell is itself.
+double DotPattern(double a, double b) {
+  const double da = a - std::floor(a) - 0.5, db = b - std::floor(b) - 0.5;
+  return 0.3 + 0.5 * std::exp(-(da * da + db * db) / (2 * 0.15 * 0.15));
+}
+
 cv::Mat Template(double (*pattern)(double, double) = Pattern) {
   cv::Mat t(kSide, kSide, CV_32F);
   for (int v = 0; v < kSide; ++v) {
@@ -167,6 +173,20 @@ TEST(FoldMirror, LostTextonsOfASymmetricPatternAreNotTakenForMirroredOnes) {
     for (int c = 0; c < 4; ++c)
       EXPECT_LT(cv::norm(t.quad[c] - truth->second[c]), 0.5) << t.i << "," << t.j;
   }
+}
+
+TEST(FoldMirror, NoMirroredTextonsOnAPatternOfRoundDots) {
+  // A mirrored cell of round dots, turned, shows what an upright one does: neither the layer
+  // past the outline nor the lost upright rows can be claimed mirrored. (Both the skip for
+  // patterns that turn into themselves and the upright comparison refuse them here; on the
+  // fold scene drawn with dots, cells partly hidden at the crease passed the latter alone.)
+  FoldedSheet sheet(/*upright=*/false, /*fold_degrees=*/20.0, DotPattern);
+  for (Texton& t : sheet.lattice.textons) {
+    if (t.j >= 2 && t.j <= 3) t.visibility = 0.0;
+  }
+  const GrayPyramid pyramid = BuildGrayPyramid(sheet.image, 3);
+  EXPECT_TRUE(FindMirroredTextons(pyramid, Template(DotPattern), sheet.lattice, FoldMirrorOptions())
+                  .textons.empty());
 }
 
 TEST(FoldMirror, NothingWithoutHiddenTextons) {
