@@ -431,7 +431,7 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
                               const Axis& axis,
                               const FoldMirrorOptions& o) {
   const Reflection reflect(axis.point, axis.direction);
-  Lattice mirrored;
+  std::vector<Texton> mirrored;
   for (const auto& [cell, ncc] : axis.cells) {
     Texton t;
     t.i = cell.first;
@@ -440,11 +440,9 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
       t.quad[k] =
           reflect(Apply(side.lattice, cell.first + kCornerDi[k], cell.second + kCornerDj[k]));
     }
-    mirrored.textons.push_back(t);
+    mirrored.push_back(t);
   }
-  if (mirrored.textons.empty()) return {};
-  Lattice refined;
-  refined.textons = AlignMirroredTextons(pyramid, templ, mirrored.textons, o);
+  const std::vector<Texton> refined = AlignMirroredTextons(pyramid, templ, mirrored, o);
 
   // The upright pattern is looked for on level 1 (or 0), within half a side of each cell.
   const int level = std::min(1, pyramid.num_levels() - 1);
@@ -459,13 +457,8 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
     for (int dx = -reach; dx <= reach; ++dx) shifts.push_back(cv::Point2d(dx, dy));
   }
   std::vector<Texton> taken;
-  for (size_t k = 0; k < refined.textons.size(); ++k) {
-    const Quad& q = refined.textons[k].quad;
-    double shift = 0.0;
-    for (int c = 0; c < 4; ++c)
-      shift = std::max(shift, cv::norm(q[c] - mirrored.textons[k].quad[c]));
-    if (shift > o.max_refine_shift_fraction * side.side_px) continue;
-    if (!QuadInsideFrame(q, pyramid.image[0].size())) continue;
+  for (const Texton& found : refined) {
+    const Quad& q = found.quad;  // Within the frame and near its reflected place.
     // The alignment may have turned it into the lattice's own symmetry (the cell itself with
     // its corners mirrored in place, on a symmetric pattern): no sign of a turned-over layer,
     // and the axis that led there explains the upright pattern around it.
@@ -502,7 +495,7 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
                                                  {cv::Point2d(0, 0)})[0]);
     }
     if (mirrored_ncc < upright_best + o.min_ncc_margin) continue;
-    taken.push_back(refined.textons[k]);
+    taken.push_back(found);
   }
   return taken;
 }
