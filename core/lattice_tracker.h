@@ -29,8 +29,8 @@
 #include <opencv2/core.hpp>
 
 #include "core/belief_propagation.h"
-#include "core/fold_mirror.h"
 #include "core/color.h"
+#include "core/fold_mirror.h"
 #include "core/global_motion.h"
 #include "core/lattice.h"
 #include "core/lattice_detector.h"
@@ -184,10 +184,11 @@ struct TrackerOptions {
   // neighbours are tried where the mirrored lattice puts them, up to mirrored_extension_rings
   // rings (the layer's partly seen edge; off by default: on the fold scene one ring gave the
   // insert 0.1 dB and cost 0.03 px of rmse, as cells partly on the fold's rounded edge are
-  // placed flat, and the compositor already continues a seen texton over hidden neighbours). Each must be seen as a texton is (visibility and
-  // correlation) and not lie inside a seen one. A searched cell reported in the last frame must
-  // be found within max_mirrored_jump_fraction of a side of where it was, and none may be
-  // found that close to another one's last place (the axis slipped to an alias).
+  // placed flat, and the compositor already continues a seen texton over hidden neighbours).
+  // Each must be seen as a texton is (visibility, correlation, the pattern's contrast) and not
+  // lie inside a seen one. A searched cell reported in the last frame must be found within
+  // max_mirrored_jump_fraction of a side of where it was, and none may be found that close to
+  // another one's last place (the axis slipped to an alias).
   bool find_mirrored = true;
   FoldMirrorOptions fold_mirror;
   double max_mirrored_jump_fraction = 0.35;
