@@ -130,19 +130,25 @@ bool FitLatticeAffine(const std::map<CellKey, Quad>& quads,
   return FitLatticeAffineOnce(quads, best, m, rms);
 }
 
+// The lattice vectors t1, t2 of a lattice-to-image map, as columns.
+cv::Matx22d LatticeBasis(const cv::Matx23d& lattice) {
+  return {lattice(0, 0), lattice(0, 1), lattice(1, 0), lattice(1, 1)};
+}
+
+// The linear part of the reflection about direction u (unit): 2 u u^T - I.
+cv::Matx22d ReflectionMatrix(const cv::Point2d& u) {
+  return {2 * u.x * u.x - 1, 2 * u.x * u.y, 2 * u.x * u.y, 2 * u.y * u.y - 1};
+}
+
 // Reflection about the line through p with unit direction u: x -> p + (2 u u^T - I)(x - p).
 struct Reflection {
-  double a, b, c, d, tx, ty;  // x' = [a b; c d] x + t.
-  Reflection(const cv::Point2d& p, const cv::Point2d& u) {
-    a = 2 * u.x * u.x - 1;
-    b = 2 * u.x * u.y;
-    c = b;
-    d = 2 * u.y * u.y - 1;
-    tx = p.x - (a * p.x + b * p.y);
-    ty = p.y - (c * p.x + d * p.y);
+  cv::Matx22d m;
+  cv::Point2d t;  // x' = m x + t.
+  Reflection(const cv::Point2d& p, const cv::Point2d& u) : m(ReflectionMatrix(u)) {
+    t = p - cv::Point2d(m(0, 0) * p.x + m(0, 1) * p.y, m(1, 0) * p.x + m(1, 1) * p.y);
   }
   cv::Point2d operator()(const cv::Point2d& x) const {
-    return {a * x.x + b * x.y + tx, c * x.x + d * x.y + ty};
+    return {m(0, 0) * x.x + m(0, 1) * x.y + t.x, m(1, 0) * x.x + m(1, 1) * x.y + t.y};
   }
 };
 
@@ -171,30 +177,28 @@ double Ncc(const std::vector<float>& t, const float* image_values, size_t n, dou
   return cross / std::sqrt(var);
 }
 
-// Whether the reflection about direction u takes the lattice's vectors to lattice vectors (each
-// coefficient within `tolerance` of an integer): a fold along a row, a column or a diagonal,
-// whose mirror image of a symmetric pattern is the pattern itself, seen unmirrored.
-bool MapsLatticeOntoItself(const cv::Matx23d& lattice, const cv::Point2d& u, double tolerance) {
-  const cv::Matx22d basis(lattice(0, 0), lattice(0, 1), lattice(1, 0), lattice(1, 1));
-  const cv::Matx22d reflect(2 * u.x * u.x - 1, 2 * u.x * u.y, 2 * u.x * u.y, 2 * u.y * u.y - 1);
-  const cv::Matx22d c = basis.inv() * reflect * basis;
+// Whether `vectors` (columns) are lattice vectors of `lattice`: each coefficient in its basis
+// within `tolerance` of an integer.
+bool AreLatticeVectors(const cv::Matx23d& lattice, const cv::Matx22d& vectors, double tolerance) {
+  const cv::Matx22d c = LatticeBasis(lattice).inv() * vectors;
   for (int k = 0; k < 4; ++k) {
-    const double v = c.val[k];
-    if (std::abs(v - std::round(v)) > tolerance) return false;
+    if (std::abs(c.val[k] - std::round(c.val[k])) > tolerance) return false;
   }
   return true;
+}
+
+// Whether the reflection about direction u takes the lattice's vectors to lattice vectors: a
+// fold along a row, a column or a diagonal, whose mirror image of a symmetric pattern is the
+// pattern itself, seen unmirrored.
+bool MapsLatticeOntoItself(const cv::Matx23d& lattice, const cv::Point2d& u, double tolerance) {
+  return AreLatticeVectors(lattice, ReflectionMatrix(u) * LatticeBasis(lattice), tolerance);
 }
 
 // Whether `quad`'s lattice vectors are the lattice's own, up to an integer change of basis: the
 // quad is a cell of the lattice (or of its translate), whatever the order of its corners.
 bool IsLatticeSymmetry(const cv::Matx23d& lattice, const Quad& quad, double tolerance) {
-  const cv::Matx22d basis(lattice(0, 0), lattice(0, 1), lattice(1, 0), lattice(1, 1));
   const auto [t1, t2] = QuadLatticeVectors(quad);
-  const cv::Matx22d c = basis.inv() * cv::Matx22d(t1.x, t2.x, t1.y, t2.y);
-  for (int k = 0; k < 4; ++k) {
-    if (std::abs(c.val[k] - std::round(c.val[k])) > tolerance) return false;
-  }
-  return true;
+  return AreLatticeVectors(lattice, cv::Matx22d(t1.x, t2.x, t1.y, t2.y), tolerance);
 }
 
 // The template on the scoring level: its samples' values, zero-mean and unit norm, and each
@@ -293,8 +297,8 @@ std::optional<Side> FindSide(const std::map<CellKey, Quad>& seen,
           seen, strip, o.max_cell_offset_fraction * strip_side, &side.lattice, &rms)) {
     return std::nullopt;
   }
-  const cv::Point2d t1(side.lattice(0, 0), side.lattice(1, 0)),
-      t2(side.lattice(0, 1), side.lattice(1, 1));
+  const cv::Matx22d basis = LatticeBasis(side.lattice);
+  const cv::Point2d t1(basis(0, 0), basis(1, 0)), t2(basis(0, 1), basis(1, 1));
   side.side_px = 0.5 * (cv::norm(t1) + cv::norm(t2));
   if (rms > o.max_fit_residual_fraction * side.side_px) return std::nullopt;
   // The boundary: midpoints of the edges between the boundary cells and the seen ones, those
@@ -449,13 +453,20 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
   const double scale = 1.0 / (1 << level);
   const cv::Mat level_template = ResizedTemplate(templ, level);
   const std::vector<TemplateSample> samples = TemplateSamples(level_template.size());
-  const cv::Point2d t1(side.lattice(0, 0), side.lattice(1, 0)),
-      t2(side.lattice(0, 1), side.lattice(1, 1));
+  const cv::Matx22d basis = LatticeBasis(side.lattice);
+  const cv::Point2d t1(basis(0, 0), basis(1, 0)), t2(basis(0, 1), basis(1, 1));
   std::vector<cv::Point2d> shifts;
   const int reach = static_cast<int>(std::ceil(0.5 * side.side_px * scale));
   for (int dy = -reach; dy <= reach; ++dy) {
     for (int dx = -reach; dx <= reach; ++dx) shifts.push_back(cv::Point2d(dx, dy));
   }
+  // NCC with the template of a level-0 quad, on that level.
+  auto ncc_of = [&](const Quad& quad) {
+    Quad level_quad;
+    for (int c = 0; c < 4; ++c) level_quad[c] = quad[c] * scale;
+    return SampledNccAtShifts(
+        pyramid.image[level], level_template, samples, level_quad, {cv::Point2d(0, 0)})[0];
+  };
   std::vector<Texton> taken;
   for (const Texton& found : refined) {
     const Quad& q = found.quad;  // Within the frame and near its reflected place.
@@ -465,18 +476,16 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
     if (IsLatticeSymmetry(side.lattice, q, o.lattice_symmetry_tolerance)) return {};
     // Nor where the frame shows the pattern the right way round (a seen texton the tracker
     // lost, which a symmetric pattern's mirror image can match too).
-    Quad level_quad, upright;
-    const cv::Point2d centre = QuadCentre(q) * scale;
-    for (int c = 0; c < 4; ++c) {
-      level_quad[c] = q[c] * scale;
-      upright[c] = centre + ((kCornerDi[c] - 0.5) * t1 + (kCornerDj[c] - 0.5) * t2) * scale;
-    }
-    const double mirrored_ncc = SampledNccAtShifts(
-        pyramid.image[level], level_template, samples, level_quad, {cv::Point2d(0, 0)})[0];
+    const double mirrored_ncc = ncc_of(q);
     if (mirrored_ncc < o.min_taken_ncc) continue;
     // The upright texton gets the same chance as the mirrored one: placed at its best shift,
     // then aligned (a pattern of round dots matches a turned cell about as well as an upright
     // one once either is aligned; unaligned, the upright one lost by 0.05-0.2).
+    Quad upright;
+    const cv::Point2d centre = QuadCentre(q) * scale;
+    for (int c = 0; c < 4; ++c) {
+      upright[c] = centre + ((kCornerDi[c] - 0.5) * t1 + (kCornerDj[c] - 0.5) * t2) * scale;
+    }
     const std::vector<double> upright_ncc =
         SampledNccAtShifts(pyramid.image[level], level_template, samples, upright, shifts);
     const size_t best_shift =
@@ -485,14 +494,7 @@ std::vector<Texton> TakeCells(const GrayPyramid& pyramid,
     for (int c = 0; c < 4; ++c) upright_texton.quad[c] = (upright[c] + shifts[best_shift]) / scale;
     double upright_best = upright_ncc[best_shift];
     for (const Texton& aligned : AlignMirroredTextons(pyramid, templ, {upright_texton}, o)) {
-      Quad aligned_level;
-      for (int c = 0; c < 4; ++c) aligned_level[c] = aligned.quad[c] * scale;
-      upright_best = std::max(upright_best,
-                              SampledNccAtShifts(pyramid.image[level],
-                                                 level_template,
-                                                 samples,
-                                                 aligned_level,
-                                                 {cv::Point2d(0, 0)})[0]);
+      upright_best = std::max(upright_best, ncc_of(aligned.quad));
     }
     if (mirrored_ncc < upright_best + o.min_ncc_margin) continue;
     taken.push_back(found);

@@ -1225,11 +1225,10 @@ StatusOr<DetectResult> DescribeLattice(const cv::Mat& gray_in,
   std::set<CellKey> seen;
   // The lattice's handedness is that of most of its visible textons: the few turning the
   // other way are a fold's turned-over layer, seen mirrored (fold_mirror.h).
+  // (A quad that is not finite is refused below whatever it adds here.)
   double handedness = 0.0;
   for (const Texton& t : lattice.textons) {
-    bool finite = true;
-    for (const cv::Point2d& p : t.quad) finite &= std::isfinite(p.x) && std::isfinite(p.y);
-    if (finite && t.Visible()) handedness += QuadOrientation(t.quad);
+    if (t.Visible()) handedness += QuadOrientation(t.quad);
   }
   const double orientation = handedness < 0 ? -1.0 : 1.0;
   Lattice kept;
