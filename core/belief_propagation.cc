@@ -30,16 +30,9 @@ void NormaliseLog(std::vector<double>* v) {
   for (double& x : *v) x -= z;
 }
 
-// A directed message slot: edge e, towards node `to` from node `from`.
-struct Directed {
-  int edge;
-  int from;
-  int to;
-};
-
-// out[xj] = sum_xi h[xi] p[xi * sj + xj] (out starts at 0 and takes the terms in xi order),
-// and h[x] += m[x]: the message's product and its input's sums, element by element.
-inline void PotentialTimesInputBody(const double* p, const double* h, int si, int sj, double* out) {
+// out[xj] = sum_xi h[xi] p[xi * sj + xj], for a message from the potential's first node
+// (out starts at 0 and takes the terms in xi order: rows scaled and added, which vectorises).
+inline void RowsTimesInputBody(const double* p, const double* h, int si, int sj, double* out) {
   std::fill(out, out + sj, 0.0);
   for (int xi = 0; xi < si; ++xi) {
     const double* row = p + size_t(xi) * sj;
@@ -47,25 +40,34 @@ inline void PotentialTimesInputBody(const double* p, const double* h, int si, in
     for (int xj = 0; xj < sj; ++xj) out[xj] += hx * row[xj];
   }
 }
+// out[xj] = sum_xi p[xj * si + xi] h[xi], for a message from the potential's second node: one
+// dot product per row, so the potential needs no transposed copy.
+inline void RowDotsWithInputBody(const double* p, const double* h, int si, int sj, double* out) {
+  for (int xj = 0; xj < sj; ++xj) {
+    const double* row = p + size_t(xj) * si;
+    double sum = 0.0;
+    for (int xi = 0; xi < si; ++xi) sum += row[xi] * h[xi];
+    out[xj] = sum;
+  }
+}
 inline void AddBody(const double* m, int n, double* h) {
   for (int x = 0; x < n; ++x) h[x] += m[x];
 }
 
 #ifdef NRT_HAVE_AVX2_BILINEAR
-// The same loops compiled for AVX2 (four doubles a vector, no FMA): element by element, so
-// the same values bit for bit.
-__attribute__((target("avx2"))) void PotentialTimesInputAvx2(const double* p, const double* h, int si, int sj,
-                                                             double* out) {
-  PotentialTimesInputBody(p, h, si, sj, out);
+// The same loops compiled for AVX2 (four doubles a vector, no FMA).
+__attribute__((target("avx2"))) void RowsTimesInputAvx2(const double* p, const double* h, int si, int sj,
+                                                        double* out) {
+  RowsTimesInputBody(p, h, si, sj, out);
 }
 __attribute__((target("avx2"))) void AddAvx2(const double* m, int n, double* h) { AddBody(m, n, h); }
 #endif
 
-void PotentialTimesInput(const double* p, const double* h, int si, int sj, double* out) {
+void RowsTimesInput(const double* p, const double* h, int si, int sj, double* out) {
 #ifdef NRT_HAVE_AVX2_BILINEAR
-  if (ProcessorHasAvx2()) return PotentialTimesInputAvx2(p, h, si, sj, out);
+  if (ProcessorHasAvx2()) return RowsTimesInputAvx2(p, h, si, sj, out);
 #endif
-  PotentialTimesInputBody(p, h, si, sj, out);
+  RowsTimesInputBody(p, h, si, sj, out);
 }
 
 void Add(const double* m, int n, double* h) {
@@ -110,59 +112,79 @@ Status BeliefPropagationOptions::Validate() const {
 }
 
 BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
-                                             const BeliefPropagationOptions& options) {
+                                             const BeliefPropagationOptions& options,
+                                             BeliefPropagationWorkspace* workspace) {
   NRT_CHECK(mrf.Validate().ok() && options.Validate().ok());
+  BeliefPropagationWorkspace own;
+  BeliefPropagationWorkspace& w = workspace != nullptr ? *workspace : own;
   const int n = static_cast<int>(mrf.num_states.size());
-  std::vector<Directed> slots;
-  std::vector<std::vector<int>> incoming(n);  // Slot indices of messages into each node.
-  for (int e = 0; e < static_cast<int>(mrf.edges.size()); ++e) {
+  const int num_edges = static_cast<int>(mrf.edges.size());
+  const int num_slots = 2 * num_edges;
+  // Directed message slots: 2e from edge e's a to its b, 2e + 1 back.
+  w.slot_edge.resize(num_slots);
+  w.slot_from.resize(num_slots);
+  w.slot_to.resize(num_slots);
+  w.incoming_at.assign(n + 1, 0);
+  for (int e = 0; e < num_edges; ++e) {
     const auto& edge = mrf.edges[e];
-    incoming[edge.b].push_back(static_cast<int>(slots.size()));
-    slots.push_back({e, edge.a, edge.b});
-    incoming[edge.a].push_back(static_cast<int>(slots.size()));
-    slots.push_back({e, edge.b, edge.a});
+    w.slot_edge[2 * e] = w.slot_edge[2 * e + 1] = e;
+    w.slot_from[2 * e] = w.slot_to[2 * e + 1] = edge.a;
+    w.slot_to[2 * e] = w.slot_from[2 * e + 1] = edge.b;
+    ++w.incoming_at[edge.b + 1];
+    ++w.incoming_at[edge.a + 1];
   }
-  const int num_slots = static_cast<int>(slots.size());
+  for (int i = 0; i < n; ++i) w.incoming_at[i + 1] += w.incoming_at[i];
+  w.incoming.resize(num_slots);
+  {
+    std::vector<int> fill(w.incoming_at.begin(), w.incoming_at.end() - 1);
+    for (int s = 0; s < num_slots; ++s) w.incoming[fill[w.slot_to[s]]++] = s;
+  }
   // Flat buffers, slot after slot: each message (log space, and as probabilities for the
   // convergence test) at msg_at[s], sized by the receiving node's states; each message's input
   // (the sending node's unary and other incoming messages) at pre_at[s], sized by the sender's.
   // A range of slots is then one contiguous stretch of each, and its exponentials and logarithms
   // are one vectorised call (cv::exp, cv::log) instead of one libm call per entry.
-  std::vector<size_t> msg_at(num_slots + 1, 0), pre_at(num_slots + 1, 0);
+  w.msg_at.assign(num_slots + 1, 0);
+  w.pre_at.assign(num_slots + 1, 0);
   for (int s = 0; s < num_slots; ++s) {
-    msg_at[s + 1] = msg_at[s] + mrf.num_states[slots[s].to];
-    pre_at[s + 1] = pre_at[s] + mrf.num_states[slots[s].from];
+    w.msg_at[s + 1] = w.msg_at[s] + mrf.num_states[w.slot_to[s]];
+    w.pre_at[s + 1] = w.pre_at[s] + mrf.num_states[w.slot_from[s]];
   }
+  const std::vector<size_t>& msg_at = w.msg_at;
+  const std::vector<size_t>& pre_at = w.pre_at;
+  std::vector<double>& message = w.message;
+  std::vector<double>& message_p = w.message_p;
+  std::vector<double>& next = w.next;
+  std::vector<double>& next_p = w.next_p;
+  std::vector<double>& pre = w.pre;
   // Messages start uniform.
-  std::vector<double> message(msg_at[num_slots]), message_p(msg_at[num_slots]);
+  message.resize(msg_at[num_slots]);
+  message_p.resize(msg_at[num_slots]);
   for (int s = 0; s < num_slots; ++s) {
-    const int states = mrf.num_states[slots[s].to];
+    const int states = mrf.num_states[w.slot_to[s]];
     std::fill(message.begin() + msg_at[s], message.begin() + msg_at[s + 1], -std::log(double(states)));
     std::fill(message_p.begin() + msg_at[s], message_p.begin() + msg_at[s + 1], 1.0 / states);
   }
-  std::vector<double> next(message.size()), next_p(message.size()), pre(pre_at[num_slots]);
+  next.resize(message.size());
+  next_p.resize(message.size());
+  pre.resize(pre_at[num_slots]);
   // Pairwise potentials as probabilities, each scaled by its maximum (messages are normalised,
   // so the scale drops out): a message is then one matrix-vector product, not a log-sum-exp
-  // per entry. Also transposed ([x_b * n_a + x_a]), so that a message either way is the sum of
-  // the input's entries times rows, in the input's order (the same terms, added in the same
-  // order, as the dot products along the untransposed rows were).
-  std::vector<std::vector<double>> potential(mrf.edges.size()), potential_t(mrf.edges.size());
-  cv::parallel_for_(cv::Range(0, static_cast<int>(mrf.edges.size())), [&](const cv::Range& r) {
+  // per entry. One flat buffer, edge after edge.
+  w.potential_at.assign(num_edges + 1, 0);
+  for (int e = 0; e < num_edges; ++e) w.potential_at[e + 1] = w.potential_at[e] + mrf.edges[e].log_potential.size();
+  w.potential.resize(w.potential_at[num_edges]);
+  cv::parallel_for_(cv::Range(0, num_edges), [&](const cv::Range& r) {
     for (int e = r.start; e < r.end; ++e) {
       const auto& lp = mrf.edges[e].log_potential;
+      double* potential = w.potential.data() + w.potential_at[e];
       const double top = *std::max_element(lp.begin(), lp.end());
-      potential[e].resize(lp.size());
       if (!std::isfinite(top)) {
-        std::fill(potential[e].begin(), potential[e].end(), 1.0);
+        std::fill(potential, potential + lp.size(), 1.0);
       } else {
-        for (size_t k = 0; k < lp.size(); ++k) potential[e][k] = lp[k] - top;
-        cv::Mat values(1, static_cast<int>(lp.size()), CV_64F, potential[e].data());
+        for (size_t k = 0; k < lp.size(); ++k) potential[k] = lp[k] - top;
+        cv::Mat values(1, static_cast<int>(lp.size()), CV_64F, potential);
         cv::exp(values, values);
-      }
-      const int na = mrf.num_states[mrf.edges[e].a], nb = mrf.num_states[mrf.edges[e].b];
-      potential_t[e].resize(lp.size());
-      for (int xa = 0; xa < na; ++xa) {
-        for (int xb = 0; xb < nb; ++xb) potential_t[e][size_t(xb) * na + xa] = potential[e][size_t(xa) * nb + xb];
       }
     }
   });
@@ -193,19 +215,23 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
 
   BeliefPropagationResult result;
   const double keep = options.damping;
-  std::vector<double> change(num_slots), top(num_slots);
+  w.change.resize(num_slots);
+  w.top.resize(num_slots);
+  std::vector<double>& change = w.change;
+  std::vector<double>& top = w.top;
   for (int it = 0; it < options.max_iterations; ++it) {
     ++result.iterations;
     // The inputs: log psi_i + the messages into i except from j, less their maximum (all 0
     // when every state is impossible, so that the message is uniform rather than NaN).
     each_slot([&](int s) {
-      const Directed& d = slots[s];
-      const int si = mrf.num_states[d.from];
+      const int from = w.slot_from[s];
+      const int si = mrf.num_states[from];
+      const int back = s ^ 1;  // The message along the same edge the other way.
       double* h = pre.data() + pre_at[s];
-      std::copy(mrf.log_unary[d.from].begin(), mrf.log_unary[d.from].end(), h);
-      for (int in : incoming[d.from]) {
-        if (slots[in].from == d.to && slots[in].edge == d.edge) continue;
-        Add(message.data() + msg_at[in], si, h);
+      std::copy(mrf.log_unary[from].begin(), mrf.log_unary[from].end(), h);
+      for (int k = w.incoming_at[from]; k < w.incoming_at[from + 1]; ++k) {
+        const int in = w.incoming[k];
+        if (in != back) Add(message.data() + msg_at[in], si, h);
       }
       const double m = *std::max_element(h, h + si);
       for (int x = 0; x < si; ++x) h[x] = std::isfinite(m) ? h[x] - m : 0.0;
@@ -213,15 +239,17 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
     in_blocks(pre, true);
     // Each message: the potential times the input, normalised in the probability domain.
     each_slot([&](int s) {
-      const Directed& d = slots[s];
-      const auto& edge = mrf.edges[d.edge];
-      const int si = mrf.num_states[d.from];
-      const int sj = mrf.num_states[d.to];
+      const int e = w.slot_edge[s];
+      const int si = mrf.num_states[w.slot_from[s]];
+      const int sj = mrf.num_states[w.slot_to[s]];
       const double* h = pre.data() + pre_at[s];
-      // Rows indexed by the sender's state: the potential as it is from a, transposed from b.
-      const std::vector<double>& p = edge.a == d.from ? potential[d.edge] : potential_t[d.edge];
+      const double* p = w.potential.data() + w.potential_at[e];
       double* out_p = next_p.data() + msg_at[s];
-      PotentialTimesInput(p.data(), h, si, sj, out_p);
+      if ((s & 1) == 0) {
+        RowsTimesInput(p, h, si, sj, out_p);  // From a: rows indexed by the sender's state.
+      } else {
+        RowDotsWithInputBody(p, h, si, sj, out_p);  // From b: rows indexed by the receiver's.
+      }
       double total = 0.0;
       for (int xj = 0; xj < sj; ++xj) total += out_p[xj];
       if (!(total > 0.0 && std::isfinite(total))) {
@@ -236,7 +264,7 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
     each_slot([&](int s) {
       double* out = next.data() + msg_at[s];
       double* e = next_p.data() + msg_at[s];
-      const int sj = mrf.num_states[slots[s].to];
+      const int sj = mrf.num_states[w.slot_to[s]];
       for (int xj = 0; xj < sj; ++xj) {
         if (!(e[xj] > 0.0)) out[xj] = -kInf;
       }
@@ -254,7 +282,7 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
       each_slot([&](int s) {
         double* out = next.data() + msg_at[s];
         double* e = next_p.data() + msg_at[s];
-        const int sj = mrf.num_states[slots[s].to];
+        const int sj = mrf.num_states[w.slot_to[s]];
         const double m = top[s];
         if (!std::isfinite(m)) {  // Every state impossible: uniform.
           for (int xj = 0; xj < sj; ++xj) {
@@ -290,8 +318,9 @@ BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
   result.belief.resize(n);
   for (int i = 0; i < n; ++i) {
     std::vector<double> b = mrf.log_unary[i];
-    for (int in : incoming[i]) {
-      for (size_t x = 0; x < b.size(); ++x) b[x] += message[msg_at[in] + x];
+    for (int k = w.incoming_at[i]; k < w.incoming_at[i + 1]; ++k) {
+      const size_t at = msg_at[w.incoming[k]];
+      for (size_t x = 0; x < b.size(); ++x) b[x] += message[at + x];
     }
     NormaliseLog(&b);
     for (double& v : b) v = std::exp(v);

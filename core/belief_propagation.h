@@ -46,8 +46,21 @@ struct BeliefPropagationResult {
   bool converged = false;
 };
 
-// Runs BP; the MRF and options must be valid (checked).
+// Scratch memory for RunBeliefPropagation, kept by a caller that runs it every frame: a
+// lattice's messages and potentials take megabytes, and allocating them afresh each call cost
+// more than the message passing itself (the allocator hands freed memory back to the system,
+// and touching it again faults every page in). Its contents between calls mean nothing.
+struct BeliefPropagationWorkspace {
+  std::vector<int> slot_edge, slot_from, slot_to;  // Directed message slots.
+  std::vector<int> incoming_at, incoming;          // Per node, the slots into it (CSR).
+  std::vector<size_t> msg_at, pre_at, potential_at;
+  std::vector<double> message, message_p, next, next_p, pre, potential, change, top;
+};
+
+// Runs BP; the MRF and options must be valid (checked). `workspace` may be null (one is made
+// for the call); the result does not depend on what it held before.
 BeliefPropagationResult RunBeliefPropagation(const PairwiseMrf& mrf,
-                                             const BeliefPropagationOptions& options);
+                                             const BeliefPropagationOptions& options,
+                                             BeliefPropagationWorkspace* workspace = nullptr);
 
 }  // namespace nrt

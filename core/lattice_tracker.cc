@@ -388,6 +388,10 @@ struct LatticeTracker::State {
   std::vector<cv::Mat> previous_levels;  // The previous frame's pyramid, for the global motion.
   // The textons last reported mirrored (TrackerOptions::find_mirrored).
   std::map<CellKey, Quad> mirrored_quads;
+  // Belief propagation's graph and scratch memory, kept from frame to frame so that their
+  // megabytes are not allocated afresh for every frame.
+  PairwiseMrf mrf;
+  BeliefPropagationWorkspace bp_workspace;
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -699,7 +703,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
     const double level_scale = 1.0 / (1 << score_level);
     const std::vector<TemplateSample> score_samples =
         TemplateSamples(current_bank.level[score_level][0].size());
-    PairwiseMrf mrf;
+    PairwiseMrf& mrf = s.mrf;
     mrf.num_states.assign(n, o.particles.num_particles);
     mrf.log_unary.resize(n);
     std::vector<std::vector<cv::Point2d>> particle_centre(n);
@@ -756,7 +760,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
       }
     });
     if (n > 0) {
-      const BeliefPropagationResult bp = RunBeliefPropagation(mrf, o.bp);
+      const BeliefPropagationResult bp = RunBeliefPropagation(mrf, o.bp, &s.bp_workspace);
       frame_stats.bp_iterations = bp.iterations;
       for (int k = 0; k < n; ++k) {
         TextonTrack& t = s.textons[k];

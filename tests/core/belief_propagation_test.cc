@@ -139,4 +139,42 @@ TEST(BeliefPropagation, BeliefsDoNotDependOnTheNumberOfThreads) {
 }
 
 }  // namespace
+TEST(BeliefPropagation, AReusedWorkspaceGivesTheSameBeliefs) {
+  // The tracker keeps one workspace from frame to frame, across MRFs of other sizes: what a
+  // larger graph left in it must not leak into a smaller one's result, nor the other way.
+  const PairwiseMrf small = RandomTreeMrf(4);
+  PairwiseMrf large = RandomTreeMrf(5);
+  for (int copy = 1; copy < 3; ++copy) {  // Two more trees beside the first, joined to it.
+    const PairwiseMrf extra = RandomTreeMrf(5 + copy);
+    const int offset = static_cast<int>(large.num_states.size());
+    for (size_t i = 0; i < extra.num_states.size(); ++i) {
+      large.num_states.push_back(extra.num_states[i]);
+      large.log_unary.push_back(extra.log_unary[i]);
+    }
+    for (PairwiseMrf::Edge e : extra.edges) {
+      e.a += offset;
+      e.b += offset;
+      large.edges.push_back(e);
+    }
+  }
+  const BeliefPropagationResult small_fresh = RunBeliefPropagation(small, BeliefPropagationOptions());
+  const BeliefPropagationResult large_fresh = RunBeliefPropagation(large, BeliefPropagationOptions());
+  BeliefPropagationWorkspace workspace;
+  const BeliefPropagationResult large_after = RunBeliefPropagation(large, BeliefPropagationOptions(), &workspace);
+  const BeliefPropagationResult small_after = RunBeliefPropagation(small, BeliefPropagationOptions(), &workspace);
+  const BeliefPropagationResult large_again = RunBeliefPropagation(large, BeliefPropagationOptions(), &workspace);
+  for (const auto& [fresh, reused] : {std::pair{&small_fresh, &small_after}, {&large_fresh, &large_after},
+                                      {&large_fresh, &large_again}}) {
+    ASSERT_EQ(fresh->iterations, reused->iterations);
+    ASSERT_EQ(fresh->belief.size(), reused->belief.size());
+    for (size_t k = 0; k < fresh->belief.size(); ++k) {
+      ASSERT_EQ(fresh->belief[k].size(), reused->belief[k].size());
+      EXPECT_EQ(std::memcmp(fresh->belief[k].data(), reused->belief[k].data(),
+                            fresh->belief[k].size() * sizeof(double)),
+                0)
+          << k;
+    }
+  }
+}
+
 }  // namespace nrt
