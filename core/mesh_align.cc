@@ -25,22 +25,18 @@ constexpr double kOutsidePenalty = 0.05;
 // min_rms_step_px) below which a rejected step ends the level.
 constexpr double kRejectedStepFactor = 3.0;
 
-// Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position, from the
-// gain and bias rows of its normal equations at g = 1, b = 0 without robust weights:
-// H(8,8) = sum t^2, H(9,8) = sum t, H(9,9) = n, gradient(8) = sum t (t - i), gradient(9) =
-// sum (t - i), over the samples inside the image.
+// Least-squares gain and bias of I(W) ~ g T + b for one cell at its current position.
 void FitGainBias(const cv::Mat& packed,
                  const SampleWeights& weights,
                  const CellSamples& cell,
                  const std::array<cv::Point2d, 4>& quad,
                  double* gain,
                  double* bias) {
-  CellSystem s;
-  AccumulateNormals(packed, weights, cell, CellEvaluation{.quad = quad}, &s);
+  const GainBiasSums s = AccumulateGainBiasSums(packed, weights, cell, quad);
   const int n = s.valid;
   if (n < 3) return;
-  const double st = s.hessian(9, 8), stt = s.hessian(8, 8);
-  const double sti = stt - s.gradient[8], si = st - s.gradient[9];
+  const double st = s.sum_t, stt = s.sum_tt;
+  const double sti = stt - s.sum_tr, si = st - s.sum_r;
   const double var_t = stt / n - (st / n) * (st / n);
   if (var_t < 1e-8) return;
   const double cov = sti / n - (st / n) * (si / n);

@@ -399,6 +399,93 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
   Finish(cost, sum_sq, valid, weights.count, at, out);
 }
 
+// AccumulateNormalsAvx2's arithmetic for the value channel and the gain and bias rows only
+// (at gain 1, bias 0, no robust weights), operation for operation, so the same sums.
+__attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat& packed,
+                                                                  const SampleWeights& weights,
+                                                                  const CellSamples& cell,
+                                                                  const std::array<cv::Point2d, 4>& quad) {
+  const CellConstants k(packed, CellEvaluation{.quad = quad});
+  __m256 qx[4], qy[4];
+  for (int c = 0; c < 4; ++c) {
+    qx[c] = _mm256_set1_ps(k.qx[c]);
+    qy[c] = _mm256_set1_ps(k.qy[c]);
+  }
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 max_x = _mm256_set1_ps(k.max_x);
+  const __m256 max_y = _mm256_set1_ps(k.max_y);
+  const __m256i step_v = _mm256_set1_epi32(k.step);
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i count_v = _mm256_set1_epi32(weights.count);
+  GainBiasSums out;
+  for (int first = 0; first < weights.count; first += kChunk) {
+    const int end = std::min(weights.padded, first + kChunk);
+    // The entries' lane sums as FlushChunkAvx2 forms them: J_8 . J_9 (sum t), J_8 . J_8,
+    // J_8 . r and J_9 . r, each one accumulator over the chunk's groups.
+    __m256 acc_t = zero, acc_tt = zero, acc_tr = zero, acc_r = zero;
+    for (int i = first; i < end; i += kGroup) {
+      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]),
+                           _mm256_loadu_ps(&weights.w[1][i]),
+                           _mm256_loadu_ps(&weights.w[2][i]),
+                           _mm256_loadu_ps(&weights.w[3][i])};
+      __m256 x = _mm256_fmadd_ps(
+          w[0],
+          qx[0],
+          _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
+      __m256 y = _mm256_fmadd_ps(
+          w[0],
+          qy[0],
+          _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
+      if (cell.offset_x) {
+        x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
+        y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
+      }
+      __m256 ok =
+          _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
+      ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, max_x, _CMP_LT_OQ));
+      ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, max_y, _CMP_LT_OQ));
+      const __m256i in_range =
+          _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
+      ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
+      out.valid += __builtin_popcount(_mm256_movemask_ps(ok));
+      x = _mm256_and_ps(x, ok);
+      y = _mm256_and_ps(y, ok);
+      const __m256i xi = _mm256_cvttps_epi32(x);
+      const __m256i yi = _mm256_cvttps_epi32(y);
+      const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
+      const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
+      const __m256i index =
+          _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
+      // The value channel of the 2x2 neighbourhood: rows blended by fy, then texels by fx.
+      const __m256 v00 = _mm256_i32gather_ps(k.data, index, 4);
+      const __m256 v01 = _mm256_i32gather_ps(k.data + 4, index, 4);
+      const __m256 v10 = _mm256_i32gather_ps(k.data + k.step, index, 4);
+      const __m256 v11 = _mm256_i32gather_ps(k.data + k.step + 4, index, 4);
+      const __m256 left = _mm256_fmadd_ps(fy, _mm256_sub_ps(v10, v00), v00);
+      const __m256 right = _mm256_fmadd_ps(fy, _mm256_sub_ps(v11, v01), v01);
+      const __m256 value = _mm256_fmadd_ps(fx, _mm256_sub_ps(right, left), left);
+      const __m256 t = _mm256_loadu_ps(cell.templ + i);
+      const __m256 r = _mm256_and_ps(_mm256_sub_ps(_mm256_fmadd_ps(one, t, zero), value), ok);
+      const __m256 root = _mm256_and_ps(one, ok);
+      const __m256 jt = _mm256_mul_ps(root, t);
+      const __m256 jr = _mm256_mul_ps(root, r);
+      acc_t = _mm256_fmadd_ps(jt, root, acc_t);
+      acc_tt = _mm256_fmadd_ps(jt, jt, acc_tt);
+      acc_tr = _mm256_fmadd_ps(jt, jr, acc_tr);
+      acc_r = _mm256_fmadd_ps(root, jr, acc_r);
+    }
+    const __m256 lanes[kGroup] = {acc_t, acc_tt, acc_tr, acc_r, zero, zero, zero, zero};
+    alignas(32) float sums[kGroup];
+    _mm256_store_ps(sums, SumEach(lanes));
+    out.sum_t += static_cast<double>(sums[0]);
+    out.sum_tt += static_cast<double>(sums[1]);
+    out.sum_tr += static_cast<double>(sums[2]);
+    out.sum_r += static_cast<double>(sums[3]);
+  }
+  return out;
+}
+
 bool CpuHasAvx2() {
   static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return has;
@@ -420,6 +507,26 @@ void AccumulateNormals(const cv::Mat& packed,
   }
 #endif
   AccumulateNormalsScalar(packed, weights, cell, at, out);
+}
+
+GainBiasSums AccumulateGainBiasSums(const cv::Mat& packed,
+                                    const SampleWeights& weights,
+                                    const CellSamples& cell,
+                                    const std::array<cv::Point2d, 4>& quad) {
+#ifdef NRT_HAVE_AVX2_KERNEL
+  if (CpuHasAvx2() && packed.rows >= 2 && packed.cols >= 2 && packed.isContinuous()) {
+    return GainBiasSumsAvx2(packed, weights, cell, quad);
+  }
+#endif
+  CellSystem s;
+  AccumulateNormalsScalar(packed, weights, cell, CellEvaluation{.quad = quad}, &s);
+  GainBiasSums out;
+  out.valid = s.valid;
+  out.sum_t = s.hessian(9, 8);
+  out.sum_tt = s.hessian(8, 8);
+  out.sum_tr = s.gradient[8];
+  out.sum_r = s.gradient[9];
+  return out;
 }
 
 }  // namespace nrt

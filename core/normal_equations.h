@@ -83,4 +83,17 @@ void AccumulateNormalsScalar(const cv::Mat& packed,
                              const CellEvaluation& at,
                              CellSystem* out);
 
+// The sums a least-squares fit of gain and bias takes, at g = 1, b = 0 without robust weights,
+// over the samples inside the image: what AccumulateNormals's gain and bias rows hold then
+// (sum_t = H(9,8), sum_tt = H(8,8), sum_tr = gradient(8), sum_r = gradient(9), r = t - i),
+// bit for bit, at a fraction of its cost: no gradients and no vertex rows.
+struct GainBiasSums {
+  int valid = 0;
+  double sum_t = 0.0, sum_tt = 0.0, sum_tr = 0.0, sum_r = 0.0;
+};
+GainBiasSums AccumulateGainBiasSums(const cv::Mat& packed,
+                                    const SampleWeights& weights,
+                                    const CellSamples& cell,
+                                    const std::array<cv::Point2d, 4>& quad);
+
 }  // namespace nrt

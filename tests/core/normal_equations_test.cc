@@ -89,6 +89,42 @@ TEST(NormalEquations, DispatchedKernelMatchesThePortableOne) {
   }
 }
 
+TEST(NormalEquations, GainBiasSumsAreTheNormalEquationsGainAndBiasRows) {
+  // Alignment fits each cell's gain and bias from these sums before a level's first step; they
+  // must be exactly the rows a full evaluation at g = 1, b = 0 gives (the fit was taken from
+  // those before), inside the image, over its edge and wholly outside it.
+  const Inputs in = MakeInputs();
+  const CellSamples cell{in.templ.data(), in.offset_x.data(), in.offset_y.data()};
+  const CellSamples plain{in.templ.data(), nullptr, nullptr};
+  const std::array<cv::Point2d, 4> inside = {cv::Point2d(40.3, 30.7),
+                                             cv::Point2d(62.9, 33.1),
+                                             cv::Point2d(38.2, 49.6),
+                                             cv::Point2d(61.4, 52.8)};
+  const std::array<cv::Point2d, 4> edge = {cv::Point2d(-8.6, 100.2),
+                                           cv::Point2d(13.1, 101.5),
+                                           cv::Point2d(-9.4, 118.9),
+                                           cv::Point2d(12.7, 125.3)};
+  const std::array<cv::Point2d, 4> far = {
+      cv::Point2d(500, 500), cv::Point2d(520, 500), cv::Point2d(500, 516), cv::Point2d(520, 516)};
+  for (const auto& quad : {inside, edge, far}) {
+    for (const CellSamples& c : {cell, plain}) {
+      CellSystem full;
+      AccumulateNormals(in.pyramid.packed[0], in.weights, c, CellEvaluation{.quad = quad}, &full);
+      const GainBiasSums sums = AccumulateGainBiasSums(in.pyramid.packed[0], in.weights, c, quad);
+      EXPECT_EQ(sums.valid, full.valid);
+      EXPECT_EQ(sums.sum_t, full.hessian(9, 8));
+      EXPECT_EQ(sums.sum_tt, full.hessian(8, 8));
+      EXPECT_EQ(sums.sum_tr, full.gradient[8]);
+      EXPECT_EQ(sums.sum_r, full.gradient[9]);
+    }
+  }
+  // The sums are of real samples: inside the image every sample counts, and sum_r is
+  // sum t - sum i, nonzero for random template values.
+  const GainBiasSums sums = AccumulateGainBiasSums(in.pyramid.packed[0], in.weights, plain, inside);
+  EXPECT_EQ(sums.valid, in.weights.count);
+  EXPECT_GT(sums.sum_tt, 0.0);
+}
+
 TEST(NormalEquations, SamplesOutsideTheImageCostThePenaltyAndNothingElse) {
   const Inputs in = MakeInputs();
   const CellSamples cell{in.templ.data(), nullptr, nullptr};
