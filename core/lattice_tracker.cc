@@ -392,6 +392,8 @@ struct LatticeTracker::State {
   // megabytes are not allocated afresh for every frame.
   PairwiseMrf mrf;
   BeliefPropagationWorkspace bp_workspace;
+  // The normal equations' analysis, shared by the frame's three alignment passes (one lattice).
+  MeshAlignWorkspace align_workspace;
 
   Lattice CurrentLattice() const {
     Lattice lattice;
@@ -672,7 +674,7 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
   Lattice coarse = predicted;
   if (n > 0 && predicted.NumVisible() > 0 && !by_points) {
     TextonMesh mesh = TextonMesh::FromLattice(predicted, o.coupling);
-    AlignMesh(pyramid, current_bank, global, &mesh);
+    AlignMesh(pyramid, current_bank, global, &mesh, &s.align_workspace);
     mesh.WriteQuads(&coarse);
     if (o.coupling == Coupling::kLoose) {
       // This pass is for the motion. A loose texton alone at a coarse level is a few pixels
@@ -811,11 +813,11 @@ StatusOr<Lattice> LatticeTracker::Track(const cv::Mat& gray_in, TrackFrameStats*
           for (int k = 0; k < n; ++k) mesh.reference_shape.push_back(s.textons[k].first_quad);
         }
       }
-      AlignMesh(pyramid, current_bank, align, &mesh);
+      AlignMesh(pyramid, current_bank, align, &mesh, &s.align_workspace);
       Lattice tracked = refined;
       mesh.WriteQuads(&tracked);
       final_alignment = AlignMesh(pyramid, TemplateBank::Build(first_templates, o.drift_align.num_levels),
-                                  drift_align, &mesh);
+                                  drift_align, &mesh, &s.align_workspace);
       mesh.WriteQuads(&refined);
       for (int k = 0; k < n; ++k) {
         for (int c = 0; c < 4; ++c) {

@@ -102,12 +102,14 @@ TemplateBank TemplateBank::Build(const std::vector<cv::Mat>& templates, int num_
 
 namespace {
 
-// The sparse normal equations' pattern (lower triangle, compressed columns): every diagonal
-// entry and every cell's block, zero or not, so that it is analysed once per alignment.
+// The sparse normal equations' pattern: every diagonal entry and every cell's block, zero or
+// not, so that it is analysed once. Stored permuted by a fill-reducing (AMD) ordering, upper
+// triangle, so that the factorisation reads it as it is, with no permuted copy per step.
 struct NormalPattern {
-  Eigen::SparseMatrix<double> matrix;  // Values are scratch.
+  Eigen::SparseMatrix<double> matrix;  // P A P^T, upper triangle; values are scratch.
   std::vector<int> diagonal_slot;      // Value index of (u, u).
   std::vector<int> cell_slot;  // Value index of cell c's (a, b), a >= b: c * 100 + 10 a + b.
+  std::vector<int> position;   // Unknown u's row in the permuted system.
   int params = kCellParams;    // Cell parameters in the system (8 without gain, bias).
 };
 
@@ -134,12 +136,33 @@ NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool 
       }
     }
   }
+  // The ordering Eigen's SimplicialLDLT takes by default, of the full symmetric pattern.
+  Eigen::SparseMatrix<double> lower(num_unknowns, num_unknowns);
+  lower.setFromTriplets(triplets.begin(), triplets.end());
+  Eigen::SparseMatrix<double> symmetric;
+  symmetric = lower.selfadjointView<Eigen::Lower>();
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> inverse;
+  Eigen::AMDOrdering<int>()(symmetric, inverse);
+  p.position.resize(num_unknowns);
+  if (inverse.size() == num_unknowns) {
+    const Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> forward = inverse.inverse();
+    for (int u = 0; u < num_unknowns; ++u) p.position[u] = forward.indices()[u];
+  } else {
+    for (int u = 0; u < num_unknowns; ++u) p.position[u] = u;
+  }
+  for (Eigen::Triplet<double>& t : triplets) {
+    const int r = p.position[t.row()], c = p.position[t.col()];
+    t = Eigen::Triplet<double>(std::min(r, c), std::max(r, c), 0.0);
+  }
   p.matrix.resize(num_unknowns, num_unknowns);
   p.matrix.setFromTriplets(triplets.begin(), triplets.end());
   p.matrix.makeCompressed();
   const int* outer = p.matrix.outerIndexPtr();
   const int* inner = p.matrix.innerIndexPtr();
-  auto slot = [&](int row, int col) {
+  // The value index of unknowns (a, b)'s entry, either way round.
+  auto slot = [&](int a, int b) {
+    const int row = std::min(p.position[a], p.position[b]);
+    const int col = std::max(p.position[a], p.position[b]);
     const int* begin = inner + outer[col];
     const int* end = inner + outer[col + 1];
     const int* it = std::lower_bound(begin, end, row);
@@ -152,15 +175,61 @@ NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool 
   for (int c = 0; c < num_cells; ++c) {
     const auto& index = cell_index[c];
     for (int a = 0; a < p.params; ++a) {
-      for (int b = 0; b <= a; ++b) {
-        // The cell's (a, b) and (b, a) are one lower-triangle entry of the global matrix.
-        const int row = std::max(index[a], index[b]);
-        const int col = std::min(index[a], index[b]);
-        p.cell_slot[static_cast<size_t>(c) * 100 + 10 * a + b] = slot(row, col);
-      }
+      // The cell's (a, b) and (b, a) are one entry of the global matrix.
+      for (int b = 0; b <= a; ++b) p.cell_slot[static_cast<size_t>(c) * 100 + 10 * a + b] = slot(index[a], index[b]);
     }
   }
   return p;
+}
+
+// The mesh topology a NormalPattern is made for.
+struct MeshTopology {
+  int num_vertices = -1;
+  int params = 0;
+  std::vector<std::array<int, 4>> corners;
+
+  static MeshTopology Of(const TextonMesh& mesh, int params) {
+    MeshTopology t;
+    t.num_vertices = static_cast<int>(mesh.vertices.size());
+    t.params = params;
+    t.corners.reserve(mesh.cells.size());
+    for (const TextonMesh::Cell& cell : mesh.cells) t.corners.push_back(cell.corner);
+    return t;
+  }
+  bool operator==(const MeshTopology& o) const {
+    return num_vertices == o.num_vertices && params == o.params && corners == o.corners;
+  }
+};
+
+using NormalSolver = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::NaturalOrdering<int>>;
+
+}  // namespace
+
+struct MeshAlignWorkspace::Analysis {
+  MeshTopology topology;
+  NormalPattern pattern;
+  NormalSolver solver;  // Its pattern analysed.
+};
+
+MeshAlignWorkspace::MeshAlignWorkspace() = default;
+MeshAlignWorkspace::~MeshAlignWorkspace() = default;
+MeshAlignWorkspace::MeshAlignWorkspace(MeshAlignWorkspace&&) noexcept = default;
+MeshAlignWorkspace& MeshAlignWorkspace::operator=(MeshAlignWorkspace&&) noexcept = default;
+
+namespace {
+
+// The workspace's analysis for `mesh`, made afresh when it is for another topology.
+MeshAlignWorkspace::Analysis& AnalysisFor(const TextonMesh& mesh, int num_unknowns, bool gain_bias,
+                                          MeshAlignWorkspace* workspace) {
+  MeshTopology topology = MeshTopology::Of(mesh, gain_bias ? kCellParams : 8);
+  if (!workspace->analysis || !(workspace->analysis->topology == topology)) {
+    auto analysis = std::make_unique<MeshAlignWorkspace::Analysis>();
+    analysis->topology = std::move(topology);
+    analysis->pattern = BuildNormalPattern(mesh, num_unknowns, gain_bias);
+    analysis->solver.analyzePattern(analysis->pattern.matrix);
+    workspace->analysis = std::move(analysis);
+  }
+  return *workspace->analysis;
 }
 
 }  // namespace
@@ -168,7 +237,8 @@ NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool 
 MeshAlignResult AlignMesh(const GrayPyramid& image,
                           const TemplateBank& bank,
                           const MeshAlignOptions& options,
-                          TextonMesh* mesh) {
+                          TextonMesh* mesh,
+                          MeshAlignWorkspace* workspace) {
   NRT_CHECK(options.Validate().ok());
   const int num_cells = static_cast<int>(mesh->cells.size());
   const int num_vertices = static_cast<int>(mesh->vertices.size());
@@ -190,12 +260,15 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   std::vector<CellSystem> trial(num_cells);
   bool converged_finest = false;
 
-  NormalPattern pattern = BuildNormalPattern(*mesh, num_unknowns, options.estimate_gain_bias);
+  MeshAlignWorkspace own;
+  MeshAlignWorkspace::Analysis& analysis =
+      AnalysisFor(*mesh, num_unknowns, options.estimate_gain_bias, workspace != nullptr ? workspace : &own);
+  NormalPattern& pattern = analysis.pattern;
+  NormalSolver& solver = analysis.solver;
   const int nnz = static_cast<int>(pattern.matrix.nonZeros());
   std::vector<double> hessian(nnz);
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
-  solver.analyzePattern(pattern.matrix);
   Eigen::VectorXd gradient(num_unknowns);
+  Eigen::VectorXd permuted(num_unknowns);
   Eigen::VectorXd diag(num_unknowns);
 
   // Vertices whose steps decide convergence (MeshAlignOptions::convergence_min_weight); all of
@@ -465,7 +538,10 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           if (damping > 1e8) break;
           continue;
         }
-        const Eigen::VectorXd delta = solver.solve(-gradient);
+        for (int u = 0; u < num_unknowns; ++u) permuted[pattern.position[u]] = -gradient[u];
+        const Eigen::VectorXd solved = solver.solve(permuted);
+        Eigen::VectorXd delta(num_unknowns);
+        for (int u = 0; u < num_unknowns; ++u) delta[u] = solved[pattern.position[u]];
         double max_step = 0.0, sum_sq_step = 0.0;
         int judged_count = 0;
         for (int v = 0; v < num_vertices; ++v) {

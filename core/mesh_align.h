@@ -13,6 +13,7 @@
 // per-sample work is in normal_equations.h.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -127,11 +128,28 @@ struct TemplateBank {
   static TemplateBank Build(const std::vector<cv::Mat>& templates, int num_levels);
 };
 
+// The normal equations' sparsity pattern and its symbolic analysis (fill-reducing ordering,
+// elimination tree), kept by a caller that aligns meshes of one topology again and again (the
+// tracker: three passes a frame over the same lattice). AlignMesh reuses them while the mesh's
+// cells and vertex count are those they were made for, and remakes them otherwise; the result
+// does not depend on what the workspace held.
+class MeshAlignWorkspace {
+ public:
+  MeshAlignWorkspace();
+  ~MeshAlignWorkspace();
+  MeshAlignWorkspace(MeshAlignWorkspace&&) noexcept;
+  MeshAlignWorkspace& operator=(MeshAlignWorkspace&&) noexcept;
+
+  struct Analysis;
+  std::unique_ptr<Analysis> analysis;
+};
+
 // Refines mesh->vertices in place. Cells with weight 0 contribute nothing (their vertices are
-// held by the anchor and their neighbours).
+// held by the anchor and their neighbours). `workspace` may be null.
 MeshAlignResult AlignMesh(const GrayPyramid& image,
                           const TemplateBank& templates,
                           const MeshAlignOptions& options,
-                          TextonMesh* mesh);
+                          TextonMesh* mesh,
+                          MeshAlignWorkspace* workspace = nullptr);
 
 }  // namespace nrt
