@@ -360,6 +360,40 @@ TEST(MeshAlign, TightSolveRecoversSmoothPiecewiseAffineDeformation) {
   EXPECT_LT(std::sqrt(sum_sq / truth_by_vertex.size()), kAffineTolPx);
 }
 
+TEST(MeshAlign, AReusedWorkspaceGivesTheSameResultAsNone) {
+  // The tracker keeps one workspace for its passes; a mesh of another topology in between (a
+  // lattice that grew or lost textons) must not leave its analysis behind.
+  const BentMeshCase c = MakeBentMesh();
+  const GrayPyramid pyramid = BuildGrayPyramid(c.frame, 3);
+  const TemplateBank bank = TemplateBank::Build(c.templates, 3);
+  TextonMesh alone = c.mesh;
+  AlignMesh(pyramid, bank, MeshAlignOptions(), &alone);
+  // A smaller mesh: the first cell only, loose.
+  Lattice one;
+  Texton t;
+  for (int k = 0; k < 4; ++k) t.quad[k] = c.mesh.vertices[c.mesh.cells[0].corner[k]];
+  one.textons.push_back(t);
+  TextonMesh small = TextonMesh::FromLattice(one, Coupling::kLoose);
+  TextonMesh small_alone = small;
+  const TemplateBank small_bank = TemplateBank::Build({c.templates[0]}, 3);
+  AlignMesh(pyramid, small_bank, MeshAlignOptions(), &small_alone);
+
+  MeshAlignWorkspace workspace;
+  for (int round = 0; round < 2; ++round) {
+    TextonMesh shared = c.mesh;
+    AlignMesh(pyramid, bank, MeshAlignOptions(), &shared, &workspace);
+    ASSERT_EQ(shared.vertices.size(), alone.vertices.size());
+    for (size_t v = 0; v < alone.vertices.size(); ++v) {
+      EXPECT_EQ(shared.vertices[v], alone.vertices[v]) << "round " << round << " vertex " << v;
+    }
+    TextonMesh small_shared = small;
+    AlignMesh(pyramid, small_bank, MeshAlignOptions(), &small_shared, &workspace);
+    for (size_t v = 0; v < small_alone.vertices.size(); ++v) {
+      EXPECT_EQ(small_shared.vertices[v], small_alone.vertices[v]) << "round " << round << " vertex " << v;
+    }
+  }
+}
+
 // The RMS-step criterion ends a level at the first accepted step whose RMS over the judged
 // vertices is below it: above every step, each of the three levels takes one iteration; at
 // the tracker's 0.005 px the result is that of the max-step criterion to a hundredth of a pixel.
