@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/bilinear_avx2.h"
+
 namespace nrt {
 
 std::vector<CellKey> NeighbourOffsets(Neighbourhood n) {
@@ -53,25 +55,57 @@ double SpringNetwork::LogPotential(const Spring& s,
   return -options_.weight * stretch * stretch * visibility_a * visibility_b;
 }
 
+namespace {
+
+// Row x of LogPotentials: LogPotential's arithmetic operation for operation (so the same
+// values), over b's centres as separate x and y arrays.
+inline void LogPotentialRowBody(double ax, double ay, const double* bx, const double* by, size_t nb, double l,
+                                double w, double va, double vb, double* row) {
+  for (size_t y = 0; y < nb; ++y) {
+    const double dx = ax - bx[y], dy = ay - by[y];
+    const double stretch = (std::sqrt(dx * dx + dy * dy) - l) / l;
+    row[y] = w * stretch * stretch * va * vb;
+  }
+}
+
+#ifdef NRT_HAVE_AVX2_BILINEAR
+// The same loop compiled for AVX2 (four square roots a vector, no FMA: the same values).
+__attribute__((target("avx2"))) void LogPotentialRowAvx2(double ax, double ay, const double* bx, const double* by,
+                                                         size_t nb, double l, double w, double va, double vb,
+                                                         double* row) {
+  LogPotentialRowBody(ax, ay, bx, by, nb, l, w, va, vb, row);
+}
+#endif
+
+}  // namespace
+
 void SpringNetwork::LogPotentials(const Spring& s,
                                   const std::vector<cv::Point2d>& centres_a,
                                   const std::vector<cv::Point2d>& centres_b,
                                   double visibility_a,
                                   double visibility_b,
                                   double* out) const {
-  // LogPotential's arithmetic operation for operation (so the same values), in a loop over b
-  // that the compiler can vectorise.
   const double l = std::max(s.rest_length, 1e-6);
   const double w = -options_.weight;
   const size_t nb = centres_b.size();
+  thread_local std::vector<double> bx, by;
+  bx.resize(nb);
+  by.resize(nb);
+  for (size_t y = 0; y < nb; ++y) {
+    bx[y] = centres_b[y].x;
+    by[y] = centres_b[y].y;
+  }
   for (size_t x = 0; x < centres_a.size(); ++x) {
-    const double ax = centres_a[x].x, ay = centres_a[x].y;
     double* row = out + x * nb;
-    for (size_t y = 0; y < nb; ++y) {
-      const double dx = ax - centres_b[y].x, dy = ay - centres_b[y].y;
-      const double stretch = (std::sqrt(dx * dx + dy * dy) - l) / l;
-      row[y] = w * stretch * stretch * visibility_a * visibility_b;
+#ifdef NRT_HAVE_AVX2_BILINEAR
+    if (ProcessorHasAvx2()) {
+      LogPotentialRowAvx2(centres_a[x].x, centres_a[x].y, bx.data(), by.data(), nb, l, w, visibility_a,
+                          visibility_b, row);
+      continue;
     }
+#endif
+    LogPotentialRowBody(centres_a[x].x, centres_a[x].y, bx.data(), by.data(), nb, l, w, visibility_a, visibility_b,
+                        row);
   }
 }
 

@@ -64,7 +64,8 @@ TEST(LatticeMrf, PotentialTableIsThePotentialOfEveryPair) {
   SpringNetwork net(lattice, SpringOptions());
   const auto& s = net.springs()[0];
   const std::vector<cv::Point2d> a = {{5, 5}, {4, 7}, {6.5, 3}};
-  const std::vector<cv::Point2d> b = {{15, 5}, {21, 5}, {14, 9}, {9, 4}};
+  // Seven: a whole vector of four and a tail.
+  const std::vector<cv::Point2d> b = {{15, 5}, {21, 5}, {14, 9}, {9, 4}, {16.25, 4.5}, {5, 5}, {13, 2}};
   std::vector<double> table(a.size() * b.size());
   net.LogPotentials(s, a, b, 0.7, 0.9, table.data());
   for (size_t x = 0; x < a.size(); ++x) {
