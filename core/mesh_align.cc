@@ -136,47 +136,57 @@ NormalPattern BuildNormalPattern(const TextonMesh& mesh, int num_unknowns, bool 
       }
     }
   }
-  // The ordering Eigen's SimplicialLDLT takes by default, of the full symmetric pattern.
   Eigen::SparseMatrix<double> lower(num_unknowns, num_unknowns);
   lower.setFromTriplets(triplets.begin(), triplets.end());
-  Eigen::SparseMatrix<double> symmetric;
-  symmetric = lower.selfadjointView<Eigen::Lower>();
-  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> inverse;
-  Eigen::AMDOrdering<int>()(symmetric, inverse);
-  p.position.resize(num_unknowns);
-  if (inverse.size() == num_unknowns) {
-    const Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> forward = inverse.inverse();
-    for (int u = 0; u < num_unknowns; ++u) p.position[u] = forward.indices()[u];
-  } else {
-    for (int u = 0; u < num_unknowns; ++u) p.position[u] = u;
-  }
-  for (Eigen::Triplet<double>& t : triplets) {
-    const int r = p.position[t.row()], c = p.position[t.col()];
-    t = Eigen::Triplet<double>(std::min(r, c), std::max(r, c), 0.0);
-  }
-  p.matrix.resize(num_unknowns, num_unknowns);
-  p.matrix.setFromTriplets(triplets.begin(), triplets.end());
-  p.matrix.makeCompressed();
-  const int* outer = p.matrix.outerIndexPtr();
-  const int* inner = p.matrix.innerIndexPtr();
-  // The value index of unknowns (a, b)'s entry, either way round.
-  auto slot = [&](int a, int b) {
-    const int row = std::min(p.position[a], p.position[b]);
-    const int col = std::max(p.position[a], p.position[b]);
+  lower.makeCompressed();
+  const int* outer = lower.outerIndexPtr();
+  const int* inner = lower.innerIndexPtr();
+  auto lower_slot = [&](int row, int col) {
     const int* begin = inner + outer[col];
     const int* end = inner + outer[col + 1];
     const int* it = std::lower_bound(begin, end, row);
     NRT_DCHECK(it != end && *it == row);
     return static_cast<int>(it - inner);
   };
+  // The ordering and the permuted upper triangle exactly as Eigen's SimplicialLDLT (AMD
+  // ordering) makes them from the lower triangle at every factorisation, entry order within a
+  // column included, so that the factorisation, and the result, are the same bit for bit: the
+  // permuted copy of the lower triangle's value indices tells where each entry went.
+  Eigen::SparseMatrix<double> symmetric;
+  symmetric = lower.selfadjointView<Eigen::Lower>();
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> inverse;
+  Eigen::AMDOrdering<int>()(symmetric, inverse);
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> forward;
+  if (inverse.size() > 0) {
+    forward = inverse.inverse();
+  } else {
+    forward.setIdentity(num_unknowns);
+  }
+  p.position.resize(num_unknowns);
+  for (int u = 0; u < num_unknowns; ++u) p.position[u] = forward.indices()[u];
+  Eigen::SparseMatrix<double> ids = lower;
+  for (int k = 0; k < ids.nonZeros(); ++k) ids.valuePtr()[k] = k;
+  p.matrix.resize(num_unknowns, num_unknowns);
+  p.matrix.selfadjointView<Eigen::Upper>() = ids.selfadjointView<Eigen::Lower>().twistedBy(forward);
+  p.matrix.makeCompressed();
+  NRT_CHECK(p.matrix.nonZeros() == lower.nonZeros());
+  std::vector<int> moved_to(lower.nonZeros(), -1);
+  for (int k = 0; k < p.matrix.nonZeros(); ++k) {
+    moved_to[static_cast<int>(p.matrix.valuePtr()[k])] = k;
+    p.matrix.valuePtr()[k] = 0.0;
+  }
   p.diagonal_slot.resize(num_unknowns);
-  for (int u = 0; u < num_unknowns; ++u) p.diagonal_slot[u] = slot(u, u);
+  for (int u = 0; u < num_unknowns; ++u) p.diagonal_slot[u] = moved_to[lower_slot(u, u)];
   p.cell_slot.assign(static_cast<size_t>(num_cells) * kCellParams * kCellParams, -1);
   for (int c = 0; c < num_cells; ++c) {
     const auto& index = cell_index[c];
     for (int a = 0; a < p.params; ++a) {
-      // The cell's (a, b) and (b, a) are one entry of the global matrix.
-      for (int b = 0; b <= a; ++b) p.cell_slot[static_cast<size_t>(c) * 100 + 10 * a + b] = slot(index[a], index[b]);
+      for (int b = 0; b <= a; ++b) {
+        // The cell's (a, b) and (b, a) are one lower-triangle entry of the global matrix.
+        const int row = std::max(index[a], index[b]);
+        const int col = std::min(index[a], index[b]);
+        p.cell_slot[static_cast<size_t>(c) * 100 + 10 * a + b] = moved_to[lower_slot(row, col)];
+      }
     }
   }
   return p;
