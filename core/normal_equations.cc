@@ -263,6 +263,71 @@ void UnpackTotals(const double* totals, double weight, CellSystem* out) {
   }
 }
 
+// A cell's warp and the image's bounds as vectors, for eight samples at a time.
+struct GroupWarp {
+  __m256 qx[4], qy[4];
+  __m256 max_x, max_y;
+  __m256i step, count;
+};
+__attribute__((target("avx2,fma"))) inline GroupWarp MakeGroupWarp(const CellConstants& k, int count) {
+  GroupWarp g;
+  for (int c = 0; c < 4; ++c) {
+    g.qx[c] = _mm256_set1_ps(k.qx[c]);
+    g.qy[c] = _mm256_set1_ps(k.qy[c]);
+  }
+  g.max_x = _mm256_set1_ps(k.max_x);
+  g.max_y = _mm256_set1_ps(k.max_y);
+  g.step = _mm256_set1_epi32(k.step);
+  g.count = _mm256_set1_epi32(count);
+  return g;
+}
+
+// Where samples i..i+7 land, with their corner weights `w`: `ok` marks the lanes whose 2x2 neighbourhood is inside the image
+// (not the padding past the real samples), `index` their top-left texel's float offset (0 for
+// the others, so that every load stays inside the image), `fx`, `fy` the bilinear fractions.
+struct GroupPositions {
+  __m256 w[4];
+  __m256 ok, fx, fy;
+  __m256i index;
+};
+__attribute__((target("avx2,fma"))) inline GroupPositions PositionsAvx2(const GroupWarp& g,
+                                                                       const SampleWeights& weights,
+                                                                       const CellSamples& cell,
+                                                                       int i) {
+  GroupPositions p;
+  __m256* w = p.w;
+  for (int c = 0; c < 4; ++c) w[c] = _mm256_loadu_ps(&weights.w[c][i]);
+  const __m256 zero = _mm256_setzero_ps();
+  __m256 x = _mm256_fmadd_ps(
+      w[0],
+      g.qx[0],
+      _mm256_fmadd_ps(w[1], g.qx[1], _mm256_fmadd_ps(w[2], g.qx[2], _mm256_mul_ps(w[3], g.qx[3]))));
+  __m256 y = _mm256_fmadd_ps(
+      w[0],
+      g.qy[0],
+      _mm256_fmadd_ps(w[1], g.qy[1], _mm256_fmadd_ps(w[2], g.qy[2], _mm256_mul_ps(w[3], g.qy[3]))));
+  if (cell.offset_x) {
+    x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
+    y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
+  }
+  // Ordered comparisons: false for NaN.
+  __m256 ok = _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
+  ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, g.max_x, _CMP_LT_OQ));
+  ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, g.max_y, _CMP_LT_OQ));
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i in_range = _mm256_cmpgt_epi32(g.count, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
+  ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
+  x = _mm256_and_ps(x, ok);
+  y = _mm256_and_ps(y, ok);
+  const __m256i xi = _mm256_cvttps_epi32(x);
+  const __m256i yi = _mm256_cvttps_epi32(y);
+  p.ok = ok;
+  p.fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
+  p.fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
+  p.index = _mm256_add_epi32(_mm256_mullo_epi32(yi, g.step), _mm256_slli_epi32(xi, 2));
+  return p;
+}
+
 __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& packed,
                                                                const SampleWeights& weights,
                                                                const CellSamples& cell,
@@ -270,24 +335,15 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
                                                                CellSystem* out) {
   *out = CellSystem();
   const CellConstants k(packed, at);
-  __m256 qx[4], qy[4];
-  for (int c = 0; c < 4; ++c) {
-    qx[c] = _mm256_set1_ps(k.qx[c]);
-    qy[c] = _mm256_set1_ps(k.qy[c]);
-  }
+  const GroupWarp warp = MakeGroupWarp(k, weights.count);
   const __m256 zero = _mm256_setzero_ps();
   const __m256 one = _mm256_set1_ps(1.0f);
-  const __m256 max_x = _mm256_set1_ps(k.max_x);
-  const __m256 max_y = _mm256_set1_ps(k.max_y);
   const __m256 gain_v = _mm256_set1_ps(k.gain);
   const __m256 bias_v = _mm256_set1_ps(k.bias);
   const __m256 huber_v = _mm256_set1_ps(k.huber);
   const __m256 huber_linear = _mm256_set1_ps(2.0f * k.huber);
   const __m256 huber_sq = _mm256_set1_ps(k.huber * k.huber);
   const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
-  const __m256i step_v = _mm256_set1_epi32(k.step);
-  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i count_v = _mm256_set1_epi32(weights.count);
   const bool robust = k.huber > 0.0f;
   double cost = 0.0, sum_sq = 0.0;
   int valid = 0;
@@ -298,41 +354,11 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
     __m256 chunk_cost = zero, chunk_sum_sq = zero;
     for (int i = first; i < end; i += kGroup) {
       const int m = i - first;
-      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]),
-                           _mm256_loadu_ps(&weights.w[1][i]),
-                           _mm256_loadu_ps(&weights.w[2][i]),
-                           _mm256_loadu_ps(&weights.w[3][i])};
-      __m256 x = _mm256_fmadd_ps(
-          w[0],
-          qx[0],
-          _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
-      __m256 y = _mm256_fmadd_ps(
-          w[0],
-          qy[0],
-          _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
-      if (cell.offset_x) {
-        x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
-        y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
-      }
-      // Ordered comparisons: false for NaN.
-      __m256 ok =
-          _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
-      ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, max_x, _CMP_LT_OQ));
-      ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, max_y, _CMP_LT_OQ));
-      const __m256i in_range =
-          _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
-      ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
-      const int ok_bits = _mm256_movemask_ps(ok);
-      valid += __builtin_popcount(ok_bits);
-      // Positions of lanes outside the image become 0, so that every load stays inside it.
-      x = _mm256_and_ps(x, ok);
-      y = _mm256_and_ps(y, ok);
-      const __m256i xi = _mm256_cvttps_epi32(x);
-      const __m256i yi = _mm256_cvttps_epi32(y);
-      const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
-      const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
-      const __m256i index =
-          _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
+      const GroupPositions at_group = PositionsAvx2(warp, weights, cell, i);
+      const __m256* w = at_group.w;
+      const __m256 ok = at_group.ok, fx = at_group.fx, fy = at_group.fy;
+      const __m256i index = at_group.index;
+      valid += __builtin_popcount(_mm256_movemask_ps(ok));
       // Per sample, its 2x2 neighbourhood is two 32-byte rows of two (value, gx, gy, 0) texels:
       // blend the rows by fy, then the texels by fx, and transpose the eight results into
       // value, gx and gy vectors (cheaper than twelve gathers).
@@ -406,18 +432,9 @@ __attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat&
                                                                   const CellSamples& cell,
                                                                   const std::array<cv::Point2d, 4>& quad) {
   const CellConstants k(packed, CellEvaluation{.quad = quad});
-  __m256 qx[4], qy[4];
-  for (int c = 0; c < 4; ++c) {
-    qx[c] = _mm256_set1_ps(k.qx[c]);
-    qy[c] = _mm256_set1_ps(k.qy[c]);
-  }
+  const GroupWarp warp = MakeGroupWarp(k, weights.count);
   const __m256 zero = _mm256_setzero_ps();
   const __m256 one = _mm256_set1_ps(1.0f);
-  const __m256 max_x = _mm256_set1_ps(k.max_x);
-  const __m256 max_y = _mm256_set1_ps(k.max_y);
-  const __m256i step_v = _mm256_set1_epi32(k.step);
-  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i count_v = _mm256_set1_epi32(weights.count);
   GainBiasSums out;
   for (int first = 0; first < weights.count; first += kChunk) {
     const int end = std::min(weights.padded, first + kChunk);
@@ -425,38 +442,10 @@ __attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat&
     // J_8 . r and J_9 . r, each one accumulator over the chunk's groups.
     __m256 acc_t = zero, acc_tt = zero, acc_tr = zero, acc_r = zero;
     for (int i = first; i < end; i += kGroup) {
-      const __m256 w[4] = {_mm256_loadu_ps(&weights.w[0][i]),
-                           _mm256_loadu_ps(&weights.w[1][i]),
-                           _mm256_loadu_ps(&weights.w[2][i]),
-                           _mm256_loadu_ps(&weights.w[3][i])};
-      __m256 x = _mm256_fmadd_ps(
-          w[0],
-          qx[0],
-          _mm256_fmadd_ps(w[1], qx[1], _mm256_fmadd_ps(w[2], qx[2], _mm256_mul_ps(w[3], qx[3]))));
-      __m256 y = _mm256_fmadd_ps(
-          w[0],
-          qy[0],
-          _mm256_fmadd_ps(w[1], qy[1], _mm256_fmadd_ps(w[2], qy[2], _mm256_mul_ps(w[3], qy[3]))));
-      if (cell.offset_x) {
-        x = _mm256_add_ps(x, _mm256_loadu_ps(cell.offset_x + i));
-        y = _mm256_add_ps(y, _mm256_loadu_ps(cell.offset_y + i));
-      }
-      __m256 ok =
-          _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ));
-      ok = _mm256_and_ps(ok, _mm256_cmp_ps(x, max_x, _CMP_LT_OQ));
-      ok = _mm256_and_ps(ok, _mm256_cmp_ps(y, max_y, _CMP_LT_OQ));
-      const __m256i in_range =
-          _mm256_cmpgt_epi32(count_v, _mm256_add_epi32(lane, _mm256_set1_epi32(i)));
-      ok = _mm256_and_ps(ok, _mm256_castsi256_ps(in_range));
+      const GroupPositions at_group = PositionsAvx2(warp, weights, cell, i);
+      const __m256 ok = at_group.ok, fx = at_group.fx, fy = at_group.fy;
+      const __m256i index = at_group.index;
       out.valid += __builtin_popcount(_mm256_movemask_ps(ok));
-      x = _mm256_and_ps(x, ok);
-      y = _mm256_and_ps(y, ok);
-      const __m256i xi = _mm256_cvttps_epi32(x);
-      const __m256i yi = _mm256_cvttps_epi32(y);
-      const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
-      const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
-      const __m256i index =
-          _mm256_add_epi32(_mm256_mullo_epi32(yi, step_v), _mm256_slli_epi32(xi, 2));
       // The value channel of the 2x2 neighbourhood: rows blended by fy, then texels by fx.
       const __m256 v00 = _mm256_i32gather_ps(k.data, index, 4);
       const __m256 v01 = _mm256_i32gather_ps(k.data + 4, index, 4);

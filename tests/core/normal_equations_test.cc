@@ -43,6 +43,12 @@ Inputs MakeInputs() {
   return in;
 }
 
+// A sheared texton inside the image (160 x 120), and one hanging over its left and bottom edges.
+const std::array<cv::Point2d, 4> kInside = {
+    cv::Point2d(40.3, 30.7), cv::Point2d(62.9, 33.1), cv::Point2d(38.2, 49.6), cv::Point2d(61.4, 52.8)};
+const std::array<cv::Point2d, 4> kEdge = {
+    cv::Point2d(-8.6, 100.2), cv::Point2d(13.1, 101.5), cv::Point2d(-9.4, 118.9), cv::Point2d(12.7, 125.3)};
+
 void ExpectSame(const CellSystem& a, const CellSystem& b) {
   EXPECT_EQ(a.valid, b.valid);
   EXPECT_EQ(a.total, b.total);
@@ -59,16 +65,7 @@ TEST(NormalEquations, DispatchedKernelMatchesThePortableOne) {
   const Inputs in = MakeInputs();
   const CellSamples cell{in.templ.data(), in.offset_x.data(), in.offset_y.data()};
   const CellSamples plain{in.templ.data(), nullptr, nullptr};
-  // A sheared texton inside the image, and one hanging over its left and bottom edges.
-  const std::array<cv::Point2d, 4> inside = {cv::Point2d(40.3, 30.7),
-                                             cv::Point2d(62.9, 33.1),
-                                             cv::Point2d(38.2, 49.6),
-                                             cv::Point2d(61.4, 52.8)};
-  const std::array<cv::Point2d, 4> edge = {cv::Point2d(-8.6, 100.2),
-                                           cv::Point2d(13.1, 101.5),
-                                           cv::Point2d(-9.4, 118.9),
-                                           cv::Point2d(12.7, 125.3)};
-  for (const auto& quad : {inside, edge}) {
+  for (const auto& quad : {kInside, kEdge}) {
     for (double huber : {0.0, 0.08}) {
       for (RobustLoss loss : {RobustLoss::kHuber, RobustLoss::kGemanMcClure}) {
         for (const CellSamples& c : {cell, plain}) {
@@ -96,17 +93,9 @@ TEST(NormalEquations, GainBiasSumsAreTheNormalEquationsGainAndBiasRows) {
   const Inputs in = MakeInputs();
   const CellSamples cell{in.templ.data(), in.offset_x.data(), in.offset_y.data()};
   const CellSamples plain{in.templ.data(), nullptr, nullptr};
-  const std::array<cv::Point2d, 4> inside = {cv::Point2d(40.3, 30.7),
-                                             cv::Point2d(62.9, 33.1),
-                                             cv::Point2d(38.2, 49.6),
-                                             cv::Point2d(61.4, 52.8)};
-  const std::array<cv::Point2d, 4> edge = {cv::Point2d(-8.6, 100.2),
-                                           cv::Point2d(13.1, 101.5),
-                                           cv::Point2d(-9.4, 118.9),
-                                           cv::Point2d(12.7, 125.3)};
   const std::array<cv::Point2d, 4> far = {
       cv::Point2d(500, 500), cv::Point2d(520, 500), cv::Point2d(500, 516), cv::Point2d(520, 516)};
-  for (const auto& quad : {inside, edge, far}) {
+  for (const auto& quad : {kInside, kEdge, far}) {
     for (const CellSamples& c : {cell, plain}) {
       CellSystem full;
       AccumulateNormals(in.pyramid.packed[0], in.weights, c, CellEvaluation{.quad = quad}, &full);
@@ -120,7 +109,7 @@ TEST(NormalEquations, GainBiasSumsAreTheNormalEquationsGainAndBiasRows) {
   }
   // The sums are of real samples: inside the image every sample counts, and sum_r is
   // sum t - sum i, nonzero for random template values.
-  const GainBiasSums sums = AccumulateGainBiasSums(in.pyramid.packed[0], in.weights, plain, inside);
+  const GainBiasSums sums = AccumulateGainBiasSums(in.pyramid.packed[0], in.weights, plain, kInside);
   EXPECT_EQ(sums.valid, in.weights.count);
   EXPECT_GT(sums.sum_tt, 0.0);
 }
