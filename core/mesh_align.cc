@@ -278,7 +278,8 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
   const int nnz = static_cast<int>(pattern.matrix.nonZeros());
   std::vector<double> hessian(nnz);
   Eigen::VectorXd gradient(num_unknowns);
-  Eigen::VectorXd permuted(num_unknowns);
+  // The step's right-hand side and solution in the permuted system's order, and the step.
+  Eigen::VectorXd permuted(num_unknowns), solved(num_unknowns), delta(num_unknowns);
   Eigen::VectorXd diag(num_unknowns);
 
   // Vertices whose steps decide convergence (MeshAlignOptions::convergence_min_weight); all of
@@ -549,8 +550,7 @@ MeshAlignResult AlignMesh(const GrayPyramid& image,
           continue;
         }
         for (int u = 0; u < num_unknowns; ++u) permuted[pattern.position[u]] = -gradient[u];
-        const Eigen::VectorXd solved = solver.solve(permuted);
-        Eigen::VectorXd delta(num_unknowns);
+        solved = solver.solve(permuted);
         for (int u = 0; u < num_unknowns; ++u) delta[u] = solved[pattern.position[u]];
         double max_step = 0.0, sum_sq_step = 0.0;
         int judged_count = 0;

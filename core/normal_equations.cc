@@ -282,9 +282,10 @@ __attribute__((target("avx2,fma"))) inline GroupWarp MakeGroupWarp(const CellCon
   return g;
 }
 
-// Where samples i..i+7 land, with their corner weights `w`: `ok` marks the lanes whose 2x2 neighbourhood is inside the image
-// (not the padding past the real samples), `index` their top-left texel's float offset (0 for
-// the others, so that every load stays inside the image), `fx`, `fy` the bilinear fractions.
+// Where samples i..i+7 land, with their corner weights `w`: `ok` marks the lanes whose 2x2
+// neighbourhood is inside the image (not the padding past the real samples), `index` their
+// top-left texel's float offset (0 for the others, so that every load stays inside the image),
+// `fx`, `fy` the bilinear fractions.
 struct GroupPositions {
   __m256 w[4];
   __m256 ok, fx, fy;
@@ -426,7 +427,7 @@ __attribute__((target("avx2,fma"))) void AccumulateNormalsAvx2(const cv::Mat& pa
 }
 
 // AccumulateNormalsAvx2's arithmetic for the value channel and the gain and bias rows only
-// (at gain 1, bias 0, no robust weights), operation for operation, so the same sums.
+// (at gain 1, bias 0, no robust weights), in the same order, so the same sums.
 __attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat& packed,
                                                                   const SampleWeights& weights,
                                                                   const CellSamples& cell,
@@ -434,7 +435,6 @@ __attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat&
   const CellConstants k(packed, CellEvaluation{.quad = quad});
   const GroupWarp warp = MakeGroupWarp(k, weights.count);
   const __m256 zero = _mm256_setzero_ps();
-  const __m256 one = _mm256_set1_ps(1.0f);
   GainBiasSums out;
   for (int first = 0; first < weights.count; first += kChunk) {
     const int end = std::min(weights.padded, first + kChunk);
@@ -454,15 +454,14 @@ __attribute__((target("avx2,fma"))) GainBiasSums GainBiasSumsAvx2(const cv::Mat&
       const __m256 left = _mm256_fmadd_ps(fy, _mm256_sub_ps(v10, v00), v00);
       const __m256 right = _mm256_fmadd_ps(fy, _mm256_sub_ps(v11, v01), v01);
       const __m256 value = _mm256_fmadd_ps(fx, _mm256_sub_ps(right, left), left);
-      const __m256 t = _mm256_loadu_ps(cell.templ + i);
-      const __m256 r = _mm256_and_ps(_mm256_sub_ps(_mm256_fmadd_ps(one, t, zero), value), ok);
-      const __m256 root = _mm256_and_ps(one, ok);
-      const __m256 jt = _mm256_mul_ps(root, t);
-      const __m256 jr = _mm256_mul_ps(root, r);
-      acc_t = _mm256_fmadd_ps(jt, root, acc_t);
-      acc_tt = _mm256_fmadd_ps(jt, jt, acc_tt);
-      acc_tr = _mm256_fmadd_ps(jt, jr, acc_tr);
-      acc_r = _mm256_fmadd_ps(root, jr, acc_r);
+      // With unit robust weights the full kernel's rows are J_8 = t, J_9 = 1 and r = t - i on
+      // the lanes inside (0 elsewhere); its FMAs by 1 are these adds, rounded the same.
+      const __m256 t = _mm256_and_ps(_mm256_loadu_ps(cell.templ + i), ok);
+      const __m256 r = _mm256_and_ps(_mm256_sub_ps(t, value), ok);
+      acc_t = _mm256_add_ps(acc_t, t);
+      acc_tt = _mm256_fmadd_ps(t, t, acc_tt);
+      acc_tr = _mm256_fmadd_ps(t, r, acc_tr);
+      acc_r = _mm256_add_ps(acc_r, r);
     }
     const __m256 lanes[kGroup] = {acc_t, acc_tt, acc_tr, acc_r, zero, zero, zero, zero};
     alignas(32) float sums[kGroup];
